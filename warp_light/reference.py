@@ -57,12 +57,26 @@ def combine_colors(primary: np.ndarray, secondary: np.ndarray) -> np.ndarray:
     return color
 
 
+def _lengths_and_directions(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Row lengths and unit vectors; rows shorter than the zero-length threshold get direction zero.
+
+    Rows are scaled by their largest component first, so that neither squaring a huge
+    component (overflow) nor a tiny one (underflow) loses the direction.
+    """
+    largest = np.max(np.abs(vectors), axis=1)
+    safe_largest = np.where(largest > 0.0, largest, 1.0)
+    scaled = vectors / safe_largest[:, None]
+    scaled_length = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
+    with np.errstate(over="ignore"):
+        length = largest * scaled_length
+        has_direction = length * length >= ZERO_LENGTH_SQUARED
+    directions = np.where(has_direction[:, None], scaled / np.where(has_direction, scaled_length, 1.0)[:, None], 0.0)
+    return length, directions
+
+
 def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
     """Unit vectors; rows shorter than the zero-length threshold become zero."""
-    length_squared = np.einsum("ij,ij->i", vectors, vectors)
-    has_direction = length_squared >= ZERO_LENGTH_SQUARED
-    inverse_length = np.where(has_direction, 1.0 / np.sqrt(np.where(has_direction, length_squared, 1.0)), 0.0)
-    return vectors * inverse_length[:, None]
+    return _lengths_and_directions(vectors)[1]
 
 
 def _power(base: np.ndarray, exponent: float) -> np.ndarray:
@@ -156,14 +170,18 @@ def shade_reference(
             attenuation = np.ones(count, dtype=dtype)
             at_light = np.zeros(count, dtype=bool)
         else:
-            offset = point - positions
-            distance_squared = np.einsum("ij,ij->i", offset, offset)
+            distance, vertex_to_light = _lengths_and_directions(point - positions)
+            with np.errstate(over="ignore"):  # d^2 may overflow to inf: then att = 0, as it should
+                distance_squared = distance * distance
             at_light = distance_squared < ZERO_LENGTH_SQUARED
-            vertex_to_light = _normalize_rows(offset)
-            distance = np.sqrt(distance_squared)
             k0, k1, k2 = (dtype(k) for k in light.attenuation)
-            with np.errstate(over="ignore"):  # k2 d^2 may overflow to inf: att = 0, as it should
-                denominator = k0 + k1 * distance + k2 * distance_squared
+            # A zero coefficient contributes nothing, even where d or d^2 is infinite (0*inf).
+            denominator = np.full(count, k0, dtype=dtype)
+            with np.errstate(over="ignore"):
+                if k1 != 0.0:
+                    denominator = denominator + k1 * distance
+                if k2 != 0.0:
+                    denominator = denominator + k2 * distance_squared
             attenuation = 1.0 / np.maximum(denominator, tiny)
 
         if light.is_spot:
