@@ -1,0 +1,1 @@
+"""The USD layer: composed stages to plain arrays and GL parameters, and back. Never imports warp."""
