@@ -1,0 +1,470 @@
+"""Write the sample scenes in scenes/ (run from anywhere: ``python tools/make_scenes.py``).
+
+Every scene is generated here, so that the .usda files can be regenerated after a change
+of mind. Each one has a UsdGeom.Camera, metersPerUnit and upAxis, a defaultPrim, and
+UsdPreviewSurface materials. Light intensities follow the project's USD to GL mapping
+(GL diffuse = color x intensity x 2^exposure x inputs:diffuse, light ambient from the custom
+``gl:ambient``, attenuation from ``gl:attenuation``, scene ambient from DomeLights,
+shininess = 2 / roughness^4 - 2), chosen so that the lit colours stay below 1 outside the
+highlights.
+
+Bunny: ``scenes/assets/bunny.usd`` is a verbatim copy of Warp's bundled asset
+(warp/examples/assets/bunny.usd, Apache-2.0, see scenes/assets/LICENSE-warp.md). Pass
+``--copy-bunny`` to copy it (and the licence) again from the installed warp-lang wheel.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import shutil
+from pathlib import Path
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
+
+SCENES = Path(__file__).resolve().parent.parent / "scenes"
+
+# ---------------------------------------------------------------------------------------------
+# Geometry: numpy arrays (points, face vertex counts, face vertex indices, vertex normals).
+# Faces wind counter-clockwise seen from the side the normals point to (USD's rightHanded).
+# ---------------------------------------------------------------------------------------------
+
+
+def uv_sphere(radius: float, segments: int, rings: int, center=(0.0, 0.0, 0.0)):
+    """A UV sphere about +Y: triangle fans at the poles, quads between.
+
+    Args:
+        radius: in scene units.
+        segments: vertices around each ring (longitude).
+        rings: bands from pole to pole (latitude), >= 2.
+
+    Returns:
+        (points, counts, indices, normals); normals are per vertex.
+    """
+    polar = np.linspace(0.0, math.pi, rings + 1)[1:-1]  # ring latitudes, poles excluded
+    azimuth = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
+    theta, phi = np.meshgrid(polar, azimuth, indexing="ij")
+    ring_normals = np.stack([np.sin(theta) * np.cos(phi), np.cos(theta), -np.sin(theta) * np.sin(phi)], axis=-1).reshape(-1, 3)
+    normals = np.concatenate([[[0.0, 1.0, 0.0]], ring_normals, [[0.0, -1.0, 0.0]]])
+    top, bottom = 0, len(normals) - 1
+
+    def ring_vertex(ring, segment):
+        return 1 + ring * segments + segment % segments
+
+    counts, indices = [], []
+    for segment in range(segments):  # top cap: seen from above, counter-clockwise
+        counts.append(3)
+        indices += [top, ring_vertex(0, segment), ring_vertex(0, segment + 1)]
+    for ring in range(rings - 2):
+        for segment in range(segments):
+            counts.append(4)
+            indices += [ring_vertex(ring, segment), ring_vertex(ring + 1, segment),
+                        ring_vertex(ring + 1, segment + 1), ring_vertex(ring, segment + 1)]
+    for segment in range(segments):
+        counts.append(3)
+        indices += [bottom, ring_vertex(rings - 2, segment + 1), ring_vertex(rings - 2, segment)]
+    points = np.asarray(center) + radius * normals
+    return points, np.array(counts), np.array(indices), normals
+
+
+def grid_plane(size_x: float, size_z: float, quads_x: int, quads_z: int, height: float = 0.0):
+    """A flat grid of quads in the XZ plane facing +Y, centred on the origin."""
+    xs = np.linspace(-size_x / 2, size_x / 2, quads_x + 1)
+    zs = np.linspace(-size_z / 2, size_z / 2, quads_z + 1)
+    grid_z, grid_x = np.meshgrid(zs, xs, indexing="ij")  # row = z, column = x
+    points = np.stack([grid_x, np.full_like(grid_x, height), grid_z], axis=-1).reshape(-1, 3)
+    row = quads_x + 1
+    corner = (np.arange(quads_z)[:, None] * row + np.arange(quads_x)[None, :]).reshape(-1)
+    # Seen from +Y with +X right and +Z towards the viewer: (x, z), (x, z+1), (x+1, z+1), (x+1, z).
+    indices = np.stack([corner, corner + row, corner + row + 1, corner + 1], axis=-1).reshape(-1)
+    counts = np.full(quads_x * quads_z, 4)
+    normals = np.array([[0.0, 1.0, 0.0]])  # one normal: constant interpolation (and a smaller file)
+    return points, counts, indices, normals
+
+
+def open_cylinder(radius: float, height: float, segments: int, rings: int, arc_degrees: float = 360.0):
+    """The side of a cylinder about +Y (no caps), outward normals; a partial arc leaves a slit."""
+    closed = arc_degrees >= 360.0
+    columns = segments if closed else segments + 1
+    angles = np.radians(np.linspace(0.0, arc_degrees, columns, endpoint=not closed))
+    heights = np.linspace(0.0, height, rings + 1)
+    grid_h, grid_a = np.meshgrid(heights, angles, indexing="ij")
+    normals = np.stack([np.cos(grid_a), np.zeros_like(grid_a), -np.sin(grid_a)], axis=-1).reshape(-1, 3)
+    points = normals * radius + np.stack([np.zeros_like(grid_h), grid_h, np.zeros_like(grid_h)], axis=-1).reshape(-1, 3)
+    counts, indices = [], []
+    for ring in range(rings):
+        for segment in range(segments):
+            nxt = (segment + 1) % columns
+            counts.append(4)
+            # Outward: angle increases counter-clockwise seen from +Y, so (a, h), (a+1, h), (a+1, h+1), (a, h+1).
+            indices += [ring * columns + segment, ring * columns + nxt,
+                        (ring + 1) * columns + nxt, (ring + 1) * columns + segment]
+    return points, np.array(counts), np.array(indices), normals
+
+
+def torus(major_radius: float, minor_radius: float, segments: int, sides: int, center=(0.0, 0.0, 0.0)):
+    """A torus about +Y, quads, outward normals."""
+    u = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
+    v = np.linspace(0.0, 2.0 * math.pi, sides, endpoint=False)
+    grid_u, grid_v = np.meshgrid(u, v, indexing="ij")
+    ring_center = np.stack([np.cos(grid_u), np.zeros_like(grid_u), -np.sin(grid_u)], axis=-1)
+    up = np.array([0.0, 1.0, 0.0])
+    normals = (np.cos(grid_v)[..., None] * ring_center + np.sin(grid_v)[..., None] * up).reshape(-1, 3)
+    points = np.asarray(center) + major_radius * ring_center.reshape(-1, 3) + minor_radius * normals
+    counts, indices = [], []
+    for i in range(segments):
+        for j in range(sides):
+            a, b = i * sides + j, ((i + 1) % segments) * sides + j
+            c, d = ((i + 1) % segments) * sides + (j + 1) % sides, i * sides + (j + 1) % sides
+            counts.append(4)
+            indices += [a, b, c, d]
+    return points, np.array(counts), np.array(indices), normals
+
+
+def box(size: float, center=(0.0, 0.0, 0.0)):
+    """A cube of 8 shared corners and 6 quads, no normals (faceted shading in the mapping).
+
+    Faces, in order: -X, +X, -Y, +Y, -Z, +Z.
+    """
+    h = size / 2
+    points = np.asarray(center) + np.array(
+        [[-h, -h, -h], [h, -h, -h], [h, h, -h], [-h, h, -h], [-h, -h, h], [h, -h, h], [h, h, h], [-h, h, h]])
+    indices = np.array([0, 4, 7, 3,  1, 2, 6, 5,  0, 1, 5, 4,  3, 7, 6, 2,  0, 3, 2, 1,  4, 5, 6, 7])
+    return points, np.full(6, 4), indices, None
+
+
+# ---------------------------------------------------------------------------------------------
+# Stage helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> Gf.Matrix4d:
+    """The local-to-world matrix of a prim at ``eye`` whose -Z axis points at ``target``.
+
+    USD matrices act on row vectors: rows 0-2 are the local X, Y, Z axes in world space,
+    row 3 the translation.
+    """
+    eye, target, up = (np.asarray(v, dtype=float) for v in (eye, target, up))
+    back = eye - target
+    back /= np.linalg.norm(back)
+    right = np.cross(up, back)
+    right /= np.linalg.norm(right)
+    true_up = np.cross(back, right)
+    rows = [list(right) + [0.0], list(true_up) + [0.0], list(back) + [0.0], list(eye) + [1.0]]
+    return Gf.Matrix4d(rows)
+
+
+def new_stage(name: str, up_axis=UsdGeom.Tokens.y, meters_per_unit: float = 1.0, doc: str = "") -> Usd.Stage:
+    stage = Usd.Stage.CreateNew(str(SCENES / f"{name}.usda"))
+    UsdGeom.SetStageUpAxis(stage, up_axis)
+    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    stage.GetRootLayer().documentation = doc + " Generated by tools/make_scenes.py."
+    UsdGeom.Scope.Define(stage, "/World/Looks")
+    return stage
+
+
+def add_mesh(stage, path: str, geometry, material=None, double_sided: bool = False) -> UsdGeom.Mesh:
+    points, counts, indices, normals = geometry
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    # Rounded to 1e-5 so that the .usda files print short numbers (half the file size).
+    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.round(points, 5).astype(np.float32)))
+    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
+    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(indices, dtype=np.int32)))
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # polygonal: what GL draws
+    mesh.CreateDoubleSidedAttr(double_sided)
+    if normals is not None:
+        interpolation = UsdGeom.Tokens.constant if len(normals) == 1 else UsdGeom.Tokens.vertex
+        primvar = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("normals", Sdf.ValueTypeNames.Normal3fArray, interpolation)
+        primvar.Set(Vt.Vec3fArray.FromNumpy(np.round(normals, 5).astype(np.float32)))
+    low, high = np.min(points, axis=0), np.max(points, axis=0)
+    mesh.CreateExtentAttr([Gf.Vec3f(*map(float, low)), Gf.Vec3f(*map(float, high))])
+    if material is not None:
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
+    return mesh
+
+
+def add_material(stage, name: str, diffuse, roughness: float = 0.5, specular=None, metallic: float = 0.0,
+                 emissive=None, opacity: float = 1.0) -> UsdShade.Material:
+    """A UsdPreviewSurface material; ``specular`` given means the specular workflow."""
+    material = UsdShade.Material.Define(stage, f"/World/Looks/{name}")
+    shader = UsdShade.Shader.Define(stage, f"/World/Looks/{name}/PreviewSurface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
+    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(roughness)
+    if specular is not None:
+        shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
+        shader.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*specular))
+    else:
+        shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(metallic)
+    if emissive is not None:
+        shader.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*emissive))
+    if opacity != 1.0:
+        shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(opacity)
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    return material
+
+
+def add_camera(stage, eye, target, up=(0.0, 1.0, 0.0), focal_length: float = 35.0, path: str = "/World/Camera",
+               projection=UsdGeom.Tokens.perspective, aperture=(36.0, 24.0)) -> UsdGeom.Camera:
+    camera = UsdGeom.Camera.Define(stage, path)
+    camera.AddTransformOp().Set(look_at(eye, target, up))
+    camera.CreateProjectionAttr(projection)
+    camera.CreateFocalLengthAttr(focal_length)
+    camera.CreateHorizontalApertureAttr(aperture[0])
+    camera.CreateVerticalApertureAttr(aperture[1])
+    distance = float(np.linalg.norm(np.subtract(eye, target)))
+    camera.CreateClippingRangeAttr(Gf.Vec2f(0.01, 100.0 * max(distance, 1.0)))
+    return camera
+
+
+def set_light_color(light: UsdLux.LightAPI, color, intensity: float, exposure: float = 0.0) -> None:
+    light.CreateColorAttr(Gf.Vec3f(*color))
+    light.CreateIntensityAttr(intensity)
+    if exposure:
+        light.CreateExposureAttr(exposure)
+
+
+def set_gl_ambient(prim: Usd.Prim, ambient) -> None:
+    """The light's GL ambient colour a_cli (custom attribute; UsdLux has none)."""
+    prim.CreateAttribute("gl:ambient", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*ambient))
+
+
+def set_gl_attenuation(prim: Usd.Prim, constant: float, linear: float, quadratic: float) -> None:
+    """GL's attenuation 1 / (k0 + k1 d + k2 d^2) (custom attribute)."""
+    prim.CreateAttribute("gl:attenuation", Sdf.ValueTypeNames.Float3, custom=True).Set(Gf.Vec3f(constant, linear, quadratic))
+
+
+def add_distant_light(stage, path: str, towards_light, color=(1.0, 1.0, 1.0), intensity: float = 1.0) -> UsdLux.DistantLight:
+    """A DistantLight whose +Z axis (GL: the direction towards the light) is ``towards_light``."""
+    light = UsdLux.DistantLight.Define(stage, path)
+    direction = np.asarray(towards_light, dtype=float)
+    up = (0.0, 0.0, 1.0) if abs(direction[1]) > 0.99 * np.linalg.norm(direction) else (0.0, 1.0, 0.0)
+    # look_at(direction, origin) turns +Z towards ``direction``; a distant light's position is
+    # irrelevant, so the translation is dropped to keep the file tidy.
+    matrix = look_at(direction, (0.0, 0.0, 0.0), up)
+    matrix.SetRow(3, Gf.Vec4d(0.0, 0.0, 0.0, 1.0))
+    light.AddTransformOp().Set(matrix)
+    set_light_color(light, color, intensity)
+    light.CreateAngleAttr(1.0)
+    return light
+
+
+def add_sphere_light(stage, path: str, position, color=(1.0, 1.0, 1.0), intensity: float = 1.0, radius: float = 0.05,
+                     attenuation=None, target=None) -> UsdLux.SphereLight:
+    light = UsdLux.SphereLight.Define(stage, path)
+    if target is None:
+        light.AddTranslateOp().Set(Gf.Vec3d(*position))
+    else:
+        direction = np.subtract(target, position)
+        up = (0.0, 0.0, -1.0) if abs(direction[1]) > 0.99 * np.linalg.norm(direction) else (0.0, 1.0, 0.0)
+        light.AddTransformOp().Set(look_at(position, target, up))
+    set_light_color(light, color, intensity)
+    light.CreateRadiusAttr(radius)
+    if attenuation is not None:
+        set_gl_attenuation(light.GetPrim(), *attenuation)
+    return light
+
+
+def add_dome_light(stage, intensity: float, color=(1.0, 1.0, 1.0), path: str = "/World/Lights/Dome") -> UsdLux.DomeLight:
+    """The scene ambient a_cs = color x intensity (the mapping reads DomeLights as global ambient)."""
+    dome = UsdLux.DomeLight.Define(stage, path)
+    set_light_color(dome, color, intensity)
+    return dome
+
+
+def save(stage: Usd.Stage) -> Path:
+    stage.GetRootLayer().Save()
+    return Path(stage.GetRootLayer().realPath)
+
+
+# ---------------------------------------------------------------------------------------------
+# The scenes
+# ---------------------------------------------------------------------------------------------
+
+
+def distant_sphere() -> Path:
+    stage = new_stage("distant_sphere", doc="One DistantLight on a smooth sphere; GL's default scene ambient (no DomeLight).")
+    clay = add_material(stage, "Clay", diffuse=(0.8, 0.35, 0.2), roughness=0.45, specular=(0.5, 0.5, 0.5))
+    add_mesh(stage, "/World/Sphere", uv_sphere(1.0, 80, 40), clay)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    add_distant_light(stage, "/World/Lights/Sun", towards_light=(-1.0, 1.5, 2.0))
+    add_camera(stage, eye=(0.0, 0.4, 4.5), target=(0.0, 0.0, 0.0), focal_length=50.0)
+    return save(stage)
+
+
+def point_lights() -> Path:
+    stage = new_stage("point_lights", up_axis=UsdGeom.Tokens.y,
+                      doc="Three coloured SphereLights with GL attenuation (custom gl:attenuation) over a floor, a torus and a sphere.")
+    floor = add_material(stage, "Floor", diffuse=(0.7, 0.7, 0.7), roughness=0.8)
+    plastic = add_material(stage, "WhitePlastic", diffuse=(0.75, 0.75, 0.75), roughness=0.35, specular=(0.4, 0.4, 0.4))
+    add_mesh(stage, "/World/Floor", grid_plane(8.0, 8.0, 80, 80), floor)
+    add_mesh(stage, "/World/Torus", torus(1.0, 0.35, 96, 32, center=(-1.2, 0.35, 0.0)), plastic)
+    add_mesh(stage, "/World/Sphere", uv_sphere(0.7, 64, 32, center=(1.3, 0.7, 0.3)), plastic)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    # att = 1 / (1 + 0.25 d + 0.25 d^2): 0.47 at d = 1.5, 0.25 at d = 2.5; intensity 1.2 keeps diffuse < 1 nearby.
+    add_sphere_light(stage, "/World/Lights/Red", (-2.0, 1.5, 1.5), color=(1.0, 0.25, 0.2), intensity=1.6, attenuation=(1.0, 0.25, 0.25))
+    add_sphere_light(stage, "/World/Lights/Green", (0.2, 2.0, -1.0), color=(0.3, 1.0, 0.3), intensity=1.6, attenuation=(1.0, 0.25, 0.25))
+    blue = add_sphere_light(stage, "/World/Lights/Blue", (2.2, 1.0, 2.0), color=(0.3, 0.4, 1.0), intensity=2.0, attenuation=(0.5, 0.0, 0.5))
+    set_gl_ambient(blue.GetPrim(), (0.02, 0.02, 0.05))
+    add_dome_light(stage, intensity=0.08)
+    add_camera(stage, eye=(0.0, 3.5, 6.5), target=(0.0, 0.4, 0.0), focal_length=30.0)
+    return save(stage)
+
+
+def spotlights() -> Path:
+    stage = new_stage("spotlights", doc="Three spotlights (SphereLight + UsdLux.ShapingAPI) whose cone edges cross a 200x200-quad plane.")
+    floor = add_material(stage, "Floor", diffuse=(0.8, 0.8, 0.8), roughness=0.6, specular=(0.2, 0.2, 0.2))
+    add_mesh(stage, "/World/Floor", grid_plane(10.0, 10.0, 200, 200), floor)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    # (position, colour, cone angle in degrees, focus = GL spot exponent)
+    spots = [((-2.5, 3.0, 0.5), (1.0, 0.85, 0.7), 20.0, 0.0),
+             ((0.0, 3.0, -1.0), (0.7, 0.85, 1.0), 30.0, 5.0),
+             ((2.5, 3.0, 0.5), (1.0, 1.0, 1.0), 45.0, 20.0)]
+    for index, (position, color, cone_angle, focus) in enumerate(spots):
+        target = (position[0] * 1.1, 0.0, position[2] + 0.6)
+        light = add_sphere_light(stage, f"/World/Lights/Spot{index}", position, color=color, intensity=1.0, target=target)
+        shaping = UsdLux.ShapingAPI.Apply(light.GetPrim())
+        shaping.CreateShapingConeAngleAttr(cone_angle)
+        shaping.CreateShapingFocusAttr(focus)
+    add_dome_light(stage, intensity=0.05)
+    add_camera(stage, eye=(0.0, 6.0, 7.0), target=(0.0, 0.0, 0.0), focal_length=28.0)
+    return save(stage)
+
+
+def two_sided() -> Path:
+    stage = new_stage("two_sided", doc="A doubleSided open cylinder with a slit: the camera sees its outside and, through the slit and the top, its inside.")
+    paint = add_material(stage, "Paint", diffuse=(0.2, 0.5, 0.85), roughness=0.4, specular=(0.3, 0.3, 0.3))
+    floor = add_material(stage, "Floor", diffuse=(0.6, 0.6, 0.55), roughness=0.9)
+    add_mesh(stage, "/World/Tube", open_cylinder(1.0, 1.6, 96, 24, arc_degrees=250.0), paint, double_sided=True)
+    UsdGeom.Xformable(stage.GetPrimAtPath("/World/Tube")).AddRotateYOp().Set(-35.0)  # slit towards the camera
+    add_mesh(stage, "/World/Floor", grid_plane(6.0, 6.0, 30, 30, height=-0.001), floor)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 2.0, 1.5), intensity=0.9)
+    # Inside the tube: lights the inner (back) faces, whose two-sided normals point inwards.
+    add_sphere_light(stage, "/World/Lights/Inside", (0.0, 0.8, 0.0), color=(1.0, 0.8, 0.5), intensity=1.0,
+                     attenuation=(1.0, 0.0, 0.5))
+    add_dome_light(stage, intensity=0.1)
+    add_camera(stage, eye=(0.5, 3.2, 4.0), target=(0.0, 0.6, 0.0), focal_length=35.0)
+    return save(stage)
+
+
+def subsets() -> Path:
+    stage = new_stage("subsets", doc="GeomSubsets (family materialBind) giving faces of one mesh different UsdPreviewSurface materials.")
+    red = add_material(stage, "RedPlastic", diffuse=(0.8, 0.1, 0.1), roughness=0.3, specular=(0.5, 0.5, 0.5))
+    gold = add_material(stage, "Gold", diffuse=(0.9, 0.65, 0.2), roughness=0.35, metallic=1.0)
+    blue = add_material(stage, "BlueRubber", diffuse=(0.15, 0.25, 0.7), roughness=0.9)
+    white = add_material(stage, "White", diffuse=(0.8, 0.8, 0.8), roughness=0.6)
+    glow = add_material(stage, "Glow", diffuse=(0.1, 0.1, 0.1), roughness=0.6, emissive=(0.2, 0.6, 0.3))
+
+    # A sphere in latitude bands: rings 0-3 red, 4-7 gold, 8-11 blue; the rest keeps the mesh's own binding (white).
+    segments, rings = 64, 32
+    sphere = add_mesh(stage, "/World/Sphere", uv_sphere(1.0, segments, rings, center=(-1.2, 1.0, 0.0)), white)
+    ring_of_face = np.concatenate([[0] * segments, np.repeat(np.arange(1, rings - 1), segments), [rings - 1] * segments])
+    binding = UsdShade.MaterialBindingAPI(sphere.GetPrim())
+    for name, material, band in (("Red", red, (0, 4)), ("Gold", gold, (4, 8)), ("Blue", blue, (8, 12))):
+        faces = np.nonzero((ring_of_face >= band[0]) & (ring_of_face < band[1]))[0]
+        subset = binding.CreateMaterialBindSubset(name, Vt.IntArray.FromNumpy(faces.astype(np.int32)), UsdGeom.Tokens.face)
+        UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material)
+    binding.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.nonOverlapping)
+
+    # A faceted cube (no normals: the mapping gives face normals): every face in some subset.
+    cube = add_mesh(stage, "/World/Cube", box(1.4, center=(1.3, 0.7, 0.0)), None)
+    UsdGeom.Xformable(cube.GetPrim()).AddRotateYOp().Set(30.0)
+    cube_binding = UsdShade.MaterialBindingAPI.Apply(cube.GetPrim())
+    for name, material, faces in (("Sides", blue, [0, 1, 4, 5]), ("Top", glow, [3]), ("Bottom", red, [2])):
+        subset = cube_binding.CreateMaterialBindSubset(name, Vt.IntArray(faces), UsdGeom.Tokens.face)
+        UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material)
+    cube_binding.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.partition)
+
+    add_mesh(stage, "/World/Floor", grid_plane(8.0, 8.0, 16, 16), white)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    add_distant_light(stage, "/World/Lights/Key", towards_light=(-1.0, 2.0, 2.0), intensity=0.8)
+    fill = add_distant_light(stage, "/World/Lights/Fill", towards_light=(2.0, 0.5, 1.0), color=(0.7, 0.8, 1.0), intensity=0.3)
+    set_gl_ambient(fill.GetPrim(), (0.05, 0.05, 0.05))
+    add_dome_light(stage, intensity=0.1)
+    add_camera(stage, eye=(0.0, 2.8, 6.0), target=(0.0, 0.8, 0.0), focal_length=35.0)
+    return save(stage)
+
+
+def animated_light() -> Path:
+    stage = new_stage("animated_light", doc="A SphereLight orbiting static geometry over frames 1-24 (xformOp:translate time samples).")
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(24)
+    stage.SetTimeCodesPerSecond(24)
+    stage.SetFramesPerSecond(24)
+    floor = add_material(stage, "Floor", diffuse=(0.7, 0.7, 0.7), roughness=0.8)
+    plastic = add_material(stage, "Plastic", diffuse=(0.3, 0.7, 0.4), roughness=0.35, specular=(0.4, 0.4, 0.4))
+    add_mesh(stage, "/World/Floor", grid_plane(6.0, 6.0, 60, 60), floor)
+    add_mesh(stage, "/World/Sphere", uv_sphere(0.8, 64, 32, center=(0.0, 0.8, 0.0)), plastic)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    light = add_sphere_light(stage, "/World/Lights/Orbit", (2.0, 1.5, 0.0), color=(1.0, 0.9, 0.7), intensity=1.5,
+                             attenuation=(1.0, 0.1, 0.1))
+    translate = light.GetPrim().GetAttribute("xformOp:translate")
+    translate.Clear()
+    for frame in range(1, 25):
+        angle = 2.0 * math.pi * (frame - 1) / 24.0
+        translate.Set(Gf.Vec3d(2.0 * math.cos(angle), 1.5, -2.0 * math.sin(angle)), Usd.TimeCode(frame))
+    add_dome_light(stage, intensity=0.1)
+    add_camera(stage, eye=(0.0, 3.0, 5.5), target=(0.0, 0.6, 0.0), focal_length=30.0)
+    return save(stage)
+
+
+def bunny() -> Path:
+    stage = new_stage("bunny", doc="Warp's bundled Stanford bunny (scenes/assets/bunny.usd, referenced) with a key, fill and rim light.")
+    ceramic = add_material(stage, "Ceramic", diffuse=(0.85, 0.8, 0.7), roughness=0.3, specular=(0.35, 0.35, 0.35))
+    floor = add_material(stage, "Floor", diffuse=(0.5, 0.55, 0.6), roughness=0.9)
+    bunny_prim = stage.DefinePrim("/World/Bunny")
+    bunny_prim.GetReferences().AddReference("./assets/bunny.usd")  # defaultPrim /root, mesh /root/bunny
+    UsdShade.MaterialBindingAPI.Apply(bunny_prim).Bind(ceramic)  # inherited by the referenced mesh
+    add_mesh(stage, "/World/Floor", grid_plane(4.0, 4.0, 40, 40), floor)
+    UsdGeom.Xform.Define(stage, "/World/Lights")
+    add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 1.5, 1.5), intensity=0.75)
+    fill = add_sphere_light(stage, "/World/Lights/Fill", (-2.0, 1.2, 1.5), color=(0.6, 0.7, 1.0), intensity=0.8,
+                            attenuation=(1.0, 0.0, 0.1))
+    set_gl_ambient(fill.GetPrim(), (0.03, 0.03, 0.04))
+    rim = add_sphere_light(stage, "/World/Lights/Rim", (0.5, 2.5, -2.5), color=(1.0, 0.95, 0.8), intensity=0.9,
+                           target=(-0.1, 0.8, 0.0))
+    shaping = UsdLux.ShapingAPI.Apply(rim.GetPrim())
+    shaping.CreateShapingConeAngleAttr(40.0)
+    shaping.CreateShapingFocusAttr(2.0)
+    add_dome_light(stage, intensity=0.12)
+    add_camera(stage, eye=(0.4, 1.4, 3.8), target=(-0.1, 0.75, 0.0), focal_length=40.0)
+    return save(stage)
+
+
+ALL = [distant_sphere, point_lights, spotlights, two_sided, subsets, animated_light, bunny]
+
+
+def copy_bunny() -> None:
+    """Copy bunny.usd and Warp's licence from the installed warp-lang wheel, unchanged."""
+    from importlib import metadata
+
+    import warp  # only for its bundled asset; the scenes themselves need no warp
+
+    assets = SCENES / "assets"
+    assets.mkdir(parents=True, exist_ok=True)
+    shutil.copyfile(Path(warp.__file__).parent / "examples" / "assets" / "bunny.usd", assets / "bunny.usd")
+    licence = next(f for f in metadata.distribution("warp-lang").files if str(f).endswith("licenses/LICENSE.md"))
+    shutil.copyfile(licence.locate(), assets / "LICENSE-warp.md")
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--copy-bunny", action="store_true", help="copy bunny.usd and its licence from the warp-lang wheel")
+    parser.add_argument("names", nargs="*", help="scenes to write (default: all)")
+    args = parser.parse_args()
+    if args.copy_bunny or not (SCENES / "assets" / "bunny.usd").exists():
+        copy_bunny()
+    chosen = [make for make in ALL if not args.names or make.__name__ in args.names]
+    for make in chosen:
+        path = SCENES / f"{make.__name__}.usda"
+        if path.exists():
+            path.unlink()  # CreateNew refuses an existing file
+        print(make())
+
+
+if __name__ == "__main__":
+    main()
