@@ -1,0 +1,395 @@
+"""UsdLux lights to GL lights (``warp_light.model.Light``), in world space.
+
+The lights half of the "USD to GL" contract (docs/usd-to-gl.md, sections "Lights"); every
+UsdLux attribute name the project reads appears in this module only.
+
+* Colour C = color x intensity x 2^exposure (x the blackbody colour of colorTemperature when
+  enableColorTemperature is on). GL diffuse = C x diffuse, GL specular = C x specular, GL
+  ambient = the custom attribute ``gl:ambient`` (default black).
+* DistantLight: directional (w = 0) towards the light's +Z axis in world space.
+* SphereLight, DiskLight, RectLight, CylinderLight: positional at the light's world origin.
+  With ShapingAPI: a spot of cutoff ``shaping:cone:angle`` (>= 180: no spot), exponent
+  ``shaping:focus``, direction the light's -Z axis. DiskLight and RectLight without ShapingAPI:
+  cutoff 90, exponent 1 (a Lambertian emitter into their -Z hemisphere).
+* Attenuation: ``gl:attenuation`` (k0, k1, k2), default (1, 0, 0); ``falloff="physical"``
+  uses Storm's approximation instead (see ``_physical_falloff``).
+* DomeLight: its colour C is the scene ambient (``read_scene_ambient``).
+
+Attributes are read through the UsdLux getters; an attribute without an authored value falls
+back to its pre-21.02 name (without the ``inputs:`` prefix) when that one is authored.
+"""
+
+from __future__ import annotations
+
+import math
+import warnings
+from dataclasses import dataclass, field
+from typing import Callable, Sequence
+
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
+
+from ..model import RGBA, ZERO_LENGTH_SQUARED, Light
+from .values import exact_bool, finite_number, finite_triple
+
+__all__ = [
+    "SceneLight",
+    "read_lights",
+    "read_scene_ambient",
+    "light_reaches",
+    "default_headlight",
+    "FALLOFFS",
+]
+
+Warn = Callable[[str], None]
+
+#: The ``falloff`` modes: GL's own attenuation (gl:attenuation) or Storm's inverse square.
+FALLOFFS = ("gl", "physical")
+
+# Custom attributes extending UsdLux with the GL parameters it has no equivalent for.
+GL_AMBIENT = "gl:ambient"
+GL_ATTENUATION = "gl:attenuation"
+
+_DISTANT_KIND = "DistantLight"
+_POSITIONAL_KINDS = ("SphereLight", "DiskLight", "RectLight", "CylinderLight")
+_ONE_SIDED_KINDS = ("DiskLight", "RectLight")
+_DOME_KINDS = ("DomeLight", "DomeLight_1")
+
+#: Cone angles at and above this (degrees) are no spot at all.
+_NO_SPOT_CUTOFF = 180.0
+
+_TRAVERSAL = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+
+
+@dataclass(frozen=True)
+class SceneLight:
+    """A UsdLux light as the GL light it maps to, with what light linking needs.
+
+    Attributes:
+        path: the light prim's path (an instance proxy path inside instances).
+        light: the GL parameters, in world space.
+        kind: the prim's type name, e.g. ``"DistantLight"``.
+        link: the membership query of the light's ``collection:lightLink``, computed once;
+            ``None`` lights every mesh (the default headlight).
+    """
+
+    path: str
+    light: Light
+    kind: str
+    link: Usd.UsdCollectionMembershipQuery | None = field(default=None, compare=False, repr=False)
+
+
+# ---------------------------------------------------------------------------------------------
+# Reading and checking attribute values
+
+
+def _read(attr: Usd.Attribute, time) -> tuple[str, object]:
+    """(name read, value) of a schema attribute: authored, else its pre-21.02 name, else fallback."""
+    prim = attr.GetPrim()
+    if attr.HasAuthoredValue():
+        return attr.GetName(), attr.Get(time)
+    legacy_name = attr.GetName().removeprefix("inputs:")
+    legacy = prim.GetAttribute(legacy_name)
+    if legacy and legacy.HasAuthoredValue():
+        return legacy_name, legacy.Get(time)
+    value = attr.Get(time)
+    if value is None:  # a value block: the schema's fallback applies
+        value = prim.GetPrimDefinition().GetAttributeFallbackValue(attr.GetName())
+    return attr.GetName(), value
+
+
+def _schema_number(path: str, attr: Usd.Attribute, time, *, minimum: float | None = None) -> float:
+    name, value = _read(attr, time)
+    return finite_number(path, name, value, minimum=minimum)
+
+
+def _custom_triple(prim: Usd.Prim, name: str, time, default: tuple[float, float, float]) -> tuple[float, float, float]:
+    """A custom float3/color3f attribute (gl:...), or ``default`` when it has no value."""
+    attr = prim.GetAttribute(name)
+    value = attr.Get(time) if attr else None
+    if value is None:
+        return default
+    return finite_triple(str(prim.GetPath()), name, value)
+
+
+def _scale(color: Sequence[float], factor: float) -> tuple[float, float, float]:
+    return (color[0] * factor, color[1] * factor, color[2] * factor)
+
+
+# ---------------------------------------------------------------------------------------------
+# Colour
+
+
+def _blackbody(path: str, name: str, temperature: float, warn: Warn) -> tuple[float, float, float]:
+    """UsdLux's own blackbody colour (normalized to luminance 1), as Storm applies it."""
+    blackbody = getattr(UsdLux, "BlackbodyTemperatureAsRgb", None)
+    if blackbody is None:  # usd-core without the binding: the temperature cannot be honoured
+        warn(f"{path}: {name} ignored: this usd-core lacks UsdLux.BlackbodyTemperatureAsRgb")
+        return (1.0, 1.0, 1.0)
+    return tuple(float(c) for c in blackbody(temperature))  # type: ignore[return-value]
+
+
+def _light_color(prim: Usd.Prim, time, warn: Warn) -> tuple[float, float, float]:
+    """C = color x intensity x 2^exposure (x blackbody(colorTemperature) when enabled), RGB."""
+    path = str(prim.GetPath())
+    api = UsdLux.LightAPI(prim)
+    name, value = _read(api.GetColorAttr(), time)
+    color = finite_triple(path, name, value)
+    intensity = _schema_number(path, api.GetIntensityAttr(), time, minimum=0.0)
+    exposure = _schema_number(path, api.GetExposureAttr(), time)
+    try:
+        gain = intensity * 2.0**exposure
+    except OverflowError:
+        gain = math.inf
+    if not math.isfinite(gain):
+        raise ValueError(f"{path}: inputs:intensity x 2^inputs:exposure overflows ({intensity!r} x 2^{exposure!r})")
+    name, value = _read(api.GetEnableColorTemperatureAttr(), time)
+    if exact_bool(path, name, value):
+        name, value = _read(api.GetColorTemperatureAttr(), time)
+        temperature = finite_number(path, name, value, minimum=0.0)
+        tint = _blackbody(path, name, temperature, warn)
+        color = (color[0] * tint[0], color[1] * tint[1], color[2] * tint[2])
+    return _scale(color, gain)
+
+
+# ---------------------------------------------------------------------------------------------
+# Geometry
+
+
+def _world_matrix(prim: Usd.Prim, xform_cache: UsdGeom.XformCache) -> Gf.Matrix4d:
+    matrix = xform_cache.GetLocalToWorldTransform(prim)
+    if not all(math.isfinite(matrix[row][column]) for row in range(4) for column in range(4)):
+        raise ValueError(f"{prim.GetPath()}: the world transform (xformOp:*) is not finite")
+    return matrix
+
+
+def _world_axis(prim: Usd.Prim, matrix: Gf.Matrix4d, sign: float) -> tuple[float, float, float]:
+    """The unit world-space direction of the light's local +Z (sign 1) or -Z (sign -1) axis.
+
+    The axis is transformed as a direction by the world matrix (row vectors, as USD and
+    Storm do), so a mirroring transform mirrors the light with it. An axis the transform
+    collapses to (almost) zero has no direction: an error naming the prim.
+    """
+    axis = matrix.TransformDir(Gf.Vec3d(0.0, 0.0, sign))
+    length_squared = axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2
+    if not length_squared >= ZERO_LENGTH_SQUARED:
+        raise ValueError(f"{prim.GetPath()}: the world transform (xformOp:*) collapses the light's Z axis to zero")
+    length = math.sqrt(length_squared)
+    return (axis[0] / length, axis[1] / length, axis[2] / length)
+
+
+def _world_origin(prim: Usd.Prim, matrix: Gf.Matrix4d) -> tuple[float, float, float]:
+    origin = matrix.Transform(Gf.Vec3d(0.0, 0.0, 0.0))
+    point = (float(origin[0]), float(origin[1]), float(origin[2]))
+    if not all(math.isfinite(c) for c in point):
+        raise ValueError(f"{prim.GetPath()}: the world transform (xformOp:*) puts the light at a non-finite position")
+    return point
+
+
+def _spot_shape(prim: Usd.Prim, kind: str, time) -> tuple[float, float]:
+    """(cutoff in degrees, exponent) of a positional light; cutoff 180 is no spot."""
+    path = str(prim.GetPath())
+    if prim.HasAPI(UsdLux.ShapingAPI):
+        shaping = UsdLux.ShapingAPI(prim)
+        angle = _schema_number(path, shaping.GetShapingConeAngleAttr(), time, minimum=0.0)
+        focus = _schema_number(path, shaping.GetShapingFocusAttr(), time, minimum=0.0)
+        return (min(angle, _NO_SPOT_CUTOFF), focus)
+    if kind in _ONE_SIDED_KINDS:
+        return (90.0, 1.0)  # a Lambertian emitter into the -Z hemisphere
+    return (_NO_SPOT_CUTOFF, 0.0)
+
+
+# ---------------------------------------------------------------------------------------------
+# Falloff
+
+
+def _emitter_area(prim: Usd.Prim, kind: str, time) -> float:
+    """The area Storm scales an un-normalized light by (HdStLight::_ApproximateAreaLight).
+
+    "The area of the maximum possible facing profile": pi r^2 for spheres and disks,
+    width x height for rects, and length x radius for cylinders (Storm's own product,
+    kept so that the result matches usdview).
+    """
+    path = str(prim.GetPath())
+    if kind == "SphereLight":
+        radius = _schema_number(path, UsdLux.SphereLight(prim).GetRadiusAttr(), time, minimum=0.0)
+        return math.pi * radius * radius
+    if kind == "DiskLight":
+        radius = _schema_number(path, UsdLux.DiskLight(prim).GetRadiusAttr(), time, minimum=0.0)
+        return math.pi * radius * radius
+    if kind == "RectLight":
+        rect = UsdLux.RectLight(prim)
+        width = _schema_number(path, rect.GetWidthAttr(), time, minimum=0.0)
+        height = _schema_number(path, rect.GetHeightAttr(), time, minimum=0.0)
+        return width * height
+    cylinder = UsdLux.CylinderLight(prim)
+    length = _schema_number(path, cylinder.GetLengthAttr(), time, minimum=0.0)
+    radius = _schema_number(path, cylinder.GetRadiusAttr(), time, minimum=0.0)
+    return length * radius
+
+
+def _physical_falloff(prim: Usd.Prim, kind: str, time) -> tuple[tuple[float, float, float], float]:
+    """(attenuation, colour scale) of Storm's approximation of a UsdLux area light.
+
+    Storm (pxr/imaging/hdSt/light.cpp, HdStLight::_ApproximateAreaLight) lights with a
+    GL-style point light: attenuation (k0, k1, k2) = (0, 0, 1), i.e. 1 / d^2, and, unless
+    ``inputs:normalize`` is on, intensity multiplied by the emitter's area.
+    """
+    path = str(prim.GetPath())
+    name, value = _read(UsdLux.LightAPI(prim).GetNormalizeAttr(), time)
+    normalize = exact_bool(path, name, value)
+    area = 1.0 if normalize else _emitter_area(prim, kind, time)
+    return ((0.0, 0.0, 1.0), area)
+
+
+def _gl_attenuation(prim: Usd.Prim, time) -> tuple[float, float, float]:
+    attenuation = _custom_triple(prim, GL_ATTENUATION, time, (1.0, 0.0, 0.0))
+    if all(k == 0.0 for k in attenuation):
+        raise ValueError(f"{prim.GetPath()}: {GL_ATTENUATION} must not be all zero, got {attenuation!r}")
+    return attenuation
+
+
+# ---------------------------------------------------------------------------------------------
+# Lights
+
+
+def _is_visible(prim: Usd.Prim, time) -> bool:
+    return UsdGeom.Imageable(prim).ComputeVisibility(time) != UsdGeom.Tokens.invisible
+
+
+def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, falloff: str, warn: Warn) -> Light:
+    """The world-space GL light of one distant or positional UsdLux light."""
+    path = str(prim.GetPath())
+    api = UsdLux.LightAPI(prim)
+    color = _light_color(prim, time, warn)
+    diffuse = _scale(color, _schema_number(path, api.GetDiffuseAttr(), time, minimum=0.0))
+    specular = _scale(color, _schema_number(path, api.GetSpecularAttr(), time, minimum=0.0))
+    ambient = _custom_triple(prim, GL_AMBIENT, time, (0.0, 0.0, 0.0))
+    matrix = _world_matrix(prim, xform_cache)
+    if kind == _DISTANT_KIND:
+        towards_light = _world_axis(prim, matrix, 1.0)
+        return Light(position=(*towards_light, 0.0), ambient=ambient, diffuse=diffuse, specular=specular)
+
+    cutoff, exponent = _spot_shape(prim, kind, time)
+    if cutoff != _NO_SPOT_CUTOFF:
+        spot_direction = _world_axis(prim, matrix, -1.0)
+    else:  # no cone: the axis is irrelevant, and a singular transform harmless
+        try:
+            spot_direction = _world_axis(prim, matrix, -1.0)
+        except ValueError:
+            spot_direction = (0.0, 0.0, -1.0)
+    if falloff == "physical":
+        attenuation, area = _physical_falloff(prim, kind, time)
+        diffuse, specular = _scale(diffuse, area), _scale(specular, area)
+    else:
+        attenuation = _gl_attenuation(prim, time)
+    return Light(
+        position=(*_world_origin(prim, matrix), 1.0),
+        ambient=ambient,
+        diffuse=diffuse,
+        specular=specular,
+        spot_direction=spot_direction,
+        spot_exponent=exponent,
+        spot_cutoff=cutoff,
+        attenuation=attenuation,
+    )
+
+
+def _light_prims(stage: Usd.Stage):
+    """Every active, loaded, defined prim with UsdLux's LightAPI, instance proxies included."""
+    for prim in Usd.PrimRange.Stage(stage, _TRAVERSAL):
+        if prim.HasAPI(UsdLux.LightAPI):
+            yield prim
+
+
+def read_lights(
+    stage: Usd.Stage,
+    time,
+    xform_cache: UsdGeom.XformCache,
+    *,
+    falloff: str = "gl",
+    warn: Warn = warnings.warn,
+) -> list[SceneLight]:
+    """The stage's active, visible lights as world-space GL lights (DomeLights excluded).
+
+    Args:
+        stage: the composed stage.
+        time: a ``Usd.TimeCode`` (or a number of one).
+        xform_cache: the caller's ``UsdGeom.XformCache``, set to ``time``.
+        falloff: ``"gl"`` (``gl:attenuation``, default (1, 0, 0)) or ``"physical"``
+            (Storm's 1/d^2 with the colour scaled by the emitter's area).
+        warn: called with a one-line message for each light that is skipped.
+
+    Returns:
+        One ``SceneLight`` per light, in stage traversal order.
+
+    Raises:
+        ValueError: an invalid or non-finite light value; the message names the prim path
+            and the attribute (the caller adds the file name).
+    """
+    if falloff not in FALLOFFS:
+        raise ValueError(f"falloff must be one of {', '.join(FALLOFFS)}, got {falloff!r}")
+    lights = []
+    for prim in _light_prims(stage):
+        kind = str(prim.GetTypeName())
+        if kind in _DOME_KINDS:
+            continue
+        if kind != _DISTANT_KIND and kind not in _POSITIONAL_KINDS:
+            warn(f"{prim.GetPath()}: {kind or 'a prim with LightAPI'} has no GL equivalent; skipped")
+            continue
+        if not _is_visible(prim, time):
+            continue
+        try:
+            light = _gl_light(prim, kind, time, xform_cache, falloff, warn)
+        except ValueError as error:
+            message = str(error)
+            if not message.startswith(str(prim.GetPath())):  # a check in model.Light: add the prim
+                message = f"{prim.GetPath()}: {message}"
+            raise ValueError(message) from None
+        link = UsdLux.LightAPI(prim).GetLightLinkCollectionAPI().ComputeMembershipQuery()
+        lights.append(SceneLight(path=str(prim.GetPath()), light=light, kind=kind, link=link))
+    return lights
+
+
+def read_scene_ambient(stage: Usd.Stage, time, *, warn: Warn = warnings.warn) -> RGBA | None:
+    """The scene ambient a_cs: the sum of the colours C of the active, visible DomeLights.
+
+    Returns:
+        (r, g, b, 1), or ``None`` when the stage has no such DomeLight (the caller then uses
+        GL's (0.2, 0.2, 0.2, 1)). A DomeLight's texture, diffuse and specular multipliers and
+        light linking do not apply: the GL scene ambient has no direction and reaches everything.
+    """
+    total = None
+    for prim in _light_prims(stage):
+        if str(prim.GetTypeName()) not in _DOME_KINDS or not _is_visible(prim, time):
+            continue
+        color = _light_color(prim, time, warn)
+        total = color if total is None else tuple(a + b for a, b in zip(total, color))
+    if total is None:
+        return None
+    if not all(math.isfinite(c) for c in total):
+        raise ValueError("the sum of the DomeLight colours overflows")
+    return (total[0], total[1], total[2], 1.0)
+
+
+def light_reaches(scene_light: SceneLight, mesh_prim_path) -> bool:
+    """True when the light's ``collection:lightLink`` includes the mesh (or it has no collection)."""
+    if scene_light.link is None:
+        return True
+    return scene_light.link.IsPathIncluded(Sdf.Path(str(mesh_prim_path)))
+
+
+def default_headlight(viewer_direction: Sequence[float]) -> Light:
+    """The light of a stage without lights: directional from the viewer, white, no ambient.
+
+    usdview's camera light (GlfSimpleLight with ambient 0, diffuse and specular 1) sits at
+    the camera; with GL's infinite viewer this is the directional light towards
+    ``viewer_direction`` (the direction from the scene towards the viewer).
+    """
+    direction = tuple(float(c) for c in viewer_direction)
+    if len(direction) != 3 or not all(math.isfinite(c) for c in direction):
+        raise ValueError(f"viewer_direction must be 3 finite numbers, got {viewer_direction!r}")
+    length = math.sqrt(sum(c * c for c in direction))
+    if length == 0.0:
+        raise ValueError(f"viewer_direction must be non-zero, got {viewer_direction!r}")
+    unit = tuple(c / length for c in direction)
+    return Light(position=(*unit, 0.0), ambient=(0.0, 0.0, 0.0), diffuse=(1.0, 1.0, 1.0), specular=(1.0, 1.0, 1.0))
