@@ -1,0 +1,270 @@
+"""Write lit colours back into USD: overs in a new layer, time samples, an atomic save.
+
+This module is the "Output" part of the USD-to-GL contract (docs/usd-to-gl.md):
+
+* The output is a new layer that sublayers the input (by a path relative to the output when
+  possible) and holds only ``over`` specs: per mesh ``primvars:displayColor`` (color3f[]) and
+  ``primvars:displayOpacity`` (float[]) with the interpolation of the lit values ("vertex" or
+  "faceVarying"). ``flatten=True`` writes a self-contained stage instead (the input composed
+  with the overs). A primvar name other than ``displayColor`` writes ``primvars:NAME`` and its
+  alpha as ``primvars:NAMEOpacity`` (a trailing "Color" replaced by "Opacity": displayColor ->
+  displayOpacity).
+* Colour space: the values are GL's lit colours exactly as the fixed-function pipeline leaves
+  them in the colour sum (clamped to [0, 1], no transfer function applied). They are tagged
+  with the attribute's ``colorSpace`` metadata ``lin_rec709_scene``
+  (``Gf.ColorSpaceNames.LinearRec709``, USD's default colour space for colour attributes,
+  which usd-core 26 reads with ``Usd.Attribute.GetColorSpace``), and the layer's documentation
+  says so. A viewer that applies an sRGB display transform to linear colours (usdview with
+  colour correction on) therefore shows them lighter than a GL window showing the same numbers.
+* Meshes under an instance are written by turning that instance's ``instanceable`` off in
+  the new layer: an instance proxy cannot carry its own opinions, and each instance is lit
+  in its own place.
+* Time samples: a mesh whose values are the same at every written time gets one default
+  value; otherwise one time sample per time.
+* The save is atomic: the layer is exported to a temporary file in the output's directory
+  and renamed over the output with ``os.replace``; on any failure the temporary file is
+  removed and nothing is left behind.
+* Stage metadata that UsdValidation checks (defaultPrim, upAxis, metersPerUnit) and the
+  timing metadata (timeCodesPerSecond, framesPerSecond, start/endTimeCode, so that the
+  sublayer needs no time offset) are copied from the input's root layer.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+from dataclasses import dataclass, field
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, Vt
+
+__all__ = [
+    "COLOR_SPACE",
+    "MeshColors",
+    "opacity_primvar_name",
+    "build_layer",
+    "write_output",
+    "save_atomically",
+    "sublayer_path",
+    "check_output_path",
+]
+
+#: The colour space tagged on the written colours (see the module docstring).
+COLOR_SPACE = str(Gf.ColorSpaceNames.LinearRec709)
+
+#: Root-layer metadata copied into the new layer.
+_COPIED_LAYER_METADATA = (
+    "defaultPrim",
+    "upAxis",
+    "metersPerUnit",
+    "kilogramsPerUnit",
+    "timeCodesPerSecond",
+    "framesPerSecond",
+    "startTimeCode",
+    "endTimeCode",
+)
+
+_WRITABLE_EXTENSIONS = (".usda", ".usdc", ".usd")
+
+
+@dataclass
+class MeshColors:
+    """The lit colours of one mesh at one or more times.
+
+    Attributes:
+        path: the mesh prim's path.
+        interpolation: "vertex" or "faceVarying".
+        samples: time code (float) -> (colors (N, 3), opacity (N,)); the key None is the
+            default value (a single-time run at Usd.TimeCode.Default()).
+    """
+
+    path: str
+    interpolation: str
+    samples: dict = field(default_factory=dict)
+
+    def is_constant_over_time(self) -> bool:
+        """True when every sample holds the same values (then one default value is written)."""
+        values = list(self.samples.values())
+        first_colors, first_opacity = values[0]
+        return all(
+            colors.shape == first_colors.shape
+            and np.array_equal(colors, first_colors)
+            and np.array_equal(opacity, first_opacity)
+            for colors, opacity in values[1:]
+        )
+
+
+def opacity_primvar_name(color_primvar: str) -> str:
+    """The opacity primvar that goes with a colour primvar: displayColor -> displayOpacity."""
+    stem = color_primvar[: -len("Color")] if color_primvar.endswith("Color") and color_primvar != "Color" else color_primvar
+    return stem + "Opacity"
+
+
+def sublayer_path(input_path: str, output_path: str) -> str:
+    """The input's path as the output layer should write it: relative ("./x.usda") when possible."""
+    input_path = os.path.abspath(input_path)
+    output_dir = os.path.dirname(os.path.abspath(output_path))
+    try:
+        relative = os.path.relpath(input_path, output_dir)
+    except ValueError:  # another drive (Windows): no relative path exists
+        return input_path.replace(os.sep, "/")
+    relative = relative.replace(os.sep, "/")
+    return relative if relative.startswith("../") else "./" + relative
+
+
+def _copy_layer_metadata(source: Sdf.Layer, target: Sdf.Layer) -> None:
+    source_root = source.pseudoRoot
+    for key in _COPIED_LAYER_METADATA:
+        if source_root.HasInfo(key):
+            target.pseudoRoot.SetInfo(key, source_root.GetInfo(key))
+
+
+def _deinstance_ancestors(stage: Usd.Stage, layer: Sdf.Layer, path: Sdf.Path) -> None:
+    """Author instanceable = false over every instance above ``path`` (so its overs apply)."""
+    for ancestor in reversed(path.GetParentPath().GetPrefixes()):
+        prim = stage.GetPrimAtPath(ancestor)
+        if prim and prim.IsInstance():
+            Sdf.CreatePrimInLayer(layer, ancestor).instanceable = False
+
+
+def _author_primvar(
+    layer: Sdf.Layer, prim_spec: Sdf.PrimSpec, name: str, value_type, interpolation: str, samples: dict, constant: bool, convert
+) -> None:
+    attribute = Sdf.AttributeSpec(prim_spec, name, value_type, Sdf.VariabilityVarying)
+    attribute.SetInfo(UsdGeom.Tokens.interpolation, interpolation)
+    if value_type == Sdf.ValueTypeNames.Color3fArray:
+        attribute.SetInfo("colorSpace", COLOR_SPACE)
+    if constant:
+        attribute.default = convert(next(iter(samples.values())))
+        return
+    for time, value in samples.items():
+        layer.SetTimeSample(attribute.path, float(time), convert(value))
+
+
+def build_layer(
+    stage: Usd.Stage,
+    meshes: list[MeshColors],
+    *,
+    sublayer: str,
+    primvar: str = "displayColor",
+    frames: tuple[float, float] | None = None,
+) -> Sdf.Layer:
+    """An anonymous layer that sublayers ``sublayer`` and holds the colours as overs.
+
+    Args:
+        stage: the composed input stage (for its metadata and to find instances).
+        meshes: the colours to write.
+        sublayer: the input's path as the new layer should refer to it.
+        primvar: the colour primvar's name, without "primvars:".
+        frames: (first, last) time written, to set start/endTimeCode when the input has none.
+    """
+    if not Sdf.Path.IsValidNamespacedIdentifier(primvar):
+        raise ValueError(f"primvar: {primvar!r} is not a valid USD attribute name")
+    color_name = f"primvars:{primvar}"
+    opacity_name = f"primvars:{opacity_primvar_name(primvar)}"
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    _copy_layer_metadata(stage.GetRootLayer(), layer)
+    if frames is not None and not layer.HasStartTimeCode():
+        layer.startTimeCode, layer.endTimeCode = float(frames[0]), float(frames[1])
+    layer.documentation = (
+        f"Lit by warp-light (OpenGL 2.1 fixed-function per-vertex lighting). {color_name} and "
+        f"{opacity_name} hold GL's clamped colour sum with no transfer function applied; "
+        f"colour space {COLOR_SPACE}."
+    )
+    layer.subLayerPaths.append(sublayer)
+    for mesh in meshes:
+        if not mesh.samples:
+            continue
+        path = Sdf.Path(mesh.path)
+        _deinstance_ancestors(stage, layer, path)
+        prim_spec = Sdf.CreatePrimInLayer(layer, path)
+        constant = len(mesh.samples) == 1 or mesh.is_constant_over_time()
+        _author_primvar(
+            layer, prim_spec, color_name, Sdf.ValueTypeNames.Color3fArray, mesh.interpolation, mesh.samples, constant,
+            lambda value: Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(value[0], dtype=np.float32)),
+        )
+        _author_primvar(
+            layer, prim_spec, opacity_name, Sdf.ValueTypeNames.FloatArray, mesh.interpolation, mesh.samples, constant,
+            lambda value: Vt.FloatArray.FromNumpy(np.ascontiguousarray(value[1], dtype=np.float32)),
+        )
+    return layer
+
+
+def _output_extension(output_path: str) -> str:
+    extension = os.path.splitext(output_path)[1].lower()
+    if extension not in _WRITABLE_EXTENSIONS:
+        raise ValueError(f"output {output_path}: the extension must be one of {', '.join(_WRITABLE_EXTENSIONS)}, got {extension or 'none'!r}")
+    return extension
+
+
+def save_atomically(layer: Sdf.Layer, output_path: str) -> None:
+    """Export ``layer`` to ``output_path`` through a temporary file in the same directory.
+
+    Raises:
+        OSError: the directory is not writable or the export failed; nothing is left behind.
+    """
+    output_path = os.path.abspath(output_path)
+    directory, name = os.path.split(output_path)
+    extension = _output_extension(output_path)
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{name}.", suffix=extension, dir=directory)
+    os.close(descriptor)
+    try:
+        if not layer.Export(temporary):
+            raise OSError(f"output {output_path}: usd-core could not write the layer")
+        umask = os.umask(0)
+        os.umask(umask)
+        os.chmod(temporary, 0o666 & ~umask)  # mkstemp makes 0600; give the usual permissions
+        os.replace(temporary, output_path)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+
+
+def check_output_path(input_path: str | None, output_path: str) -> None:
+    """Refuse an output that cannot be written, before any work is done.
+
+    Raises:
+        ValueError: an unwritable extension, a missing directory, or the input itself.
+    """
+    _output_extension(output_path)
+    directory = os.path.dirname(os.path.abspath(output_path))
+    if not os.path.isdir(directory):
+        raise ValueError(f"output {output_path}: the directory {directory} does not exist")
+    if input_path and os.path.exists(output_path) and os.path.samefile(input_path, output_path):
+        raise ValueError(f"output {output_path}: is the input file, which is never modified")
+
+
+def write_output(
+    stage: Usd.Stage,
+    meshes: list[MeshColors],
+    output_path: str,
+    *,
+    primvar: str = "displayColor",
+    flatten: bool = False,
+    frames: tuple[float, float] | None = None,
+) -> None:
+    """Write the colours as a new layer over the stage's root layer file (or flattened).
+
+    Args:
+        stage: the input stage, opened from a file (an in-memory stage needs ``flatten``).
+        meshes: the colours to write.
+        output_path: where to write (.usda, .usdc or .usd); never the input itself.
+        primvar: the colour primvar's name, without "primvars:".
+        flatten: write one self-contained stage instead of a layer over the input.
+        frames: (first, last) time written, for start/endTimeCode.
+    """
+    root = stage.GetRootLayer()
+    input_path = root.realPath
+    check_output_path(input_path, output_path)
+    if not input_path and not flatten:
+        raise ValueError("output: the stage is not from a file, so it cannot be sublayered; use flatten")
+    if flatten:
+        # Compose input + overs (the input by its identifier: anchoring does not matter here).
+        overs = build_layer(stage, meshes, sublayer=root.identifier, primvar=primvar, frames=frames)
+        composed = Usd.Stage.Open(overs, Usd.Stage.LoadAll)
+        layer = composed.Flatten()
+        layer.documentation = overs.documentation
+    else:
+        layer = build_layer(stage, meshes, sublayer=sublayer_path(input_path, output_path), primvar=primvar, frames=frames)
+    save_atomically(layer, output_path)
