@@ -39,14 +39,10 @@ from pxr import Usd, UsdGeom
 
 from .model import Light, LightModel, Material
 from .usd import lights as usd_lights
+from .usd import materials as usd_materials
 from .usd import stage as usd_stage
 from .usd import write as usd_write
 from .usd.stage import UsdInputError
-
-try:  # the materials module lands separately; until then every mesh gets GL's default material
-    from .usd import materials as usd_materials
-except ImportError:  # pragma: no cover - transitional
-    usd_materials = None
 
 try:  # the engine lands separately; the float64 reference has the same semantics
     from .engine import shade as _engine_shade
@@ -164,10 +160,8 @@ def _as_input_error(error: Exception, file: str, prim: str | None = None) -> Usd
     return UsdInputError(str(error), file=file, prim=prim)
 
 
-def _light_model_settings(stage: Usd.Stage) -> dict:
-    if usd_materials is None or not hasattr(usd_materials, "read_light_model_settings"):
-        return {}
-    return dict(usd_materials.read_light_model_settings(stage) or {})
+def _light_model_settings(stage: Usd.Stage, warn: Warn) -> dict:
+    return dict(usd_materials.read_light_model_settings(stage, warn=warn) or {})
 
 
 def _read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: dict, warn: Warn) -> _Scene:
@@ -175,7 +169,7 @@ def _read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: dict, warn: Warn)
     xform_cache = UsdGeom.XformCache(time)
     viewer = usd_stage.find_viewer(stage, time, xform_cache, options.get("camera"))
     try:
-        settings = _light_model_settings(stage)
+        settings = _light_model_settings(stage, warn)
         scene_lights = usd_lights.read_lights(stage, time, xform_cache, falloff=options.get("falloff", "gl"), warn=warn)
         dome_ambient = usd_lights.read_scene_ambient(stage, time, warn=warn)
     except (ValueError, TypeError) as error:
@@ -212,20 +206,7 @@ def _mesh_lights(scene: _Scene, mesh_path: str) -> tuple[list[Light], tuple[str,
 # Per-mesh inputs
 
 
-@dataclass
-class _DefaultMaterials:
-    """GL's default material for the whole mesh (used until usd/materials.py is available)."""
-
-    materials: list = field(default_factory=lambda: [Material()])
-    face_material: np.ndarray | None = None
-    vertex_color: np.ndarray | None = None
-    vertex_color_interpolation: str = "vertex"
-    material_paths: list = field(default_factory=lambda: [""])
-
-
 def _read_materials(prim: Usd.Prim, time: Usd.TimeCode, scene: _Scene, warn: Warn):
-    if usd_materials is None:
-        return _DefaultMaterials()
     try:
         return usd_materials.read_mesh_materials(prim, time, warn=warn, cache=scene.material_cache)
     except (ValueError, TypeError) as error:

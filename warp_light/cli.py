@@ -1,0 +1,212 @@
+"""The ``warp-light`` command: argument parsing and printing only (the logic is in the API).
+
+Subcommands register themselves in ``SUBCOMMANDS``: each entry is a function that adds its
+parser to the subparsers and sets ``handler`` (a function of the parsed arguments that
+returns the exit status). To add ``render`` or ``bench``, write ``add_render_parser`` and
+append it to ``SUBCOMMANDS``; shared flags come from the ``add_*_arguments`` helpers.
+
+Exit status: 0 on success, 2 for bad input or bad arguments (one line on stderr naming the
+file, prim and attribute; nothing written), 1 for anything unexpected.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from typing import Callable, Sequence
+
+from . import __version__
+
+__all__ = ["main", "build_parser", "SUBCOMMANDS", "EXIT_OK", "EXIT_BAD_INPUT"]
+
+EXIT_OK = 0
+EXIT_BAD_INPUT = 2
+
+PROGRAM = "warp-light"
+
+
+def _print_warning(message: str) -> None:
+    print(f"{PROGRAM}: warning: {message}", file=sys.stderr)
+
+
+# --------------------------------------------------------------------------------------
+# Shared arguments (for shade, inspect and later render / bench)
+
+
+def add_time_arguments(parser: argparse.ArgumentParser, *, frames: bool) -> None:
+    """--time T, and --frames START:END[:STEP] (exclusive with --time) when ``frames``."""
+    group = parser.add_mutually_exclusive_group() if frames else parser
+    group.add_argument("--time", type=float, metavar="T", help="the time code to shade (default: the default time)")
+    if frames:
+        group.add_argument("--frames", metavar="START:END[:STEP]", help="shade every STEP-th time code from START to END (time samples)")
+
+
+def add_viewer_arguments(parser: argparse.ArgumentParser) -> None:
+    """--camera, --local-viewer / --infinite-viewer."""
+    parser.add_argument("--camera", metavar="PRIM", help="the viewer camera's prim path (default: the stage's first camera, else GL's default eye)")
+    viewer = parser.add_mutually_exclusive_group()
+    viewer.add_argument("--local-viewer", dest="local_viewer", action="store_const", const=True, default=None,
+                        help="GL_LIGHT_MODEL_LOCAL_VIEWER on: specular towards the camera position")
+    viewer.add_argument("--infinite-viewer", dest="local_viewer", action="store_const", const=False,
+                        help="the infinite viewer along the camera's +Z (GL's default)")
+
+
+def add_light_arguments(parser: argparse.ArgumentParser) -> None:
+    """--falloff, --no-default-light, --strict."""
+    parser.add_argument("--falloff", choices=("gl", "physical"), default="gl",
+                        help="gl: the lights' gl:attenuation (default); physical: inverse-square falloff scaled by the light's area")
+    parser.add_argument("--no-default-light", dest="default_light", action="store_false",
+                        help="do not add a headlight to a stage without lights")
+    parser.add_argument("--strict", action="store_true", help="treat warnings (skipped meshes, default light...) as errors")
+
+
+def add_precision_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--precision", choices=("fp16", "fp32", "fp64"), default="fp32", help="the engine's arithmetic (default fp32)")
+
+
+def _stage_options(arguments: argparse.Namespace) -> dict:
+    """The shade_stage options given on the command line."""
+    options = {
+        "camera": arguments.camera,
+        "local_viewer": arguments.local_viewer,
+        "falloff": arguments.falloff,
+        "default_light": arguments.default_light,
+        "strict": arguments.strict,
+        "warn": _print_warning,
+    }
+    if hasattr(arguments, "precision"):
+        options["precision"] = arguments.precision
+    return options
+
+
+# --------------------------------------------------------------------------------------
+# shade
+
+
+def add_shade_parser(subparsers) -> None:
+    parser = subparsers.add_parser("shade", help="light every mesh and write the colours as primvars into a new layer",
+                                   description="Light every visible mesh of INPUT with GL's fixed-function equation and write "
+                                   "primvars:displayColor / displayOpacity as overs in a new layer that sublayers INPUT.")
+    parser.add_argument("input", metavar="INPUT", help="the USD file to shade (never modified)")
+    parser.add_argument("-o", "--output", metavar="OUTPUT", help="the file to write (default: beside INPUT, its stem + .lit.usda)")
+    add_time_arguments(parser, frames=True)
+    add_viewer_arguments(parser)
+    add_precision_argument(parser)
+    parser.add_argument("--primvar", default="displayColor", metavar="NAME", help="write primvars:NAME instead of primvars:displayColor")
+    parser.add_argument("--flatten", action="store_true", help="write a self-contained stage instead of a layer over INPUT")
+    add_light_arguments(parser)
+    parser.set_defaults(handler=run_shade)
+
+
+def run_shade(arguments: argparse.Namespace) -> int:
+    from .shading import shade_file
+
+    summary = shade_file(
+        arguments.input,
+        arguments.output,
+        time=arguments.time,
+        frames=arguments.frames,
+        primvar=arguments.primvar,
+        flatten=arguments.flatten,
+        progress=True,
+        **_stage_options(arguments),
+    )
+    print(summary.line())
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# inspect
+
+
+def add_inspect_parser(subparsers) -> None:
+    parser = subparsers.add_parser("inspect", help="show the meshes, lights, materials and viewer as GL parameters",
+                                   description="Print what warp-light would light in INPUT, in world space, as GL parameters.")
+    parser.add_argument("input", metavar="INPUT", help="the USD file to inspect")
+    add_time_arguments(parser, frames=False)
+    parser.add_argument("--json", action="store_true", help="print the stable machine-readable JSON (docs/usd-to-gl.md)")
+    add_viewer_arguments(parser)
+    add_light_arguments(parser)
+    parser.set_defaults(handler=run_inspect)
+
+
+def _numbers(values) -> str:
+    return "(" + ", ".join(f"{v:.4g}" for v in values) + ")"
+
+
+def format_inspection(report: dict) -> str:
+    """The human-readable form of ``inspect_stage``'s report."""
+    viewer, model = report["viewer"], report["model"]
+    lines = [
+        f"viewer: {viewer['camera'] or 'GL default eye'} at {_numbers(viewer['position'])}, "
+        f"direction {_numbers(viewer['direction'])}, {'local' if viewer['local_viewer'] else 'infinite'} viewer",
+        f"model: ambient {_numbers(model['ambient'])}, separate specular {'on' if model['separate_specular'] else 'off'}",
+        f"lights ({len(report['lights'])}):",
+    ]
+    for light in report["lights"]:
+        lines.append(
+            f"  {light['path']}: position {_numbers(light['position'])} diffuse {_numbers(light['diffuse'])} "
+            f"specular {_numbers(light['specular'])} ambient {_numbers(light['ambient'])} "
+            f"spot cutoff {light['spot_cutoff']:g} exponent {light['spot_exponent']:g} "
+            f"direction {_numbers(light['spot_direction'])} attenuation {_numbers(light['attenuation'])}"
+        )
+    lines.append(f"meshes ({len(report['meshes'])}):")
+    for mesh in report["meshes"]:
+        materials = mesh["material"] if isinstance(mesh["material"], list) else [mesh["material"]]
+        lines.append(
+            f"  {mesh['path']}: {mesh['vertices']} vertices, {mesh['interpolation']} output, normals {mesh['normals']}, "
+            f"effects: {', '.join(mesh['effects']) or 'none'}; lights: {', '.join(mesh['lights']) or 'none'}"
+        )
+        for material in materials:
+            lines.append(
+                f"    material {material['path'] or 'GL default'}: ambient {_numbers(material['ambient'])} "
+                f"diffuse {_numbers(material['diffuse'])} specular {_numbers(material['specular'])} "
+                f"emission {_numbers(material['emission'])} shininess {material['shininess']:g}"
+            )
+    return "\n".join(lines)
+
+
+def run_inspect(arguments: argparse.Namespace) -> int:
+    from pxr import Usd
+
+    from .shading import inspect_stage
+    from .usd.stage import open_stage
+
+    stage = open_stage(arguments.input)
+    time = Usd.TimeCode.Default() if arguments.time is None else Usd.TimeCode(arguments.time)
+    report = inspect_stage(stage, time, **_stage_options(arguments))
+    print(json.dumps(report, indent=2) if arguments.json else format_inspection(report))
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
+# The command
+
+#: Each adds one subcommand's parser (with a ``handler`` default) to the subparsers.
+SUBCOMMANDS: list[Callable] = [add_shade_parser, add_inspect_parser]
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog=PROGRAM, description="OpenGL 2.1 fixed-function per-vertex lighting of USD scenes, in Warp.")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {__version__}")
+    subparsers = parser.add_subparsers(dest="command", metavar="COMMAND", required=True)
+    for add_parser in SUBCOMMANDS:
+        add_parser(subparsers)
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Run the command; returns the exit status (2 for bad input, after one line on stderr)."""
+    parser = build_parser()
+    arguments = parser.parse_args(argv)  # exits with status 2 on bad arguments, like argparse does
+    try:
+        return arguments.handler(arguments)
+    except ValueError as error:  # UsdInputError is a ValueError; so are the mapping modules' checks
+        one_line = " ".join(str(error).split())
+        print(f"{PROGRAM}: error: {one_line}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+
+
+if __name__ == "__main__":  # pragma: no cover
+    sys.exit(main())
