@@ -339,7 +339,7 @@ def two_sided() -> Path:
     paint = add_material(stage, "Paint", diffuse=(0.2, 0.5, 0.85), roughness=0.4, specular=(0.3, 0.3, 0.3))
     floor = add_material(stage, "Floor", diffuse=(0.6, 0.6, 0.55), roughness=0.9)
     add_mesh(stage, "/World/Tube", open_cylinder(1.0, 1.6, 96, 24, arc_degrees=250.0), paint, double_sided=True)
-    UsdGeom.Xformable(stage.GetPrimAtPath("/World/Tube")).AddRotateYOp().Set(-35.0)  # slit towards the camera
+    UsdGeom.Xformable(stage.GetPrimAtPath("/World/Tube")).AddRotateYOp().Set(20.0)  # slit to the front right: outside and inside both in view
     add_mesh(stage, "/World/Floor", grid_plane(6.0, 6.0, 30, 30, height=-0.001), floor)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 2.0, 1.5), intensity=0.9)
@@ -404,6 +404,7 @@ def animated_light() -> Path:
                              attenuation=(1.0, 0.1, 0.1))
     translate = light.GetPrim().GetAttribute("xformOp:translate")
     translate.Clear()
+    translate.Set(Gf.Vec3d(2.0, 1.5, 0.0))  # the default value (frame 1), for a single-time shade
     for frame in range(1, 25):
         angle = 2.0 * math.pi * (frame - 1) / 24.0
         translate.Set(Gf.Vec3d(2.0 * math.cos(angle), 1.5, -2.0 * math.sin(angle)), Usd.TimeCode(frame))
