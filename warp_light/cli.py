@@ -184,7 +184,16 @@ def run_inspect(arguments: argparse.Namespace) -> int:
 # The command
 
 #: Each adds one subcommand's parser (with a ``handler`` default) to the subparsers.
-SUBCOMMANDS: list[Callable] = [add_shade_parser, add_inspect_parser]
+def add_render_parser(subparsers) -> None:
+    from .render import add_render_arguments, render_command  # imports warp: only the render command needs it here
+
+    parser = subparsers.add_parser("render", help="ray cast the per-vertex colours of a shaded stage to a PNG",
+                                   description="Render per-vertex colours (Gouraud) to a PNG by ray casting in Warp on the CPU.")
+    add_render_arguments(parser)
+    parser.set_defaults(handler=render_command)
+
+
+SUBCOMMANDS: list[Callable] = [add_shade_parser, add_inspect_parser, add_render_parser]
 
 
 def build_parser() -> argparse.ArgumentParser:
