@@ -1,0 +1,421 @@
+"""shade() / shade_split(): the GL lighting equation on arrays, in Warp kernels on the CPU.
+
+A call validates its arrays, derives the FeatureKey (features.py), packs the per-call
+constants on the host (kernels.pack_constants), rebases positions on a local origin in
+float64 before narrowing them to the kernel's precision, and launches the key's kernel.
+
+Both cores: one Warp CPU launch runs on one thread but releases the GIL, so large calls are
+split into contiguous chunks launched from a persistent thread pool (``os.cpu_count()``
+workers by default). Every vertex is computed by the same compiled code from the same
+inputs, so results are bit-identical whatever the chunking. Small calls (fewer than
+``parallel_threshold`` vertices) run in one launch in the calling thread.
+
+Semantics are those of warp_light.reference (its docstring lists the choices for the
+spec's undefined cases); precision notes are in warp_light.kernels.
+"""
+
+from __future__ import annotations
+
+import concurrent.futures
+import functools
+import os
+import sys
+import tempfile
+import threading
+from dataclasses import dataclass, replace
+from typing import Sequence
+
+import numpy as np
+
+from . import features, kernels
+from .model import Light, LightModel, Material
+from .reference import Shaded
+
+__all__ = ["shade", "shade_split", "configure", "Parallelism"]
+
+
+@dataclass(frozen=True)
+class Parallelism:
+    """How calls are split across threads.
+
+    Attributes:
+        workers: threads of the launch pool (default: os.cpu_count()).
+        parallel_threshold: calls with fewer vertices run in one launch in the calling thread.
+        chunk_size: vertices per launch; None splits a call evenly over the workers.
+    """
+
+    workers: int = max(1, os.cpu_count() or 1)
+    parallel_threshold: int = 20_000
+    chunk_size: int | None = None
+
+
+_settings = Parallelism()
+_pool: concurrent.futures.ThreadPoolExecutor | None = None
+_pool_lock = threading.Lock()
+_warp_ready = False
+_loaded_kernels: set = set()
+
+
+def configure(**changes) -> Parallelism:
+    """Change how calls are split across threads; returns the previous settings.
+
+    Args:
+        **changes: fields of :class:`Parallelism` (workers, parallel_threshold, chunk_size).
+    """
+    global _settings, _pool
+    previous = _settings
+    updated = replace(_settings, **changes)
+    if updated.workers < 1:
+        raise ValueError(f"workers must be >= 1, got {updated.workers!r}")
+    if updated.chunk_size is not None and updated.chunk_size < 1:
+        raise ValueError(f"chunk_size must be >= 1 or None, got {updated.chunk_size!r}")
+    with _pool_lock:
+        if _pool is not None and updated.workers != previous.workers:
+            _pool.shutdown(wait=True)
+            _pool = None
+        _settings = updated
+    return previous
+
+
+def _executor() -> concurrent.futures.ThreadPoolExecutor:
+    global _pool
+    with _pool_lock:
+        if _pool is None:
+            _pool = concurrent.futures.ThreadPoolExecutor(max_workers=_settings.workers, thread_name_prefix="warp-light")
+        return _pool
+
+
+def _init_warp():
+    """Initialize Warp once, quietly (its banner and the CPU-only CUDA notice are dropped)."""
+    global _warp_ready
+    if _warp_ready:
+        return
+    import warp as wp
+
+    wp.config.log_level = wp.LOG_WARNING
+    # Warp's native code prints a "no CUDA driver" warning to the stderr file descriptor;
+    # capture it during init and pass on anything else.
+    sys.stderr.flush()
+    saved = os.dup(2)
+    with tempfile.TemporaryFile(mode="w+b") as captured:
+        os.dup2(captured.fileno(), 2)
+        try:
+            wp.init()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+        captured.seek(0)
+        for line in captured.read().decode(errors="replace").splitlines():
+            if "CUDA driver" not in line:
+                print(line, file=sys.stderr)
+    _warp_ready = True
+
+
+# --------------------------------------------------------------------------------------
+# Validation
+
+
+def _vertex_array(name: str, value, columns: Sequence[int], count: int | None) -> np.ndarray:
+    """A (N, c) numeric array with c in ``columns``, all finite; TypeError/ValueError otherwise."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be an (N, {'|'.join(map(str, columns))}) array of numbers: {error}") from None
+    if array.dtype.kind not in "fiu":
+        raise TypeError(f"{name} must hold real numbers, got dtype {array.dtype}")
+    if array.ndim != 2 or array.shape[1] not in columns:
+        raise ValueError(f"{name} must have shape (N, {'|'.join(map(str, columns))}), got {array.shape}")
+    if count is not None and array.shape[0] != count:
+        raise ValueError(f"{name} must have {count} rows (one per position), got {array.shape[0]}")
+    return array
+
+
+def _check_finite(name: str, array: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
+    """Raise naming the first non-finite row, given the column minima and maxima (NaN propagates)."""
+    if array.dtype.kind == "f" and not (np.isfinite(low).all() and np.isfinite(high).all()):
+        row = int(np.argmin(np.isfinite(array).all(axis=1)))
+        raise ValueError(f"{name}[{row}] is not finite: {array[row].tolist()}")
+
+
+def _column_range(array: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    return array.min(axis=0), array.max(axis=0)
+
+
+def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
+    try:
+        index = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"material_index must be an (N,) array of integers: {error}") from None
+    if index.dtype.kind not in "iu":
+        raise TypeError(f"material_index must hold integers, got dtype {index.dtype}")
+    if index.shape != (count,):
+        raise ValueError(f"material_index must have shape ({count},), got {index.shape}")
+    if count:
+        low, high = int(index.min()), int(index.max())
+        if low < 0 or high >= material_count:
+            row = int(np.argmax((index < 0) | (index >= material_count)))
+            raise ValueError(
+                f"material_index[{row}] = {int(index[row])} is out of range for {material_count} material(s)"
+            )
+    return index
+
+
+# --------------------------------------------------------------------------------------
+# Planning (cached: the key and the host-side constants depend on model objects only)
+
+
+@functools.lru_cache(maxsize=256)
+def _plan(lights, material, model, back, back_material, has_material_index, has_vertex_color, precision, split):
+    return features.plan(
+        lights,
+        material,
+        model,
+        back=back,
+        back_material=back_material,
+        has_material_index=has_material_index,
+        has_vertex_color=has_vertex_color,
+        precision=precision,
+        split=split,
+    )
+
+
+@functools.lru_cache(maxsize=256)
+def _constants(key, lights, materials, model, origin):
+    import warp as wp
+
+    constants, layout = kernels.pack_constants(key, lights, materials, model, origin)
+    _, wide, _, _ = kernels.scalar_types(key.precision)
+    return wp.array(constants, dtype=wide, device="cpu"), layout
+
+
+def _kernel(key):
+    import warp as wp
+
+    kernel = kernels.kernel_for(key)
+    if key not in _loaded_kernels:
+        # Load (compile or fetch from the cache) in this thread, before any pool thread launches.
+        wp.load_module(kernel.module, device="cpu")
+        _loaded_kernels.add(key)
+    return kernel
+
+
+# --------------------------------------------------------------------------------------
+# Launching
+
+
+def _chunk_bounds(count: int, settings: Parallelism) -> list[tuple[int, int]]:
+    if count < settings.parallel_threshold or (settings.workers == 1 and settings.chunk_size is None):
+        return [(0, count)]
+    size = settings.chunk_size or -(-count // settings.workers)
+    return [(start, min(start + size, count)) for start in range(0, count, size)]
+
+
+class _Call:
+    """Everything one shade call launches with; ``run(start, stop)`` shades one chunk."""
+
+    def __init__(self, key, kernel, constants, layout, positions, normals, origin, material_index, vertex_color, outputs):
+        import warp as wp
+
+        self.wp = wp
+        self.key = key
+        self.kernel = kernel
+        self.constants = constants
+        self.layout = layout
+        self.positions = positions
+        self.normals = normals
+        self.origin = origin
+        self.material_index = material_index
+        self.vertex_color = vertex_color
+        self.outputs = outputs
+        scalar, _, np_scalar, _ = kernels.scalar_types(key.precision)
+        self.np_scalar = np_scalar
+        self.vec3 = wp.types.vector(3, scalar)
+        self.vec4 = wp.types.vector(4, scalar)
+        self.vec4_out = wp.types.vector(4, kernels.output_type(key.precision))
+
+    def run(self, start: int, stop: int) -> None:
+        wp = self.wp
+        np_scalar = self.np_scalar
+        # Rebase in float64, then narrow: precision stays where the vertices are.
+        local = np.subtract(self.positions[start:stop], self.origin, dtype=np.float64)
+        positions = np.ascontiguousarray(local, dtype=np_scalar)
+        normals = np.ascontiguousarray(self.normals[start:stop], dtype=np_scalar)
+        material_index = None
+        if self.key.indexed_material:
+            material_index = wp.array(
+                np.ascontiguousarray(self.material_index[start:stop], dtype=np.int32), dtype=wp.int32, copy=False
+            )
+        vertex_color = None
+        if self.key.vertex_color:
+            colours = self.vertex_color[start:stop]
+            rgba = np.ones((stop - start, 4), dtype=np_scalar)
+            rgba[:, : colours.shape[1]] = colours
+            vertex_color = wp.array(rgba, dtype=self.vec4, copy=False)
+        outputs = [None if out is None else wp.array(out[start:stop], dtype=self.vec4_out, copy=False) for out in self.outputs]
+        wp.launch(
+            self.kernel,
+            dim=stop - start,
+            inputs=[
+                wp.array(positions, dtype=self.vec3, copy=False),
+                wp.array(normals, dtype=self.vec3, copy=False),
+                material_index,
+                vertex_color,
+                self.constants,
+                self.layout.light_count,
+                self.layout.light_base,
+                self.layout.product_base,
+                *outputs,
+            ],
+            device="cpu",
+        )
+
+
+def _shade(
+    positions,
+    normals,
+    lights,
+    material,
+    model,
+    back,
+    back_material,
+    precision,
+    material_index,
+    vertex_color,
+    split,
+):
+    positions = _vertex_array("positions", positions, (3,), None)
+    count = positions.shape[0]
+    normals = _vertex_array("normals", normals, (3,), count)
+    has_vertex_color = vertex_color is not None
+    if has_vertex_color:
+        vertex_color = _vertex_array("vertex_color", vertex_color, (3, 4), count)
+    if not isinstance(back, (bool, np.bool_)):
+        raise TypeError(f"back must be a bool, got {back!r}")
+    if isinstance(lights, Light):
+        raise TypeError("lights must be a sequence of Light, got a single Light (wrap it in a list)")
+    try:
+        light_tuple = tuple(lights)
+    except TypeError:
+        raise TypeError(f"lights must be a sequence of Light, got {lights!r}") from None
+    for position, light in enumerate(light_tuple):
+        if not isinstance(light, Light):
+            raise TypeError(f"lights[{position}] must be a Light, got {light!r}")
+    material = features.as_material_list(material, "material")
+    if back_material is not None:
+        back_material = features.as_material_list(back_material, "back_material")
+    if not isinstance(model, LightModel):
+        raise TypeError(f"model must be a LightModel, got {model!r}")
+
+    key, active_lights, materials = _plan(
+        light_tuple,
+        material,
+        model,
+        bool(back),
+        back_material,
+        material_index is not None,
+        has_vertex_color,
+        precision,
+        split,
+    )
+    if material_index is not None:
+        material_index = _material_index_array(material_index, count, len(materials))
+
+    output_dtype = kernels.output_dtype(precision)
+    primary = np.empty((count, 4), dtype=output_dtype)
+    secondary = np.empty((count, 4), dtype=output_dtype) if split else None
+    if count == 0:
+        return Shaded(primary, secondary) if split else primary
+
+    low, high = _column_range(positions)
+    _check_finite("positions", positions, low, high)
+    _check_finite("normals", normals, *_column_range(normals))
+    if has_vertex_color:
+        _check_finite("vertex_color", vertex_color, *_column_range(vertex_color))
+    origin = tuple(float(c) for c in (low.astype(np.float64) + high.astype(np.float64)) * 0.5)
+
+    _init_warp()
+    kernel = _kernel(key)
+    constants, layout = _constants(key, active_lights, materials, model, origin)
+    outputs = (None, primary, secondary) if split else (primary, None, None)
+    call = _Call(
+        key, kernel, constants, layout, positions, normals, np.asarray(origin), material_index, vertex_color, outputs
+    )
+    bounds = _chunk_bounds(count, _settings)
+    if len(bounds) == 1:
+        call.run(0, count)
+    else:
+        futures = [_executor().submit(call.run, start, stop) for start, stop in bounds]
+        for future in futures:
+            future.result()
+    return Shaded(primary, secondary) if split else primary
+
+
+def shade(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    lights: Sequence[Light],
+    material: Material | Sequence[Material] = Material(),
+    model: LightModel = LightModel(),
+    *,
+    back: bool = False,
+    back_material: Material | Sequence[Material] | None = None,
+    precision: str = "fp32",
+    material_index: np.ndarray | None = None,
+    vertex_color: np.ndarray | None = None,
+) -> np.ndarray:
+    """Light every vertex by OpenGL 2.1's fixed-function equation (section 2.14.1).
+
+    Args:
+        positions: (N, 3) vertex positions in eye (or world) coordinates, any real dtype;
+            float64 keeps precision far from the origin (the engine rebases on the centre
+            of their bounding box in float64 before narrowing).
+        normals: (N, 3) normals, any length (normalized here, GL_NORMALIZE).
+        lights: the enabled lights, any number.
+        material: the front material, or a list selected per vertex by ``material_index``.
+        model: the light model (scene ambient, viewer, separate specular).
+        back: shade the back side of two-sided lighting (normals negated, ``back_material``
+            if given).
+        back_material: the back material(s).
+        precision: "fp32" (default), "fp64" or "fp16" (see warp_light.kernels).
+        material_index: (N,) integers selecting a material of the list per vertex.
+        vertex_color: (N, 3|4) colours replacing ambient and diffuse (GL_COLOR_MATERIAL
+            with AMBIENT_AND_DIFFUSE; alpha 1 when 3 components).
+
+    Returns:
+        (N, 4) float32 (float64 when precision is "fp64", so that its accuracy is kept):
+        the colour GL shows, the colour sum of the clamped primary and secondary colours,
+        alpha = the diffuse alpha.
+
+    Raises:
+        TypeError: an argument of the wrong type or dtype.
+        ValueError: a wrong shape, a non-finite value (naming the first bad row), a
+            material index out of range, or an unknown precision.
+    """
+    return _shade(
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False
+    )
+
+
+def shade_split(
+    positions: np.ndarray,
+    normals: np.ndarray,
+    lights: Sequence[Light],
+    material: Material | Sequence[Material] = Material(),
+    model: LightModel = LightModel(),
+    *,
+    back: bool = False,
+    back_material: Material | Sequence[Material] | None = None,
+    precision: str = "fp32",
+    material_index: np.ndarray | None = None,
+    vertex_color: np.ndarray | None = None,
+) -> Shaded:
+    """As :func:`shade`, but returns the primary and secondary colours separately.
+
+    Returns:
+        Shaded(primary, secondary), each (N, 4) float32 (float64 for "fp64"), clamped to
+        [0, 1]; secondary is
+        the specular part when ``model.separate_specular`` is on, else (0, 0, 0, 1).
+    """
+    return _shade(
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True
+    )

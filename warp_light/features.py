@@ -1,0 +1,320 @@
+"""FeatureKey: which terms of the lighting equation a call needs.
+
+Modelled on Mesa's fixed-function "state key" (src/mesa/main/ffvertex_prog.c): a small,
+hashable description of the GL state that decides which code the vertex program holds.
+Here it decides which Warp kernel runs (warp_light/kernels.py generates one per key), so it
+is derived from the model objects only, never from array contents:
+
+* global bits: emission, scene ambient, local viewer, separate specular, back side,
+  material mode (constant, indexed by ``material_index``, vertex colour), output mode;
+* one ``LightBits`` per contributing light (directional/positional, spot, attenuation, and
+  which of the ambient, diffuse and specular terms can be non-zero);
+* the precision.
+
+A term whose colour product (material x light) is exactly zero for every material of the
+call is switched off, so it is not compiled; a light with no term left is dropped. Bits that
+cannot change the result are canonicalized (local viewer and separate specular are off when
+no light has specular), so that such calls share one kernel.
+
+Above ``MAX_UNROLLED_LIGHTS`` lights the kernel loops over a light array instead of
+unrolling one code block per light; the key then holds a single ``LightBits``, the union of
+every light's bits, and says so with ``light_loop=True``. Any number of lights works.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, fields
+from typing import Sequence
+
+from .model import Light, LightModel, Material
+
+__all__ = [
+    "FeatureKey",
+    "LightBits",
+    "MAX_UNROLLED_LIGHTS",
+    "PRECISIONS",
+    "as_material_list",
+    "feature_key",
+    "light_bits",
+    "plan",
+]
+
+#: The precisions a kernel can be instantiated in (the CLI's --precision values).
+PRECISIONS = ("fp16", "fp32", "fp64")
+
+#: Up to this many lights the kernel unrolls one specialised block per light; above it the
+#: kernel loops over the light array with the union of the lights' bits.
+MAX_UNROLLED_LIGHTS = 16
+
+
+@dataclass(frozen=True)
+class LightBits:
+    """What one light contributes (or, in a light loop, the union over all lights).
+
+    Attributes:
+        directional: the light is directional (w = 0); in a union, some light is.
+        positional: the light is positional (w != 0); in a union, some light is.
+        spot: the spot cutoff is not 180 degrees.
+        attenuation: a positional light with attenuation other than (1, 0, 0).
+        ambient: a_cm * a_cli can be non-zero.
+        diffuse: d_cm * d_cli can be non-zero.
+        specular: s_cm * s_cli can be non-zero.
+    """
+
+    directional: bool
+    positional: bool
+    spot: bool
+    attenuation: bool
+    ambient: bool
+    diffuse: bool
+    specular: bool
+
+    def union(self, other: "LightBits") -> "LightBits":
+        """The bits of a loop body that must handle both lights."""
+        return LightBits(*(getattr(self, f.name) or getattr(other, f.name) for f in fields(self)))
+
+    @property
+    def tag(self) -> str:
+        """A short identifier, e.g. ``P-spot-att-ADS``; usable in generated function names."""
+        kind = ("D" if self.directional else "") + ("P" if self.positional else "")
+        parts = [kind]
+        if self.spot:
+            parts.append("spot")
+        if self.attenuation:
+            parts.append("att")
+        parts.append("".join(letter for letter, on in zip("ADS", (self.ambient, self.diffuse, self.specular)) if on))
+        return "-".join(parts)
+
+    def __str__(self) -> str:
+        return self.tag
+
+
+@dataclass(frozen=True)
+class FeatureKey:
+    """Everything the kernel factory needs to know; equal keys share one compiled kernel.
+
+    Attributes:
+        precision: "fp16", "fp32" or "fp64".
+        emission: some material's emission e_cm is non-zero.
+        global_ambient: a_cm * a_cs can be non-zero.
+        local_viewer: half vectors use the vertex-to-eye direction (only set when some
+            light has specular).
+        separate_specular: specular goes to the secondary colour (only set when some light
+            has specular).
+        back: the back side of two-sided lighting (normals negated).
+        indexed_material: materials are selected per vertex by ``material_index``.
+        vertex_color: GL_COLOR_MATERIAL: per-vertex colours replace ambient and diffuse.
+        split: the kernel writes primary and secondary colours (``shade_split``) instead of
+            their colour sum (``shade``).
+        light_loop: lights run in a loop over the light array, with ``lights`` holding one
+            entry, the union of every light's bits; else one unrolled block per light.
+        lights: the contributing lights' bits, in the order of the call's light list.
+    """
+
+    precision: str
+    emission: bool
+    global_ambient: bool
+    local_viewer: bool
+    separate_specular: bool
+    back: bool
+    indexed_material: bool
+    vertex_color: bool
+    split: bool
+    light_loop: bool
+    lights: tuple[LightBits, ...]
+
+    @property
+    def any_specular(self) -> bool:
+        return any(bits.specular for bits in self.lights)
+
+    @property
+    def tag(self) -> str:
+        """A compact identifier of the key, e.g. for kernel names and logs."""
+        flags = [
+            name
+            for name in (
+                "emission",
+                "global_ambient",
+                "local_viewer",
+                "separate_specular",
+                "back",
+                "indexed_material",
+                "vertex_color",
+                "split",
+                "light_loop",
+            )
+            if getattr(self, name)
+        ]
+        return f"{self.precision}[{','.join(flags)}]({';'.join(bits.tag for bits in self.lights)})"
+
+
+def _rgb_nonzero(product: Sequence[float]) -> bool:
+    return any(component != 0.0 for component in product[:3])
+
+
+def _product(a: Sequence[float], b: Sequence[float]) -> tuple[float, ...]:
+    return tuple(x * y for x, y in zip(a[:3], b[:3]))
+
+
+def as_material_list(material: Material | Sequence[Material], parameter: str = "material") -> tuple[Material, ...]:
+    """A material or a non-empty sequence of them, as a tuple; TypeError/ValueError otherwise."""
+    if isinstance(material, Material):
+        return (material,)
+    try:
+        materials = tuple(material)
+    except TypeError:
+        raise TypeError(f"{parameter} must be a Material or a sequence of Materials, got {material!r}") from None
+    if not materials:
+        raise ValueError(f"{parameter} must hold at least one Material, got an empty sequence")
+    for position, item in enumerate(materials):
+        if not isinstance(item, Material):
+            raise TypeError(f"{parameter}[{position}] must be a Material, got {item!r}")
+    return materials
+
+
+def light_bits(light: Light, materials: Sequence[Material], has_vertex_color: bool) -> LightBits | None:
+    """The bits of one light, or None when it contributes exactly zero for every material.
+
+    With vertex colours the ambient and diffuse reflectances are per-vertex unknowns, so
+    those terms are on when the light's own colour is non-zero.
+    """
+    if has_vertex_color:
+        ambient = _rgb_nonzero(light.ambient)
+        diffuse = _rgb_nonzero(light.diffuse)
+    else:
+        ambient = any(_rgb_nonzero(_product(m.ambient, light.ambient)) for m in materials)
+        diffuse = any(_rgb_nonzero(_product(m.diffuse, light.diffuse)) for m in materials)
+    specular = any(_rgb_nonzero(_product(m.specular, light.specular)) for m in materials)
+    if not (ambient or diffuse or specular):
+        return None
+    return LightBits(
+        directional=light.is_directional,
+        positional=not light.is_directional,
+        spot=light.is_spot,
+        attenuation=light.has_attenuation,
+        ambient=ambient,
+        diffuse=diffuse,
+        specular=specular,
+    )
+
+
+def _check_light(position: int, light) -> Light:
+    if not isinstance(light, Light):
+        raise TypeError(f"lights[{position}] must be a Light, got {light!r}")
+    return light
+
+
+def plan(
+    lights: Sequence[Light],
+    material: Material | Sequence[Material],
+    model: LightModel,
+    *,
+    back: bool = False,
+    back_material: Material | Sequence[Material] | None = None,
+    has_material_index: bool = False,
+    has_vertex_color: bool = False,
+    precision: str = "fp32",
+    split: bool = False,
+) -> tuple[FeatureKey, tuple[Light, ...], tuple[Material, ...]]:
+    """The feature key of a call, with the lights that contribute and the materials in effect.
+
+    The engine packs exactly the returned lights (in the key's order) and materials.
+    Arguments are those of :func:`feature_key`.
+    """
+    if precision not in PRECISIONS:
+        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    if not isinstance(model, LightModel):
+        raise TypeError(f"model must be a LightModel, got {model!r}")
+    if isinstance(lights, Light):
+        raise TypeError("lights must be a sequence of Light, got a single Light (wrap it in a list)")
+    try:
+        light_list = tuple(_check_light(i, light) for i, light in enumerate(lights))
+    except TypeError as error:
+        if "lights[" in str(error):
+            raise
+        raise TypeError(f"lights must be a sequence of Light, got {lights!r}") from None
+    materials = as_material_list(material)
+    if back and back_material is not None:
+        materials = as_material_list(back_material, "back_material")
+    if len(materials) > 1 and not has_material_index:
+        raise ValueError(
+            f"{'back_material' if back and back_material is not None else 'material'} is a list of "
+            f"{len(materials)} materials: material_index (N,) is required to select them"
+        )
+    indexed = has_material_index and len(materials) > 1
+
+    active: list[tuple[Light, LightBits]] = []
+    for light in light_list:
+        bits = light_bits(light, materials, has_vertex_color)
+        if bits is not None:
+            active.append((light, bits))
+    any_specular = any(bits.specular for _, bits in active)
+    if len(active) > MAX_UNROLLED_LIGHTS:
+        union = active[0][1]
+        for _, bits in active[1:]:
+            union = union.union(bits)
+        light_key: tuple[LightBits, ...] = (union,)
+    else:
+        light_key = tuple(bits for _, bits in active)
+
+    if has_vertex_color:
+        global_ambient = _rgb_nonzero(model.ambient)
+    else:
+        global_ambient = any(_rgb_nonzero(_product(m.ambient, model.ambient)) for m in materials)
+    key = FeatureKey(
+        precision=precision,
+        emission=any(_rgb_nonzero(m.emission) for m in materials),
+        global_ambient=global_ambient,
+        local_viewer=model.local_viewer and any_specular,
+        separate_specular=model.separate_specular and any_specular,
+        back=bool(back),
+        indexed_material=indexed,
+        vertex_color=bool(has_vertex_color),
+        split=bool(split),
+        light_loop=len(active) > MAX_UNROLLED_LIGHTS,
+        lights=light_key,
+    )
+    return key, tuple(light for light, _ in active), materials
+
+
+def feature_key(
+    lights: Sequence[Light],
+    material: Material | Sequence[Material] = Material(),
+    model: LightModel = LightModel(),
+    *,
+    back: bool = False,
+    back_material: Material | Sequence[Material] | None = None,
+    has_material_index: bool = False,
+    has_vertex_color: bool = False,
+    precision: str = "fp32",
+    split: bool = False,
+) -> FeatureKey:
+    """The FeatureKey of a ``shade`` call with these parameters.
+
+    Args:
+        lights: the enabled lights.
+        material: the front material, or a list selected per vertex by a material index.
+        model: the light model.
+        back: the back side is shaded (normals negated, ``back_material`` if given).
+        back_material: the back material(s), used when ``back`` is True.
+        has_material_index: the call passes ``material_index`` (only meaningful with a list
+            of more than one material).
+        has_vertex_color: the call passes ``vertex_color``.
+        precision: "fp16", "fp32" or "fp64".
+        split: the call is ``shade_split`` (primary and secondary colours separately).
+
+    Returns:
+        The key; print it or use ``key.tag`` to see which terms are compiled.
+    """
+    key, _, _ = plan(
+        lights,
+        material,
+        model,
+        back=back,
+        back_material=back_material,
+        has_material_index=has_material_index,
+        has_vertex_color=has_vertex_color,
+        precision=precision,
+        split=split,
+    )
+    return key

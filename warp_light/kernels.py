@@ -1,0 +1,500 @@
+"""FeatureKey -> a Warp kernel of the GL lighting equation, generated with ``wp.static``.
+
+One kernel source, specialised at code generation by the key: every ``if wp.static(...)``
+below is decided when the kernel is built, so a term the key switches off is not in the
+compiled code. Up to ``MAX_UNROLLED_LIGHTS`` lights the light loop is unrolled with one
+light function per light, each generated for that light's bits; above it one light
+function, generated for the union of the bits, runs in a loop over the light array.
+Kernels are cached per key (``functools.cache``) and each lives in its own Warp module
+(``module="unique"``), so that Warp's kernel cache on disk serves later processes.
+
+Precision: the key's "fp64" / "fp32" / "fp16" picks the scalar type of the vertex data
+(positions, normals, vertex colours) and of the colour accumulation. Geometry runs in the
+*wide* type, which is the scalar type except for fp16, where it is float32: directions,
+normalization, dot products, distances, squared distances, attenuation and both powers
+overflow or lose their direction in half precision (65504 is its largest value, and the
+2^-126 zero-length threshold is not representable), so they are float32 in fp16 kernels.
+Each light's contribution is then rounded to half and summed in half.
+
+Per-call constants are packed on the host by :func:`pack_constants` into one flat array of
+the wide type, in the layout described by the ``*_SIZE`` constants below; the kernel reads
+it with offsets passed as launch arguments. This module is the one place that knows the
+layout, so that later specialisations (baked constants, several vertices per thread) stay
+in one place.
+"""
+
+import functools
+import hashlib
+import math
+
+import numpy as np
+import warp as wp
+
+from .features import FeatureKey, LightBits
+from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
+
+__all__ = [
+    "GLOBAL_SIZE",
+    "MATERIAL_SIZE",
+    "LIGHT_SIZE",
+    "PRODUCT_SIZE",
+    "COLOR_LIMIT",
+    "ConstantLayout",
+    "kernel_for",
+    "pack_constants",
+    "scalar_types",
+    "output_type",
+    "output_dtype",
+]
+
+# Layout of the constant array (wide floats):
+#   globals  [0, GLOBAL_SIZE):      viewer (3): the local viewer's position or the infinite
+#                                   viewer's direction; scene ambient a_cs (3)
+#   materials, MATERIAL_SIZE each:  base (3): e_cm + a_cm*a_cs (e_cm alone with vertex
+#                                   colours); diffuse alpha; shininess
+#   lights, LIGHT_SIZE each:        point (positional, rebased) or unit direction towards
+#                                   the light (directional) (3); unit spot axis (3);
+#                                   cos(cutoff); spot exponent; k0, k1, k2; the unit half
+#                                   vector for a directional light and infinite viewer (3);
+#                                   1 if directional else 0
+#   products, PRODUCT_SIZE per (material, light): a_cm*a_cli (3), d_cm*d_cli (3),
+#                                   s_cm*s_cli (3); with vertex colours a_cli and d_cli alone
+GLOBAL_SIZE = 6
+MATERIAL_SIZE = 5
+LIGHT_SIZE = 15
+PRODUCT_SIZE = 9
+
+# Offsets inside a light's block.
+_POINT, _SPOT_AXIS, _COS_CUTOFF, _SPOT_EXPONENT, _ATTENUATION, _HALF, _IS_DIRECTIONAL = 0, 3, 6, 7, 8, 11, 14
+
+#: Packed colours are clipped to +-COLOR_LIMIT: anything this large saturates to 1 or 0
+#: after GL's clamping anyway, and it keeps products finite in float32.
+COLOR_LIMIT = 2.0**64
+
+#: Positional light and viewer points farther than this from the local origin are pulled in
+#: along their ray to this distance (per wide type), so that squared distances stay finite.
+#: Directions change by less than (scene size / limit); attenuated light is ~0 either way.
+_POINT_LIMIT = {np.float32: 1.0e18, np.float64: 1.0e150}
+
+_HALF_MAX = 65504.0
+
+
+@functools.cache
+def scalar_types(precision: str):
+    """(scalar, wide, numpy scalar, numpy wide) types of a precision."""
+    return {
+        "fp16": (wp.float16, wp.float32, np.float16, np.float32),
+        "fp32": (wp.float32, wp.float32, np.float32, np.float32),
+        "fp64": (wp.float64, wp.float64, np.float64, np.float64),
+    }[precision]
+
+
+def output_type(precision: str):
+    """The Warp type of the returned colours: float64 for fp64 (keeping its accuracy), else float32."""
+    return wp.float64 if precision == "fp64" else wp.float32
+
+
+def output_dtype(precision: str):
+    """The numpy dtype of the returned colours (see output_type)."""
+    return np.float64 if precision == "fp64" else np.float32
+
+
+# --------------------------------------------------------------------------------------
+# Host-side packing
+
+
+class ConstantLayout:
+    """Offsets of the blocks of a packed constant array."""
+
+    __slots__ = ("material_count", "light_count", "light_base", "product_base", "size")
+
+    def __init__(self, material_count: int, light_count: int):
+        self.material_count = material_count
+        self.light_count = light_count
+        self.light_base = GLOBAL_SIZE + MATERIAL_SIZE * material_count
+        self.product_base = self.light_base + LIGHT_SIZE * light_count
+        self.size = self.product_base + PRODUCT_SIZE * material_count * light_count
+
+
+def _unit(vector, limit_squared: float = ZERO_LENGTH_SQUARED) -> tuple[float, float, float]:
+    """A unit vector in float64, or zero below the zero-length threshold (as reference.py)."""
+    length_squared = sum(c * c for c in vector)
+    if length_squared < limit_squared:
+        return (0.0, 0.0, 0.0)
+    inverse = 1.0 / math.sqrt(length_squared)
+    return tuple(c * inverse for c in vector)  # type: ignore[return-value]
+
+
+def _pull_in(point, limit: float) -> tuple[float, float, float]:
+    length = math.sqrt(sum(c * c for c in point))
+    if length <= limit:
+        return tuple(point)  # type: ignore[return-value]
+    return tuple(c * (limit / length) for c in point)  # type: ignore[return-value]
+
+
+def _clip_colour(values) -> list[float]:
+    return [min(max(v, -COLOR_LIMIT), COLOR_LIMIT) for v in values]
+
+
+def pack_constants(
+    key: FeatureKey,
+    lights: tuple[Light, ...],
+    materials: tuple[Material, ...],
+    model: LightModel,
+    origin: tuple[float, float, float],
+) -> tuple[np.ndarray, ConstantLayout]:
+    """Pack the per-call constants of a kernel in float64, then narrow them once.
+
+    Args:
+        key: the call's key (from features.plan).
+        lights: the contributing lights, in the key's order.
+        materials: the materials in effect (one unless the key is indexed).
+        model: the light model.
+        origin: the local origin (x, y, z) subtracted from every point, in eye units.
+
+    Returns:
+        (constants, layout): a 1-D array of the key's wide type and its offsets.
+    """
+    _, _, _, np_wide = scalar_types(key.precision)
+    point_limit = _POINT_LIMIT[np_wide]
+    layout = ConstantLayout(len(materials), len(lights))
+    values: list[float] = []
+
+    scene_ambient = model.ambient[:3]
+    if model.local_viewer:
+        viewer = _pull_in([p - o for p, o in zip(model.viewer_position, origin)], point_limit)
+    else:
+        viewer = model.viewer_direction
+    values += viewer
+    values += scene_ambient
+
+    for material in materials:
+        if key.vertex_color:
+            base = material.emission[:3]
+        else:
+            base = [e + a * s for e, a, s in zip(material.emission, material.ambient, scene_ambient)]
+        values += _clip_colour(base)
+        values += _clip_colour([material.diffuse[3]])
+        values.append(material.shininess)
+
+    for light in lights:
+        if light.is_directional:
+            vector = _unit(light.point)
+            half = _unit([v + e for v, e in zip(vector, model.viewer_direction)])
+        else:
+            vector = _pull_in([p - o for p, o in zip(light.point, origin)], point_limit)
+            half = (0.0, 0.0, 0.0)
+        values += vector
+        values += _unit(light.spot_direction)
+        values.append(light.spot_cos_cutoff)
+        values.append(light.spot_exponent)
+        values += light.attenuation
+        values += half
+        values.append(1.0 if light.is_directional else 0.0)
+
+    for material in materials:
+        for light in lights:
+            if key.vertex_color:
+                ambient, diffuse = light.ambient[:3], light.diffuse[:3]
+            else:
+                ambient = [m * l for m, l in zip(material.ambient, light.ambient[:3])]
+                diffuse = [m * l for m, l in zip(material.diffuse, light.diffuse[:3])]
+            specular = [m * l for m, l in zip(material.specular, light.specular[:3])]
+            values += _clip_colour(ambient)
+            values += _clip_colour(diffuse)
+            values += _clip_colour(specular)
+
+    constants = np.array(values, dtype=np_wide)
+    assert constants.shape[0] == layout.size
+    return constants, layout
+
+
+# --------------------------------------------------------------------------------------
+# Kernel generation
+
+
+def _unique_name(prefix: str, text: str) -> str:
+    return f"{prefix}_{hashlib.sha1(text.encode()).hexdigest()[:16]}"
+
+
+def _warp_func(function, suffix: str):
+    """wp.func under a name unique to its specialisation (Warp keys functions by name)."""
+    function.__name__ = function.__qualname__ = f"{function.__name__}_{suffix}"
+    return wp.func(function)
+
+
+@functools.cache
+def _helpers(precision: str):
+    """Small Warp functions of one precision: loads, normalization, clamping, narrowing."""
+    scalar, wide, _, _ = scalar_types(precision)
+    vec3s = wp.types.vector(3, scalar)
+    vec3w = wp.types.vector(3, wide)
+    tiny = wide(ZERO_LENGTH_SQUARED)
+    is_half = precision == "fp16"
+
+    @functools.partial(_warp_func, suffix=precision)
+    def load3(constants: wp.array(dtype=wide), offset: int) -> vec3w:
+        return vec3w(constants[offset], constants[offset + 1], constants[offset + 2])
+
+    @functools.partial(_warp_func, suffix=precision)
+    def normalize_or_zero(vector: vec3w) -> vec3w:
+        # reference.py's rule: shorter than 2^-126 (squared) has no direction.
+        length_squared = wp.dot(vector, vector)
+        if length_squared >= wp.static(tiny):
+            return vector * (wide(1.0) / wp.sqrt(length_squared))
+        return vec3w(wide(0.0))
+
+    @functools.partial(_warp_func, suffix=precision)
+    def narrow(vector: vec3w) -> vec3s:
+        # fp16: saturate instead of overflowing to inf (inf*0 would make NaN later).
+        if wp.static(is_half):
+            limit = wide(_HALF_MAX)
+            return vec3s(
+                scalar(wp.clamp(vector[0], -limit, limit)),
+                scalar(wp.clamp(vector[1], -limit, limit)),
+                scalar(wp.clamp(vector[2], -limit, limit)),
+            )
+        else:
+            return vec3s(vector)
+
+    @functools.partial(_warp_func, suffix=precision)
+    def clamp01(value: scalar) -> scalar:
+        # GL's clamp to [0, 1]; written so that a NaN (only from inf - inf with negative
+        # colours) comes out as 0: no NaN leaves the engine.
+        if value > scalar(0.0):
+            return wp.min(value, scalar(1.0))
+        return scalar(0.0)
+
+    @functools.partial(_warp_func, suffix=precision)
+    def clamp3(vector: vec3s) -> vec3s:
+        return vec3s(clamp01(vector[0]), clamp01(vector[1]), clamp01(vector[2]))
+
+    return {
+        "load3": load3,
+        "normalize_or_zero": normalize_or_zero,
+        "narrow": narrow,
+        "clamp01": clamp01,
+        "clamp3": clamp3,
+    }
+
+
+@functools.cache
+def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_color: bool):
+    """The Warp function computing one light's contribution, generated for ``bits``.
+
+    Returns (ambient + diffuse, specular), both already multiplied by att_i * spot_i, in
+    the wide type.
+    """
+    _, wide, _, _ = scalar_types(precision)
+    vec3w = wp.types.vector(3, wide)
+    helpers = _helpers(precision)
+    load3 = helpers["load3"]
+    normalize_or_zero = helpers["normalize_or_zero"]
+    tiny = wide(ZERO_LENGTH_SQUARED)
+    only_directional = bits.directional and not bits.positional
+    mixed = bits.directional and bits.positional
+
+    def light_term(
+        constants: wp.array(dtype=wide),
+        geometry: int,
+        products: int,
+        position: vec3w,
+        normal: vec3w,
+        vertex_to_eye: vec3w,
+        shininess: wide,
+        reflectance: vec3w,
+    ):
+        # VP_pli, att_i and "the vertex is at the light" (which makes spot_i = 1).
+        vertex_to_light = wp.static(load3)(constants, geometry + wp.static(_POINT))
+        attenuation = wide(1.0)
+        at_light = False
+        is_positional = wp.static(not only_directional)
+        if wp.static(mixed):
+            is_positional = constants[geometry + wp.static(_IS_DIRECTIONAL)] == wide(0.0)
+        if wp.static(bits.positional):
+            if is_positional:
+                offset = vertex_to_light - position
+                distance_squared = wp.dot(offset, offset)
+                vertex_to_light = wp.static(normalize_or_zero)(offset)
+                if wp.static(bits.attenuation):
+                    distance = wp.sqrt(distance_squared)
+                    k = wp.static(load3)(constants, geometry + wp.static(_ATTENUATION))
+                    denominator = k[0] + k[1] * distance + k[2] * distance_squared
+                    attenuation = wide(1.0) / wp.max(denominator, wp.static(tiny))
+                if wp.static(bits.spot):
+                    at_light = distance_squared < wp.static(tiny)
+
+        spot = wide(1.0)
+        if wp.static(bits.spot):
+            axis = wp.static(load3)(constants, geometry + wp.static(_SPOT_AXIS))
+            spot_dot = wp.max(-wp.dot(vertex_to_light, axis), wide(0.0))
+            if spot_dot >= constants[geometry + wp.static(_COS_CUTOFF)]:
+                spot = wp.pow(spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
+            else:
+                spot = wide(0.0)
+            if at_light:
+                spot = wide(1.0)
+        scale = attenuation * spot
+
+        n_dot_l = wp.max(wp.dot(normal, vertex_to_light), wide(0.0))
+        ambient_diffuse = vec3w(wide(0.0))
+        if wp.static(bits.ambient):
+            ambient = wp.static(load3)(constants, products)
+            if wp.static(vertex_color):
+                ambient = wp.cw_mul(reflectance, ambient)
+            ambient_diffuse = ambient
+        if wp.static(bits.diffuse):
+            diffuse = wp.static(load3)(constants, products + 3)
+            if wp.static(vertex_color):
+                diffuse = wp.cw_mul(reflectance, diffuse)
+            ambient_diffuse = ambient_diffuse + n_dot_l * diffuse
+
+        specular = vec3w(wide(0.0))
+        if wp.static(bits.specular):
+            if wp.static(local_viewer):
+                half = wp.static(normalize_or_zero)(vertex_to_light + vertex_to_eye)
+            else:
+                # A directional light with the infinite viewer has a constant half vector.
+                half = wp.static(load3)(constants, geometry + wp.static(_HALF))
+                if is_positional:
+                    half = wp.static(normalize_or_zero)(vertex_to_light + vertex_to_eye)
+            # f_i: no specular where n . VP_pli is 0; a zero half vector has no direction.
+            if n_dot_l != wide(0.0) and wp.dot(half, half) > wide(0.0):
+                power = wp.pow(wp.max(wp.dot(normal, half), wide(0.0)), shininess)
+                specular = (scale * power) * wp.static(load3)(constants, products + 6)
+        return scale * ambient_diffuse, specular
+
+    return _warp_func(light_term, _unique_name(bits.tag.replace("-", "_"), f"{precision}/{local_viewer}/{vertex_color}"))
+
+
+@functools.cache
+def kernel_for(key: FeatureKey) -> wp.Kernel:
+    """The Warp kernel of a feature key (generated once per key, then cached).
+
+    Launch arguments, in order: positions, normals (N) vec3 of the scalar type, already
+    rebased; material_index (N) int32 or None; vertex_color (N) vec4 or None; constants
+    (wide, from pack_constants); light_count, light_base, product_base (ints, from the
+    ConstantLayout); then either color, None, None or None, primary, secondary, depending
+    on ``key.split``: (N) vec4 of the output type (float64 for fp64, else float32).
+    """
+    scalar, wide, _, _ = scalar_types(key.precision)
+    output = output_type(key.precision)
+    vec3s = wp.types.vector(3, scalar)
+    vec4s = wp.types.vector(4, scalar)
+    vec4o = wp.types.vector(4, output)
+    vec3w = wp.types.vector(3, wide)
+    helpers = _helpers(key.precision)
+    load3, normalize_or_zero, narrow = helpers["load3"], helpers["normalize_or_zero"], helpers["narrow"]
+    clamp01, clamp3 = helpers["clamp01"], helpers["clamp3"]
+    light_terms = [
+        _light_function(bits, key.precision, key.local_viewer, key.vertex_color) for bits in key.lights
+    ]
+    unrolled_count = 0 if key.light_loop else len(key.lights)
+    loop_term = light_terms[0] if key.light_loop else None
+    loop_specular = key.light_loop and key.lights[0].specular
+    specular_flags = [bits.specular for bits in key.lights]
+    any_specular = key.any_specular
+    base_colour = key.emission or key.global_ambient
+
+    def shade(
+        positions: wp.array(dtype=vec3s),
+        normals: wp.array(dtype=vec3s),
+        material_index: wp.array(dtype=wp.int32),
+        vertex_color: wp.array(dtype=vec4s),
+        constants: wp.array(dtype=wide),
+        light_count: int,
+        light_base: int,
+        product_base: int,
+        color_out: wp.array(dtype=vec4o),
+        primary_out: wp.array(dtype=vec4o),
+        secondary_out: wp.array(dtype=vec4o),
+    ):
+        v = wp.tid()
+        position = vec3w(positions[v])
+        normal = wp.static(normalize_or_zero)(vec3w(normals[v]))
+        if wp.static(key.back):
+            normal = -normal
+
+        material = int(0)
+        if wp.static(key.indexed_material):
+            material = int(material_index[v])
+        material_offset = wp.static(GLOBAL_SIZE) + material * wp.static(MATERIAL_SIZE)
+        shininess = constants[material_offset + 4]
+
+        reflectance = vec3w(wide(0.0))  # the vertex colour's RGB (ambient and diffuse)
+        if wp.static(key.vertex_color):
+            colour = vertex_color[v]
+            reflectance = vec3w(wide(colour[0]), wide(colour[1]), wide(colour[2]))
+            alpha = scalar(colour[3])
+        else:
+            alpha = scalar(constants[material_offset + 3])
+
+        # e_cm + a_cm * a_cs
+        primary = vec3s(scalar(0.0))
+        if wp.static(base_colour):
+            if wp.static(key.vertex_color):
+                base = vec3w(wide(0.0))
+                if wp.static(key.emission):
+                    base = wp.static(load3)(constants, material_offset)
+                if wp.static(key.global_ambient):
+                    base = base + wp.cw_mul(reflectance, wp.static(load3)(constants, 3))
+                primary = wp.static(narrow)(base)
+            else:
+                primary = wp.static(narrow)(wp.static(load3)(constants, material_offset))
+
+        vertex_to_eye = wp.static(load3)(constants, 0)  # the infinite viewer's direction
+        if wp.static(key.local_viewer):
+            vertex_to_eye = wp.static(normalize_or_zero)(vertex_to_eye - position)
+
+        specular_sum = vec3s(scalar(0.0))
+        product_row = product_base + material * light_count * wp.static(PRODUCT_SIZE)
+        for i in range(wp.static(unrolled_count)):
+            ambient_diffuse, specular = wp.static(light_terms[i])(
+                constants,
+                light_base + i * wp.static(LIGHT_SIZE),
+                product_row + i * wp.static(PRODUCT_SIZE),
+                position,
+                normal,
+                vertex_to_eye,
+                shininess,
+                reflectance,
+            )
+            primary = primary + wp.static(narrow)(ambient_diffuse)
+            if wp.static(specular_flags[i]):
+                specular_sum = specular_sum + wp.static(narrow)(specular)
+        if wp.static(key.light_loop):
+            for i in range(light_count):
+                ambient_diffuse, specular = wp.static(loop_term)(
+                    constants,
+                    light_base + i * wp.static(LIGHT_SIZE),
+                    product_row + i * wp.static(PRODUCT_SIZE),
+                    position,
+                    normal,
+                    vertex_to_eye,
+                    shininess,
+                    reflectance,
+                )
+                primary = primary + wp.static(narrow)(ambient_diffuse)
+                if wp.static(loop_specular):
+                    specular_sum = specular_sum + wp.static(narrow)(specular)
+
+        secondary = vec3s(scalar(0.0))
+        if wp.static(any_specular):
+            if wp.static(key.separate_specular):
+                secondary = wp.static(clamp3)(specular_sum)
+            else:
+                primary = primary + specular_sum
+        primary = wp.static(clamp3)(primary)
+        alpha = wp.static(clamp01)(alpha)
+
+        if wp.static(key.split):
+            primary_out[v] = vec4o(output(primary[0]), output(primary[1]), output(primary[2]), output(alpha))
+            secondary_out[v] = vec4o(output(secondary[0]), output(secondary[1]), output(secondary[2]), output(1.0))
+        else:
+            color = primary
+            if wp.static(key.separate_specular):
+                color = wp.static(clamp3)(primary + secondary)  # GL's colour sum
+            color_out[v] = vec4o(output(color[0]), output(color[1]), output(color[2]), output(alpha))
+
+    shade.__name__ = shade.__qualname__ = _unique_name("shade", key.tag)
+    return wp.kernel(shade, module="unique", enable_backward=False)
