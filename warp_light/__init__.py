@@ -18,3 +18,16 @@ __all__ = [
     "feature_key",
 ]
 __version__ = "0.1.0"
+
+# The USD API (shading.py) imports pxr, which array-only users of the engine need not load:
+# it is imported on first use of one of these names.
+_USD_API = ("shade_stage", "shade_file", "inspect_stage", "MeshShading", "UsdInputError")
+__all__ += list(_USD_API)
+
+
+def __getattr__(name: str):
+    if name in _USD_API:
+        from . import shading
+
+        return getattr(shading, name)
+    raise AttributeError(f"module 'warp_light' has no attribute {name!r}")
