@@ -12,7 +12,7 @@ UsdLux attribute name the project reads appears in this module only.
   ``shaping:focus``, direction the light's -Z axis. DiskLight and RectLight without ShapingAPI:
   cutoff 90, exponent 1 (a Lambertian emitter into their -Z hemisphere).
 * Attenuation: ``gl:attenuation`` (k0, k1, k2), default (1, 0, 0); ``falloff="physical"``
-  uses Storm's approximation instead (see ``_physical_falloff``).
+  uses Storm's approximation instead (see ``_physical_falloff``): 1 / d^2, colour x area.
 * DomeLight: its colour C is the scene ambient (``read_scene_ambient``).
 
 Attributes are read through the UsdLux getters; an attribute without an authored value falls
@@ -207,9 +207,13 @@ def _emitter_area(prim: Usd.Prim, kind: str, time) -> float:
 
     "The area of the maximum possible facing profile": pi r^2 for spheres and disks,
     width x height for rects, and length x radius for cylinders (Storm's own product,
-    kept so that the result matches usdview).
+    kept so that the result matches usdview). A DistantLight's "area" is the solid angle
+    of its cone of apex ``inputs:angle``: 2 pi (1 - cos(angle / 2)) steradians.
     """
     path = str(prim.GetPath())
+    if kind == _DISTANT_KIND:
+        angle = _schema_number(path, UsdLux.DistantLight(prim).GetAngleAttr(), time, minimum=0.0)
+        return 2.0 * math.pi * (1.0 - math.cos(math.radians(angle) / 2.0))
     if kind == "SphereLight":
         radius = _schema_number(path, UsdLux.SphereLight(prim).GetRadiusAttr(), time, minimum=0.0)
         return math.pi * radius * radius
@@ -228,11 +232,12 @@ def _emitter_area(prim: Usd.Prim, kind: str, time) -> float:
 
 
 def _physical_falloff(prim: Usd.Prim, kind: str, time) -> tuple[tuple[float, float, float], float]:
-    """(attenuation, colour scale) of Storm's approximation of a UsdLux area light.
+    """(attenuation, colour scale) of Storm's approximation of a UsdLux light.
 
     Storm (pxr/imaging/hdSt/light.cpp, HdStLight::_ApproximateAreaLight) lights with a
-    GL-style point light: attenuation (k0, k1, k2) = (0, 0, 1), i.e. 1 / d^2, and, unless
-    ``inputs:normalize`` is on, intensity multiplied by the emitter's area.
+    GL-style light: attenuation (k0, k1, k2) = (0, 0, 1), i.e. 1 / d^2 (none for distant
+    lights), and, unless ``inputs:normalize`` is on, intensity multiplied by the emitter's
+    area (a DistantLight's solid angle).
     """
     path = str(prim.GetPath())
     name, value = _read(UsdLux.LightAPI(prim).GetNormalizeAttr(), time)
@@ -252,6 +257,20 @@ def _gl_attenuation(prim: Usd.Prim, time) -> tuple[float, float, float]:
 # Lights
 
 
+def _warn_sun_fallback(prim: Usd.Prim, api: UsdLux.LightAPI, warn: Warn) -> None:
+    """UsdLux's fallback DistantLight intensity (50000, a sun meant for Storm's solid-angle
+    scaling) saturates GL lighting: say so when a file relies on it."""
+    attr = api.GetIntensityAttr()
+    legacy = prim.GetAttribute(attr.GetName().removeprefix("inputs:"))
+    if not attr.HasAuthoredValue() and not (legacy and legacy.HasAuthoredValue()):
+        fallback = prim.GetPrimDefinition().GetAttributeFallbackValue(attr.GetName())
+        if fallback is not None and float(fallback) > 1.0:
+            warn(
+                f"{prim.GetPath()}: {attr.GetName()} is not authored and UsdLux's fallback for a DistantLight "
+                f"is {float(fallback):g}, which saturates GL lighting (author it, or use falloff 'physical')"
+            )
+
+
 def _is_visible(prim: Usd.Prim, time) -> bool:
     return UsdGeom.Imageable(prim).ComputeVisibility(time) != UsdGeom.Tokens.invisible
 
@@ -267,6 +286,11 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
     matrix = _world_matrix(prim, xform_cache)
     if kind == _DISTANT_KIND:
         towards_light = _world_axis(prim, matrix, 1.0)
+        if falloff == "physical":
+            _, solid_angle = _physical_falloff(prim, kind, time)
+            diffuse, specular = _scale(diffuse, solid_angle), _scale(specular, solid_angle)
+        else:
+            _warn_sun_fallback(prim, api, warn)
         return Light(position=(*towards_light, 0.0), ambient=ambient, diffuse=diffuse, specular=specular)
 
     cutoff, exponent = _spot_shape(prim, kind, time)
@@ -316,8 +340,10 @@ def read_lights(
         time: a ``Usd.TimeCode`` (or a number of one).
         xform_cache: the caller's ``UsdGeom.XformCache``, set to ``time``.
         falloff: ``"gl"`` (``gl:attenuation``, default (1, 0, 0)) or ``"physical"``
-            (Storm's 1/d^2 with the colour scaled by the emitter's area).
-        warn: called with a one-line message for each light that is skipped.
+            (Storm's 1/d^2 with the colour scaled by the emitter's area, a DistantLight's
+            colour by its solid angle).
+        warn: called with a one-line message for each light that is skipped, and for a
+            DistantLight left at UsdLux's fallback intensity (50000) with falloff "gl".
 
     Returns:
         One ``SceneLight`` per light, in stage traversal order.
