@@ -205,3 +205,25 @@ def test_bunny_references_the_bundled_asset_with_its_license():
     assert len(UsdGeom.Mesh(bunny).GetFaceVertexCountsAttr().Get()) > 10000
     assert (SCENES / "assets" / "LICENSE-warp.md").read_text().count("Apache License") >= 1
     assert len([p for p in lights(stage) if not p.IsA(UsdLux.DomeLight)]) >= 3
+
+
+@pytest.mark.parametrize("name", SCENE_NAMES)
+def test_scene_shades_to_sensible_colours(name, tmp_path):
+    """Shaded with the defaults, every mesh gets finite colours in [0, 1], neither black nor blown out."""
+    from warp_light.shading import shade_file
+
+    output = tmp_path / f"{name}.lit.usda"
+    shade_file(SCENES / f"{name}.usda", output, warn=lambda message: None)
+    shaded = Usd.Stage.Open(str(output))
+    count = 0
+    for mesh in meshes(shaded):
+        primvar = UsdGeom.PrimvarsAPI(mesh).GetPrimvar("displayColor")
+        colors = np.array(primvar.ComputeFlattened(), dtype=float)
+        assert colors.ndim == 2 and colors.shape[1] == 3 and len(colors) > 0, mesh.GetPath()
+        assert np.all(np.isfinite(colors)) and colors.min() >= 0.0 and colors.max() <= 1.0, mesh.GetPath()
+        saturated_any = np.mean(np.any(colors >= 0.999, axis=1))
+        saturated_all = np.mean(np.all(colors >= 0.999, axis=1))
+        assert saturated_any < 0.05 and saturated_all < 0.01, f"{mesh.GetPath()}: blown out ({saturated_any:.1%} of vertices clip)"
+        assert 0.05 < colors.mean() < 0.8, f"{mesh.GetPath()}: mean colour {colors.mean():.3f}"
+        count += 1
+    assert count == len(meshes(Usd.Stage.Open(str(SCENES / f"{name}.usda"))))

@@ -336,15 +336,15 @@ def spotlights() -> Path:
 
 def two_sided() -> Path:
     stage = new_stage("two_sided", doc="A doubleSided open cylinder with a slit: the camera sees its outside and, through the slit and the top, its inside.")
-    paint = add_material(stage, "Paint", diffuse=(0.2, 0.5, 0.85), roughness=0.4, specular=(0.3, 0.3, 0.3))
+    paint = add_material(stage, "Paint", diffuse=(0.15, 0.4, 0.65), roughness=0.4, specular=(0.3, 0.3, 0.3))
     floor = add_material(stage, "Floor", diffuse=(0.6, 0.6, 0.55), roughness=0.9)
     add_mesh(stage, "/World/Tube", open_cylinder(1.0, 1.6, 96, 24, arc_degrees=250.0), paint, double_sided=True)
     UsdGeom.Xformable(stage.GetPrimAtPath("/World/Tube")).AddRotateYOp().Set(20.0)  # slit to the front right: outside and inside both in view
     add_mesh(stage, "/World/Floor", grid_plane(6.0, 6.0, 30, 30, height=-0.001), floor)
     UsdGeom.Xform.Define(stage, "/World/Lights")
-    add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 2.0, 1.5), intensity=0.9)
+    add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 2.0, 1.5), intensity=0.8)
     # Inside the tube: lights the inner (back) faces, whose two-sided normals point inwards.
-    add_sphere_light(stage, "/World/Lights/Inside", (0.0, 0.8, 0.0), color=(1.0, 0.8, 0.5), intensity=1.0,
+    add_sphere_light(stage, "/World/Lights/Inside", (0.0, 0.8, 0.0), color=(1.0, 0.9, 0.8), intensity=1.2,
                      attenuation=(1.0, 0.0, 0.5))
     add_dome_light(stage, intensity=0.1)
     add_camera(stage, eye=(0.5, 3.2, 4.0), target=(0.0, 0.6, 0.0), focal_length=35.0)
@@ -400,14 +400,19 @@ def animated_light() -> Path:
     add_mesh(stage, "/World/Floor", grid_plane(6.0, 6.0, 60, 60), floor)
     add_mesh(stage, "/World/Sphere", uv_sphere(0.8, 64, 32, center=(0.0, 0.8, 0.0)), plastic)
     UsdGeom.Xform.Define(stage, "/World/Lights")
-    light = add_sphere_light(stage, "/World/Lights/Orbit", (2.0, 1.5, 0.0), color=(1.0, 0.9, 0.7), intensity=1.5,
+    light = add_sphere_light(stage, "/World/Lights/Orbit", (0.0, 1.5, 0.0), color=(1.0, 0.9, 0.7), intensity=1.8,
                              attenuation=(1.0, 0.1, 0.1))
     translate = light.GetPrim().GetAttribute("xformOp:translate")
     translate.Clear()
-    translate.Set(Gf.Vec3d(2.0, 1.5, 0.0))  # the default value (frame 1), for a single-time shade
+
+
+    def orbit(frame: int) -> Gf.Vec3d:  # frame 1 at the front right, counter-clockwise seen from above
+        angle = 2.0 * math.pi * (frame - 1) / 24.0 - math.pi / 4
+        return Gf.Vec3d(2.0 * math.cos(angle), 1.6, -2.0 * math.sin(angle))
+
+    translate.Set(orbit(1))  # the default value, for a single-time shade
     for frame in range(1, 25):
-        angle = 2.0 * math.pi * (frame - 1) / 24.0
-        translate.Set(Gf.Vec3d(2.0 * math.cos(angle), 1.5, -2.0 * math.sin(angle)), Usd.TimeCode(frame))
+        translate.Set(orbit(frame), Usd.TimeCode(frame))
     add_dome_light(stage, intensity=0.1)
     add_camera(stage, eye=(0.0, 3.0, 5.5), target=(0.0, 0.6, 0.0), focal_length=30.0)
     return save(stage)
@@ -416,14 +421,14 @@ def animated_light() -> Path:
 def bunny() -> Path:
     stage = new_stage("bunny", doc="Warp's bundled Stanford bunny (scenes/assets/bunny.usd, referenced) with a key, fill and rim light.")
     ceramic = add_material(stage, "Ceramic", diffuse=(0.85, 0.8, 0.7), roughness=0.3, specular=(0.35, 0.35, 0.35))
-    floor = add_material(stage, "Floor", diffuse=(0.5, 0.55, 0.6), roughness=0.9)
+    floor = add_material(stage, "Floor", diffuse=(0.35, 0.4, 0.45), roughness=0.9)
     bunny_prim = stage.DefinePrim("/World/Bunny")
     bunny_prim.GetReferences().AddReference("./assets/bunny.usd")  # defaultPrim /root, mesh /root/bunny
     UsdShade.MaterialBindingAPI.Apply(bunny_prim).Bind(ceramic)  # inherited by the referenced mesh
     add_mesh(stage, "/World/Floor", grid_plane(4.0, 4.0, 40, 40), floor)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 1.5, 1.5), intensity=0.75)
-    fill = add_sphere_light(stage, "/World/Lights/Fill", (-2.0, 1.2, 1.5), color=(0.6, 0.7, 1.0), intensity=0.8,
+    fill = add_sphere_light(stage, "/World/Lights/Fill", (-2.0, 1.2, 1.5), color=(0.6, 0.7, 1.0), intensity=0.6,
                             attenuation=(1.0, 0.0, 0.1))
     set_gl_ambient(fill.GetPrim(), (0.03, 0.03, 0.04))
     rim = add_sphere_light(stage, "/World/Lights/Rim", (0.5, 2.5, -2.5), color=(1.0, 0.95, 0.8), intensity=0.9,

@@ -342,7 +342,7 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
 
 def _shade_to_temp(path: str, directory: str, primvar: str, time) -> str:
     """Shade ``path`` with warp_light.shade_file into ``directory``; the shaded file's path."""
-    import warp_light
+    from .shading import shade_file
 
     output = os.path.join(directory, Path(path).stem + ".lit.usda")
     options = {}
@@ -350,7 +350,7 @@ def _shade_to_temp(path: str, directory: str, primvar: str, time) -> str:
         options["primvar"] = primvar
     if time is not None:
         options["time"] = time
-    warp_light.shade_file(path, output, **options)
+    shade_file(path, output, **options)
     return output
 
 
