@@ -37,17 +37,13 @@ from typing import Callable, Sequence
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from .engine import shade as engine_shade
 from .model import Light, LightModel, Material
 from .usd import lights as usd_lights
 from .usd import materials as usd_materials
 from .usd import stage as usd_stage
 from .usd import write as usd_write
 from .usd.stage import UsdInputError
-
-try:  # the engine lands separately; the float64 reference has the same semantics
-    from .engine import shade as _engine_shade
-except ImportError:  # pragma: no cover - transitional
-    _engine_shade = None
 
 __all__ = [
     "MeshShading",
@@ -306,16 +302,10 @@ def _mesh_inputs(geometry: usd_stage.MeshGeometry, mesh_materials, scene: _Scene
 
 
 def _shade_arrays(positions, normals, lights, material, model, *, back, precision, material_index, vertex_color) -> np.ndarray:
-    if _engine_shade is not None:
-        return _engine_shade(
-            positions, normals, lights, material, model, back=back, precision=precision,
-            material_index=material_index, vertex_color=vertex_color,
-        )
-    from .reference import shade_reference  # transitional stand-in, same semantics
-
-    return shade_reference(
-        positions, normals, lights, material, model, back=back, material_index=material_index, vertex_color=vertex_color
-    ).color.astype(np.float32)
+    return engine_shade(
+        positions, normals, lights, material, model, back=back, precision=precision,
+        material_index=material_index, vertex_color=vertex_color,
+    )
 
 
 def _shade_inputs(inputs: _MeshInputs, lights: list[Light], model: LightModel, precision: str) -> np.ndarray:
