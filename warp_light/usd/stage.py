@@ -24,7 +24,7 @@ attribute.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import Callable, Iterator
 
 import numpy as np
@@ -212,7 +212,6 @@ class MeshGeometry:
     face_centroids: np.ndarray
     double_sided: bool
     handedness_flipped: bool = False
-    time_varying: bool = field(default=False)
 
     @property
     def point_count(self) -> int:
@@ -287,7 +286,7 @@ def _read_array(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode, 
     if width is not None:
         array = array.reshape(-1, width)
     if array.dtype.kind == "f" and not np.isfinite(array).all():
-        bad = int(np.argwhere(~np.isfinite(array.reshape(array.shape[0], -1)).any(axis=1))[0, 0])
+        bad = int(np.argwhere((~np.isfinite(array.reshape(array.shape[0], -1))).any(axis=1))[0, 0])
         raise _fail(stage, attribute.GetPrim(), attribute.GetName(), f"element {bad} is not finite ({array[bad].tolist()})")
     return array
 
