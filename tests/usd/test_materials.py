@@ -286,6 +286,14 @@ def test_subsets_binding_the_mesh_material_collapse_to_one(stage, build):
     assert result.material_paths == ["/Materials/Grey"] and result.face_material is None
 
 
+def test_subsets_on_a_mesh_without_faces_leave_the_mesh_material(stage, build):
+    mesh = UsdGeom.Mesh.Define(stage, "/World/Empty").GetPrim()
+    build.bind(mesh, build.preview_material(stage, "/Materials/A"))
+    build.bind(_subset(mesh, "none", []), build.preview_material(stage, "/Materials/B"))
+    result = read_mesh_materials(mesh, DEFAULT)
+    assert result.material_paths == ["/Materials/A"] and result.face_material is None
+
+
 def test_subset_index_out_of_range_names_the_subset(stage, build):
     mesh = build.two_quads(stage)
     build.bind(_subset(mesh, "bad", [0, 2]), build.preview_material(stage, "/Materials/A"))

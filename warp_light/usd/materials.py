@@ -311,9 +311,9 @@ def _face_keys(mesh_prim: Usd.Prim, time, warn: Warn) -> tuple[list[Usd.Prim | N
     """The materials bound per face: (bound Material prims, per-face index into them or None)."""
     own = _bound_material(mesh_prim)
     subsets = UsdShade.MaterialBindingAPI(mesh_prim).GetMaterialBindSubsets()
-    if not subsets:
+    face_count = _face_count(mesh_prim, time) if subsets else 0
+    if face_count == 0:  # no subsets, or no faces for them to select
         return [own], None
-    face_count = _face_count(mesh_prim, time)
     face_slot = np.zeros(face_count, dtype=np.int32)  # slot 0: the mesh's own binding
     claimed = np.zeros(face_count, dtype=bool)
     bound = [own]
