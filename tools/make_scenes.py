@@ -457,9 +457,29 @@ def copy_bunny() -> None:
     shutil.copyfile(licence.locate(), assets / "LICENSE-warp.md")
 
 
+def render_images(names: list[str], size: int = 320) -> None:
+    """Shade each scene with the defaults and render it to scenes/images/NAME.png (for the README)."""
+    import sys
+    import tempfile
+
+    sys.path.insert(0, str(SCENES.parent))
+    from warp_light.render import render_file, save_png
+    from warp_light.shading import shade_file
+
+    images = SCENES / "images"
+    images.mkdir(exist_ok=True)
+    with tempfile.TemporaryDirectory() as directory:
+        for name in names:
+            shaded = Path(directory) / f"{name}.lit.usda"
+            shade_file(SCENES / f"{name}.usda", shaded, warn=print)
+            print(save_png(render_file(shaded, width=size, height=size), images / f"{name}.png"))
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--copy-bunny", action="store_true", help="copy bunny.usd and its licence from the warp-lang wheel")
+    parser.add_argument("--images", action="store_true",
+                        help="also shade and render each scene to scenes/images/NAME.png (needs warp_light)")
     parser.add_argument("names", nargs="*", help="scenes to write (default: all)")
     args = parser.parse_args()
     if args.copy_bunny or not (SCENES / "assets" / "bunny.usd").exists():
@@ -470,6 +490,8 @@ def main() -> None:
         if path.exists():
             path.unlink()  # CreateNew refuses an existing file
         print(make())
+    if args.images:
+        render_images([make.__name__ for make in chosen])
 
 
 if __name__ == "__main__":
