@@ -156,6 +156,12 @@ def test_non_preview_surface_shaders_give_gl_default_with_a_warning(stage, warni
     assert len(warnings_seen) == 1 and "SomeStudioSurface" in warnings_seen[0]
 
 
+def test_material_without_a_surface_gives_gl_default_with_a_warning(stage, warnings_seen):
+    material = UsdShade.Material.Define(stage, "/Materials/Empty")
+    assert material_from_usd(material.GetPrim(), DEFAULT, warnings_seen) == Material()
+    assert len(warnings_seen) == 1 and warnings_seen[0].startswith("/Materials/Empty: no universal surface")
+
+
 # --- gl:* overrides ------------------------------------------------------------------------------
 
 
