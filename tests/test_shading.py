@@ -531,7 +531,8 @@ def test_output_passes_usd_validation_with_no_new_error(tmp_path):
     stage.GetRootLayer().Save()
     output = tmp_path / "valid.lit.usda"
     wl.shade_file(source, output)
-    assert Usd.Stage.Open(str(output)).GetPrimAtPath("/World/Instance/Q").GetAttribute("primvars:displayColor").HasValue()
+    lit = Usd.Stage.Open(str(output))
+    assert lit.GetPrimAtPath("/World/Instance/Q").GetAttribute("primvars:displayColor").HasValue()
     assert _validation_errors(output) <= _validation_errors(source)
     flat = tmp_path / "flat.usda"
     wl.shade_file(source, flat, flatten=True)

@@ -150,4 +150,5 @@ def test_binary_output_by_extension(tmp_path):
     output = tmp_path / "out.usdc"
     write_output(stage, [MeshColors("/World/Mesh", "vertex", {None: colors(0.5)})], str(output))
     assert output.read_bytes().startswith(b"PXR-USDC")
-    assert Usd.Stage.Open(str(output)).GetPrimAtPath("/World/Mesh").GetAttribute("primvars:displayColor").HasValue()
+    lit = Usd.Stage.Open(str(output))
+    assert lit.GetPrimAtPath("/World/Mesh").GetAttribute("primvars:displayColor").HasValue()
