@@ -340,12 +340,12 @@ def add_render_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentPa
     return parser
 
 
-def _shade_to_temp(path: str, directory: str, primvar: str, time) -> str:
-    """Shade ``path`` with warp_light.shade_file into ``directory``; the shaded file's path."""
+def _shade_to_temp(path: str, directory: str, primvar: str, time, camera: str | None) -> str:
+    """Shade ``path`` with shading.shade_file into ``directory`` (lit as seen from ``camera``); the shaded file's path."""
     from .shading import shade_file
 
     output = os.path.join(directory, Path(path).stem + ".lit.usda")
-    options = {}
+    options = {"camera": camera} if camera else {}
     if primvar != "displayColor":
         options["primvar"] = primvar
     if time is not None:
@@ -357,7 +357,7 @@ def _shade_to_temp(path: str, directory: str, primvar: str, time) -> str:
 def _render_one(path: str, args, directory: str) -> np.ndarray:
     if path.lower().endswith((".png", ".jpg", ".jpeg")):
         return load_png(path)
-    source = _shade_to_temp(path, directory, args.primvar, args.time) if args.shade else path
+    source = _shade_to_temp(path, directory, args.primvar, args.time, args.camera) if args.shade else path
     width, height = args.size
     return render_file(source, width=width, height=height, time=args.time, camera=args.camera, primvar=args.primvar,
                        warn=lambda message: print(f"warning: {message}", file=sys.stderr))
