@@ -297,3 +297,46 @@ def test_cast_rays_rejects_bad_input():
         wl_render.cast_rays(points, [[0, 1, 3]], np.zeros((1, 3, 3)), np.zeros((1, 3)), np.ones((1, 3)))
     with pytest.raises(ValueError, match="origins"):
         wl_render.cast_rays(points, [[0, 1, 2]], np.zeros((1, 3, 3)), np.full((1, 3), math.nan), np.ones((1, 3)))
+
+
+def test_cli_contact_sheet_and_compare(tmp_path, capsys):
+    paths = []
+    for index, colors in enumerate((TRIANGLE_COLORS, TRIANGLE_COLORS[::-1])):
+        stage = make_stage(TRIANGLE, [3], [0, 1, 2], colors)
+        paths.append(tmp_path / f"t{index}.usda")
+        stage.GetRootLayer().Export(str(paths[-1]))
+    sheet = tmp_path / "sheet.png"
+    assert cli_main(["render", *map(str, paths), "--contact-sheet", "--size", "40x30", "-o", str(sheet)]) == 0
+    with Image.open(sheet) as png:
+        assert png.size == (8 + 2 * (40 + 8), 8 + 1 * (30 + 28 + 8))
+    same = tmp_path / "same.png"
+    assert cli_main(["render", "--compare", str(paths[0]), str(paths[0]), "--size", "40x30", "-o", str(same)]) == 0
+    assert "max difference 0," in capsys.readouterr().out
+    with Image.open(same) as png:
+        panel = np.asarray(png.convert("RGB"))[8:38, 8 + 2 * 48:8 + 2 * 48 + 40]
+    assert not panel.any()
+    different = tmp_path / "different.png"
+    assert cli_main(["render", "--compare", *map(str, paths), "--size", "40x30", "-o", str(different)]) == 0
+    assert "max difference 0," not in capsys.readouterr().out
+
+
+def _imported_modules(path) -> set[str]:
+    import ast
+
+    tree = ast.parse(open(path).read())
+    names = set()
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            names.update(alias.name.split(".")[0] for alias in node.names)
+        elif isinstance(node, ast.ImportFrom) and node.level == 0:
+            names.add(node.module.split(".")[0])
+    return names
+
+
+def test_the_usd_reader_and_the_ray_caster_stay_apart():
+    """render_input.py never imports warp, render.py never imports pxr (the architecture's rule)."""
+    import warp_light.render
+    import warp_light.usd.render_input
+
+    assert "warp" not in _imported_modules(warp_light.usd.render_input.__file__)
+    assert "pxr" not in _imported_modules(warp_light.render.__file__)
