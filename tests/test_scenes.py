@@ -131,11 +131,12 @@ def test_surfaces_have_preview_materials(stage):
 def test_spotlight_cone_edges_cross_the_fine_plane():
     stage = Usd.Stage.Open(str(SCENES / "spotlights.usda"))
     floor = UsdGeom.Mesh(stage.GetPrimAtPath("/World/Floor"))
-    points = np.array(floor.GetPointsAttr().Get(), dtype=float)
+    cache = UsdGeom.XformCache()
+    to_world = np.array(cache.GetLocalToWorldTransform(floor.GetPrim()))
+    points = np.array(floor.GetPointsAttr().Get(), dtype=float) @ to_world[:3, :3] + to_world[3, :3]
     assert len(floor.GetFaceVertexCountsAttr().Get()) >= 200 * 200
     spots = [prim for prim in lights(stage) if prim.HasAPI(UsdLux.ShapingAPI)]
     assert len(spots) >= 2
-    cache = UsdGeom.XformCache()
     for prim in spots:
         matrix = cache.GetLocalToWorldTransform(prim)
         position = np.array(matrix.ExtractTranslation())

@@ -315,7 +315,10 @@ def point_lights() -> Path:
 
 
 def spotlights() -> Path:
-    stage = new_stage("spotlights", doc="Three spotlights (SphereLight + UsdLux.ShapingAPI) whose cone edges cross a 200x200-quad plane.")
+    stage = new_stage("spotlights", up_axis=UsdGeom.Tokens.z,
+                      doc="Three spotlights (SphereLight + UsdLux.ShapingAPI) whose cone edges cross a 200x200-quad plane. "
+                          "Z-up: the content is modelled Y-up under a rotateX 90 on /World.")
+    UsdGeom.Xformable(stage.GetPrimAtPath("/World")).AddRotateXOp().Set(90.0)  # +Y -> +Z
     floor = add_material(stage, "Floor", diffuse=(0.8, 0.8, 0.8), roughness=0.6, specular=(0.2, 0.2, 0.2))
     add_mesh(stage, "/World/Floor", grid_plane(10.0, 10.0, 200, 200), floor)
     UsdGeom.Xform.Define(stage, "/World/Lights")
