@@ -12,8 +12,8 @@ composed stage into those plain arrays, in world space, and never imports warp:
   interpolation: vertex/varying (per point), faceVarying (per corner), uniform (per face) or
   constant. A mesh without the primvar is drawn in :data:`MISSING_COLOR` with a warning.
 * Camera: a ``UsdGeom.Camera`` (``GetCamera(time).frustum``: perspective or orthographic),
-  its window conformed to the image's aspect ratio by enlarging it (CameraUtil's "fit"
-  policy, what usdview does), rays starting on the near clipping plane. Without a camera, a
+  its window conformed to the image's aspect ratio by enlarging it, so that the whole
+  aperture stays in view (CameraUtil's "fit" policy), rays starting on the near clipping plane. Without a camera, a
   perspective view that frames the stage's bounds from the front (+Z for Y-up stages, -Y for
   Z-up), looking at the centre.
 """
