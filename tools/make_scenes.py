@@ -461,21 +461,29 @@ def copy_bunny() -> None:
 
 
 def render_images(names: list[str], size: int = 320) -> None:
-    """Shade each scene with the defaults and render it to scenes/images/NAME.png (for the README)."""
+    """Shade each scene with the defaults and render it to scenes/images/NAME.png (for the README).
+
+    All scenes at once also give scenes/images/contact_sheet.png, the captioned grid.
+    """
     import sys
     import tempfile
 
     sys.path.insert(0, str(SCENES.parent))
-    from warp_light.render import render_file, save_png
+    from warp_light.render import contact_sheet, render_file, save_png
     from warp_light.shading import shade_file
 
     images = SCENES / "images"
     images.mkdir(exist_ok=True)
+    rendered = []
     with tempfile.TemporaryDirectory() as directory:
         for name in names:
             shaded = Path(directory) / f"{name}.lit.usda"
             shade_file(SCENES / f"{name}.usda", shaded, warn=print)
-            print(save_png(render_file(shaded, width=size, height=size), images / f"{name}.png"))
+            image = render_file(shaded, width=size, height=size)
+            rendered.append((image, name))
+            print(save_png(image, images / f"{name}.png"))
+    if len(names) == len(ALL):
+        print(save_png(contact_sheet(rendered, columns=4), images / "contact_sheet.png"))
 
 
 def main() -> None:
