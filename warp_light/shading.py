@@ -363,8 +363,8 @@ def _shade_stage(stage: Usd.Stage, time: Usd.TimeCode, options: dict, on_mesh: C
             results.append(
                 MeshShading(
                     path=geometry.path,
-                    colors=np.ascontiguousarray(colors[:, :3]),
-                    opacity=np.ascontiguousarray(colors[:, 3]),
+                    colors=np.ascontiguousarray(colors[:, :3], dtype=np.float32),
+                    opacity=np.ascontiguousarray(colors[:, 3], dtype=np.float32),
                     interpolation=inputs.interpolation,
                     point_count=geometry.point_count,
                     lights=light_paths,
