@@ -360,7 +360,7 @@ def _render_one(path: str, args, directory: str) -> np.ndarray:
     source = _shade_to_temp(path, directory, args.primvar, args.time, args.camera) if args.shade else path
     width, height = args.size
     return render_file(source, width=width, height=height, time=args.time, camera=args.camera, primvar=args.primvar,
-                       warn=lambda message: print(f"warning: {message}", file=sys.stderr))
+                       warn=lambda message: print(f"warp-light: warning: {message}", file=sys.stderr))
 
 
 def render_command(args: argparse.Namespace) -> int:
