@@ -149,6 +149,21 @@ def _make_warn(strict: bool, sink: Warn | None) -> Warn:
     return warn
 
 
+def _once_each(sink: Warn | None) -> Warn:
+    """A warn callable that passes each distinct message on once."""
+    seen: set[str] = set()
+
+    def warn(message: str) -> None:
+        if message not in seen:
+            seen.add(message)
+            if sink is None:
+                warnings.warn(message, WarpLightWarning, stacklevel=3)
+            else:
+                sink(message)
+
+    return warn
+
+
 def _as_input_error(error: Exception, file: str, prim: str | None = None) -> UsdInputError:
     """A ValueError/TypeError of a mapping module as a UsdInputError that names the file."""
     if isinstance(error, UsdInputError):
@@ -160,7 +175,7 @@ def _light_model_settings(stage: Usd.Stage, warn: Warn) -> dict:
     return dict(usd_materials.read_light_model_settings(stage, warn=warn) or {})
 
 
-def _read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: dict, warn: Warn) -> _Scene:
+def _read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: dict, warn: Warn, material_cache: dict | None = None) -> _Scene:
     file = usd_stage.stage_file(stage)
     xform_cache = UsdGeom.XformCache(time)
     viewer = usd_stage.find_viewer(stage, time, xform_cache, options.get("camera"))
@@ -188,7 +203,7 @@ def _read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: dict, warn: Warn)
     if not scene_lights and dome_ambient is None and options.get("default_light", True):
         warn(f"{file}: the stage has no lights; using a default headlight from the viewer (--no-default-light turns it off)")
         default_light = usd_lights.default_headlight(viewer.direction)
-    return _Scene(file, viewer, model, scene_lights, default_light, xform_cache)
+    return _Scene(file, viewer, model, scene_lights, default_light, xform_cache, {} if material_cache is None else material_cache)
 
 
 def _mesh_lights(scene: _Scene, mesh_path: str) -> tuple[list[Light], tuple[str, ...]]:
@@ -347,10 +362,16 @@ def _as_time_code(time) -> Usd.TimeCode:
     return time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(float(time))
 
 
-def _shade_stage(stage: Usd.Stage, time: Usd.TimeCode, options: dict, on_mesh: Callable[[], None] | None = None) -> list[MeshShading]:
+def _shade_stage(
+    stage: Usd.Stage,
+    time: Usd.TimeCode,
+    options: dict,
+    on_mesh: Callable[[], None] | None = None,
+    material_cache: dict | None = None,
+) -> list[MeshShading]:
     _check_options(options)
     warn = _make_warn(bool(options.get("strict", False)), options.get("warn"))
-    scene = _read_scene(stage, time, options, warn)
+    scene = _read_scene(stage, time, options, warn, material_cache)
     precision = options.get("precision", "fp32")
     results = []
     for prim in usd_stage.iter_mesh_prims(stage, time):
@@ -489,9 +510,11 @@ def shade_file(
     prims_per_frame = sum(1 for _ in usd_stage.iter_mesh_prims(stage, times[0]))
     per_mesh_bar = len(times) == 1 and prims_per_frame > 1 and _stage_point_count(stage, times[0]) >= _LARGE_JOB_POINTS
     bar = _progress_bar(prims_per_frame if per_mesh_bar else len(times), "mesh" if per_mesh_bar else "frame", progress and (per_mesh_bar or len(times) > 1))
+    options = dict(options, warn=_once_each(options.get("warn")))  # a frame range repeats the same warnings
+    material_cache: dict = {}  # shared over frames: each material is mapped once per time, warned about once
     with bar:
         for time_code in times:
-            results = _shade_stage(stage, time_code, options, on_mesh=bar.update if per_mesh_bar else None)
+            results = _shade_stage(stage, time_code, options, bar.update if per_mesh_bar else None, material_cache)
             if not per_mesh_bar:
                 bar.update()
             for result in results:

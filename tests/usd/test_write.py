@@ -76,6 +76,10 @@ def test_values_that_vary_are_time_samples_constant_ones_a_default_value(tmp_pat
     np.testing.assert_allclose(np.array(layer.GetAttributeAtPath(still_path).default), np.full((3, 3), 0.3), rtol=1e-7)
     np.testing.assert_allclose(np.array(layer.QueryTimeSample(moving_path, 2.0)), np.full((3, 3), 0.2), rtol=1e-7)
     assert layer.startTimeCode == 1.0 and layer.endTimeCode == 2.0
+    # the moving mesh's opacity does not change: one default value for it
+    opacity_path = Sdf.Path("/World/Mesh.primvars:displayOpacity")
+    assert layer.GetNumTimeSamplesForPath(opacity_path) == 0
+    np.testing.assert_array_equal(np.array(layer.GetAttributeAtPath(opacity_path).default), np.full(3, 0.5))
 
 
 def test_custom_primvar_name_and_its_opacity(tmp_path):

@@ -19,8 +19,9 @@ This module is the "Output" part of the USD-to-GL contract (docs/usd-to-gl.md):
 * Meshes under an instance are written by turning that instance's ``instanceable`` off in
   the new layer: an instance proxy cannot carry its own opinions, and each instance is lit
   in its own place.
-* Time samples: a mesh whose values are the same at every written time gets one default
-  value; otherwise one time sample per time.
+* Time samples: a primvar whose values are the same at every written time gets one default
+  value (so a mesh whose inputs do not vary is written once); otherwise one time sample per
+  time. Colour and opacity are decided separately (a moving light changes the colours only).
 * The save is atomic: the layer is exported to a temporary file in the output's directory
   and renamed over the output with ``os.replace``; on any failure the temporary file is
   removed and nothing is left behind.
@@ -82,15 +83,17 @@ class MeshColors:
     interpolation: str
     samples: dict = field(default_factory=dict)
 
-    def is_constant_over_time(self) -> bool:
-        """True when every sample holds the same values (then one default value is written)."""
+    def is_constant_over_time(self, part: int | None = None) -> bool:
+        """True when every sample holds the same values (then one default value is written).
+
+        Args:
+            part: 0 for the colours only, 1 for the opacity only, None for both.
+        """
+        parts = (0, 1) if part is None else (part,)
         values = list(self.samples.values())
-        first_colors, first_opacity = values[0]
+        first = values[0]
         return all(
-            colors.shape == first_colors.shape
-            and np.array_equal(colors, first_colors)
-            and np.array_equal(opacity, first_opacity)
-            for colors, opacity in values[1:]
+            sample[k].shape == first[k].shape and np.array_equal(sample[k], first[k]) for sample in values[1:] for k in parts
         )
 
 
@@ -128,8 +131,11 @@ def _deinstance_ancestors(stage: Usd.Stage, layer: Sdf.Layer, path: Sdf.Path) ->
 
 
 def _author_primvar(
-    layer: Sdf.Layer, prim_spec: Sdf.PrimSpec, name: str, value_type, interpolation: str, samples: dict, constant: bool, convert
+    layer: Sdf.Layer, prim_spec: Sdf.PrimSpec, name: str, value_type, mesh: MeshColors, part: int, convert
 ) -> None:
+    """One primvar: a default value when it does not change over the samples, else time samples."""
+    interpolation, samples = mesh.interpolation, mesh.samples
+    constant = len(samples) == 1 or mesh.is_constant_over_time(part)
     attribute = Sdf.AttributeSpec(prim_spec, name, value_type, Sdf.VariabilityVarying)
     attribute.SetInfo(UsdGeom.Tokens.interpolation, interpolation)
     if value_type == Sdf.ValueTypeNames.Color3fArray:
@@ -178,13 +184,12 @@ def build_layer(
         path = Sdf.Path(mesh.path)
         _deinstance_ancestors(stage, layer, path)
         prim_spec = Sdf.CreatePrimInLayer(layer, path)
-        constant = len(mesh.samples) == 1 or mesh.is_constant_over_time()
         _author_primvar(
-            layer, prim_spec, color_name, Sdf.ValueTypeNames.Color3fArray, mesh.interpolation, mesh.samples, constant,
+            layer, prim_spec, color_name, Sdf.ValueTypeNames.Color3fArray, mesh, 0,
             lambda value: Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(value[0], dtype=np.float32)),
         )
         _author_primvar(
-            layer, prim_spec, opacity_name, Sdf.ValueTypeNames.FloatArray, mesh.interpolation, mesh.samples, constant,
+            layer, prim_spec, opacity_name, Sdf.ValueTypeNames.FloatArray, mesh, 1,
             lambda value: Vt.FloatArray.FromNumpy(np.ascontiguousarray(value[1], dtype=np.float32)),
         )
     return layer
