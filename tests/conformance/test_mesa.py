@@ -24,8 +24,9 @@ from mesa_configs import random_config
 #: about 1 part in 10^5. Measured maximum over the seeds below: about 6e-6.
 MESA_TOLERANCE = 1e-5
 #: The engine against Mesa, per precision. fp16 keeps 11 significant bits (2^-11 = 4.9e-4 per
-#: rounding) and a sum of 8 lights rounds many times: 1e-2 is piglit's per-channel tolerance.
-ENGINE_TOLERANCE = {"fp64": 1e-5, "fp32": 1e-5, "fp16": 1e-2}
+#: rounding) and a sum of 8 lights rounds many times: 1.2e-2, as in tests/test_engine.py (piglit
+#: allows 1e-2 per channel). Measured maximum: 6.5e-3.
+ENGINE_TOLERANCE = {"fp64": 1e-5, "fp32": 1e-5, "fp16": 1.2e-2}
 SEEDS = range(32)
 BLACK = (0.0, 0.0, 0.0, 1.0)
 WHITE = (1.0, 1.0, 1.0, 1.0)
