@@ -130,15 +130,70 @@ def _vertex_array(name: str, value, columns: Sequence[int], count: int | None) -
     return array
 
 
-def _check_finite(name: str, array: np.ndarray, low: np.ndarray, high: np.ndarray) -> None:
-    """Raise naming the first non-finite row, given the column minima and maxima (NaN propagates)."""
-    if array.dtype.kind == "f" and not (np.isfinite(low).all() and np.isfinite(high).all()):
+def _column_range(array: np.ndarray, block: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column minimum and maximum of an (N, 3) array (NaN propagates).
+
+    numpy's axis-0 reduction of an (N, 3) array is ~20x slower than a flat one, so whole
+    blocks of rows are reduced as long rows first.
+    """
+    array = np.ascontiguousarray(array)
+    count, columns = array.shape
+    full = count // block * block
+    lows, highs = [], []
+    if full:
+        blocks = array[:full].reshape(-1, block * columns)
+        lows.append(np.minimum.reduce(blocks, axis=0).reshape(block, columns).min(axis=0))
+        highs.append(np.maximum.reduce(blocks, axis=0).reshape(block, columns).max(axis=0))
+    if full < count:
+        lows.append(array[full:].min(axis=0))
+        highs.append(array[full:].max(axis=0))
+    return np.min(lows, axis=0), np.max(highs, axis=0)
+
+
+def _check_finite_rows(name: str, array: np.ndarray) -> None:
+    """Raise ValueError naming the first row of ``array`` holding NaN or Inf."""
+    if array.dtype.kind == "f" and not np.isfinite(array).all():
         row = int(np.argmin(np.isfinite(array).all(axis=1)))
         raise ValueError(f"{name}[{row}] is not finite: {array[row].tolist()}")
 
 
-def _column_range(array: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    return array.min(axis=0), array.max(axis=0)
+def _check_extent(low: np.ndarray, high: np.ndarray, origin, precision: str) -> None:
+    """Rebased positions must fit the precision's kernels (see kernels.coordinate_limit)."""
+    extent = float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin)))
+    limit = kernels.coordinate_limit(precision)
+    if extent > limit:
+        wider = "fp32" if precision == "fp16" else "fp64"
+        raise ValueError(
+            f"positions extend {extent:.3g} from the centre of their bounding box, beyond what precision "
+            f"{precision!r} holds ({limit:.3g}); use precision={wider!r}" + (" or split the mesh" if precision == "fp64" else "")
+        )
+
+
+def _normalize_normals_on_host(normals: np.ndarray, precision: str) -> bool:
+    """Whether normals must be normalized in float64 before narrowing.
+
+    Always for fp16 (half holds neither long nor very short normals well); for fp32 and
+    fp64 only when some component is so large that its square would overflow the kernel.
+    """
+    if precision == "fp16":
+        return True
+    if normals.dtype.kind != "f" or normals.size == 0:
+        return False
+    largest = max(float(normals.max()), -float(normals.min()))
+    return largest > kernels.coordinate_limit(precision)
+
+
+def _unit_rows(vectors: np.ndarray) -> np.ndarray:
+    """Rows as float64 unit vectors, scaled by their largest component first (no overflow);
+    rows shorter than the zero-length threshold (2^-126 squared) become zero, as in the reference."""
+    vectors = np.asarray(vectors, dtype=np.float64)
+    largest = np.abs(vectors).max(axis=1)
+    scaled = vectors / np.where(largest > 0.0, largest, 1.0)[:, None]
+    scaled_length = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
+    with np.errstate(over="ignore", under="ignore"):
+        length = largest * scaled_length
+        has_direction = length * length >= kernels.ZERO_LENGTH_SQUARED
+    return np.where(has_direction[:, None], scaled / np.where(has_direction, scaled_length, 1.0)[:, None], 0.0)
 
 
 def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
@@ -213,7 +268,9 @@ def _chunk_bounds(count: int, settings: Parallelism) -> list[tuple[int, int]]:
 class _Call:
     """Everything one shade call launches with; ``run(start, stop)`` shades one chunk."""
 
-    def __init__(self, key, kernel, constants, layout, positions, normals, origin, material_index, vertex_color, outputs):
+    def __init__(
+        self, key, kernel, constants, layout, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs
+    ):
         import warp as wp
 
         self.wp = wp
@@ -223,6 +280,7 @@ class _Call:
         self.layout = layout
         self.positions = positions
         self.normals = normals
+        self.normalize_on_host = normalize_on_host
         self.origin = origin
         self.material_index = material_index
         self.vertex_color = vertex_color
@@ -237,9 +295,12 @@ class _Call:
         wp = self.wp
         np_scalar = self.np_scalar
         # Rebase in float64, then narrow: precision stays where the vertices are.
-        local = np.subtract(self.positions[start:stop], self.origin, dtype=np.float64)
-        positions = np.ascontiguousarray(local, dtype=np_scalar)
-        normals = np.ascontiguousarray(self.normals[start:stop], dtype=np_scalar)
+        positions = np.empty((stop - start, 3), dtype=np_scalar)
+        np.subtract(self.positions[start:stop], self.origin, out=positions, dtype=np.float64, casting="unsafe")
+        normals = self.normals[start:stop]
+        if self.normalize_on_host:
+            normals = _unit_rows(normals)
+        normals = np.ascontiguousarray(normals, dtype=np_scalar)
         material_index = None
         if self.key.indexed_material:
             material_index = wp.array(
@@ -249,7 +310,8 @@ class _Call:
         if self.key.vertex_color:
             colours = self.vertex_color[start:stop]
             rgba = np.ones((stop - start, 4), dtype=np_scalar)
-            rgba[:, : colours.shape[1]] = colours
+            limit = kernels.colour_limit(self.key.precision)
+            rgba[:, : colours.shape[1]] = np.clip(colours, -limit, limit)
             vertex_color = wp.array(rgba, dtype=self.vec4, copy=False)
         outputs = [None if out is None else wp.array(out[start:stop], dtype=self.vec4_out, copy=False) for out in self.outputs]
         wp.launch(
@@ -327,18 +389,30 @@ def _shade(
         return Shaded(primary, secondary) if split else primary
 
     low, high = _column_range(positions)
-    _check_finite("positions", positions, low, high)
-    _check_finite("normals", normals, *_column_range(normals))
+    if not (np.isfinite(low).all() and np.isfinite(high).all()):  # NaN and Inf reach the bounds
+        _check_finite_rows("positions", positions)
+    _check_finite_rows("normals", normals)
     if has_vertex_color:
-        _check_finite("vertex_color", vertex_color, *_column_range(vertex_color))
+        _check_finite_rows("vertex_color", vertex_color)
     origin = tuple(float(c) for c in (low.astype(np.float64) + high.astype(np.float64)) * 0.5)
+    _check_extent(low, high, origin, precision)
 
     _init_warp()
     kernel = _kernel(key)
     constants, layout = _constants(key, active_lights, materials, model, origin)
     outputs = (None, primary, secondary) if split else (primary, None, None)
     call = _Call(
-        key, kernel, constants, layout, positions, normals, np.asarray(origin), material_index, vertex_color, outputs
+        key,
+        kernel,
+        constants,
+        layout,
+        positions,
+        normals,
+        _normalize_normals_on_host(normals, precision),
+        np.asarray(origin),
+        material_index,
+        vertex_color,
+        outputs,
     )
     bounds = _chunk_bounds(count, _settings)
     if len(bounds) == 1:

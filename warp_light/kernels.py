@@ -14,7 +14,9 @@ Precision: the key's "fp64" / "fp32" / "fp16" picks the scalar type of the verte
 normalization, dot products, distances, squared distances, attenuation and both powers
 overflow or lose their direction in half precision (65504 is its largest value, and the
 2^-126 zero-length threshold is not representable), so they are float32 in fp16 kernels.
-Each light's contribution is then rounded to half and summed in half.
+Each light's contribution is then rounded to half and summed in half. For fp16 the engine
+normalizes normals on the host (float64) before storing them in half, and rebased
+positions must lie within +-65504 of the local origin.
 
 Per-call constants are packed on the host by :func:`pack_constants` into one flat array of
 the wide type, in the layout described by the ``*_SIZE`` constants below; the kernel reads
@@ -45,6 +47,8 @@ __all__ = [
     "scalar_types",
     "output_type",
     "output_dtype",
+    "coordinate_limit",
+    "colour_limit",
 ]
 
 # Layout of the constant array (wide floats):
@@ -77,6 +81,20 @@ COLOR_LIMIT = 2.0**64
 _POINT_LIMIT = {np.float32: 1.0e18, np.float64: 1.0e150}
 
 _HALF_MAX = 65504.0
+
+
+def coordinate_limit(precision: str) -> float:
+    """The largest |coordinate| (after rebasing) a precision's kernels take.
+
+    fp16 stores positions in half (largest value 65504); fp32 and fp64 keep squared
+    distances finite in their wide type.
+    """
+    return _HALF_MAX if precision == "fp16" else _POINT_LIMIT[scalar_types(precision)[3]]
+
+
+def colour_limit(precision: str) -> float:
+    """Vertex colours are clipped to +- this before narrowing (they saturate anyway)."""
+    return _HALF_MAX if precision == "fp16" else COLOR_LIMIT
 
 
 @functools.cache
