@@ -259,19 +259,20 @@ def _next_corner(counts: np.ndarray) -> np.ndarray:
     return starts + (position_in_face + 1) % np.repeat(counts, counts)
 
 
+def _sum_rows_by(index: np.ndarray, rows: np.ndarray, count: int) -> np.ndarray:
+    """(count, 3): the sum of ``rows`` grouped by ``index`` (np.bincount, much faster than np.add.at)."""
+    return np.column_stack([np.bincount(index, weights=rows[:, k], minlength=count) for k in range(rows.shape[1])])
+
+
 def _face_area_vectors(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, corner_face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Newell area vectors (length = face area, right-hand rule on the winding) and centroids."""
     face_count = counts.shape[0]
     safe_counts = np.maximum(counts, 1)[:, None]
     corner_points = points[indices]
-    centroids = np.zeros((face_count, 3))
-    np.add.at(centroids, corner_face, corner_points)
-    centroids /= safe_counts
+    centroids = _sum_rows_by(corner_face, corner_points, face_count) / safe_counts
     relative = corner_points - centroids[corner_face]  # centred: precise far from the origin
     crosses = 0.5 * np.cross(relative, relative[_next_corner(counts)])
-    area_vectors = np.zeros((face_count, 3))
-    np.add.at(area_vectors, corner_face, crosses)
-    return area_vectors, centroids
+    return _sum_rows_by(corner_face, crosses, face_count), centroids
 
 
 def _fail(stage: Usd.Stage, prim: Usd.Prim, attribute: str | None, message: str) -> UsdInputError:
@@ -408,22 +409,26 @@ def read_mesh(
             local_normals = expand_to_corners(values, interpolation, indices, corner_face)
             normals_interpolation = "faceVarying"
     elif mesh.GetSubdivisionSchemeAttr().Get(time) == UsdGeom.Tokens.none:
-        local_normals, normals_interpolation, source = area_vectors[corner_face], "faceVarying", "faceted"
+        local_normals, normals_interpolation, source = None, "faceVarying", "faceted"
     else:
-        local_normals = np.zeros_like(points)
-        np.add.at(local_normals, indices, area_vectors[corner_face])  # area-weighted sum per point
+        local_normals = _sum_rows_by(indices, area_vectors[corner_face], points.shape[0])  # area-weighted per point
         normals_interpolation, source = "vertex", "smooth"
 
+    face_normals = _normalize_rows(area_vectors @ to_world_normal)
+    if local_normals is None:  # faceted: each corner takes its face's normal
+        normals = face_normals[corner_face]
+    else:
+        normals = _normalize_rows(local_normals @ to_world_normal)
     return MeshGeometry(
         path=str(prim.GetPath()),
         points=_transform_points(points, matrix),
         face_vertex_counts=counts,
         face_vertex_indices=indices,
         corner_face=corner_face,
-        normals=_normalize_rows(local_normals @ to_world_normal),
+        normals=normals,
         normals_interpolation=normals_interpolation,
         normals_source=source,
-        face_normals=_normalize_rows(area_vectors @ to_world_normal),
+        face_normals=face_normals,
         face_centroids=_transform_points(centroids, matrix),
         double_sided=bool(mesh.GetDoubleSidedAttr().Get(time)),
         handedness_flipped=bool(left_handed != mirrored),
