@@ -561,3 +561,61 @@ def warp_asset():
         return shutil.copy(source, directory)
 
     return copy
+
+
+def test_nested_instances_are_each_shaded_and_written_in_place(tmp_path):
+    stage = Usd.Stage.CreateNew(str(tmp_path / "nested.usda"))
+    quad(stage, "/Leaf/Q", UNIT_QUAD)
+    stage.GetPrimAtPath("/Leaf").SetSpecifier(Sdf.SpecifierClass)
+    UsdGeom.Xform.Define(stage, "/Mid").GetPrim().SetSpecifier(Sdf.SpecifierClass)
+    for name, z in (("near", 1.0), ("far", -5.0)):
+        inner = UsdGeom.Xform.Define(stage, f"/Mid/{name}")
+        inner.AddTranslateOp().Set(Gf.Vec3d(0, 0, z))
+        inner.GetPrim().GetInherits().AddInherit("/Leaf")
+        inner.GetPrim().SetInstanceable(True)
+    for name, x in (("left", 0.0), ("right", 10.0)):
+        outer = UsdGeom.Xform.Define(stage, f"/World/{name}")
+        outer.AddTranslateOp().Set(Gf.Vec3d(x, 0, 0))
+        outer.GetPrim().GetInherits().AddInherit("/Mid")
+        outer.GetPrim().SetInstanceable(True)
+    sphere_light(stage, "/Light", (0.5, 0.5, 3.0), attenuation=(0, 0, 1))
+    stage.GetRootLayer().Save()
+    output = tmp_path / "nested.lit.usda"
+    assert wl.shade_file(tmp_path / "nested.usda", output).meshes == 4
+    lit = Usd.Stage.Open(str(output))
+    light = Light(position=(0.5, 0.5, 3.0, 1.0), attenuation=(0, 0, 1))
+    for outer, x in (("left", 0.0), ("right", 10.0)):
+        for inner, z in (("near", 1.0), ("far", -5.0)):
+            path = f"/World/{outer}/{inner}/Q"
+            got = np.array(lit.GetPrimAtPath(path).GetAttribute("primvars:displayColor").Get())
+            expected = shade_reference(np.array(UNIT_QUAD, float) + (x, 0, z), np.tile([0, 0, 1.0], (4, 1)), [light]).color
+            np.testing.assert_allclose(got, expected[:, :3], atol=TOLERANCE, err_msg=path)
+    assert _validation_errors(output) <= _validation_errors(tmp_path / "nested.usda")
+
+
+@pytest.mark.parametrize("precision, tolerance", [("fp16", 1.2e-2), ("fp64", 1e-7)])  # results are float32
+def test_precision_reaches_the_engine(precision, tolerance):
+    stage = Usd.Stage.CreateInMemory()
+    mesh = quad(stage, "/Q", [(x + 0.1, y + 0.2, -3.0) for x, y, _ in UNIT_QUAD])
+    bind(mesh.GetPrim(), specular_material(stage, "/M"))
+    sphere_light(stage, "/Light", (0.3, 0.4, 1.0), attenuation=(1, 0.1, 0.05))
+    result = only(wl.shade_stage(stage, precision=precision))
+    light = Light(position=(0.3, 0.4, 1.0, 1.0), attenuation=(1, 0.1, 0.05))
+    points = np.array([(x + 0.1, y + 0.2, -3.0) for x, y, _ in UNIT_QUAD])
+    expected = shade_reference(points, np.tile([0, 0, 1.0], (4, 1)), [light], expected_material()).color
+    difference = np.abs(rgba(result) - expected).max()
+    assert difference <= tolerance
+    if precision == "fp16":
+        assert difference > 1e-6  # really computed in half precision
+
+
+def test_physical_falloff_option_reaches_the_lights():
+    stage = Usd.Stage.CreateInMemory()
+    quad(stage, "/Q", UNIT_QUAD)
+    light = sphere_light(stage, "/Light", (0.5, 0.5, 2.0))
+    light.GetRadiusAttr().Set(0.5)
+    result = only(wl.shade_stage(stage, falloff="physical"))
+    area = math.pi * 0.25  # Storm: pi r^2 scales the colour, attenuation 1 / d^2
+    expected = shade_reference(np.array(UNIT_QUAD, float), np.tile([0, 0, 1.0], (4, 1)),
+                               [Light(position=(0.5, 0.5, 2.0, 1.0), diffuse=(area,) * 3, specular=(area,) * 3, attenuation=(0, 0, 1))]).color
+    np.testing.assert_allclose(rgba(result), expected, atol=TOLERANCE)
