@@ -154,3 +154,41 @@ def test_inspect_text_and_python_dash_m(tmp_path):
     assert done.returncode == 0, done.stderr
     assert "/World/Quad: 4 vertices" in done.stdout and "<default headlight>" in done.stdout
     assert "no lights" in done.stderr
+
+
+def test_bad_camera_and_bad_output_are_exit_2_with_nothing_written(tmp_path, capsys):
+    source = make_scene(tmp_path / "scene.usda")
+    assert main(["shade", str(source), "--camera", "/World/Quad"]) == EXIT_BAD_INPUT
+    assert "/World/Quad: no UsdGeom.Camera" in capsys.readouterr().err
+    assert main(["shade", str(source), "-o", str(tmp_path / "out.usdz")]) == EXIT_BAD_INPUT
+    assert "extension must be one of" in capsys.readouterr().err
+    assert main(["shade", str(source), "-o", str(source)]) == EXIT_BAD_INPUT
+    assert "never modified" in capsys.readouterr().err
+    assert main(["inspect", str(tmp_path / "nothing.usda")]) == EXIT_BAD_INPUT
+    assert sorted(os.listdir(tmp_path)) == ["scene.usda"]
+
+
+def test_inspect_lists_one_material_per_geom_subset(tmp_path, capsys):
+    from pxr import UsdShade
+
+    source = make_scene(tmp_path / "scene.usda")
+    stage = Usd.Stage.Open(str(source))
+    mesh = stage.GetPrimAtPath("/World/Quad")
+    counts = UsdGeom.Mesh(mesh)
+    counts.GetFaceVertexCountsAttr().Set([3, 3])
+    counts.GetFaceVertexIndicesAttr().Set([0, 1, 2, 0, 2, 3])
+    binding = UsdShade.MaterialBindingAPI.Apply(mesh)
+    for name, face, color in (("red", 0, (1, 0, 0)), ("green", 1, (0, 1, 0))):
+        material = UsdShade.Material.Define(stage, f"/World/{name}")
+        shader = UsdShade.Shader.Define(stage, f"/World/{name}/Surface")
+        shader.CreateIdAttr("UsdPreviewSurface")
+        shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
+        material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+        subset = binding.CreateMaterialBindSubset(name, [face])
+        UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material)
+    stage.GetRootLayer().Save()
+    assert main(["inspect", str(source), "--json"]) == 0
+    (described,) = json.loads(capsys.readouterr().out)["meshes"]
+    assert described["interpolation"] == "faceVarying" and "per-face materials" in described["effects"]
+    assert [m["path"] for m in described["material"]] == ["/World/red", "/World/green"]
+    assert [m["diffuse"] for m in described["material"]] == [[1, 0, 0, 1], [0, 1, 0, 1]]
