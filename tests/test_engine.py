@@ -1,8 +1,9 @@
 """The engine (warp_light.engine) against the float64 reference and hand-derived values.
 
 Tolerances per precision (absolute, per channel, on colours in [0, 1]):
-    fp64: 1e-12; fp32: 1e-5 (the spec's "about 1 part in 10^5"); fp16: FP16_TOLERANCE,
-    measured on these configurations (half-precision vertex data and colour sums).
+    fp64: 1e-12; fp32: 1e-5 (the spec's "about 1 part in 10^5"); fp16: 5e-3, twice the error
+    measured (at most 2.3e-3 over 72 random configurations: half-precision vertex data and
+    colour sums). Measured likewise: fp32 at most 4.3e-6, fp64 9.2e-15.
 Vertices within a small margin of one of the equation's discontinuities (the spot cone's
 edge, the f_i gate at n . VP = 0) are left out of the comparison: there a rounding in the
 last place legitimately flips a term on or off. Each test checks that most vertices remain.
@@ -18,9 +19,9 @@ import pytest
 import warp_light as wl
 from warp_light import engine
 
-TOLERANCE = {"fp64": 1e-12, "fp32": 1e-5, "fp16": 1.2e-2}
+TOLERANCE = {"fp64": 1e-12, "fp32": 1e-5, "fp16": 5e-3}
 #: Distance from a discontinuity below which a vertex is not compared (cosine units).
-MARGIN = {"fp64": 1e-9, "fp32": 1e-4, "fp16": 2e-2}
+MARGIN = {"fp64": 1e-9, "fp32": 1e-4, "fp16": 1e-2}
 PRECISIONS = ("fp64", "fp32", "fp16")
 
 
