@@ -619,3 +619,28 @@ def test_physical_falloff_option_reaches_the_lights():
     expected = shade_reference(np.array(UNIT_QUAD, float), np.tile([0, 0, 1.0], (4, 1)),
                                [Light(position=(0.5, 0.5, 2.0, 1.0), diffuse=(area,) * 3, specular=(area,) * 3, attenuation=(0, 0, 1))]).color
     np.testing.assert_allclose(rgba(result), expected, atol=TOLERANCE)
+
+
+def test_invalid_material_value_is_an_input_error_naming_the_shader_input():
+    stage = Usd.Stage.CreateInMemory()
+    mesh = quad(stage, "/Q", UNIT_QUAD)
+    material = specular_material(stage, "/M")
+    UsdShade.Shader(stage.GetPrimAtPath("/M/Surface")).CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(2.0)
+    bind(mesh.GetPrim(), material)
+    distant_light(stage, "/L")
+    with pytest.raises(UsdInputError, match=r"/M/Surface.*roughness"):
+        wl.shade_stage(stage)
+
+
+def test_parse_frames_and_default_output_path():
+    from warp_light.shading import default_output_path, parse_frames
+
+    assert parse_frames("1:3") == [1.0, 2.0, 3.0]
+    assert parse_frames("1:2:0.5") == [1.0, 1.5, 2.0]
+    assert parse_frames("0:1:0.3") == pytest.approx([0.0, 0.3, 0.6, 0.9])
+    assert parse_frames("4:4") == [4.0]
+    for bad in ("3:1", "1:2:0", "1", "a:b", "1:2:3:4", "1:inf"):
+        with pytest.raises(ValueError, match="--frames"):
+            parse_frames(bad)
+    assert default_output_path("/data/scene.usdz") == "/data/scene.lit.usda"
+    assert default_output_path("shot.v2.usd") == "shot.v2.lit.usda"

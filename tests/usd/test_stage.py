@@ -105,7 +105,7 @@ def test_mesh_without_points_or_faces_is_skipped_with_a_warning():
     assert "no points" in warnings[0] and "no faces" in warnings[1]
 
 
-def test_traversal_includes_instance_proxies_and_references_skips_inactive_and_invisible(tmp_path):
+def test_traversal_includes_instances_references_payloads_and_variants_skips_inactive_and_invisible(tmp_path):
     asset = Usd.Stage.CreateNew(str(tmp_path / "asset.usda"))
     triangle(asset, "/Asset/T")
     asset.SetDefaultPrim(asset.GetPrimAtPath("/Asset"))
@@ -120,8 +120,18 @@ def test_traversal_includes_instance_proxies_and_references_skips_inactive_and_i
     triangle(stage, "/World/Hidden/T")
     triangle(stage, "/World/Off").GetPrim().SetActive(False)
     triangle(stage, "/World/Plain")
+    stage.DefinePrim("/World/Payload").GetPayloads().AddPayload(str(tmp_path / "asset.usda"))
+    variants = stage.DefinePrim("/World/Variants").GetVariantSets().AddVariantSet("look")
+    for name in ("empty", "mesh"):
+        variants.AddVariant(name)
+        variants.SetVariantSelection(name)
+        if name == "mesh":
+            with variants.GetVariantEditContext():
+                triangle(stage, "/World/Variants/T")
     paths = [str(p.GetPath()) for p in iter_mesh_prims(stage, DEFAULT)]
-    assert paths == ["/World/A/T", "/World/B/T", "/World/Plain"]
+    assert paths == ["/World/A/T", "/World/B/T", "/World/Plain", "/World/Payload/T", "/World/Variants/T"]
+    variants.SetVariantSelection("empty")
+    assert "/World/Variants/T" not in [str(p.GetPath()) for p in iter_mesh_prims(stage, DEFAULT)]
     assert stage.GetPrimAtPath("/World/A/T").IsInstanceProxy()
 
 
