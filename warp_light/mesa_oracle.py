@@ -232,11 +232,12 @@ def _feedback_points(positions: np.ndarray, normals: np.ndarray, colors: np.ndar
     for start in range(0, count, BATCH_VERTICES):
         stop = min(start + BATCH_VERTICES, count)
         batch = stop - start
-        _bind_arrays(positions[start:stop], normals[start:stop], None if colors is None else colors[start:stop])
+        kept = _bind_arrays(positions[start:stop], normals[start:stop], None if colors is None else colors[start:stop])
         gl_raw.glFeedbackBuffer(feedback.size, GL.GL_3D_COLOR, feedback.ctypes.data_as(ctypes.POINTER(GL.GLfloat)))
         gl_raw.glRenderMode(GL.GL_FEEDBACK)
         GL.glDrawArrays(GL.GL_POINTS, 0, batch)
         written = gl_raw.glRenderMode(GL.GL_RENDER)
+        del kept  # GL has read the arrays
         if written != batch * floats_per_point:
             raise RuntimeError(f"Mesa fed back {written} floats for {batch} points (a point was clipped or dropped)")
         records = feedback[: written].reshape(batch, floats_per_point)
@@ -274,11 +275,12 @@ def _feedback_back_colors(positions: np.ndarray, normals: np.ndarray, colors: np
         corners, corner_normals, corner_colors = _back_facing_triangles(
             positions[start:stop], normals[start:stop], None if colors is None else colors[start:stop], step
         )
-        _bind_arrays(corners, corner_normals, corner_colors)
+        kept = _bind_arrays(corners, corner_normals, corner_colors)
         gl_raw.glFeedbackBuffer(feedback.size, GL.GL_3D_COLOR, feedback.ctypes.data_as(ctypes.POINTER(GL.GLfloat)))
         gl_raw.glRenderMode(GL.GL_FEEDBACK)
         GL.glDrawArrays(GL.GL_TRIANGLES, 0, 3 * batch)
         written = gl_raw.glRenderMode(GL.GL_RENDER)
+        del kept  # GL has read the arrays
         if written != batch * floats_per_triangle:
             raise RuntimeError(f"Mesa fed back {written} floats for {batch} triangles (one was clipped or culled)")
         records = feedback[:written].reshape(batch, floats_per_triangle)
@@ -289,14 +291,18 @@ def _feedback_back_colors(positions: np.ndarray, normals: np.ndarray, colors: np
     return result
 
 
-def _bind_arrays(positions: np.ndarray, normals: np.ndarray, colors: np.ndarray | None) -> None:
-    # Keep references alive until the draw call: GL reads client arrays at draw time.
-    _bind_arrays.keep = (
+def _bind_arrays(positions: np.ndarray, normals: np.ndarray, colors: np.ndarray | None) -> tuple:
+    """Point GL's client arrays at float32 copies (or views) of the arrays.
+
+    Returns the arrays GL reads: the caller must keep them alive until its draw call, since
+    GL reads client arrays at draw time.
+    """
+    kept = (
         np.ascontiguousarray(positions, dtype=np.float32),
         np.ascontiguousarray(normals, dtype=np.float32),
         None if colors is None else np.ascontiguousarray(colors, dtype=np.float32),
     )
-    vertex_array, normal_array, color_array = _bind_arrays.keep
+    vertex_array, normal_array, color_array = kept
     GL.glEnableClientState(GL.GL_VERTEX_ARRAY)
     GL.glEnableClientState(GL.GL_NORMAL_ARRAY)
     GL.glVertexPointer(3, GL.GL_FLOAT, 0, vertex_array.ctypes.data_as(ctypes.c_void_p))
@@ -306,6 +312,7 @@ def _bind_arrays(positions: np.ndarray, normals: np.ndarray, colors: np.ndarray 
     else:
         GL.glEnableClientState(GL.GL_COLOR_ARRAY)
         GL.glColorPointer(color_array.shape[1], GL.GL_FLOAT, 0, color_array.ctypes.data_as(ctypes.c_void_p))
+    return kept
 
 
 # ---------------------------------------------------------------------------------------------
