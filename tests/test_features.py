@@ -1,0 +1,168 @@
+"""FeatureKey (warp_light.features): the bits of hand-built configurations, and kernel reuse."""
+
+from __future__ import annotations
+
+import glob
+import os
+
+import numpy as np
+import pytest
+
+import warp_light as wl
+from warp_light import kernels
+from warp_light.features import MAX_UNROLLED_LIGHTS, FeatureKey, LightBits
+
+SHINY = wl.Material(specular=(0.5, 0.5, 0.5), shininess=10.0)
+
+
+def bits(**on) -> LightBits:
+    values = dict(directional=False, positional=False, spot=False, attenuation=False, ambient=False, diffuse=False, specular=False)
+    values.update(on)
+    return LightBits(**values)
+
+
+def test_gl_defaults():
+    # LIGHT0 (directional, diffuse and specular 1, ambient 0) on the default material (no
+    # specular): only the diffuse term is on; a_cm a_cs = 0.04 is non-zero.
+    key = wl.feature_key([wl.Light()], wl.Material(), wl.LightModel())
+    assert key == FeatureKey(
+        precision="fp32",
+        emission=False,
+        global_ambient=True,
+        local_viewer=False,
+        separate_specular=False,
+        back=False,
+        indexed_material=False,
+        vertex_color=False,
+        split=False,
+        light_loop=False,
+        lights=(bits(directional=True, diffuse=True),),
+    )
+
+
+def test_light_kinds_spot_and_attenuation():
+    lights = [
+        wl.Light(position=(1, 2, 3, 1)),  # positional, attenuation (1, 0, 0): constant 1
+        wl.Light(position=(1, 2, 3, 1), attenuation=(1, 0.1, 0)),
+        wl.Light(position=(0, 0, 1, 0), attenuation=(1, 1, 1)),  # directional: never attenuated
+        wl.Light(position=(0, 0, 1, 0), spot_cutoff=45.0),  # a directional spotlight
+        wl.Light(position=(0, 0, 1, 2), spot_cutoff=90.0, spot_exponent=3.0, ambient=(0.1, 0, 0)),
+    ]
+    key = wl.feature_key(lights, wl.Material(), wl.LightModel())
+    assert key.lights == (
+        bits(positional=True, diffuse=True),
+        bits(positional=True, attenuation=True, diffuse=True),
+        bits(directional=True, diffuse=True),
+        bits(directional=True, spot=True, diffuse=True),
+        bits(positional=True, spot=True, ambient=True, diffuse=True),
+    )
+
+
+def test_exactly_zero_products_are_off_and_dead_lights_dropped():
+    material = wl.Material(ambient=(0, 0, 0.5), diffuse=(1, 0, 0), specular=(0, 1, 0))
+    lights = [
+        wl.Light(ambient=(0.5, 0.5, 0), diffuse=(0, 1, 1), specular=(1, 0, 1)),  # every product zero: dropped
+        wl.Light(ambient=(0, 0, 1), diffuse=(0, 1, 1), specular=(0, 1e-30, 0)),  # ambient, specular
+    ]
+    key = wl.feature_key(lights, material, wl.LightModel(ambient=(1, 1, 0)))
+    assert key.lights == (bits(directional=True, ambient=True, specular=True),)
+    assert not key.global_ambient  # a_cm * a_cs = (0, 0, 0.5) * (1, 1, 0) = 0
+    assert not key.emission
+
+
+def test_viewer_and_separate_specular_only_matter_with_specular():
+    model = wl.LightModel(local_viewer=True, separate_specular=True)
+    dull = wl.feature_key([wl.Light()], wl.Material(), model)
+    assert not dull.local_viewer and not dull.separate_specular
+    assert dull == wl.feature_key([wl.Light()], wl.Material(), wl.LightModel())
+    shiny = wl.feature_key([wl.Light()], SHINY, model)
+    assert shiny.local_viewer and shiny.separate_specular
+    assert shiny.lights == (bits(directional=True, diffuse=True, specular=True),)
+
+
+def test_material_modes_and_back():
+    front = [wl.Material(), SHINY.replace(emission=(0.1, 0, 0))]
+    key = wl.feature_key([wl.Light()], front, has_material_index=True)
+    assert key.indexed_material and not key.vertex_color
+    assert key.emission  # some material emits
+    assert key.lights == (bits(directional=True, diffuse=True, specular=True),)  # union over materials
+
+    # back=True takes the back material's bits.
+    back = wl.feature_key([wl.Light()], front, back=True, back_material=wl.Material(diffuse=(0, 0, 0)), has_material_index=True)
+    assert back.back and not back.indexed_material and back.lights == ()
+
+    # Vertex colours replace a_cm and d_cm: the light's own ambient/diffuse decide.
+    material = wl.Material(ambient=(0, 0, 0), diffuse=(0, 0, 0))
+    coloured = wl.feature_key([wl.Light(ambient=(0.2, 0.2, 0.2))], material, has_vertex_color=True)
+    assert coloured.vertex_color and coloured.global_ambient
+    assert coloured.lights == (bits(directional=True, ambient=True, diffuse=True),)
+
+    with pytest.raises(ValueError, match="material_index .* is required"):
+        wl.feature_key([wl.Light()], front)
+
+
+def test_many_lights_loop_over_the_union():
+    lights = [wl.Light(position=(i, 0, 1, 1)) for i in range(MAX_UNROLLED_LIGHTS)]
+    assert not wl.feature_key(lights).light_loop
+    lights = lights + [wl.Light(position=(0, 0, 1, 0), spot_cutoff=30.0, specular=(0, 0, 0))] * 4
+    key = wl.feature_key(lights, SHINY)
+    assert key.light_loop
+    assert key.lights == (bits(directional=True, positional=True, spot=True, diffuse=True, specular=True),)
+    assert "light_loop" in key.tag and "DP-spot-DS" in key.tag
+
+
+def test_precision_and_split():
+    key = wl.feature_key([wl.Light()], precision="fp16", split=True)
+    assert key.precision == "fp16" and key.split
+    with pytest.raises(ValueError, match="precision must be one of fp16, fp32, fp64"):
+        wl.feature_key([wl.Light()], precision="half")
+
+
+def test_key_is_frozen_hashable_and_printable():
+    key = wl.feature_key([wl.Light(spot_cutoff=20)], SHINY)
+    same = wl.feature_key([wl.Light(spot_cutoff=20)], SHINY)
+    assert key == same and hash(key) == hash(same) and len({key, same}) == 1
+    with pytest.raises(AttributeError):
+        key.back = True  # type: ignore[misc]
+    assert repr(key).startswith("FeatureKey(precision='fp32'")
+    assert key.tag == "fp32[global_ambient](D-spot-DS)"
+
+
+def test_equal_keys_share_one_kernel():
+    # Different colours, positions and cutoffs, the same terms: one kernel.
+    first = wl.feature_key([wl.Light(position=(1, 2, 3, 1), diffuse=(0.3, 0.1, 0.2), spot_cutoff=30.0)])
+    second = wl.feature_key([wl.Light(position=(-4, 0, 1, 2), diffuse=(1, 1, 1), spot_cutoff=75.0)])
+    assert first == second
+    assert kernels.kernel_for(first) is kernels.kernel_for(second)
+    other = wl.feature_key([wl.Light(position=(1, 2, 3, 1), diffuse=(0.3, 0.1, 0.2))])
+    assert kernels.kernel_for(other) is not kernels.kernel_for(first)
+
+    # The engine runs the key's cached kernel: a second call with an equal key compiles nothing.
+    positions, normals = np.zeros((4, 3)), np.tile([0.0, 0.0, 1.0], (4, 1))
+    wl.shade(positions, normals, [wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
+    before = kernels.kernel_for.cache_info()
+    wl.shade(positions + 1.0, normals, [wl.Light(position=(7, 2, 3, 1), spot_cutoff=50.0, diffuse=(0.5, 0.5, 0.5))])
+    after = kernels.kernel_for.cache_info()
+    assert after.misses == before.misses and after.hits > before.hits
+
+
+def generated_source(key: FeatureKey) -> str:
+    """The C++ Warp generated for a key's kernel (from Warp's kernel cache)."""
+    import warp as wp
+
+    kernel = kernels.kernel_for(key)
+    wp.load_module(kernel.module, device="cpu")
+    files = glob.glob(os.path.join(wp.config.kernel_cache_dir, f"wp_{kernel.module.name}_*", "*.cpp"))
+    if not files:
+        pytest.skip(f"Warp {wp.__version__} keeps no generated source in {wp.config.kernel_cache_dir}")
+    with open(files[0]) as source:
+        return source.read()
+
+
+def test_switched_off_terms_are_not_compiled():
+    # Powers appear only for the spot exponent and the specular term that are on.
+    plain = wl.feature_key([wl.Light(position=(1, 2, 3, 1))])
+    spot = wl.feature_key([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
+    spot_specular = wl.feature_key([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)], SHINY)
+    counts = [generated_source(key).count("wp::pow(") for key in (plain, spot, spot_specular)]
+    assert counts == [0, 1, 2]
