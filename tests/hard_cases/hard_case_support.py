@@ -1,0 +1,213 @@
+"""Shared helpers of the hard-case suite: tolerances, comparisons, and USD stages built in memory.
+
+Tolerances are absolute, per channel, on colours in [0, 1], against the float64 reference
+(warp_light.reference) or a hand-derived value:
+
+* fp64: 1e-12 (the engine and the reference do the same float64 operations, in other orders);
+* fp32: 1e-5 (the spec's "about 1 part in 10^5", section 2.1.1);
+* fp16: 2e-3 for the single-light cases of this suite (vertex data and the colour sum are
+  half: 11 significant bits, 2^-11 = 4.9e-4 per rounding, a few roundings per colour).
+  Cases that sum many lights state their own bound.
+
+Every stage here is ``Usd.Stage.CreateInMemory()``; ``shade_usd`` runs it through
+``warp_light.shade_stage`` and returns the colours of one mesh, as RGB plus the opacity.
+"""
+
+from __future__ import annotations
+
+from typing import Sequence
+
+import numpy as np
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+
+import warp_light as wl
+
+PRECISIONS = ("fp64", "fp32", "fp16")
+TOLERANCE = {"fp64": 1e-12, "fp32": 1e-5, "fp16": 2e-3}
+
+BLACK = (0.0, 0.0, 0.0, 1.0)
+WHITE = (1.0, 1.0, 1.0, 1.0)
+#: No scene ambient: only the lights under test contribute.
+DARK = wl.LightModel(ambient=BLACK)
+
+
+def max_error(actual, expected) -> float:
+    return float(np.max(np.abs(np.asarray(actual, dtype=np.float64) - np.asarray(expected, dtype=np.float64))))
+
+
+def assert_close(actual, expected, tolerance: float, what: str) -> float:
+    """Assert |actual - expected| <= tolerance everywhere; returns the largest difference."""
+    actual = np.asarray(actual, dtype=np.float64)
+    expected = np.broadcast_to(np.asarray(expected, dtype=np.float64), actual.shape)
+    assert np.isfinite(actual).all(), f"{what}: non-finite output {actual[~np.isfinite(actual)][:4]}"
+    difference = np.abs(actual - expected)
+    worst = np.unravel_index(np.argmax(difference), difference.shape)
+    assert difference.max() <= tolerance, (
+        f"{what}: max |difference| {difference.max():.3g} > {tolerance:g} at {tuple(int(i) for i in worst)}:"
+        f" {actual[worst]!r} vs {expected[worst]!r}"
+    )
+    return float(difference.max())
+
+
+def assert_valid_colours(colours, what: str) -> None:
+    """Finite and in [0, 1], as every colour leaving the engine must be."""
+    colours = np.asarray(colours)
+    assert np.isfinite(colours).all(), f"{what}: non-finite colours"
+    assert colours.min() >= 0.0 and colours.max() <= 1.0, f"{what}: colours outside [0, 1]: [{colours.min()}, {colours.max()}]"
+
+
+def check_case(positions, normals, lights, material=wl.Material(), model=wl.LightModel(), *, precision, expected=None,
+               tolerance=None, **options) -> np.ndarray:
+    """Shade in ``precision``; assert valid colours, the reference's value and ``expected`` (if given).
+
+    Returns the engine's colours.
+    """
+    tolerance = TOLERANCE[precision] if tolerance is None else tolerance
+    colours = wl.shade(positions, normals, lights, material, model, precision=precision, **options)
+    assert_valid_colours(colours, precision)
+    reference = wl.shade_reference(positions, normals, lights, material, model, **options).color
+    if expected is not None:
+        assert_close(reference, expected, 1e-12, "the float64 reference against the hand-derived value")
+        assert_close(colours, expected, tolerance, f"{precision} against the hand-derived value")
+    assert_close(colours, reference, tolerance, f"{precision} against the float64 reference")
+    return colours
+
+
+def rgba(value: float, alpha: float = 1.0):
+    return (value, value, value, alpha)
+
+
+# --------------------------------------------------------------------------------------
+# USD stages in memory
+
+
+def new_stage(*, ambient=(0.0, 0.0, 0.0), local_viewer: bool | None = None) -> Usd.Stage:
+    """An in-memory stage with the light-model settings in customLayerData["warpLight"]."""
+    stage = Usd.Stage.CreateInMemory()
+    settings = {"ambient": Gf.Vec3f(*ambient)}
+    if local_viewer is not None:
+        settings["localViewer"] = bool(local_viewer)
+    layer = stage.GetRootLayer()
+    data = dict(layer.customLayerData)
+    data["warpLight"] = settings
+    layer.customLayerData = data
+    return stage
+
+
+def _set_transform(xformable: UsdGeom.Xformable, translate=None, rotate_xyz=None, scale=None, matrix=None) -> None:
+    if matrix is not None:
+        xformable.AddTransformOp().Set(Gf.Matrix4d(*np.asarray(matrix, dtype=np.float64).reshape(-1).tolist()))
+        return
+    if translate is not None:
+        xformable.AddTranslateOp().Set(Gf.Vec3d(*map(float, translate)))
+    if rotate_xyz is not None:
+        xformable.AddRotateXYZOp().Set(Gf.Vec3f(*map(float, rotate_xyz)))
+    if scale is not None:
+        xformable.AddScaleOp().Set(Gf.Vec3f(*map(float, scale)))
+
+
+def add_xform(stage: Usd.Stage, path: str, **transform) -> Usd.Prim:
+    xform = UsdGeom.Xform.Define(stage, path)
+    _set_transform(xform, **transform)
+    return xform.GetPrim()
+
+
+def add_mesh(
+    stage: Usd.Stage,
+    path: str,
+    points,
+    counts: Sequence[int],
+    indices: Sequence[int],
+    *,
+    normals=None,
+    interpolation: str = "vertex",
+    material: wl.Material | None = None,
+    **transform,
+) -> Usd.Prim:
+    """A polygonal mesh (subdivisionScheme none: faceted normals unless ``normals`` are authored).
+
+    ``material`` binds a Material prim whose gl:* attributes give exactly that GL material
+    (it has no surface shader, which the reader reports with a warning).
+    """
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set([Gf.Vec3f(*map(float, p)) for p in np.asarray(points, dtype=np.float64)])
+    mesh.GetFaceVertexCountsAttr().Set(list(map(int, counts)))
+    mesh.GetFaceVertexIndicesAttr().Set(list(map(int, indices)))
+    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
+    if normals is not None:
+        mesh.GetNormalsAttr().Set([Gf.Vec3f(*map(float, n)) for n in np.asarray(normals, dtype=np.float64)])
+        mesh.SetNormalsInterpolation(interpolation)
+    _set_transform(mesh, **transform)
+    if material is not None:
+        bind_gl_material(stage, mesh.GetPrim(), material)
+    return mesh.GetPrim()
+
+
+def bind_gl_material(stage: Usd.Stage, prim: Usd.Prim, material: wl.Material) -> None:
+    material_prim = UsdShade.Material.Define(stage, str(prim.GetPath()) + "_Material").GetPrim()
+    for name in ("ambient", "diffuse", "specular", "emission"):
+        material_prim.CreateAttribute(f"gl:{name}", Sdf.ValueTypeNames.Color3f, custom=True).Set(
+            Gf.Vec3f(*getattr(material, name)[:3])
+        )
+    material_prim.CreateAttribute("gl:shininess", Sdf.ValueTypeNames.Float, custom=True).Set(float(material.shininess))
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(UsdShade.Material(material_prim))
+
+
+def add_light(
+    stage: Usd.Stage,
+    path: str,
+    kind: str = "SphereLight",
+    *,
+    color=(1.0, 1.0, 1.0),
+    intensity: float = 1.0,
+    ambient=None,
+    attenuation=None,
+    cone_angle: float | None = None,
+    focus: float | None = None,
+    **transform,
+) -> Usd.Prim:
+    """A UsdLux light: GL diffuse = specular = color x intensity; gl:ambient, gl:attenuation if given."""
+    light = getattr(UsdLux, kind).Define(stage, path)
+    api = UsdLux.LightAPI(light.GetPrim())
+    api.GetColorAttr().Set(Gf.Vec3f(*map(float, color)))
+    api.GetIntensityAttr().Set(float(intensity))
+    prim = light.GetPrim()
+    if ambient is not None:
+        prim.CreateAttribute("gl:ambient", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*map(float, ambient)))
+    if attenuation is not None:
+        prim.CreateAttribute("gl:attenuation", Sdf.ValueTypeNames.Float3, custom=True).Set(Gf.Vec3f(*map(float, attenuation)))
+    if cone_angle is not None or focus is not None:
+        shaping = UsdLux.ShapingAPI.Apply(prim)
+        if cone_angle is not None:
+            shaping.CreateShapingConeAngleAttr().Set(float(cone_angle))
+        if focus is not None:
+            shaping.CreateShapingFocusAttr().Set(float(focus))
+    _set_transform(UsdGeom.Xformable(prim), **transform)
+    return prim
+
+
+def add_camera(stage: Usd.Stage, path: str, *, projection: str = "perspective", **transform) -> Usd.Prim:
+    camera = UsdGeom.Camera.Define(stage, path)
+    camera.GetProjectionAttr().Set(projection)
+    _set_transform(camera, **transform)
+    return camera.GetPrim()
+
+
+def shade_usd(stage: Usd.Stage, mesh_path: str, precision: str, **options):
+    """(colours (N, 3) float32, opacity (N,), interpolation) of one mesh through shade_stage."""
+    options.setdefault("warn", lambda message: None)  # the gl:* materials have no surface shader
+    results = {result.path: result for result in wl.shade_stage(stage, precision=precision, **options)}
+    result = results[mesh_path]
+    assert_valid_colours(result.colors, f"{mesh_path} ({precision})")
+    return result.colors, result.opacity, result.interpolation
+
+
+def corner_arrays(points, counts, indices, normals=None, interpolation="vertex"):
+    """Positions and normals per face corner, as the USD reader gives them for faceVarying output."""
+    points = np.asarray(points, dtype=np.float64)
+    indices = np.asarray(indices)
+    positions = points[indices]
+    if normals is None:
+        return positions, None
+    normals = np.asarray(normals, dtype=np.float64)
+    return positions, normals[indices] if interpolation == "vertex" else normals
