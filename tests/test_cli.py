@@ -144,6 +144,8 @@ def test_inspect_json_is_the_stable_schema(tmp_path, capsys):
     assert mesh["path"] == "/World/Quad" and mesh["vertices"] == 4 and mesh["interpolation"] == "vertex"
     assert mesh["two_sided"] is False and mesh["lights"] == ["/World/Light"]
     assert mesh["material"]["diffuse"] == [0.8, 0.8, 0.8, 1.0] and mesh["material"]["shininess"] == 0.0
+    # GL's default material has no specular and no emission: those terms are not called for
+    assert mesh["effects"] == ["scene ambient", "diffuse", "attenuation"]
 
 
 def test_inspect_text_and_python_dash_m(tmp_path):

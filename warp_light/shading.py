@@ -38,6 +38,7 @@ import numpy as np
 from pxr import Usd, UsdGeom
 
 from .engine import shade as engine_shade
+from .features import feature_key
 from .model import Light, LightModel, Material
 from .usd import lights as usd_lights
 from .usd import materials as usd_materials
@@ -578,26 +579,30 @@ def _material_json(material: Material, path: str) -> dict:
 
 
 def _effects(inputs: _MeshInputs, lights: list[Light], model: LightModel) -> list[str]:
-    """Which optional parts of the equation a mesh calls for (human-readable)."""
-    materials = inputs.material if isinstance(inputs.material, list) else [inputs.material]
-    effects = []
-    if inputs.back_facing is not None:
-        effects.append("two-sided")
-    if inputs.material_index is not None:
-        effects.append("per-face materials")
-    if inputs.vertex_color is not None:
-        effects.append("vertex colour")
-    if any(m.specular[:3] != (0.0, 0.0, 0.0) for m in materials) and any(l.specular[:3] != (0.0, 0.0, 0.0) for l in lights):
-        effects.append("specular")
-    if any(light.is_spot for light in lights):
-        effects.append("spot")
-    if any(light.has_attenuation for light in lights):
-        effects.append("attenuation")
-    if model.local_viewer:
-        effects.append("local viewer")
-    if model.separate_specular:
-        effects.append("separate specular")
-    return effects
+    """Which optional terms of the equation a mesh calls for: the engine's feature key, in words.
+
+    Derived with ``features.feature_key`` from the same arguments the engine receives, so a
+    term listed here is a term the engine's kernel computes (zero products are left out).
+    """
+    key = feature_key(
+        lights, inputs.material, model, has_material_index=inputs.material_index is not None,
+        has_vertex_color=inputs.vertex_color is not None,
+    )
+    effects = ["two-sided"] if inputs.back_facing is not None else []
+    named = {
+        "emission": key.emission,
+        "scene ambient": key.global_ambient,
+        "per-face materials": key.indexed_material,
+        "vertex colour": key.vertex_color,
+        "light ambient": any(bits.ambient for bits in key.lights),
+        "diffuse": any(bits.diffuse for bits in key.lights),
+        "specular": key.any_specular,
+        "spot": any(bits.spot for bits in key.lights),
+        "attenuation": any(bits.attenuation for bits in key.lights),
+        "local viewer": key.local_viewer,
+        "separate specular": key.separate_specular,
+    }
+    return effects + [name for name, wanted in named.items() if wanted]
 
 
 def inspect_stage(stage: Usd.Stage, time=Usd.TimeCode.Default(), **options) -> dict:
