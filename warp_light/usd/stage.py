@@ -264,6 +264,15 @@ def _sum_rows_by(index: np.ndarray, rows: np.ndarray, count: int) -> np.ndarray:
     return np.column_stack([np.bincount(index, weights=rows[:, k], minlength=count) for k in range(rows.shape[1])])
 
 
+def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
+    """Row-wise a x b (several times faster than np.cross on large (N, 3) arrays)."""
+    out = np.empty_like(a)
+    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
+    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
+    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
+    return out
+
+
 def _face_area_vectors(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, corner_face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Newell area vectors (length = face area, right-hand rule on the winding) and centroids."""
     face_count = counts.shape[0]
@@ -271,7 +280,7 @@ def _face_area_vectors(points: np.ndarray, counts: np.ndarray, indices: np.ndarr
     corner_points = points[indices]
     centroids = _sum_rows_by(corner_face, corner_points, face_count) / safe_counts
     relative = corner_points - centroids[corner_face]  # centred: precise far from the origin
-    crosses = 0.5 * np.cross(relative, relative[_next_corner(counts)])
+    crosses = 0.5 * _cross_rows(relative, relative[_next_corner(counts)])
     return _sum_rows_by(corner_face, crosses, face_count), centroids
 
 
