@@ -144,7 +144,7 @@ def _unit(vector, limit_squared: float = ZERO_LENGTH_SQUARED) -> tuple[float, fl
 
 
 def _pull_in(point, limit: float) -> tuple[float, float, float]:
-    length = math.sqrt(sum(c * c for c in point))
+    length = math.hypot(*point)  # no overflow: a light at 1e200 must not land at the origin
     if length <= limit:
         return tuple(point)  # type: ignore[return-value]
     return tuple(c * (limit / length) for c in point)  # type: ignore[return-value]
@@ -152,6 +152,24 @@ def _pull_in(point, limit: float) -> tuple[float, float, float]:
 
 def _clip_colour(values) -> list[float]:
     return [min(max(v, -COLOR_LIMIT), COLOR_LIMIT) for v in values]
+
+
+def _packed_attenuation(attenuation, pulled_by: float, largest: float) -> list[float]:
+    """(k0, k1, k2) as the kernel needs them for a light pulled in by ``pulled_by`` along its ray.
+
+    The kernel's d' is then d - pulled_by for the scene's vertices, so the coefficients are
+    re-expanded in d' (k0 + k1 d + k2 d^2 = k0' + k1' d' + k2 d'^2): far lights keep their
+    attenuation (tiny coefficients included) instead of the pulled-in distance's. Each is
+    clipped to the wide type's largest finite value: an infinite coefficient times d = 0
+    would make NaN, and a finite huge one still gives att = 0 wherever d > 0.
+    """
+    k0, k1, k2 = attenuation
+    if pulled_by > 0.0:  # (a zero coefficient stays out: 0 * inf would be NaN)
+        k0, k1 = (
+            k0 + (k1 * pulled_by if k1 else 0.0) + (k2 * pulled_by * pulled_by if k2 else 0.0),
+            k1 + (2.0 * k2 * pulled_by if k2 else 0.0),
+        )
+    return [min(k, largest) for k in (k0, k1, k2)]
 
 
 def pack_constants(
@@ -200,13 +218,18 @@ def pack_constants(
             vector = _unit(light.point)
             half = _unit([v + e for v, e in zip(vector, model.viewer_direction)])
         else:
-            vector = _pull_in([p - o for p, o in zip(light.point, origin)], point_limit)
+            rebased = [p - o for p, o in zip(light.point, origin)]
+            vector = _pull_in(rebased, point_limit)
+            pulled_by = max(math.hypot(*rebased) - point_limit, 0.0)
             half = (0.0, 0.0, 0.0)
         values += vector
         values += _unit(light.spot_direction)
         values.append(light.spot_cos_cutoff)
         values.append(light.spot_exponent)
-        values += light.attenuation
+        if light.is_directional:
+            values += light.attenuation  # unused: att = 1 for directional lights
+        else:
+            values += _packed_attenuation(light.attenuation, pulled_by, float(np.finfo(np_wide).max))
         values += half
         values.append(1.0 if light.is_directional else 0.0)
 
