@@ -3,7 +3,8 @@
 Tolerances are absolute, per channel, on colours in [0, 1], against the float64 reference
 (warp_light.reference) or a hand-derived value:
 
-* fp64: 1e-12 (the engine and the reference do the same float64 operations, in other orders);
+* fp64: 1e-7: the engine computes in float64 but returns float32 colours (the API contract),
+  whose rounding is 2^-25 = 3e-8 on [0.5, 1];
 * fp32: 1e-5 (the spec's "about 1 part in 10^5", section 2.1.1);
 * fp16: 2e-3 for the single-light cases of this suite (vertex data and the colour sum are
   half: 11 significant bits, 2^-11 = 4.9e-4 per rounding, a few roundings per colour).
@@ -23,7 +24,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 import warp_light as wl
 
 PRECISIONS = ("fp64", "fp32", "fp16")
-TOLERANCE = {"fp64": 1e-12, "fp32": 1e-5, "fp16": 2e-3}
+TOLERANCE = {"fp64": 1e-7, "fp32": 1e-5, "fp16": 2e-3}
 
 BLACK = (0.0, 0.0, 0.0, 1.0)
 WHITE = (1.0, 1.0, 1.0, 1.0)

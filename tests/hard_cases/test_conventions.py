@@ -93,7 +93,7 @@ def test_usd_shaping_fallbacks_are_cutoff_90_exponent_0_and_light_behind_the_lig
     expected = wl.shade_reference(points, [[0.0, 0.0, -1.0]] * 4, [light], wl.Material(), DARK).color
     diffuse_at_corner = 0.8 * 3.0 / np.sqrt(11.0)  # n.VP = 3 / sqrt(1 + 1 + 9)
     assert_close(expected[:, :3], 0.2 * 0.25 + diffuse_at_corner, 1e-12, "reference (hand value)")
-    assert_close(colours, expected[:, :3], max(TOLERANCE[precision], 1e-7), f"USD {precision}")
+    assert_close(colours, expected[:, :3], TOLERANCE[precision], f"USD {precision}")
 
 
 # --------------------------------------------------------------------------------------
@@ -151,7 +151,7 @@ def test_usd_vertex_at_a_sphere_light(precision):
     light = wl.Light(position=AT_LIGHT_POINT + (1.0,), ambient=(0.4, 0.2, 0.0, 1.0), attenuation=(2.0, 1.0, 1.0))
     expected = wl.shade_reference(points, [normal] * 3, [light], wl.Material(), DARK).color
     assert_close(expected[0], (0.2 * 0.4 / 2, 0.2 * 0.2 / 2, 0.0, 1.0), 1e-12, "reference at the light (hand value)")
-    assert_close(colours, expected[:, :3], max(TOLERANCE[precision], 1e-7), f"USD {precision}")
+    assert_close(colours, expected[:, :3], TOLERANCE[precision], f"USD {precision}")
 
 
 # --------------------------------------------------------------------------------------
