@@ -14,7 +14,11 @@ Precision: the key's "fp64" / "fp32" / "fp16" picks the scalar type of the verte
 normalization, dot products, distances, squared distances, attenuation and both powers
 overflow or lose their direction in half precision (65504 is its largest value, and the
 2^-126 zero-length threshold is not representable), so they are float32 in fp16 kernels.
-Each light's contribution is then rounded to half and summed in half. For fp16 the engine
+The colour sums (emission + ambient + each light's contribution) are accumulated in the wide
+type too and rounded to half once, at the end: summed in half, 1000 lights of ~5e-4 each were
+off by 1.5e-2 (each addition rounds to 2^-11 of the sum; tests/hard_cases); in float32 the
+sum's error is far below that final rounding, and on the CPU half arithmetic goes through
+float32 anyway, so this is also cheaper than a compensated (Kahan) sum in half. For fp16 the engine
 normalizes normals on the host (float64) before storing them in half, and rebased
 positions must lie within +-65504 of the local origin.
 
@@ -470,8 +474,8 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
         else:
             alpha = scalar(constants[material_offset + 3])
 
-        # e_cm + a_cm * a_cs
-        primary = vec3s(scalar(0.0))
+        # e_cm + a_cm * a_cs; colour sums are accumulated in the wide type (see the module docstring)
+        primary = vec3w(wide(0.0))
         if wp.static(base_colour):
             if wp.static(key.vertex_color):
                 base = vec3w(wide(0.0))
@@ -479,15 +483,15 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
                     base = wp.static(load3)(constants, material_offset)
                 if wp.static(key.global_ambient):
                     base = base + wp.cw_mul(reflectance, wp.static(load3)(constants, 3))
-                primary = wp.static(narrow)(base)
+                primary = base
             else:
-                primary = wp.static(narrow)(wp.static(load3)(constants, material_offset))
+                primary = wp.static(load3)(constants, material_offset)
 
         vertex_to_eye = wp.static(load3)(constants, 0)  # the infinite viewer's direction
         if wp.static(key.local_viewer):
             vertex_to_eye = wp.static(normalize_or_zero)(vertex_to_eye - position)
 
-        specular_sum = vec3s(scalar(0.0))
+        specular_sum = vec3w(wide(0.0))
         product_row = product_base + material * light_count * wp.static(PRODUCT_SIZE)
         for i in range(wp.static(unrolled_count)):
             ambient_diffuse, specular = wp.static(light_terms[i])(
@@ -500,9 +504,9 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
                 shininess,
                 reflectance,
             )
-            primary = primary + wp.static(narrow)(ambient_diffuse)
+            primary = primary + ambient_diffuse
             if wp.static(specular_flags[i]):
-                specular_sum = specular_sum + wp.static(narrow)(specular)
+                specular_sum = specular_sum + specular
         if wp.static(key.light_loop):
             for i in range(light_count):
                 ambient_diffuse, specular = wp.static(loop_term)(
@@ -515,26 +519,26 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
                     shininess,
                     reflectance,
                 )
-                primary = primary + wp.static(narrow)(ambient_diffuse)
+                primary = primary + ambient_diffuse
                 if wp.static(loop_specular):
-                    specular_sum = specular_sum + wp.static(narrow)(specular)
+                    specular_sum = specular_sum + specular
 
         secondary = vec3s(scalar(0.0))
         if wp.static(any_specular):
             if wp.static(key.separate_specular):
-                secondary = wp.static(clamp3)(specular_sum)
+                secondary = wp.static(clamp3)(wp.static(narrow)(specular_sum))
             else:
                 primary = primary + specular_sum
-        primary = wp.static(clamp3)(primary)
+        primary_colour = wp.static(clamp3)(wp.static(narrow)(primary))
         alpha = wp.static(clamp01)(alpha)
 
         if wp.static(key.split):
-            primary_out[v] = vec4o(output(primary[0]), output(primary[1]), output(primary[2]), output(alpha))
+            primary_out[v] = vec4o(output(primary_colour[0]), output(primary_colour[1]), output(primary_colour[2]), output(alpha))
             secondary_out[v] = vec4o(output(secondary[0]), output(secondary[1]), output(secondary[2]), output(1.0))
         else:
-            color = primary
+            color = primary_colour
             if wp.static(key.separate_specular):
-                color = wp.static(clamp3)(primary + secondary)  # GL's colour sum
+                color = wp.static(clamp3)(primary_colour + secondary)  # GL's colour sum
             color_out[v] = vec4o(output(color[0]), output(color[1]), output(color[2]), output(alpha))
 
     shade.__name__ = shade.__qualname__ = _unique_name("shade", key.tag)
