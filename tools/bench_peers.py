@@ -54,6 +54,9 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
 
 import warp_light as wl  # noqa: E402
 
+#: Vertices per Mesa draw call. llvmpipe ran one 1M-vertex draw per context no faster with two
+#: contexts than with one; draws of about 10k vertices let two contexts run 1.9x faster.
+MESA_DRAW_CHUNK = 16384
 #: The accuracy column compares with the float64 reference on at most this many vertices.
 ERROR_SAMPLE = 100_000
 
@@ -426,6 +429,7 @@ class _GlslContext:
         mesa._set_material(GL.GL_FRONT_AND_BACK, workload.material)
         self.vertex_array = GL.glGenVertexArrays(1)
         self.buffers = GL.glGenBuffers(3)
+        self.capacity = 0  # vertices the buffers hold
         self.mesa = mesa
 
     def shade(self, workload: Workload, part: slice, output: np.ndarray) -> None:
@@ -437,13 +441,20 @@ class _GlslContext:
         count = positions.shape[0]
         GL.glUseProgram(self.program)
         GL.glBindVertexArray(self.vertex_array)
-        for location, (buffer, array) in enumerate(zip(self.buffers[:2], (positions, normals))):
+        if count > self.capacity:
+            # Buffers are allocated once (reallocating 10+ MB per call costs page faults that
+            # serialize threads); each call then copies its vertices in and its colours out.
+            for location, buffer in enumerate(self.buffers[:2]):
+                GL.glBindBuffer(GL.GL_ARRAY_BUFFER, buffer)
+                GL.glBufferData(GL.GL_ARRAY_BUFFER, count * 12, None, GL.GL_STREAM_DRAW)
+                GL.glVertexAttribPointer(location, 3, GL.GL_FLOAT, False, 0, ctypes.c_void_p(0))
+                GL.glEnableVertexAttribArray(location)
+            GL.glBindBuffer(GL.GL_TRANSFORM_FEEDBACK_BUFFER, self.buffers[2])
+            GL.glBufferData(GL.GL_TRANSFORM_FEEDBACK_BUFFER, count * 16, None, GL.GL_STREAM_READ)
+            self.capacity = count
+        for buffer, array in zip(self.buffers[:2], (positions, normals)):
             GL.glBindBuffer(GL.GL_ARRAY_BUFFER, buffer)
-            GL.glBufferData(GL.GL_ARRAY_BUFFER, array.nbytes, array.ctypes.data_as(ctypes.c_void_p), GL.GL_STREAM_DRAW)
-            GL.glVertexAttribPointer(location, 3, GL.GL_FLOAT, False, 0, ctypes.c_void_p(0))
-            GL.glEnableVertexAttribArray(location)
-        GL.glBindBuffer(GL.GL_TRANSFORM_FEEDBACK_BUFFER, self.buffers[2])
-        GL.glBufferData(GL.GL_TRANSFORM_FEEDBACK_BUFFER, count * 16, None, GL.GL_STREAM_READ)
+            GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, array.nbytes, array.ctypes.data_as(ctypes.c_void_p))
         GL.glEnable(GL.GL_RASTERIZER_DISCARD)
         start = part.start or 0
         for mesh_part, material in workload.mesh_slices():
@@ -452,10 +463,12 @@ class _GlslContext:
                 continue
             if workload.meshes > 1:
                 self.mesa._set_material(GL.GL_FRONT_AND_BACK, material)
-            GL.glBindBufferRange(GL.GL_TRANSFORM_FEEDBACK_BUFFER, 0, self.buffers[2], (first - start) * 16, (last - first) * 16)
-            GL.glBeginTransformFeedback(GL.GL_POINTS)
-            GL.glDrawArrays(GL.GL_POINTS, first - start, last - first)
-            GL.glEndTransformFeedback()
+            for chunk in range(first, last, MESA_DRAW_CHUNK):
+                size = min(MESA_DRAW_CHUNK, last - chunk)
+                GL.glBindBufferRange(GL.GL_TRANSFORM_FEEDBACK_BUFFER, 0, self.buffers[2], (chunk - start) * 16, size * 16)
+                GL.glBeginTransformFeedback(GL.GL_POINTS)
+                GL.glDrawArrays(GL.GL_POINTS, chunk - start, size)
+                GL.glEndTransformFeedback()
         GL.glDisable(GL.GL_RASTERIZER_DISCARD)
         GL.glBindBuffer(GL.GL_TRANSFORM_FEEDBACK_BUFFER, self.buffers[2])
         GL.glGetBufferSubData(GL.GL_TRANSFORM_FEEDBACK_BUFFER, 0, count * 16, output[part].ctypes.data_as(ctypes.c_void_p))
@@ -610,7 +623,8 @@ class MesaFixedFunctionDiscard(Peer):
             if a < b:
                 if workload.meshes > 1:
                     mesa._set_material(GL.GL_FRONT_AND_BACK, material)
-                GL.glDrawArrays(GL.GL_POINTS, a - first, b - a)
+                for chunk in range(a, b, MESA_DRAW_CHUNK):
+                    GL.glDrawArrays(GL.GL_POINTS, chunk - first, min(MESA_DRAW_CHUNK, b - chunk))
         GL.glDisable(GL.GL_RASTERIZER_DISCARD)
         GL.glFinish()
         del kept  # GL has read the arrays
