@@ -418,11 +418,13 @@ def test_long_and_short_normals_keep_their_direction(precision):
     assert np.abs(got - expected).max() <= TOLERANCE[precision]
 
 
-def test_fp16_refuses_positions_beyond_half_range():
+def test_fp16_scales_positions_beyond_half_range():
+    # fp16 stores positions scaled to an extent of about 1 (kernels.position_scale): a scene
+    # wider than half's 65504 is shaded, not refused (tests/hard_cases has the attenuated cases).
     positions = np.array([[0.0, 0.0, 0.0], [2.0e5, 0.0, 0.0]])
     normals = np.array([[0.0, 0.0, 1.0]] * 2)
-    with pytest.raises(ValueError, match="positions extend .* precision 'fp16'.*use precision='fp32'"):
-        wl.shade(positions, normals, [wl.Light()], precision="fp16")
+    colour = wl.shade(positions, normals, [wl.Light()], precision="fp16")
+    np.testing.assert_allclose(colour, [[0.84, 0.84, 0.84, 1.0]] * 2, atol=1e-3)
     # Far from the origin is fine: the extent counts, not the distance to the origin.
     colour = wl.shade(positions + 1.0e9, normals, [wl.Light()], precision="fp32")
     np.testing.assert_allclose(colour, [[0.84, 0.84, 0.84, 1.0]] * 2, atol=1e-6)

@@ -235,10 +235,10 @@ def _plan(lights, material, model, back, back_material, has_material_index, has_
 
 
 @functools.lru_cache(maxsize=256)
-def _constants(key, lights, materials, model, origin):
+def _constants(key, lights, materials, model, origin, scale=1.0):
     import warp as wp
 
-    constants, layout = kernels.pack_constants(key, lights, materials, model, origin)
+    constants, layout = kernels.pack_constants(key, lights, materials, model, origin, scale)
     _, wide, _, _ = kernels.scalar_types(key.precision)
     return wp.array(constants, dtype=wide, device="cpu"), layout
 
@@ -269,7 +269,8 @@ class _Call:
     """Everything one shade call launches with; ``run(start, stop)`` shades one chunk."""
 
     def __init__(
-        self, key, kernel, constants, layout, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs
+        self, key, kernel, constants, layout, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs,
+        scale=1.0,
     ):
         import warp as wp
 
@@ -282,6 +283,7 @@ class _Call:
         self.normals = normals
         self.normalize_on_host = normalize_on_host
         self.origin = origin
+        self.scale = scale
         self.material_index = material_index
         self.vertex_color = vertex_color
         self.outputs = outputs
@@ -296,7 +298,10 @@ class _Call:
         np_scalar = self.np_scalar
         # Rebase in float64, then narrow: precision stays where the vertices are.
         positions = np.empty((stop - start, 3), dtype=np_scalar)
-        np.subtract(self.positions[start:stop], self.origin, out=positions, dtype=np.float64, casting="unsafe")
+        if self.scale == 1.0:
+            np.subtract(self.positions[start:stop], self.origin, out=positions, dtype=np.float64, casting="unsafe")
+        else:  # fp16: scaled to an extent of about 1 in float64 too (kernels.position_scale)
+            positions[:] = np.subtract(self.positions[start:stop], self.origin, dtype=np.float64) * self.scale
         normals = self.normals[start:stop]
         if self.normalize_on_host:
             normals = _unit_rows(normals)
@@ -396,10 +401,11 @@ def _shade(
         _check_finite_rows("vertex_color", vertex_color)
     origin = tuple(float(c) for c in (low.astype(np.float64) + high.astype(np.float64)) * 0.5)
     _check_extent(low, high, origin, precision)
+    scale = kernels.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
 
     _init_warp()
     kernel = _kernel(key)
-    constants, layout = _constants(key, active_lights, materials, model, origin)
+    constants, layout = _constants(key, active_lights, materials, model, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
     call = _Call(
         key,
@@ -413,6 +419,7 @@ def _shade(
         material_index,
         vertex_color,
         outputs,
+        scale=scale,
     )
     bounds = _chunk_bounds(count, _settings)
     if len(bounds) == 1:

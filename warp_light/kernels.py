@@ -9,18 +9,22 @@ Kernels are cached per key (``functools.cache``) and each lives in its own Warp 
 (``module="unique"``), so that Warp's kernel cache on disk serves later processes.
 
 Precision: the key's "fp64" / "fp32" / "fp16" picks the scalar type of the vertex data
-(positions, normals, vertex colours) and of the colour accumulation. Geometry runs in the
-*wide* type, which is the scalar type except for fp16, where it is float32: directions,
-normalization, dot products, distances, squared distances, attenuation and both powers
-overflow or lose their direction in half precision (65504 is its largest value, and the
-2^-126 zero-length threshold is not representable), so they are float32 in fp16 kernels.
-The colour sums (emission + ambient + each light's contribution) are accumulated in the wide
-type too and rounded to half once, at the end: summed in half, 1000 lights of ~5e-4 each were
-off by 1.5e-2 (each addition rounds to 2^-11 of the sum; tests/hard_cases); in float32 the
-sum's error is far below that final rounding, and on the CPU half arithmetic goes through
-float32 anyway, so this is also cheaper than a compensated (Kahan) sum in half. For fp16 the engine
-normalizes normals on the host (float64) before storing them in half, and rebased
-positions must lie within +-65504 of the local origin.
+(positions, normals, vertex colours) and of the colour accumulation. Geometry (directions,
+normalization, dot products, distances, attenuation, both powers and each light's
+contribution before it is summed) runs in the *wide* type:
+
+* fp64: float64 throughout.
+* fp32: float64 geometry, float32 vertex data and colour sums. The half vector
+  h = VP_pli + VP_e is ill-conditioned where the light is nearly behind the vertex as seen
+  from the eye (|h| -> 0), in any float32 transcription of the equation: float32 geometry
+  reached 1.05e-5 error on 20,000 random vertices (tools/bench_peers.py's scene workload),
+  over the 1e-5 bound; float64 geometry keeps it at 4.6e-7 there, for about 10% of
+  throughput (1M vertices x 8 spotlights, one thread).
+* fp16: float32 geometry, half vertex data and colour sums. Half overflows at 65504 and
+  cannot hold the 2^-126 zero-length threshold, so distances, squared distances,
+  attenuation and powers could not be half anyway. The engine normalizes normals on the
+  host (float64) before storing them in half, and rebased positions must lie within
+  +-65504 of the local origin.
 
 Per-call constants are packed on the host by :func:`pack_constants` into one flat array of
 the wide type, in the layout described by the ``*_SIZE`` constants below; the kernel reads
@@ -90,10 +94,29 @@ _HALF_MAX = 65504.0
 def coordinate_limit(precision: str) -> float:
     """The largest |coordinate| (after rebasing) a precision's kernels take.
 
-    fp16 stores positions in half (largest value 65504); fp32 and fp64 keep squared
-    distances finite in their wide type.
+    fp32 stores positions in float32 (1e38 is safe; its float64 geometry keeps squared
+    distances finite); fp64 keeps squared distances finite. fp16 takes any: its positions
+    are scaled to about 1 before they are stored in half (see position_scale).
     """
-    return _HALF_MAX if precision == "fp16" else _POINT_LIMIT[scalar_types(precision)[3]]
+    return {"fp16": math.inf, "fp32": 1.0e38, "fp64": _POINT_LIMIT[np.float64]}[precision]
+
+
+def position_scale(precision: str, extent: float) -> float:
+    """The power of two rebased positions are multiplied by before narrowing (1 but for fp16).
+
+    fp16 stores positions in half, whose largest value is 65504 and whose normal range ends
+    at 6.1e-5: a scene larger overflows it, a smaller one falls into subnormals. Scaled to an
+    extent in [0.5, 1), every scene gets half's 2^-11 relative to its size. The equation is
+    invariant under the scaling once light points, the local viewer and the attenuation
+    scale with it (pack_constants), and a power of two makes the scaling exact.
+
+    Args:
+        precision: the kernel's precision.
+        extent: the largest |rebased coordinate| of the call's positions.
+    """
+    if precision != "fp16" or not 0.0 < extent < math.inf:
+        return 1.0
+    return math.ldexp(1.0, -math.frexp(extent)[1])
 
 
 def colour_limit(precision: str) -> float:
@@ -106,7 +129,7 @@ def scalar_types(precision: str):
     """(scalar, wide, numpy scalar, numpy wide) types of a precision."""
     return {
         "fp16": (wp.float16, wp.float32, np.float16, np.float32),
-        "fp32": (wp.float32, wp.float32, np.float32, np.float32),
+        "fp32": (wp.float32, wp.float64, np.float32, np.float64),  # float64 geometry: see above
         "fp64": (wp.float64, wp.float64, np.float64, np.float64),
     }[precision]
 
@@ -182,6 +205,7 @@ def pack_constants(
     materials: tuple[Material, ...],
     model: LightModel,
     origin: tuple[float, float, float],
+    scale: float = 1.0,
 ) -> tuple[np.ndarray, ConstantLayout]:
     """Pack the per-call constants of a kernel in float64, then narrow them once.
 
@@ -191,6 +215,8 @@ def pack_constants(
         materials: the materials in effect (one unless the key is indexed).
         model: the light model.
         origin: the local origin (x, y, z) subtracted from every point, in eye units.
+        scale: the factor rebased points are multiplied by (position_scale); attenuation's
+            k1 and k2 are divided by it and its square, so that att is unchanged.
 
     Returns:
         (constants, layout): a 1-D array of the key's wide type and its offsets.
@@ -202,7 +228,7 @@ def pack_constants(
 
     scene_ambient = model.ambient[:3]
     if model.local_viewer:
-        viewer = _pull_in([p - o for p, o in zip(model.viewer_position, origin)], point_limit)
+        viewer = _pull_in([(p - o) * scale for p, o in zip(model.viewer_position, origin)], point_limit)
     else:
         viewer = model.viewer_direction
     values += viewer
@@ -222,7 +248,7 @@ def pack_constants(
             vector = _unit(light.point)
             half = _unit([v + e for v, e in zip(vector, model.viewer_direction)])
         else:
-            rebased = [p - o for p, o in zip(light.point, origin)]
+            rebased = [(p - o) * scale for p, o in zip(light.point, origin)]
             vector = _pull_in(rebased, point_limit)
             pulled_by = max(math.hypot(*rebased) - point_limit, 0.0)
             half = (0.0, 0.0, 0.0)
@@ -233,7 +259,9 @@ def pack_constants(
         if light.is_directional:
             values += light.attenuation  # unused: att = 1 for directional lights
         else:
-            values += _packed_attenuation(light.attenuation, pulled_by, float(np.finfo(np_wide).max))
+            k0, k1, k2 = light.attenuation
+            scaled = (k0, k1 / scale, k2 / scale / scale)  # d' = scale d
+            values += _packed_attenuation(scaled, pulled_by, float(np.finfo(np_wide).max))
         values += half
         values.append(1.0 if light.is_directional else 0.0)
 
