@@ -220,7 +220,7 @@ def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=256)
-def _plan(lights, material, model, back, back_material, has_material_index, has_vertex_color, precision, split):
+def _plan(lights, material, model, back, back_material, has_material_index, has_vertex_color, precision, split, specialize=True):
     return features.plan(
         lights,
         material,
@@ -231,6 +231,7 @@ def _plan(lights, material, model, back, back_material, has_material_index, has_
         has_vertex_color=has_vertex_color,
         precision=precision,
         split=split,
+        specialize=specialize,
     )
 
 
@@ -349,6 +350,7 @@ def _shade(
     material_index,
     vertex_color,
     split,
+    specialize=True,
 ):
     positions = _vertex_array("positions", positions, (3,), None)
     count = positions.shape[0]
@@ -383,6 +385,7 @@ def _shade(
         has_vertex_color,
         precision,
         split,
+        specialize,
     )
     if material_index is not None:
         material_index = _material_index_array(material_index, count, len(materials))
@@ -443,6 +446,7 @@ def shade(
     precision: str = "fp32",
     material_index: np.ndarray | None = None,
     vertex_color: np.ndarray | None = None,
+    specialize: bool = True,
 ) -> np.ndarray:
     """Light every vertex by OpenGL 2.1's fixed-function equation (section 2.14.1).
 
@@ -461,6 +465,8 @@ def shade(
         material_index: (N,) integers selecting a material of the list per vertex.
         vertex_color: (N, 3|4) colours replacing ambient and diffuse (GL_COLOR_MATERIAL
             with AMBIENT_AND_DIFFUSE; alpha 1 when 3 components).
+        specialize: True (default) compiles only the terms this call needs; False runs the
+            "everything enabled" kernel (every term, every light; features.plan), for comparisons.
 
     Returns:
         (N, 4) float32 (float64 when precision is "fp64", so that its accuracy is kept):
@@ -473,7 +479,7 @@ def shade(
             material index out of range, or an unknown precision.
     """
     return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False, specialize
     )
 
 
@@ -489,6 +495,7 @@ def shade_split(
     precision: str = "fp32",
     material_index: np.ndarray | None = None,
     vertex_color: np.ndarray | None = None,
+    specialize: bool = True,
 ) -> Shaded:
     """As :func:`shade`, but returns the primary and secondary colours separately.
 
@@ -498,5 +505,5 @@ def shade_split(
         the specular part when ``model.separate_specular`` is on, else (0, 0, 0, 1).
     """
     return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True, specialize
     )

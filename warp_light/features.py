@@ -215,6 +215,7 @@ def plan(
     has_vertex_color: bool = False,
     precision: str = "fp32",
     split: bool = False,
+    specialize: bool = True,
 ) -> tuple[FeatureKey, tuple[Light, ...], tuple[Material, ...]]:
     """The feature key of a call, with the lights that contribute and the materials in effect.
 
@@ -242,6 +243,9 @@ def plan(
             f"{len(materials)} materials: material_index (N,) is required to select them"
         )
     indexed = has_material_index and len(materials) > 1
+
+    if not specialize:
+        return _everything_enabled(light_list, materials, model, back, indexed, has_vertex_color, precision, split)
 
     active: list[tuple[Light, LightBits]] = []
     for light in light_list:
@@ -277,6 +281,37 @@ def plan(
     return key, tuple(light for light, _ in active), materials
 
 
+#: Every term of a light on: the "everything enabled" comparison path (``specialize=False``).
+_ALL_LIGHT_BITS = LightBits(directional=True, positional=True, spot=True, attenuation=True, ambient=True, diffuse=True, specular=True)
+
+
+def _everything_enabled(lights, materials, model, back, indexed, has_vertex_color, precision, split):
+    """The key with every term compiled in and every light evaluated (nothing specialized away).
+
+    The colours equal the specialized kernel's: a term switched on for nothing adds an exact
+    zero, attenuation (1, 0, 0) divides by exactly 1, and a light without a spot gets spot
+    exponent 0, so that its always-passing cone test (cos 180 = -1) gives 0^0 = x^0 = 1.
+    The light model's own choices (local viewer, separate specular) change the result and
+    are kept as they are; so is the material mode, which selects the kernel's inputs.
+    """
+    packed = tuple(light if light.is_spot else light.replace(spot_exponent=0.0) for light in lights)
+    loop = len(packed) > MAX_UNROLLED_LIGHTS
+    key = FeatureKey(
+        precision=precision,
+        emission=True,
+        global_ambient=True,
+        local_viewer=model.local_viewer,
+        separate_specular=model.separate_specular,
+        back=bool(back),
+        indexed_material=indexed,
+        vertex_color=bool(has_vertex_color),
+        split=bool(split),
+        light_loop=loop,
+        lights=(_ALL_LIGHT_BITS,) if loop else (_ALL_LIGHT_BITS,) * len(packed),
+    )
+    return key, packed, materials
+
+
 def feature_key(
     lights: Sequence[Light],
     material: Material | Sequence[Material] = Material(),
@@ -288,6 +323,7 @@ def feature_key(
     has_vertex_color: bool = False,
     precision: str = "fp32",
     split: bool = False,
+    specialize: bool = True,
 ) -> FeatureKey:
     """The FeatureKey of a ``shade`` call with these parameters.
 
@@ -302,6 +338,8 @@ def feature_key(
         has_vertex_color: the call passes ``vertex_color``.
         precision: "fp16", "fp32" or "fp64".
         split: the call is ``shade_split`` (primary and secondary colours separately).
+        specialize: False gives the "everything enabled" key: every term compiled in and
+            every light evaluated (for comparisons; the colours are the same).
 
     Returns:
         The key; print it or use ``key.tag`` to see which terms are compiled.
@@ -316,5 +354,6 @@ def feature_key(
         has_vertex_color=has_vertex_color,
         precision=precision,
         split=split,
+        specialize=specialize,
     )
     return key

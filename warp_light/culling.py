@@ -1,0 +1,321 @@
+"""Exact light culling per mesh: which lights can be left out of a mesh's kernel.
+
+Before any kernel runs, each light of a mesh is tested against the mesh's bounds; a light is
+dropped only when its contribution is *provably exactly zero at every vertex as the kernel
+computes it*, so colours are identical with and without culling (the kernel then adds one
+``+0`` less per vertex, which changes no bit). The reasons, in the order they are tested:
+
+* ``"light-linking"``: the USD layer says the light does not reach the mesh
+  (``usd.lights.light_reaches``; passed in as ``reaches``).
+* ``"black"``: a_cm*a_cli, d_cm*d_cli and s_cm*s_cli are zero (RGB) for every material of
+  the mesh (with vertex colours: a_cli and d_cli themselves): ``features.light_bits`` is None.
+* ``"outside-spot-cone"``: a spotlight with cutoff < 90 degrees whose cone cannot reach the
+  mesh's bounding volume (sphere and box). Then spot_i = 0 at every vertex, so
+  att_i * spot_i = 0 multiplies every term, ambient included. A cutoff >= 90 never culls:
+  cos(cutoff) <= 0 and GL's clamped max(dot, 0) >= cos(cutoff) always holds. A light inside
+  the (expanded) box is never culled: a vertex at the light has spot_i = 1 (reference.py).
+* ``"behind-every-face"``: n . VP_pli <= 0 at every vertex, provable from the normals' bounds
+  (a normal cone and per-axis bounds) and the mesh's bounding volume; then the diffuse term
+  and f_i (so specular) are zero. The light's ambient term a_cm*a_cli*att_i*spot_i does not
+  depend on the facing, so only a light whose ambient product is zero is dropped for this.
+  Two-sided meshes pass the normals each vertex is really shaded with (negated on back
+  faces), so both sides are covered.
+
+Exactness under rounding. The tests are decided in float64 with margins that cover the
+kernel's rounding: rebased positions are stored in the kernel's scalar type (an absolute
+error ``position_error``, see :func:`position_error`), light points in its wide type, and the
+kernel's normalizations and dot products err by a few units of the wide type's epsilon.
+The bounding box is expanded by those position errors, and a cosine must clear the
+threshold by ``32 * eps_wide`` (spot) or ``4 * eps_scalar + 16 * eps_wide`` (facing, the
+normals being rounded to the scalar type). A light whose point is far enough to be pulled
+in by the kernel's packing (``kernels``: 1e18 for float32, 1e150 for float64) is not culled
+for geometric reasons. Within those margins nothing is dropped that the kernel would light,
+so colours with and without culling are bit-identical (tests/test_culling.py asserts
+equality). Threshold-based culling (dropping lights that contribute *little*) is an
+approximation and is not done here.
+
+Pure numpy and model objects: no Warp, no USD.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Sequence
+
+import numpy as np
+
+from .features import light_bits
+from .model import Light, Material
+
+__all__ = [
+    "REASONS",
+    "MeshBounds",
+    "CullResult",
+    "cull_lights",
+    "position_error",
+    "precision_epsilons",
+]
+
+#: The reasons a light is dropped, as reported by ``warp-light inspect``.
+REASONS = ("light-linking", "black", "outside-spot-cone", "behind-every-face")
+
+#: Kernel packing pulls positional lights farther than this from the local origin in along
+#: their ray (kernels._POINT_LIMIT, per wide type); such lights are not culled geometrically.
+_PULL_IN_LIMIT = {"fp16": 1.0e18, "fp32": 1.0e18, "fp64": 1.0e150}
+
+#: sqrt(2^-126): a vertex this close to a positional light counts as at the light (spot_i = 1).
+_AT_LIGHT_DISTANCE = 2.0**-63
+
+
+def precision_epsilons(precision: str) -> tuple[float, float]:
+    """(epsilon of the scalar type, epsilon of the wide type) of a precision's kernels."""
+    table = {"fp16": (2.0**-10, 2.0**-23), "fp32": (2.0**-23, 2.0**-23), "fp64": (2.0**-52, 2.0**-52)}
+    if precision not in table:
+        raise ValueError(f"precision must be one of {', '.join(table)}, got {precision!r}")
+    return table[precision]
+
+
+def position_error(precision: str, extent: float) -> float:
+    """Absolute error (world units) of rebased positions stored in the kernel's scalar type.
+
+    Args:
+        precision: "fp16", "fp32" or "fp64".
+        extent: the largest distance of a vertex from the local origin of the engine call it
+            is shaded in (an upper bound: e.g. the diagonal of the box of everything batched).
+    """
+    scalar_epsilon, _ = precision_epsilons(precision)
+    return float(extent) * scalar_epsilon * math.sqrt(3.0)
+
+
+_default_position_error = position_error
+
+
+def _unit(vector) -> np.ndarray:
+    vector = np.asarray(vector, dtype=np.float64)
+    largest = float(np.abs(vector).max())
+    if largest == 0.0:
+        return np.zeros(3)
+    scaled = vector / largest
+    return scaled / math.sqrt(float(scaled @ scaled))
+
+
+def _angle(a: np.ndarray, b: np.ndarray) -> float:
+    """The angle between two non-zero vectors in radians, accurate near 0 and pi (atan2 form)."""
+    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
+
+
+@dataclass(frozen=True)
+class MeshBounds:
+    """What culling knows about a mesh: its bounding volume and its normals' bounds.
+
+    Attributes:
+        low, high: (3,) world-space box of the positions.
+        center, radius: a bounding sphere (the box centre and the farthest position from it).
+        normal_low, normal_high: (3,) per-axis bounds of the unit normals the vertices are
+            shaded with (zero normals left out: they light nothing).
+        normal_axis, normal_angle: a normal cone containing those unit normals (radians;
+            pi when no cone is narrower than the whole sphere).
+        has_normals: some vertex has a non-zero normal.
+    """
+
+    low: np.ndarray
+    high: np.ndarray
+    center: np.ndarray
+    radius: float
+    normal_low: np.ndarray
+    normal_high: np.ndarray
+    normal_axis: np.ndarray
+    normal_angle: float
+    has_normals: bool
+
+    @classmethod
+    def from_arrays(cls, positions, normals, back_facing=None) -> "MeshBounds":
+        """Bounds of (N, 3) positions and normals; ``back_facing`` (N,) negates those normals.
+
+        Normals are normalized without the zero-length threshold (any non-zero normal keeps
+        its direction), so that a normal the kernel still normalizes is inside the bounds.
+        """
+        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
+        normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+        if positions.shape[0] == 0:
+            raise ValueError("positions: culling needs at least one vertex")
+        low, high = positions.min(axis=0), positions.max(axis=0)
+        center = (low + high) * 0.5
+        offsets = positions - center
+        radius = float(np.sqrt(np.einsum("ij,ij->i", offsets, offsets).max()))
+        if back_facing is not None:
+            normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
+        largest = np.abs(normals).max(axis=1)
+        nonzero = largest > 0.0
+        scaled = normals[nonzero] / largest[nonzero, None]
+        units = scaled / np.sqrt(np.einsum("ij,ij->i", scaled, scaled))[:, None]
+        if units.shape[0] == 0:
+            zero = np.zeros(3)
+            return cls(low, high, center, radius, zero, zero, zero, math.pi, False)
+        mean = units.sum(axis=0)
+        axis = _unit(mean) if np.abs(mean).max() > 0.0 else units[0]
+        # max angle from the axis, atan2 form (accurate for narrow cones)
+        cosines = units @ axis
+        sines = np.linalg.norm(np.cross(units, axis), axis=1)
+        angle = float(np.arctan2(sines, cosines).max())
+        return cls(low, high, center, radius, units.min(axis=0), units.max(axis=0), axis, angle, True)
+
+
+@dataclass(frozen=True)
+class CullResult:
+    """The lights a mesh keeps, and why each other one was dropped.
+
+    Attributes:
+        kept: the kept lights, in their original order.
+        kept_indices: their indices in the input list.
+        dropped: (index, reason) per dropped light, reason one of ``REASONS``.
+    """
+
+    kept: tuple[Light, ...]
+    kept_indices: tuple[int, ...]
+    dropped: tuple[tuple[int, str], ...]
+
+
+def _interval_product_max(a_low, a_high, b_low, b_high) -> float:
+    """Upper bound of sum_k a_k b_k over a_k in [a_low, a_high], b_k in [b_low, b_high]."""
+    products = np.stack([a_low * b_low, a_low * b_high, a_high * b_low, a_high * b_high])
+    return float(products.max(axis=0).sum())
+
+
+def _box_distances(point: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[float, float]:
+    """(nearest, farthest) distance from a point to a box."""
+    nearest = np.maximum(np.maximum(low - point, point - high), 0.0)
+    farthest = np.maximum(np.abs(point - low), np.abs(point - high))
+    return float(np.linalg.norm(nearest)), float(np.linalg.norm(farthest))
+
+
+def _cosine_bound(upper: float, nearest: float, farthest: float) -> float:
+    """An upper bound of u . v / |v| given u . v <= upper and nearest <= |v| <= farthest."""
+    if upper > 0.0:
+        return math.inf if nearest == 0.0 else upper / nearest
+    return upper / farthest if farthest > 0.0 else 0.0
+
+
+class _Geometry:
+    """A mesh's bounds with the rounding margins of one light applied."""
+
+    def __init__(self, bounds: MeshBounds, point: np.ndarray, precision: str, position_error: float):
+        _, wide_epsilon = precision_epsilons(precision)
+        scene_size = float(np.linalg.norm(point - bounds.center)) + bounds.radius
+        # positions err by position_error, the light's rebased point by its size x eps_wide
+        margin = position_error + 4.0 * wide_epsilon * scene_size + _AT_LIGHT_DISTANCE
+        self.low = bounds.low - margin
+        self.high = bounds.high + margin
+        self.center = bounds.center
+        self.radius = bounds.radius + margin
+        self.contains_light = bool(np.all(point >= self.low) and np.all(point <= self.high))
+        self.nearest, self.farthest = _box_distances(point, self.low, self.high)
+        self.too_far = scene_size > 0.5 * _PULL_IN_LIMIT[precision]
+
+
+def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, position_error: float) -> bool:
+    cos_cutoff = light.spot_cos_cutoff
+    _, wide_epsilon = precision_epsilons(precision)
+    threshold = cos_cutoff - (32.0 * wide_epsilon + 1e-12)
+    if not light.is_spot or threshold <= 0.0:
+        return False  # cutoff >= 90 (or within rounding of it): max(dot, 0) >= cos(cutoff) always
+    axis = _unit(light.spot_direction)
+    if light.is_directional:
+        light_to_vertex = -_unit(light.point)
+        return max(float(light_to_vertex @ axis), 0.0) < threshold
+    point = np.asarray(light.point, dtype=np.float64)
+    geometry = _Geometry(bounds, point, precision, position_error)
+    if geometry.contains_light or geometry.too_far:
+        return False
+    # sphere: the cone of directions from the light to the sphere, against the spot axis
+    to_center = geometry.center - point
+    distance = float(np.linalg.norm(to_center))
+    if distance > geometry.radius:
+        gap = _angle(to_center, axis) - math.asin(geometry.radius / distance)
+        if gap > 0.0 and math.cos(gap) < threshold:
+            return True
+    # box: the largest axis . (x - P) over the box, over the distances to it
+    upper = float(np.maximum(axis * (geometry.low - point), axis * (geometry.high - point)).sum())
+    return _cosine_bound(upper, geometry.nearest, geometry.farthest) < threshold
+
+
+def _behind_every_face(light: Light, bounds: MeshBounds, precision: str, position_error: float) -> bool:
+    if not bounds.has_normals:
+        return True  # every normal is zero: n . VP = 0 everywhere
+    scalar_epsilon, wide_epsilon = precision_epsilons(precision)
+    threshold = -(4.0 * scalar_epsilon + 16.0 * wide_epsilon + 1e-12)
+    if light.is_directional:
+        direction = _unit(light.point)
+        if _interval_product_max(bounds.normal_low, bounds.normal_high, direction, direction) <= threshold:
+            return True
+        gap = _angle(bounds.normal_axis, direction) - bounds.normal_angle
+        return gap > 0.5 * math.pi and math.cos(gap) <= threshold
+    point = np.asarray(light.point, dtype=np.float64)
+    geometry = _Geometry(bounds, point, precision, position_error)
+    if geometry.contains_light or geometry.too_far:
+        return False
+    # per-axis: n . (P - x) with n in the normal box and x in the position box
+    upper = _interval_product_max(bounds.normal_low, bounds.normal_high, point - geometry.high, point - geometry.low)
+    if _cosine_bound(upper, geometry.nearest, geometry.farthest) <= threshold:
+        return True
+    # cones: the normal cone against the cone of directions from the sphere to the light
+    to_light = point - geometry.center
+    distance = float(np.linalg.norm(to_light))
+    if distance <= geometry.radius:
+        return False
+    gap = _angle(bounds.normal_axis, to_light) - bounds.normal_angle - math.asin(geometry.radius / distance)
+    return gap > 0.5 * math.pi and math.cos(gap) <= threshold
+
+
+def cull_lights(
+    bounds: MeshBounds,
+    lights: Sequence[Light],
+    materials: Material | Sequence[Material],
+    *,
+    has_vertex_color: bool = False,
+    reaches: Sequence[bool] | None = None,
+    precision: str = "fp32",
+    position_error: float | None = None,
+) -> CullResult:
+    """The lights of a mesh that can change a colour, and the reason for each other one.
+
+    Args:
+        bounds: the mesh's bounds (``MeshBounds.from_arrays`` of the engine's positions and
+            the normals it shades with).
+        lights: the candidate lights.
+        materials: the mesh's material(s) (every material its vertices may use).
+        has_vertex_color: the mesh is shaded with vertex colours (GL_COLOR_MATERIAL).
+        reaches: per light, False when light linking excludes the mesh (default: all True).
+        precision: the engine precision the mesh is shaded in (sets the rounding margins).
+        position_error: absolute error of the kernel's rebased positions, world units
+            (default: :func:`position_error` of the mesh's own bounding-sphere diameter,
+            right when the mesh is shaded in its own engine call).
+
+    Returns:
+        A ``CullResult``.
+    """
+    materials = (materials,) if isinstance(materials, Material) else tuple(materials)
+    lights = tuple(lights)
+    if reaches is not None and len(reaches) != len(lights):
+        raise ValueError(f"reaches must have one entry per light ({len(lights)}), got {len(reaches)}")
+    if position_error is None:
+        position_error = _default_position_error(precision, 2.0 * bounds.radius)
+    kept, kept_indices, dropped = [], [], []
+    for index, light in enumerate(lights):
+        reason = None
+        bits = light_bits(light, materials, has_vertex_color)
+        if reaches is not None and not reaches[index]:
+            reason = "light-linking"
+        elif bits is None:
+            reason = "black"
+        elif _outside_spot_cone(light, bounds, precision, position_error):
+            reason = "outside-spot-cone"
+        elif not bits.ambient and _behind_every_face(light, bounds, precision, position_error):
+            reason = "behind-every-face"
+        if reason is None:
+            kept.append(light)
+            kept_indices.append(index)
+        else:
+            dropped.append((index, reason))
+    return CullResult(tuple(kept), tuple(kept_indices), tuple(dropped))
