@@ -185,6 +185,11 @@ def engine_arguments(call: dict) -> dict:
     return {k: v for k, v in call.items() if k not in ("positions", "normals", "lights")}
 
 
+def accurate(precision: str) -> dict:
+    """Engine options that keep a precision's accuracy in the result (fp64 results as float64)."""
+    return dict(precision=precision, out_dtype=np.float64)
+
+
 # --------------------------------------------------------------------------------------
 # The engine against the reference
 
@@ -199,7 +204,7 @@ def test_engine_matches_reference(name, precision):
     seed = SCENARIOS.index(name)
     call = scenario(name, seed)
     expected = wl.shade_reference(call["positions"], call["normals"], call["lights"], **engine_arguments(call))
-    got = wl.shade_split(call["positions"], call["normals"], call["lights"], **engine_arguments(call), precision=precision)
+    got = wl.shade_split(call["positions"], call["normals"], call["lights"], **engine_arguments(call), **accurate(precision))
     keep = comparable_vertices(call, MARGIN[precision])
     assert keep.mean() > 0.6, "too few vertices away from the discontinuities to compare"
     for part, got_part, expected_part in (
@@ -225,18 +230,25 @@ def test_shade_colour_matches_reference_fp32(name):
 @pytest.mark.parametrize("precision", ["fp64", "fp32"])
 def test_shade_is_the_colour_sum_of_shade_split(precision):
     call = scenario("separate_specular", 3)
-    parts = wl.shade_split(call["positions"], call["normals"], call["lights"], **engine_arguments(call), precision=precision)
-    colour = wl.shade(call["positions"], call["normals"], call["lights"], **engine_arguments(call), precision=precision)
+    # In the kernels' own output type (float64 for fp64), the colour sum is exactly reproducible.
+    options = dict(precision=precision, out_dtype=np.float64 if precision == "fp64" else np.float32)
+    parts = wl.shade_split(call["positions"], call["normals"], call["lights"], **engine_arguments(call), **options)
+    colour = wl.shade(call["positions"], call["normals"], call["lights"], **engine_arguments(call), **options)
     np.testing.assert_array_equal(colour, parts.color)
 
 
 def test_output_dtypes():
     call = scenario("directional", 0)
-    for precision, dtype in (("fp16", np.float32), ("fp32", np.float32), ("fp64", np.float64)):
+    for precision in PRECISIONS:
         colour = wl.shade(call["positions"], call["normals"], call["lights"], precision=precision)
-        assert colour.dtype == dtype and colour.shape == (400, 4)
+        assert colour.dtype == np.float32 and colour.shape == (400, 4)  # the API contract
         parts = wl.shade_split(call["positions"], call["normals"], call["lights"], precision=precision)
-        assert parts.primary.dtype == dtype and parts.secondary.dtype == dtype
+        assert parts.primary.dtype == np.float32 and parts.secondary.dtype == np.float32
+        wide = wl.shade(call["positions"], call["normals"], call["lights"], precision=precision, out_dtype=np.float64)
+        assert wide.dtype == np.float64
+        np.testing.assert_array_equal(wide.astype(np.float32), colour)
+    with pytest.raises(ValueError, match="out_dtype must be numpy.float32 or numpy.float64"):
+        wl.shade(call["positions"], call["normals"], call["lights"], out_dtype=np.int32)
 
 
 def test_far_from_the_origin_fp32_is_rebased():
@@ -299,7 +311,7 @@ def test_large_call_uses_the_pool_and_matches_single_launch(restore_parallelism)
 def shade_one(normal, lights, material=wl.Material(), model=wl.LightModel(), position=(0.0, 0.0, 0.0), **options):
     """The colour of one vertex, in every precision (fp64 result returned, all compared)."""
     results = {
-        precision: wl.shade(np.array([position]), np.array([normal]), lights, material, model, precision=precision, **options)[0]
+        precision: wl.shade(np.array([position]), np.array([normal]), lights, material, model, **accurate(precision), **options)[0]
         for precision in PRECISIONS
     }
     for precision in ("fp32", "fp16"):
@@ -344,7 +356,7 @@ def test_separate_specular_goes_to_the_secondary_colour():
     light = [wl.Light()]
     material = wl.Material(diffuse=(0.7, 0.7, 0.7), specular=(0.5, 0.5, 0.5), shininess=1.0)
     model = wl.LightModel(separate_specular=True)
-    parts = wl.shade_split(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]), light, material, model, precision="fp64")
+    parts = wl.shade_split(np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]), light, material, model, **accurate("fp64"))
     np.testing.assert_allclose(parts.primary[0], [0.74, 0.74, 0.74, 1.0], atol=1e-12)
     np.testing.assert_allclose(parts.secondary[0], [0.5, 0.5, 0.5, 1.0], atol=1e-12)
     np.testing.assert_allclose(shade_one((0, 0, 1), light, material, model), [1.0, 1.0, 1.0, 1.0], atol=1e-12)
@@ -414,7 +426,7 @@ def test_long_and_short_normals_keep_their_direction(precision):
     positions = rng.uniform(-1, 1, (60, 3))
     light = [wl.Light(position=(0.3, 0.4, 1.0, 0.0))]
     expected = wl.shade_reference(positions, directions, light).color
-    got = wl.shade(positions, directions * scales, light, precision=precision)
+    got = wl.shade(positions, directions * scales, light, **accurate(precision))
     assert np.abs(got - expected).max() <= TOLERANCE[precision]
 
 
@@ -428,6 +440,14 @@ def test_fp16_scales_positions_beyond_half_range():
     # Far from the origin is fine: the extent counts, not the distance to the origin.
     colour = wl.shade(positions + 1.0e9, normals, [wl.Light()], precision="fp32")
     np.testing.assert_allclose(colour, [[0.84, 0.84, 0.84, 1.0]] * 2, atol=1e-6)
+
+
+def test_positions_beyond_float32_are_refused_in_fp32():
+    positions = np.array([[0.0, 0.0, 0.0], [1.0e39, 0.0, 0.0]])
+    normals = np.array([[0.0, 0.0, 1.0]] * 2)
+    with pytest.raises(ValueError, match="positions extend .* precision 'fp32'.*use precision='fp64'"):
+        wl.shade(positions, normals, [wl.Light()], precision="fp32")
+    np.testing.assert_allclose(wl.shade(positions, normals, [wl.Light()], precision="fp64"), [[0.84] * 3 + [1.0]] * 2)
 
 
 def test_no_lights_and_no_vertices():

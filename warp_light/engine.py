@@ -350,6 +350,7 @@ def _shade(
     material_index,
     vertex_color,
     split,
+    out_dtype,
     specialize=True,
 ):
     positions = _vertex_array("positions", positions, (3,), None)
@@ -390,11 +391,17 @@ def _shade(
     if material_index is not None:
         material_index = _material_index_array(material_index, count, len(materials))
 
-    output_dtype = kernels.output_dtype(precision)
-    primary = np.empty((count, 4), dtype=output_dtype)
-    secondary = np.empty((count, 4), dtype=output_dtype) if split else None
+    try:
+        out_dtype = np.dtype(out_dtype)
+    except TypeError:
+        raise TypeError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype!r}") from None
+    if out_dtype not in (np.float32, np.float64):
+        raise ValueError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype}")
+    kernel_dtype = kernels.output_dtype(precision)
+    primary = np.empty((count, 4), dtype=kernel_dtype)
+    secondary = np.empty((count, 4), dtype=kernel_dtype) if split else None
     if count == 0:
-        return Shaded(primary, secondary) if split else primary
+        return _result(primary, secondary, split, out_dtype)
 
     low, high = _column_range(positions)
     if not (np.isfinite(low).all() and np.isfinite(high).all()):  # NaN and Inf reach the bounds
@@ -431,7 +438,15 @@ def _shade(
         futures = [_executor().submit(call.run, start, stop) for start, stop in bounds]
         for future in futures:
             future.result()
-    return Shaded(primary, secondary) if split else primary
+    return _result(primary, secondary, split, out_dtype)
+
+
+def _result(primary, secondary, split: bool, out_dtype):
+    # fp64 kernels write float64; the API returns float32 unless float64 is asked for.
+    primary = primary.astype(out_dtype, copy=False)
+    if split:
+        return Shaded(primary, secondary.astype(out_dtype, copy=False))
+    return primary
 
 
 def shade(
@@ -446,6 +461,7 @@ def shade(
     precision: str = "fp32",
     material_index: np.ndarray | None = None,
     vertex_color: np.ndarray | None = None,
+    out_dtype=np.float32,
     specialize: bool = True,
 ) -> np.ndarray:
     """Light every vertex by OpenGL 2.1's fixed-function equation (section 2.14.1).
@@ -468,10 +484,12 @@ def shade(
         specialize: True (default) compiles only the terms this call needs; False runs the
             "everything enabled" kernel (every term, every light; features.plan), for comparisons.
 
+        out_dtype: numpy.float32 (default, the API contract) or numpy.float64 (keeps the
+            accuracy of "fp64", whose kernels compute and write float64).
+
     Returns:
-        (N, 4) float32 (float64 when precision is "fp64", so that its accuracy is kept):
-        the colour GL shows, the colour sum of the clamped primary and secondary colours,
-        alpha = the diffuse alpha.
+        (N, 4) of ``out_dtype``: the colour GL shows, the colour sum of the clamped primary
+        and secondary colours, alpha = the diffuse alpha.
 
     Raises:
         TypeError: an argument of the wrong type or dtype.
@@ -479,7 +497,7 @@ def shade(
             material index out of range, or an unknown precision.
     """
     return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False, specialize
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False, out_dtype, specialize
     )
 
 
@@ -495,15 +513,15 @@ def shade_split(
     precision: str = "fp32",
     material_index: np.ndarray | None = None,
     vertex_color: np.ndarray | None = None,
+    out_dtype=np.float32,
     specialize: bool = True,
 ) -> Shaded:
     """As :func:`shade`, but returns the primary and secondary colours separately.
 
     Returns:
-        Shaded(primary, secondary), each (N, 4) float32 (float64 for "fp64"), clamped to
-        [0, 1]; secondary is
+        Shaded(primary, secondary), each (N, 4) of ``out_dtype``, clamped to [0, 1]; secondary is
         the specular part when ``model.separate_specular`` is on, else (0, 0, 0, 1).
     """
     return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True, specialize
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True, out_dtype, specialize
     )
