@@ -95,6 +95,8 @@ def add_shade_parser(subparsers) -> None:
     add_precision_argument(parser)
     parser.add_argument("--primvar", default="displayColor", metavar="NAME", help="write primvars:NAME instead of primvars:displayColor")
     parser.add_argument("--flatten", action="store_true", help="write a self-contained stage instead of a layer over INPUT")
+    parser.add_argument("--preview-material", action="store_true",
+                        help="also bind an unlit material that shows the colours as computed in usdview (docs/usdview.md)")
     add_light_arguments(parser)
     parser.set_defaults(handler=run_shade)
 
@@ -109,6 +111,7 @@ def run_shade(arguments: argparse.Namespace) -> int:
         frames=arguments.frames,
         primvar=arguments.primvar,
         flatten=arguments.flatten,
+        preview_material=arguments.preview_material,
         progress=True,
         **_stage_options(arguments),
     )

@@ -468,6 +468,7 @@ def shade_file(
     primvar: str = "displayColor",
     flatten: bool = False,
     progress: bool = False,
+    preview_material: bool = False,
     **options,
 ) -> ShadeSummary:
     """Shade a USD file and write the colours to a new file (the input is never modified).
@@ -482,6 +483,8 @@ def shade_file(
             opacity primvar, see ``usd.write.opacity_primvar_name``).
         flatten: write a self-contained stage instead of a layer over the input.
         progress: show a progress bar on stderr for multi-frame or large jobs.
+        preview_material: also bind, in the output only, an unlit material showing the colour
+            primvar as its emissive colour (``usd.preview_material``), for usdview.
         **options: as for ``shade_stage``.
 
     Returns:
@@ -530,7 +533,8 @@ def shade_file(
                 light_paths.update(result.lights)
                 vertices += result.point_count
     frame_range = None if frames is None else (times[0].GetValue(), times[-1].GetValue())
-    usd_write.write_output(stage, list(by_path.values()), output_path, primvar=primvar, flatten=flatten, frames=frame_range)
+    usd_write.write_output(stage, list(by_path.values()), output_path, primvar=primvar, flatten=flatten, frames=frame_range,
+                            preview_material=preview_material)
     return ShadeSummary(
         output=output_path,
         meshes=len(by_path),

@@ -25,6 +25,11 @@ This module is the "Output" part of the USD-to-GL contract (docs/usd-to-gl.md):
 * The save is atomic: the layer is exported to a temporary file in the output's directory
   and renamed over the output with ``os.replace``; on any failure the temporary file is
   removed and nothing is left behind.
+* ``preview_material=True`` also writes an unlit UsdPreviewSurface material that shows the
+  colour primvar as its emissive colour and binds it over every written mesh and GeomSubset,
+  so that usdview shows the colours as computed (``usd.preview_material`` has the layout);
+  the bindings are checked with ``ComputeBoundMaterial`` and a warning names any prim where
+  another binding still wins.
 * Stage metadata that UsdValidation checks (defaultPrim, upAxis, metersPerUnit) and the
   timing metadata (timeCodesPerSecond, framesPerSecond, start/endTimeCode, so that the
   sublayer needs no time offset) are copied from the input's root layer.
@@ -34,6 +39,7 @@ from __future__ import annotations
 
 import os
 import tempfile
+import warnings
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -154,6 +160,7 @@ def build_layer(
     sublayer: str,
     primvar: str = "displayColor",
     frames: tuple[float, float] | None = None,
+    preview_material: bool = False,
 ) -> Sdf.Layer:
     """An anonymous layer that sublayers ``sublayer`` and holds the colours as overs.
 
@@ -163,6 +170,7 @@ def build_layer(
         sublayer: the input's path as the new layer should refer to it.
         primvar: the colour primvar's name, without "primvars:".
         frames: (first, last) time written, to set start/endTimeCode when the input has none.
+        preview_material: also bind the unlit preview material (``usd.preview_material``).
     """
     if not Sdf.Path.IsValidNamespacedIdentifier(primvar):
         raise ValueError(f"primvar: {primvar!r} is not a valid USD attribute name")
@@ -192,7 +200,31 @@ def build_layer(
             layer, prim_spec, opacity_name, Sdf.ValueTypeNames.FloatArray, mesh, 1,
             lambda value: Vt.FloatArray.FromNumpy(np.ascontiguousarray(value[1], dtype=np.float32)),
         )
+    if preview_material:
+        _add_preview_material(stage, layer, meshes, primvar)
     return layer
+
+
+def _add_preview_material(stage: Usd.Stage, layer: Sdf.Layer, meshes: list[MeshColors], primvar: str) -> None:
+    """The preview material and its bindings in ``layer``; warns where another binding still wins.
+
+    The bindings are checked on a scratch layer holding the same opinions (the output layer's
+    relative sublayer path cannot be resolved while it is anonymous) over the input.
+    """
+    from . import preview_material  # it uses this module's de-instancing
+
+    def author(target: Sdf.Layer):
+        return preview_material.author_preview_material(
+            stage, target, meshes, primvar, opacity_primvar_name(primvar),
+            prepare_prim=lambda target_layer, path: _deinstance_ancestors(stage, target_layer, path),
+        )
+
+    author(layer)
+    scratch = Sdf.Layer.CreateAnonymous(".usda")
+    written = author(scratch)
+    scratch.subLayerPaths.append(stage.GetRootLayer().identifier)
+    for problem in preview_material.check_bindings(Usd.Stage.Open(scratch, Usd.Stage.LoadAll), written):
+        warnings.warn(f"preview material: {problem}", stacklevel=2)
 
 
 def _output_extension(output_path: str) -> str:
@@ -248,6 +280,7 @@ def write_output(
     primvar: str = "displayColor",
     flatten: bool = False,
     frames: tuple[float, float] | None = None,
+    preview_material: bool = False,
 ) -> None:
     """Write the colours as a new layer over the stage's root layer file (or flattened).
 
@@ -258,6 +291,7 @@ def write_output(
         primvar: the colour primvar's name, without "primvars:".
         flatten: write one self-contained stage instead of a layer over the input.
         frames: (first, last) time written, for start/endTimeCode.
+        preview_material: also bind an unlit material that shows the colours as computed.
     """
     root = stage.GetRootLayer()
     input_path = root.realPath
@@ -266,10 +300,12 @@ def write_output(
         raise ValueError("output: the stage is not from a file, so it cannot be sublayered; use flatten")
     if flatten:
         # Compose input + overs (the input by its identifier: anchoring does not matter here).
-        overs = build_layer(stage, meshes, sublayer=root.identifier, primvar=primvar, frames=frames)
+        overs = build_layer(stage, meshes, sublayer=root.identifier, primvar=primvar, frames=frames,
+                            preview_material=preview_material)
         composed = Usd.Stage.Open(overs, Usd.Stage.LoadAll)
         layer = composed.Flatten()
         layer.documentation = overs.documentation
     else:
-        layer = build_layer(stage, meshes, sublayer=sublayer_path(input_path, output_path), primvar=primvar, frames=frames)
+        layer = build_layer(stage, meshes, sublayer=sublayer_path(input_path, output_path), primvar=primvar, frames=frames,
+                            preview_material=preview_material)
     save_atomically(layer, output_path)
