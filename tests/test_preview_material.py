@@ -1,0 +1,288 @@
+"""shade --preview-material: the unlit preview material wins every binding and reads the lit primvar.
+
+The stage written here binds materials in every way that could beat a plain direct binding
+on a mesh: GeomSubsets with their own materials, an ancestor bound strongerThanDescendants,
+preview- and full-purpose bindings, a mesh inside an instance and one inside a reference
+with its own binding, and a translucent unbound mesh. The expectations are enumerated from
+the composed stage independently of the code under test (every Mesh, every materialBind
+GeomSubset) and resolved with UsdShade's own ComputeBoundMaterial.
+"""
+
+from __future__ import annotations
+
+import hashlib
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, UsdValidation, Vt
+
+import warp_light as wl
+from warp_light.cli import main as cli_main
+
+SCOPE = "/World/WarpLightPreview"
+OPAQUE = f"{SCOPE}/Unlit"
+TRANSLUCENT = f"{SCOPE}/UnlitTranslucent"
+PURPOSES = ("", "preview", "full")
+
+
+# ------------------------------------------------------------------------------------------
+# The input stage
+
+
+def strip(stage, path, x, faces=1):
+    """``faces`` unit quads side by side along +X from (x, 0, 0), facing +Z."""
+    points = [(x + i, y, 0.0) for i in range(faces + 1) for y in (0.0, 1.0)]
+    indices = [index for face in range(faces) for index in (2 * face, 2 * face + 2, 2 * face + 3, 2 * face + 1)]
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set(points)
+    mesh.GetFaceVertexCountsAttr().Set([4] * faces)
+    mesh.GetFaceVertexIndicesAttr().Set(indices)
+    mesh.GetSubdivisionSchemeAttr().Set("none")
+    return mesh
+
+
+def surface_material(stage, path, diffuse):
+    material = UsdShade.Material.Define(stage, path)
+    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    return material
+
+
+def bind(prim, material, strength=UsdShade.Tokens.fallbackStrength, purpose=UsdShade.Tokens.allPurpose):
+    UsdShade.MaterialBindingAPI.Apply(prim).Bind(material, strength, purpose)
+
+
+def write_asset(path):
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    root = UsdGeom.Xform.Define(stage, "/Asset")
+    stage.SetDefaultPrim(root.GetPrim())
+    bind(strip(stage, "/Asset/Body", 0.0).GetPrim(), surface_material(stage, "/Asset/Looks/AssetRed", (0.9, 0.1, 0.1)))
+    stage.GetRootLayer().Save()
+
+
+def write_scene(directory, *, collision=False, self_collection=False):
+    """The input (see the module docstring); returns its path."""
+    write_asset(directory / "asset.usda")
+    stage = Usd.Stage.CreateNew(str(directory / "scene.usda"))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
+    world = UsdGeom.Xform.Define(stage, "/World")
+    stage.SetDefaultPrim(world.GetPrim())
+    red = surface_material(stage, "/World/Looks/Red", (0.8, 0.1, 0.1))
+    green = surface_material(stage, "/World/Looks/Green", (0.1, 0.8, 0.1))
+    blue = surface_material(stage, "/World/Looks/Blue", (0.1, 0.1, 0.8))
+
+    plain = strip(stage, "/World/Plain", 0.0, faces=2)
+    bind(plain.GetPrim(), red)
+    bind(plain.GetPrim(), blue, purpose=UsdShade.Tokens.full)
+    binding = UsdShade.MaterialBindingAPI(plain.GetPrim())
+    for name, faces, material in (("Left", [0], blue), ("Right", [1], green)):
+        subset = binding.CreateMaterialBindSubset(name, Vt.IntArray(faces), UsdGeom.Tokens.face)
+        bind(subset.GetPrim(), material)
+    binding.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.partition)
+    if self_collection:  # a collection binding on the mesh itself beats any direct binding there
+        collection = Usd.CollectionAPI.Apply(plain.GetPrim(), "own")
+        collection.IncludePath(plain.GetPath())
+        UsdShade.MaterialBindingAPI(plain.GetPrim()).Bind(collection, green, "ownBinding")
+
+    strong = UsdGeom.Xform.Define(stage, "/World/Strong")
+    bind(strong.GetPrim(), green, strength=UsdShade.Tokens.strongerThanDescendants)
+    bind(strip(stage, "/World/Strong/Q", 3.0).GetPrim(), red)
+
+    previewed = UsdGeom.Xform.Define(stage, "/World/Previewed")
+    bind(previewed.GetPrim(), blue, purpose=UsdShade.Tokens.preview)
+    bind(strip(stage, "/World/Previewed/Q", 5.0).GetPrim(), red)
+
+    proto = stage.DefinePrim("/Proto", "Xform")
+    proto.SetSpecifier(Sdf.SpecifierClass)
+    bind(strip(stage, "/Proto/Q", 7.0).GetPrim(), red)
+    instance = UsdGeom.Xform.Define(stage, "/World/Instance").GetPrim()
+    instance.GetInherits().AddInherit("/Proto")
+    instance.SetInstanceable(True)
+
+    referenced = stage.DefinePrim("/World/Ref")
+    referenced.GetReferences().AddReference("./asset.usda")
+
+    glass = strip(stage, "/World/Glass", 9.0)
+    glass.CreateDisplayColorPrimvar(UsdGeom.Tokens.constant).Set([Gf.Vec3f(0.2, 0.4, 0.6)])
+    glass.CreateDisplayOpacityPrimvar(UsdGeom.Tokens.constant).Set([0.5])
+
+    if collision:
+        UsdGeom.Scope.Define(stage, SCOPE)
+    light = UsdLux.DistantLight.Define(stage, "/World/Sun")
+    light.GetIntensityAttr().Set(1.0)
+    stage.GetRootLayer().Save()
+    return directory / "scene.usda"
+
+
+# ------------------------------------------------------------------------------------------
+# Independent enumeration and checks
+
+
+def bindable_prims(stage):
+    """Every Mesh and every materialBind GeomSubset of the composed stage (instance proxies too)."""
+    found = []
+    for prim in Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies()):
+        if prim.IsA(UsdGeom.Mesh) and not prim.GetPath().HasPrefix("/Proto"):
+            found.append(prim)
+            found += [subset.GetPrim() for subset in UsdGeom.Subset.GetGeomSubsets(UsdGeom.Imageable(prim), UsdGeom.Tokens.face, "materialBind")]
+    return found
+
+
+def bound_material(prim, purpose=""):
+    material, _ = UsdShade.MaterialBindingAPI(prim).ComputeBoundMaterial(purpose)
+    return str(material.GetPath()) if material else None
+
+
+def validation_errors(path) -> set:
+    validators = UsdValidation.ValidationRegistry().GetOrLoadAllValidators()
+    errors = UsdValidation.ValidationContext(validators).Validate(Usd.Stage.Open(str(path)))
+    return {(error.GetName(), error.GetMessage()) for error in errors if error.GetType() == UsdValidation.ValidationErrorType.Error}
+
+
+def digest(path) -> str:
+    return hashlib.sha256(path.read_bytes()).hexdigest()
+
+
+def mesh_of(prim):
+    return prim if prim.IsA(UsdGeom.Mesh) else prim.GetParent()
+
+
+def surface_of(material_path, stage):
+    material = UsdShade.Material(stage.GetPrimAtPath(material_path))
+    shader = material.ComputeSurfaceSource()[0]
+    assert shader.GetIdAttr().Get() == "UsdPreviewSurface"
+    return shader
+
+
+def reader_of(shader, input_name):
+    """(the connected reader shader's id, its varname), or None when the input is not connected."""
+    if not shader.GetPrim().HasAttribute(f"inputs:{input_name}"):
+        return None
+    connection = shader.GetInput(input_name)
+    if not connection.HasConnectedSource():
+        return None
+    source = connection.GetConnectedSource()[0]
+    reader = UsdShade.Shader(source.GetPrim())
+    return reader.GetIdAttr().Get(), reader.GetInput("varname").Get()
+
+
+@pytest.fixture
+def scene(tmp_path):
+    return write_scene(tmp_path)
+
+
+# ------------------------------------------------------------------------------------------
+# Tests
+
+
+def test_the_input_binds_other_materials_everywhere(scene):
+    # The precondition that makes the next tests meaningful: no prim already shows displayColor.
+    stage = Usd.Stage.Open(str(scene))
+    expected = {
+        "/World/Plain": "/World/Looks/Red", "/World/Plain/Left": "/World/Looks/Blue", "/World/Plain/Right": "/World/Looks/Green",
+        "/World/Strong/Q": "/World/Looks/Green", "/World/Instance/Q": "/World/Looks/Red", "/World/Ref/Body": "/World/Ref/Looks/AssetRed",
+        "/World/Glass": None, "/World/Previewed/Q": "/World/Looks/Red",
+    }
+    assert {str(prim.GetPath()): bound_material(prim) for prim in bindable_prims(stage)} == expected
+    assert bound_material(stage.GetPrimAtPath("/World/Previewed/Q"), "preview") == "/World/Looks/Blue"
+    assert bound_material(stage.GetPrimAtPath("/World/Plain"), "full") == "/World/Looks/Blue"
+
+
+@pytest.mark.parametrize("flatten", [False, True])
+def test_every_mesh_and_subset_resolves_to_the_preview_material_for_every_purpose(scene, tmp_path, flatten):
+    before = {path: digest(path) for path in (scene, tmp_path / "asset.usda")}
+    output = tmp_path / ("flat.usda" if flatten else "scene.lit.usda")
+    wl.shade_file(scene, output, preview_material=True, flatten=flatten, warn=lambda message: None)
+
+    assert {path: digest(path) for path in before} == before  # the input is never modified
+    lit = Usd.Stage.Open(str(output))
+    prims = bindable_prims(lit)
+    assert len(prims) == 8
+    opacity = np.array(lit.GetPrimAtPath("/World/Glass").GetAttribute("primvars:displayOpacity").Get())
+    assert np.all(opacity < 1.0)  # the translucent case is exercised
+    for prim in prims:
+        expected = TRANSLUCENT if mesh_of(prim).GetPath() == "/World/Glass" else OPAQUE
+        for purpose in PURPOSES:
+            assert bound_material(prim, purpose) == expected, (prim.GetPath(), purpose)
+    if flatten:
+        assert not Sdf.Layer.FindOrOpen(str(output)).subLayerPaths
+    # The input, opened alone, still resolves its own materials.
+    assert bound_material(Usd.Stage.Open(str(scene)).GetPrimAtPath("/World/Plain/Left")) == "/World/Looks/Blue"
+
+
+@pytest.mark.parametrize("flatten", [False, True])
+def test_output_passes_usd_validation_with_no_new_error(scene, tmp_path, flatten):
+    output = tmp_path / ("flat.usda" if flatten else "scene.lit.usda")
+    wl.shade_file(scene, output, preview_material=True, flatten=flatten, warn=lambda message: None)
+    assert validation_errors(output) <= validation_errors(scene)
+
+
+def test_shader_network_is_unlit_and_reads_the_written_primvars(scene, tmp_path):
+    output = tmp_path / "scene.lit.usda"
+    wl.shade_file(scene, output, preview_material=True, warn=lambda message: None)
+    lit = Usd.Stage.Open(str(output))
+    for material_path, opacity_reader in ((OPAQUE, None), (TRANSLUCENT, ("UsdPrimvarReader_float", "displayOpacity"))):
+        surface = surface_of(material_path, lit)
+        values = {name: surface.GetInput(name).Get() for name in ("diffuseColor", "specularColor", "useSpecularWorkflow", "roughness", "metallic", "occlusion")}
+        assert values == {"diffuseColor": Gf.Vec3f(0, 0, 0), "specularColor": Gf.Vec3f(0, 0, 0), "useSpecularWorkflow": 1,
+                          "roughness": 1.0, "metallic": 0.0, "occlusion": 0.0}
+        assert reader_of(surface, "emissiveColor") == ("UsdPrimvarReader_float3", "displayColor")
+        assert reader_of(surface, "opacity") == opacity_reader
+    # The primvar the reader names is the one holding the lit colours (as written without the option).
+    plain = tmp_path / "plain.lit.usda"
+    wl.shade_file(scene, plain, warn=lambda message: None)
+    reference = Usd.Stage.Open(str(plain))
+    for prim in bindable_prims(lit):
+        if not prim.IsA(UsdGeom.Mesh):
+            continue
+        primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
+        expected = reference.GetPrimAtPath(prim.GetPath()).GetAttribute("primvars:displayColor").Get()
+        assert primvar.HasAuthoredValue() and np.array_equal(np.array(primvar.Get()), np.array(expected)), prim.GetPath()
+
+
+def test_without_the_option_nothing_is_bound(scene, tmp_path):
+    output = tmp_path / "scene.lit.usda"
+    wl.shade_file(scene, output, warn=lambda message: None)
+    lit = Usd.Stage.Open(str(output))
+    assert not lit.GetPrimAtPath(SCOPE)
+    assert bound_material(lit.GetPrimAtPath("/World/Plain/Left")) == "/World/Looks/Blue"
+
+
+def test_cli_primvar_name_reaches_the_readers(scene, tmp_path):
+    output = tmp_path / "named.lit.usda"
+    assert cli_main(["shade", str(scene), "-o", str(output), "--preview-material", "--primvar", "litColor"]) == 0
+    lit = Usd.Stage.Open(str(output))
+    assert reader_of(surface_of(OPAQUE, lit), "emissiveColor") == ("UsdPrimvarReader_float3", "litColor")
+    assert reader_of(surface_of(TRANSLUCENT, lit), "opacity") == ("UsdPrimvarReader_float", "litOpacity")
+    glass = UsdGeom.PrimvarsAPI(lit.GetPrimAtPath("/World/Glass"))
+    assert glass.GetPrimvar("litColor").HasAuthoredValue() and glass.GetPrimvar("litOpacity").HasAuthoredValue()
+    assert bound_material(lit.GetPrimAtPath("/World/Plain/Right"), "preview") == OPAQUE
+
+
+def test_scope_name_never_collides_with_the_input(tmp_path):
+    scene = write_scene(tmp_path, collision=True)
+    output = tmp_path / "scene.lit.usda"
+    wl.shade_file(scene, output, preview_material=True, warn=lambda message: None)
+    lit = Usd.Stage.Open(str(output))
+    assert not lit.GetPrimAtPath(SCOPE).GetChildren()  # the input's own prim is left alone
+    assert bound_material(lit.GetPrimAtPath("/World/Plain"), "preview") == f"{SCOPE}1/Unlit"
+
+
+def test_stage_without_default_prim_gets_a_root_scope(tmp_path):
+    stage = Usd.Stage.CreateNew(str(tmp_path / "bare.usda"))
+    strip(stage, "/Q", 0.0)
+    stage.GetRootLayer().Save()
+    output = tmp_path / "bare.lit.usda"
+    wl.shade_file(tmp_path / "bare.usda", output, preview_material=True, warn=lambda message: None)
+    assert bound_material(Usd.Stage.Open(str(output)).GetPrimAtPath("/Q"), "preview") == "/WarpLightPreview/Unlit"
+
+
+def test_a_binding_that_still_wins_is_reported(tmp_path):
+    scene = write_scene(tmp_path, self_collection=True)
+    with pytest.warns(UserWarning, match=r"/World/Plain: the all-purpose binding resolves to /World/Looks/Green"):
+        wl.shade_file(scene, tmp_path / "scene.lit.usda", preview_material=True, warn=lambda message: None)
