@@ -131,6 +131,7 @@ def add_inspect_parser(subparsers) -> None:
     parser.add_argument("--json", action="store_true", help="print the stable machine-readable JSON (docs/usd-to-gl.md)")
     add_viewer_arguments(parser)
     add_light_arguments(parser)
+    add_precision_argument(parser)  # the precision of the kernels reported (feature keys, cache)
     parser.set_defaults(handler=run_inspect)
 
 
@@ -167,7 +168,36 @@ def format_inspection(report: dict) -> str:
                 f"diffuse {_numbers(material['diffuse'])} specular {_numbers(material['specular'])} "
                 f"emission {_numbers(material['emission'])} shininess {material['shininess']:g}"
             )
+        lines.extend(_format_specialization(mesh.get("specialization")))
+    kernels = report.get("kernels")
+    if kernels is not None:
+        lines.append(
+            f"kernels ({report.get('precision', 'fp32')}): {kernels['count']} distinct, {kernels['cached']} already in "
+            f"Warp's kernel cache ({kernels['cache_dir']}), {kernels['engine_calls']} engine call(s) per frame"
+        )
+        for kernel in kernels["list"]:
+            lines.append(
+                f"  {kernel['key']}: {'cached' if kernel['cached'] else 'not cached (compiles on first use)'}, "
+                f"module {kernel['module']}, {kernel['meshes']} mesh(es)"
+            )
     return "\n".join(lines)
+
+
+def _format_specialization(specialization: dict | None) -> list[str]:
+    """The lines of one mesh's feature keys and culled lights."""
+    if specialization is None:
+        return []
+    lines = []
+    for entry in specialization["feature_keys"]:
+        on = [name for name, value in entry["terms"].items() if value is True]
+        off = [name for name, value in entry["terms"].items() if value is False]
+        lines.append(
+            f"    {entry['side']} kernel {entry['key']}: {entry['light_count']} light(s), material {entry['terms']['material']}; "
+            f"on: {', '.join(on) or 'none'}; off: {', '.join(off) or 'none'}"
+        )
+    dropped = ", ".join(f"{light['path']} ({light['reason']})" for light in specialization["lights_dropped"])
+    lines.append(f"    lights kept: {', '.join(specialization['lights_kept']) or 'none'}; dropped: {dropped or 'none'}")
+    return lines
 
 
 def run_inspect(arguments: argparse.Namespace) -> int:

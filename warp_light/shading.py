@@ -31,12 +31,13 @@ import math
 import os
 import time as _clock
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Callable, Sequence
 
 import numpy as np
-from pxr import Usd, UsdGeom
+from pxr import Usd, UsdGeom, UsdLux
 
+from .culling import CullResult, MeshBounds, cull_lights, precision_epsilons
 from .engine import shade as engine_shade
 from .features import feature_key
 from .model import Light, LightModel, Material
@@ -113,6 +114,8 @@ class ShadeSummary:
     lights: int
     frames: int
     seconds: float
+    engine_calls: int = 0
+    mesh_shadings: int = 0
 
     def line(self) -> str:
         return (
@@ -205,13 +208,6 @@ def _read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: dict, warn: Warn,
         warn(f"{file}: the stage has no lights; using a default headlight from the viewer (--no-default-light turns it off)")
         default_light = usd_lights.default_headlight(viewer.direction)
     return _Scene(file, viewer, model, scene_lights, default_light, xform_cache, {} if material_cache is None else material_cache)
-
-
-def _mesh_lights(scene: _Scene, mesh_path: str) -> tuple[list[Light], tuple[str, ...]]:
-    if scene.default_light is not None:
-        return [scene.default_light], (DEFAULT_LIGHT_PATH,)
-    reaching = [light for light in scene.scene_lights if usd_lights.light_reaches(light, mesh_path)]
-    return [light.light for light in reaching], tuple(light.path for light in reaching)
 
 
 # --------------------------------------------------------------------------------------
@@ -317,32 +313,378 @@ def _mesh_inputs(geometry: usd_stage.MeshGeometry, mesh_materials, scene: _Scene
     return _MeshInputs(interpolation, positions, normals, material, material_index, vertex_color, back_facing)
 
 
-def _shade_arrays(positions, normals, lights, material, model, *, back, precision, material_index, vertex_color) -> np.ndarray:
+def _shade_arrays(positions, normals, lights, material, model, *, back, precision, material_index, vertex_color, specialize=True) -> np.ndarray:
+    """The one place that calls the engine (tests count engine calls by wrapping it)."""
     return engine_shade(
         positions, normals, lights, material, model, back=back, precision=precision,
-        material_index=material_index, vertex_color=vertex_color,
+        material_index=material_index, vertex_color=vertex_color, specialize=specialize,
     )
 
 
-def _shade_inputs(inputs: _MeshInputs, lights: list[Light], model: LightModel, precision: str) -> np.ndarray:
-    """(N, 4) lit colours; two-sided meshes shade their front and back corners separately."""
-    if inputs.back_facing is None:
-        return _shade_arrays(
-            inputs.positions, inputs.normals, lights, inputs.material, model, back=False, precision=precision,
-            material_index=inputs.material_index, vertex_color=inputs.vertex_color,
+# --------------------------------------------------------------------------------------
+# Specialization: culling, feature keys, batching (docs/specialization.md)
+
+
+@dataclass
+class _Job:
+    """One side of one mesh as one engine call would shade it."""
+
+    mesh: int  # index of the mesh in the frame's list
+    rows: np.ndarray | None  # (N,) bool: the mesh's output rows; None: all of them
+    positions: np.ndarray
+    normals: np.ndarray
+    materials: tuple
+    material_index: np.ndarray | None
+    vertex_color: np.ndarray | None
+    back: bool
+    model: LightModel
+    lights: tuple
+    key: object  # features.FeatureKey
+
+
+@dataclass
+class _MeshPlan:
+    """A mesh's inputs, its culled lights and its jobs at one time."""
+
+    geometry: usd_stage.MeshGeometry
+    mesh_materials: object
+    inputs: _MeshInputs
+    light_paths: tuple[str, ...]  # the lights light linking lets reach it
+    candidates: list  # (path, Light, reaches) of every light of the scene
+    bounds: MeshBounds
+    cull: CullResult | None = None
+    jobs: list = field(default_factory=list)
+
+    @property
+    def kept_paths(self) -> tuple[str, ...]:
+        if self.cull is None:
+            return self.light_paths
+        return tuple(self.candidates[i][0] for i in self.cull.kept_indices)
+
+
+def _candidates(scene: _Scene, mesh_path: str) -> list:
+    if scene.default_light is not None:
+        return [(DEFAULT_LIGHT_PATH, scene.default_light, True)]
+    return [(light.path, light.light, usd_lights.light_reaches(light, mesh_path)) for light in scene.scene_lights]
+
+
+def _mesh_bounds(inputs: _MeshInputs) -> MeshBounds:
+    return MeshBounds.from_arrays(inputs.positions, inputs.normals, inputs.back_facing)
+
+
+def _material_tuple(inputs: _MeshInputs) -> tuple:
+    return tuple(inputs.material) if isinstance(inputs.material, list) else (inputs.material,)
+
+
+def _plan_jobs(plan: _MeshPlan, mesh: int, model: LightModel, precision: str, specialize: bool, position_error: float) -> None:
+    """Cull the mesh's lights (when specializing) and split it into jobs, one per side."""
+    inputs = plan.inputs
+    materials = _material_tuple(inputs)
+    lights = [light for _, light, _ in plan.candidates]
+    reaches = [reaches for _, _, reaches in plan.candidates]
+    if specialize:
+        plan.cull = cull_lights(
+            plan.bounds, lights, materials, has_vertex_color=inputs.vertex_color is not None, reaches=reaches,
+            precision=precision, position_error=position_error,
         )
-    model = model.replace(two_side=True)
-    colors = np.zeros((inputs.positions.shape[0], 4), dtype=np.float32)
-    for back, selection in ((False, ~inputs.back_facing), (True, inputs.back_facing)):
-        if not selection.any():
+        kept = plan.cull.kept
+    else:  # everything enabled: light linking still decides (it is semantics, not culling)
+        kept = tuple(light for light, reach in zip(lights, reaches) if reach)
+    sides = [(False, None)] if inputs.back_facing is None else [(False, ~inputs.back_facing), (True, inputs.back_facing)]
+    side_model = model if inputs.back_facing is None else model.replace(two_side=True)
+    for back, rows in sides:
+        if rows is not None and not rows.any():
             continue
-        colors[selection] = _shade_arrays(
-            inputs.positions[selection], inputs.normals[selection], lights, inputs.material, model, back=back,
-            precision=precision,
-            material_index=None if inputs.material_index is None else inputs.material_index[selection],
-            vertex_color=None if inputs.vertex_color is None else inputs.vertex_color[selection],
+        def take(array):
+            return None if array is None or rows is None else array[rows]
+        job = _Job(
+            mesh=mesh, rows=rows,
+            positions=inputs.positions if rows is None else inputs.positions[rows],
+            normals=inputs.normals if rows is None else inputs.normals[rows],
+            materials=materials,
+            material_index=inputs.material_index if rows is None else take(inputs.material_index),
+            vertex_color=inputs.vertex_color if rows is None else take(inputs.vertex_color),
+            back=back, model=side_model, lights=kept, key=None,
         )
+        job.key = feature_key(
+            kept, materials if len(materials) > 1 else materials[0], side_model, back=back,
+            has_material_index=job.material_index is not None, has_vertex_color=job.vertex_color is not None,
+            precision=precision, specialize=specialize,
+        )
+        plan.jobs.append(job)
+
+
+def _batch_key(job: _Job):
+    """Jobs with equal batch keys run in one engine call: the same kernel but for the
+    material index (a batch of several materials selects them per vertex) and the same lights."""
+    return (replace(job.key, indexed_material=False), job.lights, job.model)
+
+
+def _run_batch(jobs: list[_Job], precision: str, specialize: bool) -> list[np.ndarray]:
+    """Shade jobs in one engine call (concatenated, materials merged); (N_j, 4) colours per job."""
+    first = jobs[0]
+    if len(jobs) == 1:
+        material = list(first.materials) if first.material_index is not None else first.materials[0]
+        return [
+            _shade_arrays(
+                first.positions, first.normals, list(first.lights), material, first.model, back=first.back,
+                precision=precision, material_index=first.material_index, vertex_color=first.vertex_color,
+                specialize=specialize,
+            )
+        ]
+    merged: list[Material] = []
+    slot: dict[Material, int] = {}
+    indices = []
+    for job in jobs:
+        remap = np.array([slot.setdefault(m, len(slot)) for m in job.materials], dtype=np.int64)
+        indices.append(remap[job.material_index] if job.material_index is not None else np.full(job.positions.shape[0], remap[0]))
+    merged = list(slot)
+    vertex_color = None
+    if first.vertex_color is not None:
+        vertex_color = np.concatenate([_as_rgba_rows(job.vertex_color) for job in jobs])
+    colors = _shade_arrays(
+        np.concatenate([job.positions for job in jobs]), np.concatenate([job.normals for job in jobs]),
+        list(first.lights), merged if len(merged) > 1 else merged[0], first.model, back=first.back, precision=precision,
+        material_index=np.concatenate(indices) if len(merged) > 1 else None, vertex_color=vertex_color,
+        specialize=specialize,
+    )
+    ends = np.cumsum([job.positions.shape[0] for job in jobs])
+    return np.split(colors, ends[:-1])
+
+
+def _as_rgba_rows(colors: np.ndarray) -> np.ndarray:
+    if colors.shape[1] == 4:
+        return colors
+    return np.concatenate([colors, np.ones((colors.shape[0], 1), dtype=colors.dtype)], axis=1)
+
+
+def _scene_position_error(plans: list[_MeshPlan], precision: str, batching: bool) -> float | None:
+    """The rounding of positions culling must allow for: the diagonal of everything that may
+    share an engine call (all meshes when batching; None: each mesh's own, culling's default)."""
+    if not batching or not plans:
+        return None
+    low = np.min([plan.bounds.low for plan in plans], axis=0)
+    high = np.max([plan.bounds.high for plan in plans], axis=0)
+    scalar_epsilon, wide_epsilon = precision_epsilons(precision)
+    return float(np.linalg.norm(high - low)) * 2.0 * (scalar_epsilon + wide_epsilon)
+
+
+def _shade_jobs(jobs: list[_Job], precision: str, specialize: bool, batching: bool, counter: dict) -> list[np.ndarray]:
+    """Colours per job; jobs sharing a batch key are shaded in one engine call."""
+    groups: dict = {}
+    for position, job in enumerate(jobs):
+        group_key = _batch_key(job) if batching else position
+        groups.setdefault(group_key, []).append(position)
+    colors: list = [None] * len(jobs)
+    for members in groups.values():
+        counter["engine_calls"] = counter.get("engine_calls", 0) + 1
+        for position, result in zip(members, _run_batch([jobs[m] for m in members], precision, specialize)):
+            colors[position] = result
     return colors
+
+
+# --------------------------------------------------------------------------------------
+# Time dependence (frame ranges)
+
+
+class _TimeDependence:
+    """Which inputs can change over time: attribute ValueMightBeTimeVarying on a prim, its
+    ancestors (transforms, visibility) and what it depends on. Conservative: any varying
+    attribute counts, whatever it is."""
+
+    def __init__(self, stage: Usd.Stage):
+        self.stage = stage
+        self._prims: dict[str, bool] = {}
+        self._chains: dict[str, bool] = {}
+        self._subtrees: dict[str, bool] = {}
+
+    def _own(self, prim: Usd.Prim) -> bool:
+        path = str(prim.GetPath())
+        if path not in self._prims:
+            self._prims[path] = any(attribute.ValueMightBeTimeVarying() for attribute in prim.GetAttributes())
+        return self._prims[path]
+
+    def with_ancestors(self, prim: Usd.Prim) -> bool:
+        """The prim's own attributes, or an ancestor's (xformOps, visibility), may vary."""
+        path = str(prim.GetPath())
+        if path not in self._chains:
+            parent = prim.GetParent()
+            self._chains[path] = self._own(prim) or (bool(parent) and not parent.IsPseudoRoot() and self.with_ancestors(parent))
+        return self._chains[path]
+
+    def subtree(self, path: str) -> bool:
+        """Some prim at or under ``path`` (a Material network) has a varying attribute."""
+        if path not in self._subtrees:
+            prim = self.stage.GetPrimAtPath(path) if path else None
+            self._subtrees[path] = bool(prim) and any(self._own(p) for p in Usd.PrimRange(prim, Usd.TraverseInstanceProxies()))
+        return self._subtrees[path]
+
+    def mesh(self, prim: Usd.Prim, material_paths) -> bool:
+        """Points, normals, topology, primvars, GeomSubsets, transform or a bound material may vary."""
+        return (
+            self.with_ancestors(prim)
+            or any(self._own(child) for child in prim.GetChildren())
+            or any(self.subtree(path) for path in material_paths)
+        )
+
+    def of_type(self, test) -> bool:
+        return any(self.with_ancestors(prim) for prim in self.stage.Traverse() if test(prim))
+
+    def lights(self) -> bool:
+        return self.of_type(lambda prim: prim.HasAPI(UsdLux.LightAPI))
+
+    def cameras(self) -> bool:
+        return self.of_type(lambda prim: prim.IsA(UsdGeom.Camera))
+
+
+@dataclass
+class _Cached:
+    """A static mesh's inputs, read once."""
+
+    geometry: usd_stage.MeshGeometry
+    mesh_materials: object
+    inputs: _MeshInputs
+    bounds: MeshBounds
+    viewer: usd_stage.Viewer  # the viewer the inputs were made for (two-sided facing)
+
+
+class _StageShader:
+    """Shades a stage at one or more times, reusing what does not change between them.
+
+    Args:
+        stage: the composed stage.
+        options: the shade_stage options (``specialize=False`` turns off culling,
+            specialized kernels, batching and reuse: the comparison path).
+        frames: the number of times that will be shaded (reuse only pays for several).
+    """
+
+    def __init__(self, stage: Usd.Stage, options: dict, frames: int = 1):
+        self.stage = stage
+        self.options = options
+        self.precision = options.get("precision", "fp32")
+        self.specialize = bool(options.get("specialize", True))
+        # fp16 keeps one call per mesh: a batch's larger extent would coarsen half's rounding
+        self.batching = self.specialize and self.precision != "fp16"
+        self.reuse = self.specialize and frames > 1
+        self.warn = _make_warn(bool(options.get("strict", False)), options.get("warn"))
+        self.material_cache: dict = {}
+        self.counter: dict = {"engine_calls": 0, "mesh_shadings": 0, "reused": 0, "mesh_reads": 0}
+        self.dependence = _TimeDependence(stage) if self.reuse else None
+        self._lights_vary = self.dependence.lights() if self.reuse else True
+        self._cameras_vary = self.dependence.cameras() if self.reuse else True
+        self._scene: _Scene | None = None
+        self._cache: dict[str, _Cached] = {}
+        self._static: dict[str, bool] = {}
+        self._previous: dict[str, tuple] = {}
+
+    def scene(self, time: Usd.TimeCode) -> _Scene:
+        """The scene inputs at ``time``; lights and viewer are read again only if they may vary."""
+        if self._scene is None or self._lights_vary or self._cameras_vary:
+            self._scene = _read_scene(self.stage, time, self.options, self.warn, self.material_cache)
+        else:
+            self._scene.xform_cache = UsdGeom.XformCache(time)
+        return self._scene
+
+    def _read(self, prim: Usd.Prim, time: Usd.TimeCode, scene: _Scene):
+        """(geometry, materials, inputs, bounds) of a mesh, or None for a skipped mesh."""
+        path = str(prim.GetPath())
+        cached = self._cache.get(path)
+        if cached is not None:
+            if cached.inputs.back_facing is not None and cached.viewer != scene.viewer:
+                cached.inputs = _mesh_inputs(cached.geometry, cached.mesh_materials, scene)  # facing follows the viewer
+                cached.bounds, cached.viewer = _mesh_bounds(cached.inputs), scene.viewer
+            return cached
+        self.counter["mesh_reads"] += 1
+        geometry = usd_stage.read_mesh(self.stage, prim, time, scene.xform_cache, warn=self.warn)
+        if geometry is None:
+            return None
+        mesh_materials = _read_materials(prim, time, scene, self.warn)
+        inputs = _mesh_inputs(geometry, mesh_materials, scene)
+        entry = _Cached(geometry, mesh_materials, inputs, _mesh_bounds(inputs), scene.viewer)
+        if self.reuse:
+            static = self._static.get(path)
+            if static is None:
+                static = self._static[path] = not self.dependence.mesh(prim, mesh_materials.material_paths)
+            if static:
+                self._cache[path] = entry
+        return entry
+
+    def plans(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> tuple[_Scene, list[_MeshPlan]]:
+        """Every mesh's plan at ``time`` (inputs read, lights culled, jobs made)."""
+        scene = self.scene(time)
+        plans = []
+        for prim in usd_stage.iter_mesh_prims(self.stage, time):
+            entry = self._read(prim, time, scene)
+            if entry is not None:
+                geometry = entry.geometry
+                candidates = _candidates(scene, geometry.path)
+                plans.append(
+                    _MeshPlan(
+                        geometry, entry.mesh_materials, entry.inputs,
+                        tuple(path for path, _, reaches in candidates if reaches), candidates, entry.bounds,
+                    )
+                )
+            if on_mesh is not None:
+                on_mesh()
+        position_error = _scene_position_error(plans, self.precision, self.batching)
+        for index, plan in enumerate(plans):
+            _plan_jobs(plan, index, scene.model, self.precision, self.specialize, position_error)
+        return scene, plans
+
+    def _signature(self, plan: _MeshPlan, scene: _Scene):
+        """What a static mesh's colours depend on besides its geometry and materials."""
+        needs_viewer = plan.inputs.back_facing is not None or any(job.key.any_specular for job in plan.jobs)
+        model = scene.model if needs_viewer else scene.model.replace(viewer_position=(0.0, 0.0, 0.0), viewer_direction=(0.0, 0.0, 1.0))
+        return (tuple(job.lights for job in plan.jobs), model, scene.viewer if needs_viewer else None)
+
+    def shade(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> list[MeshShading]:
+        """Every mesh's colours at ``time``; static meshes whose inputs did not change are reused."""
+        scene, plans = self.plans(time, on_mesh)
+        results: list = [None] * len(plans)
+        jobs = []
+        for index, plan in enumerate(plans):
+            path = plan.geometry.path
+            signature = self._signature(plan, scene) if self.reuse and path in self._cache else None
+            previous = self._previous.get(path)
+            if signature is not None and previous is not None and previous[0] == signature:
+                results[index] = previous[1]
+                self.counter["reused"] += 1
+                continue
+            jobs.extend(plan.jobs)
+        colors_per_job = _shade_jobs(jobs, self.precision, self.specialize, self.batching, self.counter)
+        colors_per_mesh: dict[int, np.ndarray] = {}
+        for job, colors in zip(jobs, colors_per_job):
+            plan = plans[job.mesh]
+            if job.rows is None:
+                colors_per_mesh[job.mesh] = colors
+            else:
+                target = colors_per_mesh.setdefault(job.mesh, np.zeros((plan.inputs.positions.shape[0], 4), dtype=np.float32))
+                target[job.rows] = colors
+        for index, colors in colors_per_mesh.items():
+            plan = plans[index]
+            self.counter["mesh_shadings"] += 1
+            results[index] = MeshShading(
+                path=plan.geometry.path,
+                colors=np.ascontiguousarray(colors[:, :3], dtype=np.float32),
+                opacity=np.ascontiguousarray(colors[:, 3], dtype=np.float32),
+                interpolation=plan.inputs.interpolation,
+                point_count=plan.geometry.point_count,
+                lights=plan.light_paths,
+                two_sided=plan.geometry.double_sided,
+                material_paths=tuple(plan.mesh_materials.material_paths),
+                normals_source=plan.geometry.normals_source,
+            )
+            if self.reuse and plan.geometry.path in self._cache:
+                self._previous[plan.geometry.path] = (self._signature(plan, scene), results[index])
+        for index, plan in enumerate(plans):
+            if results[index] is None:  # a mesh with no rows to shade
+                results[index] = MeshShading(
+                    path=plan.geometry.path, colors=np.zeros((0, 3), np.float32), opacity=np.zeros(0, np.float32),
+                    interpolation=plan.inputs.interpolation, point_count=plan.geometry.point_count, lights=plan.light_paths,
+                    two_sided=plan.geometry.double_sided, material_paths=tuple(plan.mesh_materials.material_paths),
+                    normals_source=plan.geometry.normals_source,
+                )
+        return results
 
 
 # --------------------------------------------------------------------------------------
@@ -350,7 +692,10 @@ def _shade_inputs(inputs: _MeshInputs, lights: list[Light], model: LightModel, p
 
 
 def _check_options(options: dict) -> None:
-    known = {"camera", "precision", "local_viewer", "separate_specular", "ambient", "falloff", "default_light", "strict", "warn"}
+    known = {
+        "camera", "precision", "local_viewer", "separate_specular", "ambient", "falloff", "default_light", "strict", "warn",
+        "specialize",
+    }
     unknown = set(options) - known
     if unknown:
         raise TypeError(f"unknown option(s): {', '.join(sorted(unknown))}")
@@ -363,41 +708,9 @@ def _as_time_code(time) -> Usd.TimeCode:
     return time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(float(time))
 
 
-def _shade_stage(
-    stage: Usd.Stage,
-    time: Usd.TimeCode,
-    options: dict,
-    on_mesh: Callable[[], None] | None = None,
-    material_cache: dict | None = None,
-) -> list[MeshShading]:
+def _shade_stage(stage: Usd.Stage, time: Usd.TimeCode, options: dict) -> list[MeshShading]:
     _check_options(options)
-    warn = _make_warn(bool(options.get("strict", False)), options.get("warn"))
-    scene = _read_scene(stage, time, options, warn, material_cache)
-    precision = options.get("precision", "fp32")
-    results = []
-    for prim in usd_stage.iter_mesh_prims(stage, time):
-        geometry = usd_stage.read_mesh(stage, prim, time, scene.xform_cache, warn=warn)
-        if geometry is not None:
-            mesh_materials = _read_materials(prim, time, scene, warn)
-            inputs = _mesh_inputs(geometry, mesh_materials, scene)
-            lights, light_paths = _mesh_lights(scene, geometry.path)
-            colors = _shade_inputs(inputs, lights, scene.model, precision)
-            results.append(
-                MeshShading(
-                    path=geometry.path,
-                    colors=np.ascontiguousarray(colors[:, :3], dtype=np.float32),
-                    opacity=np.ascontiguousarray(colors[:, 3], dtype=np.float32),
-                    interpolation=inputs.interpolation,
-                    point_count=geometry.point_count,
-                    lights=light_paths,
-                    two_sided=geometry.double_sided,
-                    material_paths=tuple(mesh_materials.material_paths),
-                    normals_source=geometry.normals_source,
-                )
-            )
-        if on_mesh is not None:
-            on_mesh()
-    return results
+    return _StageShader(stage, options).shade(time)
 
 
 def shade_stage(stage: Usd.Stage, time=Usd.TimeCode.Default(), **options) -> list[MeshShading]:
@@ -415,6 +728,11 @@ def shade_stage(stage: Usd.Stage, time=Usd.TimeCode.Default(), **options) -> lis
             default_light (bool): add a headlight to a stage without lights (default True).
             strict (bool): warnings become errors.
             warn (callable(str)): receives warnings (default: ``warnings.warn``).
+            specialize (bool): True (default): exact light culling per mesh, kernels with only
+                the terms each mesh needs, meshes sharing a kernel and lights batched into one
+                engine call, and over frames unchanged meshes shaded once. False: the
+                "everything enabled" comparison path (no culling, every term compiled in,
+                one engine call per mesh side, every frame recomputed); same colours.
 
     Returns:
         One ``MeshShading`` per shaded mesh, in stage traversal order.
@@ -515,10 +833,12 @@ def shade_file(
     per_mesh_bar = len(times) == 1 and prims_per_frame > 1 and _stage_point_count(stage, times[0]) >= _LARGE_JOB_POINTS
     bar = _progress_bar(prims_per_frame if per_mesh_bar else len(times), "mesh" if per_mesh_bar else "frame", progress and (per_mesh_bar or len(times) > 1))
     options = dict(options, warn=_once_each(options.get("warn")))  # a frame range repeats the same warnings
-    material_cache: dict = {}  # shared over frames: each material is mapped once per time, warned about once
+    # one shader over the frames: its material cache maps each material once per time (warned
+    # about once), and what does not vary over the frames is read and shaded once
+    shader = _StageShader(stage, options, frames=len(times))
     with bar:
         for time_code in times:
-            results = _shade_stage(stage, time_code, options, bar.update if per_mesh_bar else None, material_cache)
+            results = shader.shade(time_code, bar.update if per_mesh_bar else None)
             if not per_mesh_bar:
                 bar.update()
             for result in results:
@@ -542,6 +862,8 @@ def shade_file(
         lights=len(light_paths),
         frames=len(times),
         seconds=_clock.perf_counter() - started,
+        engine_calls=shader.counter["engine_calls"],
+        mesh_shadings=shader.counter["mesh_shadings"],
     )
 
 
@@ -609,28 +931,107 @@ def _effects(inputs: _MeshInputs, lights: list[Light], model: LightModel) -> lis
     return effects + [name for name, wanted in named.items() if wanted]
 
 
+def _key_terms(key, two_sided: bool) -> dict:
+    """What a feature key compiles in (True) and leaves out (False), by name."""
+    lights = key.lights
+    if key.vertex_color:
+        material = "vertex colour"
+    elif key.indexed_material:
+        material = "indexed"
+    else:
+        material = "constant"
+    return {
+        "emission": key.emission,
+        "global_ambient": key.global_ambient,
+        "light_ambient": any(bits.ambient for bits in lights),
+        "diffuse": any(bits.diffuse for bits in lights),
+        "specular": key.any_specular,
+        "attenuation": any(bits.attenuation for bits in lights),
+        "spot": any(bits.spot for bits in lights),
+        "directional": any(bits.directional for bits in lights),
+        "positional": any(bits.positional for bits in lights),
+        "local_viewer": key.local_viewer,
+        "separate_specular": key.separate_specular,
+        "two_sided": two_sided,
+        "back": key.back,
+        "material": material,
+        "light_loop": key.light_loop,
+    }
+
+
+def _specialization_json(plan: _MeshPlan) -> dict:
+    dropped = [] if plan.cull is None else [
+        {"path": plan.candidates[index][0], "reason": reason} for index, reason in plan.cull.dropped
+    ]
+    return {
+        "feature_keys": [
+            {
+                "side": "back" if job.back else "front",
+                "key": job.key.tag,
+                "light_count": len(job.lights),
+                "terms": _key_terms(job.key, plan.inputs.back_facing is not None),
+            }
+            for job in plan.jobs
+        ],
+        "lights_kept": list(plan.kept_paths),
+        "lights_dropped": dropped,
+    }
+
+
+def _kernels_json(plans: list[_MeshPlan], batching: bool) -> dict:
+    """The distinct kernels the scene runs (batches: one per batch key) and their cache status."""
+    from .kernel_cache import kernel_status  # imports warp
+
+    needed: dict = {}
+    groups: dict = {}
+    for plan in plans:
+        for job in plan.jobs:
+            groups.setdefault(_batch_key(job) if batching else id(job), []).append((plan, job))
+    for members in groups.values():
+        materials = {m for _, job in members for m in job.materials}
+        key = members[0][1].key
+        if len(members) > 1:
+            key = replace(key, indexed_material=len(materials) > 1)
+        entry = needed.setdefault(key, {"meshes": set(), "calls": 0})
+        entry["meshes"].update(plan.geometry.path for plan, _ in members)
+        entry["calls"] += 1
+    kernels = []
+    for key, entry in needed.items():
+        status = kernel_status(key)
+        kernels.append(
+            {"key": key.tag, "module": status.module, "cached": status.cached, "meshes": len(entry["meshes"]), "engine_calls": entry["calls"]}
+        )
+    return {
+        "count": len(kernels),
+        "cached": sum(1 for kernel in kernels if kernel["cached"]),
+        "engine_calls": sum(kernel["engine_calls"] for kernel in kernels),
+        "cache_dir": os.path.dirname(kernel_status(next(iter(needed))).directory) if needed else None,
+        "list": kernels,
+    }
+
+
 def inspect_stage(stage: Usd.Stage, time=Usd.TimeCode.Default(), **options) -> dict:
     """The stage as GL sees it, in world space: viewer, light model, lights and meshes.
 
-    Takes the options of ``shade_stage`` (precision is ignored). The result is the stable
-    JSON of ``warp-light inspect --json`` (docs/usd-to-gl.md): a mesh's "material" is one
-    material, or a list of one per GeomSubset material when GeomSubsets bind several.
+    Takes the options of ``shade_stage``. The result is the stable JSON of ``warp-light
+    inspect --json`` (docs/usd-to-gl.md): a mesh's "material" is one material, or a list of
+    one per GeomSubset material when GeomSubsets bind several. The specialization
+    (docs/specialization.md) is in extra keys: per mesh "specialization" (its feature key per
+    side shaded, with the terms on and off, the lights kept and each dropped light's reason),
+    and at the top "kernels" (the distinct kernels the scene needs, in ``precision``, and
+    whether each is in Warp's kernel cache already).
     """
     _check_options(options)
     time = _as_time_code(time)
-    warn = _make_warn(bool(options.get("strict", False)), options.get("warn"))
-    scene = _read_scene(stage, time, options, warn)
+    shader = _StageShader(stage, options)
+    scene, plans = shader.plans(time)
     lights = [_light_json(light.path, light.light) for light in scene.scene_lights]
     if scene.default_light is not None:
         lights.append(_light_json(DEFAULT_LIGHT_PATH, scene.default_light))
     meshes = []
-    for prim in usd_stage.iter_mesh_prims(stage, time):
-        geometry = usd_stage.read_mesh(stage, prim, time, scene.xform_cache, warn=warn)
-        if geometry is None:
-            continue
-        mesh_materials = _read_materials(prim, time, scene, warn)
-        inputs = _mesh_inputs(geometry, mesh_materials, scene)
-        mesh_lights, light_paths = _mesh_lights(scene, geometry.path)
+    for plan in plans:
+        geometry, mesh_materials, inputs = plan.geometry, plan.mesh_materials, plan.inputs
+        mesh_lights = [light for _, light, reaches in plan.candidates if reaches]
         paths = list(mesh_materials.material_paths) + [""] * len(mesh_materials.materials)
         described = [_material_json(m, p) for m, p in zip(mesh_materials.materials, paths)]
         meshes.append(
@@ -640,9 +1041,10 @@ def inspect_stage(stage: Usd.Stage, time=Usd.TimeCode.Default(), **options) -> d
                 "interpolation": inputs.interpolation,
                 "two_sided": geometry.double_sided,
                 "material": described if len(described) > 1 else described[0],
-                "lights": list(light_paths),
+                "lights": list(plan.light_paths),
                 "normals": geometry.normals_source,
                 "effects": _effects(inputs, mesh_lights, scene.model),
+                "specialization": _specialization_json(plan),
             }
         )
     return {
@@ -655,4 +1057,6 @@ def inspect_stage(stage: Usd.Stage, time=Usd.TimeCode.Default(), **options) -> d
         "model": {"ambient": list(scene.model.ambient), "separate_specular": scene.model.separate_specular},
         "lights": lights,
         "meshes": meshes,
+        "precision": shader.precision,
+        "kernels": _kernels_json(plans, shader.batching),
     }
