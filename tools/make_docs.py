@@ -101,7 +101,7 @@ def make_compare_image(size, out: Path, work: Path, scene_name: str = COMPARE_SC
     scene = ROOT / "scenes" / f"{scene_name}.usda"
     half = shade_and_render(scene, work, size, precision="fp16")
     double = shade_and_render(scene, work, size, precision="fp64")
-    result = compare(half, double, captions=(f"{scene_name} fp16", "fp64"))
+    result = compare(half, double, captions=("fp16", "fp64"))  # short: the third caption repeats them
     (out / "docs" / "images").mkdir(parents=True, exist_ok=True)
     path = save_png(result.image, out / "docs" / "images" / "fp16_vs_fp64.png")
     print(f"# {path.name}: max |fp16 - fp64| = {result.max_difference:.3g} per pixel channel, shown x {result.gain:.3g}")
