@@ -223,6 +223,7 @@ def pack_constants(
     """
     _, _, _, np_wide = scalar_types(key.precision)
     point_limit = _POINT_LIMIT[np_wide]
+    wide_max = float(np.finfo(np_wide).max)
     layout = ConstantLayout(len(materials), len(lights))
     values: list[float] = []
 
@@ -241,7 +242,7 @@ def pack_constants(
             base = [e + a * s for e, a, s in zip(material.emission, material.ambient, scene_ambient)]
         values += _clip_colour(base)
         values += _clip_colour([material.diffuse[3]])
-        values.append(material.shininess)
+        values.append(min(material.shininess, wide_max))  # x^(huge) is 0 or 1 alike
 
     for light in lights:
         if light.is_directional:
@@ -255,7 +256,7 @@ def pack_constants(
         values += vector
         values += _unit(light.spot_direction)
         values.append(light.spot_cos_cutoff)
-        values.append(light.spot_exponent)
+        values.append(min(light.spot_exponent, wide_max))
         if light.is_directional:
             values += light.attenuation  # unused: att = 1 for directional lights
         else:
