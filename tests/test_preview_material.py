@@ -284,5 +284,18 @@ def test_stage_without_default_prim_gets_a_root_scope(tmp_path):
 
 def test_a_binding_that_still_wins_is_reported(tmp_path):
     scene = write_scene(tmp_path, self_collection=True)
-    with pytest.warns(UserWarning, match=r"/World/Plain: the all-purpose binding resolves to /World/Looks/Green"):
-        wl.shade_file(scene, tmp_path / "scene.lit.usda", preview_material=True, warn=lambda message: None)
+    messages = []
+    wl.shade_file(scene, tmp_path / "scene.lit.usda", preview_material=True, warn=messages.append)
+    reported = [message for message in messages if message.startswith("preview material:")]
+    # The all-purpose collection binding authored on /World/Plain itself beats a direct binding
+    # there, for the mesh and its two subsets; the preview and full purposes are bound
+    # purpose-specifically (the input uses them), which wins over it; nothing else is reported.
+    assert len(reported) == 3 and all("all-purpose binding resolves to /World/Looks/Green" in message for message in reported)
+    assert {message.split(":")[1].strip() for message in reported} == {"/World/Plain", "/World/Plain/Left", "/World/Plain/Right"}
+
+
+def test_the_cli_reports_it_on_one_line(tmp_path, capsys):
+    scene = write_scene(tmp_path, self_collection=True)
+    assert cli_main(["shade", str(scene), "-o", str(tmp_path / "scene.lit.usda"), "--preview-material"]) == 0
+    lines = [line for line in capsys.readouterr().err.splitlines() if "preview material" in line]
+    assert lines and all(line.startswith("warp-light: warning: preview material: /World/Plain") for line in lines)

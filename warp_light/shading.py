@@ -854,7 +854,7 @@ def shade_file(
                 vertices += result.point_count
     frame_range = None if frames is None else (times[0].GetValue(), times[-1].GetValue())
     usd_write.write_output(stage, list(by_path.values()), output_path, primvar=primvar, flatten=flatten, frames=frame_range,
-                            preview_material=preview_material)
+                            preview_material=preview_material, warn=options["warn"])
     return ShadeSummary(
         output=output_path,
         meshes=len(by_path),

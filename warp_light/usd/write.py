@@ -161,6 +161,7 @@ def build_layer(
     primvar: str = "displayColor",
     frames: tuple[float, float] | None = None,
     preview_material: bool = False,
+    warn=None,
 ) -> Sdf.Layer:
     """An anonymous layer that sublayers ``sublayer`` and holds the colours as overs.
 
@@ -171,6 +172,8 @@ def build_layer(
         primvar: the colour primvar's name, without "primvars:".
         frames: (first, last) time written, to set start/endTimeCode when the input has none.
         preview_material: also bind the unlit preview material (``usd.preview_material``).
+        warn: receives a message per prim where another binding still wins (default:
+            ``warnings.warn``).
     """
     if not Sdf.Path.IsValidNamespacedIdentifier(primvar):
         raise ValueError(f"primvar: {primvar!r} is not a valid USD attribute name")
@@ -201,11 +204,11 @@ def build_layer(
             lambda value: Vt.FloatArray.FromNumpy(np.ascontiguousarray(value[1], dtype=np.float32)),
         )
     if preview_material:
-        _add_preview_material(stage, layer, meshes, primvar)
+        _add_preview_material(stage, layer, meshes, primvar, warn)
     return layer
 
 
-def _add_preview_material(stage: Usd.Stage, layer: Sdf.Layer, meshes: list[MeshColors], primvar: str) -> None:
+def _add_preview_material(stage: Usd.Stage, layer: Sdf.Layer, meshes: list[MeshColors], primvar: str, warn=None) -> None:
     """The preview material and its bindings in ``layer``; warns where another binding still wins.
 
     The bindings are checked on a scratch layer holding the same opinions (the output layer's
@@ -224,7 +227,10 @@ def _add_preview_material(stage: Usd.Stage, layer: Sdf.Layer, meshes: list[MeshC
     written = author(scratch)
     scratch.subLayerPaths.append(stage.GetRootLayer().identifier)
     for problem in preview_material.check_bindings(Usd.Stage.Open(scratch, Usd.Stage.LoadAll), written):
-        warnings.warn(f"preview material: {problem}", stacklevel=2)
+        if warn is None:
+            warnings.warn(f"preview material: {problem}", stacklevel=3)
+        else:
+            warn(f"preview material: {problem}")
 
 
 def _output_extension(output_path: str) -> str:
@@ -281,6 +287,7 @@ def write_output(
     flatten: bool = False,
     frames: tuple[float, float] | None = None,
     preview_material: bool = False,
+    warn=None,
 ) -> None:
     """Write the colours as a new layer over the stage's root layer file (or flattened).
 
@@ -292,6 +299,7 @@ def write_output(
         flatten: write one self-contained stage instead of a layer over the input.
         frames: (first, last) time written, for start/endTimeCode.
         preview_material: also bind an unlit material that shows the colours as computed.
+        warn: receives the preview material's warnings (default: ``warnings.warn``).
     """
     root = stage.GetRootLayer()
     input_path = root.realPath
@@ -301,11 +309,11 @@ def write_output(
     if flatten:
         # Compose input + overs (the input by its identifier: anchoring does not matter here).
         overs = build_layer(stage, meshes, sublayer=root.identifier, primvar=primvar, frames=frames,
-                            preview_material=preview_material)
+                            preview_material=preview_material, warn=warn)
         composed = Usd.Stage.Open(overs, Usd.Stage.LoadAll)
         layer = composed.Flatten()
         layer.documentation = overs.documentation
     else:
         layer = build_layer(stage, meshes, sublayer=sublayer_path(input_path, output_path), primvar=primvar, frames=frames,
-                            preview_material=preview_material)
+                            preview_material=preview_material, warn=warn)
     save_atomically(layer, output_path)
