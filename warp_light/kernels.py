@@ -8,23 +8,26 @@ function, generated for the union of the bits, runs in a loop over the light arr
 Kernels are cached per key (``functools.cache``) and each lives in its own Warp module
 (``module="unique"``), so that Warp's kernel cache on disk serves later processes.
 
-Precision: the key's "fp64" / "fp32" / "fp16" picks the scalar type of the vertex data
-(positions, normals, vertex colours) and of the colour accumulation. Geometry (directions,
-normalization, dot products, distances, attenuation, both powers and each light's
-contribution before it is summed) runs in the *wide* type:
+Precision: the key's "fp64" / "fp32" / "fp16" picks the *scalar* type, in which the
+vertex data (positions, normals, vertex colours) are stored and to which the lit colours
+are rounded once, before GL's clamp. Everything in between (directions, normalization, dot
+products, distances, attenuation, both powers, each light's contribution and the colour
+sums) runs in the *wide* type:
 
 * fp64: float64 throughout.
-* fp32: float64 geometry, float32 vertex data and colour sums. The half vector
-  h = VP_pli + VP_e is ill-conditioned where the light is nearly behind the vertex as seen
-  from the eye (|h| -> 0), in any float32 transcription of the equation: float32 geometry
-  reached 1.05e-5 error on 20,000 random vertices (tools/bench_peers.py's scene workload),
-  over the 1e-5 bound; float64 geometry keeps it at 4.6e-7 there, for about 10% of
-  throughput (1M vertices x 8 spotlights, one thread).
-* fp16: float32 geometry, half vertex data and colour sums. Half overflows at 65504 and
-  cannot hold the 2^-126 zero-length threshold, so distances, squared distances,
-  attenuation and powers could not be half anyway. The engine normalizes normals on the
-  host (float64) before storing them in half, and rebased positions must lie within
-  +-65504 of the local origin.
+* fp32: float32 vertex data, float64 arithmetic. The half vector h = VP_pli + VP_e is
+  ill-conditioned where the light is nearly behind the vertex as seen from the eye
+  (|h| -> 0), in any float32 transcription of the equation: float32 arithmetic reached
+  1.05e-5 error on 20,000 random vertices (tools/bench_peers.py's scene workload), over
+  the 1e-5 bound; float64 keeps it at 4.6e-7 there, for about 10% of throughput
+  (1M vertices x 8 spotlights, one thread).
+* fp16: half vertex data, float32 arithmetic. Half overflows at 65504 and cannot hold the
+  2^-126 zero-length threshold, so distances, squared distances, attenuation and powers
+  could not be half anyway; summed in half, many small contributions drift (1000 lights of
+  ~5e-4 were off by 1.5e-2; tests/hard_cases), in float32 they do not. The engine
+  normalizes normals on the host (float64) before storing them in half, and scales rebased
+  positions by a power of two to an extent of about 1 (position_scale), so that any scene
+  gets half's 2^-11 relative to its size.
 
 Per-call constants are packed on the host by :func:`pack_constants` into one flat array of
 the wide type, in the layout described by the ``*_SIZE`` constants below; the kernel reads
