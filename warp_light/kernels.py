@@ -19,8 +19,9 @@ sums) runs in the *wide* type:
   ill-conditioned where the light is nearly behind the vertex as seen from the eye
   (|h| -> 0), in any float32 transcription of the equation: float32 arithmetic reached
   1.05e-5 error on 20,000 random vertices (tools/bench_peers.py's scene workload), over
-  the 1e-5 bound; float64 keeps it at 4.6e-7 there, for about 10% of throughput
-  (1M vertices x 8 spotlights, one thread).
+  the 1e-5 bound; float64 keeps it at 4.6e-7 there. The price: 2.0e7 instead of 2.8e7
+  vertex-lights/s per core (CPU time, 1M vertices x 8 spotlights, 2026-12-13). Computing
+  only the half vector in float64 (from float64 light points) would recover most of it.
 * fp16: half vertex data, float32 arithmetic. Half overflows at 65504 and cannot hold the
   2^-126 zero-length threshold, so distances, squared distances, attenuation and powers
   could not be half anyway; summed in half, many small contributions drift (1000 lights of
