@@ -23,9 +23,10 @@ every light's bits, and says so with ``light_loop=True``. Any number of lights w
 
 from __future__ import annotations
 
-from dataclasses import dataclass, fields
+from dataclasses import dataclass, fields, replace
 from typing import Sequence
 
+from .approx import EXACT, Approx, as_approx, effective
 from .model import Light, LightModel, Material
 
 __all__ = [
@@ -109,6 +110,7 @@ class FeatureKey:
         light_loop: lights run in a loop over the light array, with ``lights`` holding one
             entry, the union of every light's bits; else one unrolled block per light.
         lights: the contributing lights' bits, in the order of the call's light list.
+        approx: the approximations the kernel compiles (warp_light.approx; default exact).
     """
 
     precision: str
@@ -122,6 +124,7 @@ class FeatureKey:
     split: bool
     light_loop: bool
     lights: tuple[LightBits, ...]
+    approx: Approx = EXACT
 
     @property
     def any_specular(self) -> bool:
@@ -145,7 +148,8 @@ class FeatureKey:
             )
             if getattr(self, name)
         ]
-        return f"{self.precision}[{','.join(flags)}]({';'.join(bits.tag for bits in self.lights)})"
+        tag = f"{self.precision}[{','.join(flags)}]({';'.join(bits.tag for bits in self.lights)})"
+        return tag if self.approx.is_exact else f"{tag}~{self.approx.tag}"
 
 
 def _rgb_nonzero(product: Sequence[float]) -> bool:
@@ -216,12 +220,15 @@ def plan(
     precision: str = "fp32",
     split: bool = False,
     specialize: bool = True,
+    approx: Approx | str | None = None,
 ) -> tuple[FeatureKey, tuple[Light, ...], tuple[Material, ...]]:
     """The feature key of a call, with the lights that contribute and the materials in effect.
 
     The engine packs exactly the returned lights (in the key's order) and materials.
     Arguments are those of :func:`feature_key`.
     """
+    approx = as_approx(approx)
+    model, precision = effective(model, precision, approx) if isinstance(model, LightModel) else (model, precision)
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
     if not isinstance(model, LightModel):
@@ -245,7 +252,8 @@ def plan(
     indexed = has_material_index and len(materials) > 1
 
     if not specialize:
-        return _everything_enabled(light_list, materials, model, back, indexed, has_vertex_color, precision, split)
+        key, packed, materials = _everything_enabled(light_list, materials, model, back, indexed, has_vertex_color, precision, split)
+        return replace(key, approx=approx.kernel_part), packed, materials
 
     active: list[tuple[Light, LightBits]] = []
     for light in light_list:
@@ -277,6 +285,7 @@ def plan(
         split=bool(split),
         light_loop=len(active) > MAX_UNROLLED_LIGHTS,
         lights=light_key,
+        approx=approx.kernel_part,
     )
     return key, tuple(light for light, _ in active), materials
 
@@ -324,6 +333,7 @@ def feature_key(
     precision: str = "fp32",
     split: bool = False,
     specialize: bool = True,
+    approx: Approx | str | None = None,
 ) -> FeatureKey:
     """The FeatureKey of a ``shade`` call with these parameters.
 
@@ -340,6 +350,7 @@ def feature_key(
         split: the call is ``shade_split`` (primary and secondary colours separately).
         specialize: False gives the "everything enabled" key: every term compiled in and
             every light evaluated (for comparisons; the colours are the same).
+        approx: approximations (warp_light.approx: an Approx or "NAME[,NAME]"); None is exact.
 
     Returns:
         The key; print it or use ``key.tag`` to see which terms are compiled.
@@ -355,5 +366,6 @@ def feature_key(
         precision=precision,
         split=split,
         specialize=specialize,
+        approx=approx,
     )
     return key
