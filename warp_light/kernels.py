@@ -44,6 +44,7 @@ import math
 import numpy as np
 import warp as wp
 
+from . import approx as _approx
 from .features import FeatureKey, LightBits
 from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
 
@@ -284,6 +285,10 @@ def pack_constants(
 
     constants = np.array(values, dtype=np_wide)
     assert constants.shape[0] == layout.size
+    if key.approx.power == "table":  # power tables appended; exponents become their offsets
+        shininess_slots = [GLOBAL_SIZE + m * MATERIAL_SIZE + 4 for m in range(len(materials))]
+        spot_slots = [layout.light_base + i * LIGHT_SIZE + _SPOT_EXPONENT for i in range(len(lights))]
+        constants = _approx.attach_power_tables(constants, shininess_slots + spot_slots)
     return constants, layout
 
 
@@ -357,7 +362,7 @@ def _helpers(precision: str):
 
 
 @functools.cache
-def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_color: bool):
+def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_color: bool, approx=_approx.EXACT):
     """The Warp function computing one light's contribution, generated for ``bits``.
 
     Returns (ambient + diffuse, specular), both already multiplied by att_i * spot_i, in
@@ -368,6 +373,7 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
     helpers = _helpers(precision)
     load3 = helpers["load3"]
     normalize_or_zero = helpers["normalize_or_zero"]
+    power_of = _approx.power_function(approx.power, precision)  # x^e: exact, or an approximation
     tiny = wide(ZERO_LENGTH_SQUARED)
     only_directional = bits.directional and not bits.positional
     mixed = bits.directional and bits.positional
@@ -407,7 +413,7 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
             axis = wp.static(load3)(constants, geometry + wp.static(_SPOT_AXIS))
             spot_dot = wp.max(-wp.dot(vertex_to_light, axis), wide(0.0))
             if spot_dot >= constants[geometry + wp.static(_COS_CUTOFF)]:
-                spot = wp.pow(spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
+                spot = wp.static(power_of)(constants, spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
             else:
                 spot = wide(0.0)
             if at_light:
@@ -438,11 +444,11 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
                     half = wp.static(normalize_or_zero)(vertex_to_light + vertex_to_eye)
             # f_i: no specular where n . VP_pli is 0; a zero half vector has no direction.
             if n_dot_l != wide(0.0) and wp.dot(half, half) > wide(0.0):
-                power = wp.pow(wp.max(wp.dot(normal, half), wide(0.0)), shininess)
+                power = wp.static(power_of)(constants, wp.max(wp.dot(normal, half), wide(0.0)), shininess)
                 specular = (scale * power) * wp.static(load3)(constants, products + 6)
         return scale * ambient_diffuse, specular
 
-    return _warp_func(light_term, _unique_name(bits.tag.replace("-", "_"), f"{precision}/{local_viewer}/{vertex_color}"))
+    return _warp_func(light_term, _unique_name(bits.tag.replace("-", "_"), f"{precision}/{local_viewer}/{vertex_color}/{approx.tag}"))
 
 
 @functools.cache
@@ -465,7 +471,7 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
     load3, normalize_or_zero, narrow = helpers["load3"], helpers["normalize_or_zero"], helpers["narrow"]
     clamp01, clamp3 = helpers["clamp01"], helpers["clamp3"]
     light_terms = [
-        _light_function(bits, key.precision, key.local_viewer, key.vertex_color) for bits in key.lights
+        _light_function(bits, key.precision, key.local_viewer, key.vertex_color, key.approx) for bits in key.lights
     ]
     unrolled_count = 0 if key.light_loop else len(key.lights)
     loop_term = light_terms[0] if key.light_loop else None

@@ -391,7 +391,7 @@ def _plan_jobs(plan: _MeshPlan, mesh: int, model: LightModel, precision: str, sp
     else:  # everything enabled: light linking still decides (it is semantics, not culling)
         kept = tuple(light for light, reach in zip(lights, reaches) if reach)
     sides = [(False, None)] if inputs.back_facing is None else [(False, ~inputs.back_facing), (True, inputs.back_facing)]
-    side_model = model if inputs.back_facing is None else model.replace(two_side=True)
+    side_model = model  # two-sided lighting is the back flag per call; the engine ignores model.two_side
     for back, rows in sides:
         if rows is not None and not rows.any():
             continue
