@@ -373,7 +373,8 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
     helpers = _helpers(precision)
     load3 = helpers["load3"]
     normalize_or_zero = helpers["normalize_or_zero"]
-    power_of = _approx.power_function(approx.power, precision)  # x^e: exact, or an approximation
+    exact_power = approx.power == "exact"
+    power_of = _approx.power_function(approx.power, precision)  # x^e approximated (warp_light.approx)
     tiny = wide(ZERO_LENGTH_SQUARED)
     only_directional = bits.directional and not bits.positional
     mixed = bits.directional and bits.positional
@@ -413,7 +414,10 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
             axis = wp.static(load3)(constants, geometry + wp.static(_SPOT_AXIS))
             spot_dot = wp.max(-wp.dot(vertex_to_light, axis), wide(0.0))
             if spot_dot >= constants[geometry + wp.static(_COS_CUTOFF)]:
-                spot = wp.static(power_of)(constants, spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
+                if wp.static(exact_power):
+                    spot = wp.pow(spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
+                else:
+                    spot = wp.static(power_of)(constants, spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
             else:
                 spot = wide(0.0)
             if at_light:
@@ -444,7 +448,11 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
                     half = wp.static(normalize_or_zero)(vertex_to_light + vertex_to_eye)
             # f_i: no specular where n . VP_pli is 0; a zero half vector has no direction.
             if n_dot_l != wide(0.0) and wp.dot(half, half) > wide(0.0):
-                power = wp.static(power_of)(constants, wp.max(wp.dot(normal, half), wide(0.0)), shininess)
+                n_dot_h = wp.max(wp.dot(normal, half), wide(0.0))
+                if wp.static(exact_power):
+                    power = wp.pow(n_dot_h, shininess)
+                else:
+                    power = wp.static(power_of)(constants, n_dot_h, shininess)
                 specular = (scale * power) * wp.static(load3)(constants, products + 6)
         return scale * ambient_diffuse, specular
 

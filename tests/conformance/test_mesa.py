@@ -21,7 +21,7 @@ import warp_light as wl
 from mesa_configs import random_config
 
 #: Mesa (float32, llvmpipe's pow) against the float64 reference, per channel: GL asks for
-#: about 1 part in 10^5. Measured maximum over the seeds below: about 6e-6.
+#: about 1 part in 10^5. Measured maximum over the seeds below: 3.9e-6.
 MESA_TOLERANCE = 1e-5
 #: The engine against Mesa, per precision. fp16 keeps 11 significant bits (2^-11 = 4.9e-4 per
 #: rounding) and a sum of 8 lights rounds many times: 1.2e-2, as in tests/test_engine.py (piglit
@@ -66,7 +66,8 @@ def test_high_exponents_agree_within_their_conditioning(mesa, seed):
 
     x^s amplifies the relative error of x by s: float32's n.h (a few ulps of 6e-8) gives about
     s * 2e-7 relative error at s = 128 in any float32 implementation, before Mesa's own pow.
-    So the tolerance is 1e-5 * max(1, s_max / 32) (4e-5 at 128); measured maximum 2.1e-5.
+    So the tolerance is 1e-5 * max(1, s_max / 32) (4e-5 at 128). Measured: at most 3.4e-6 on
+    these seeds, 1.2e-5 (0.4 of its tolerance) over 60 other seeds with exponents up to 128.
     """
     config = random_config(seed, max_exponent=128.0)
     largest_exponent = max(
