@@ -299,3 +299,48 @@ def test_the_cli_reports_it_on_one_line(tmp_path, capsys):
     assert cli_main(["shade", str(scene), "-o", str(tmp_path / "scene.lit.usda"), "--preview-material"]) == 0
     lines = [line for line in capsys.readouterr().err.splitlines() if "preview material" in line]
     assert lines and all(line.startswith("warp-light: warning: preview material: /World/Plain") for line in lines)
+
+
+# ------------------------------------------------------------------------------------------
+# Why occlusion is 0: Storm's UsdPreviewSurface, as its shader computes it (re-derived here from
+# pxr/usdImaging/plugin/usdShaders/shaders/previewSurface.glslfx: Schlick Fresnel with F90 = 1 in
+# the specular workflow, GGX-like D and G, a dome-light split-sum term with a bias that no F0
+# removes, everything but the emissive colour scaled by occlusion).
+
+
+def storm_light_added(inputs, n_dot_l, n_dot_e, n_dot_h, e_dot_h, dome_bias):
+    """Light Storm adds to the emissive colour (per channel, one light plus a dome), float64."""
+    diffuse, specular = np.array(inputs["diffuseColor"], float), np.array(inputs["specularColor"], float)
+    roughness, occlusion = max(0.001, inputs["roughness"]), inputs["occlusion"]
+    fresnel = (1.0 - e_dot_h) ** 5
+    if inputs["useSpecularWorkflow"] == 1:
+        f0, f90 = specular, np.ones(3)
+    else:
+        f0 = f90 = diffuse * inputs["metallic"] + (1.0 - inputs["metallic"])  # (metallic workflow, unused here)
+    f = f0 + (f90 - f0) * fresnel
+    alpha2 = (roughness * roughness) ** 2
+    distribution = (alpha2 + 0.001) / (np.pi * ((n_dot_h ** 2) * (alpha2 - 1.0) + 1.0) ** 2)
+    k = roughness * roughness / 2
+    geometric = n_dot_e / (n_dot_e * (1 - k) + k) * n_dot_l / (n_dot_l * (1 - k) + k)
+    direct_specular = f * geometric * distribution / (4 * n_dot_l * n_dot_e + 0.001)
+    direct_diffuse = diffuse / np.pi * (1.0 - f)
+    direct = occlusion * n_dot_l * (direct_diffuse + direct_specular)
+    indirect = occlusion * (direct_diffuse * np.pi + (f * 0.5 + dome_bias))  # unit dome irradiance and prefilter
+    return direct + indirect
+
+
+def test_storm_adds_no_light_to_the_preview_surface_and_would_without_occlusion(scene, tmp_path):
+    output = tmp_path / "scene.lit.usda"
+    wl.shade_file(scene, output, preview_material=True, warn=lambda message: None)
+    lit = Usd.Stage.Open(str(output))  # kept: the shader schema needs its stage alive
+    surface = surface_of(OPAQUE, lit)
+    inputs = {name: surface.GetInput(name).Get() for name in
+              ("diffuseColor", "specularColor", "useSpecularWorkflow", "roughness", "metallic", "occlusion")}
+    rng = np.random.default_rng(8)
+    grazing = dict(n_dot_l=0.6, n_dot_e=0.05, n_dot_h=0.3, e_dot_h=0.02, dome_bias=0.04)
+    for _ in range(50):
+        angles = dict(zip(("n_dot_l", "n_dot_e", "n_dot_h", "e_dot_h"), rng.uniform(0.01, 1.0, 4)))
+        assert np.all(storm_light_added(inputs, **angles, dome_bias=rng.uniform(0, 0.1)) == 0.0)
+    assert np.all(storm_light_added(inputs, **grazing) == 0.0)
+    # A black specularColor alone still reflects light at grazing angles: occlusion 0 is needed.
+    assert np.all(storm_light_added(dict(inputs, occlusion=1.0), **grazing) > 0.01)
