@@ -43,8 +43,6 @@ Several names combine with commas (``pow-table,cutoff=1e-3``); the power names e
 other. ``exact`` (or an empty string) is no approximation.
 """
 
-from __future__ import annotations
-
 import math
 from dataclasses import dataclass
 from functools import cache
@@ -122,7 +120,7 @@ class Approx:
     """
 
     power: str = "exact"
-    cutoff: float | None = None
+    cutoff: "float | None" = None
     infinite_viewer: bool = False
     rsqrt: bool = False
     half_storage: bool = False
