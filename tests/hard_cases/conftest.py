@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 
 import pytest
@@ -24,3 +25,13 @@ def mesa():
     if not available:
         pytest.skip(f"no OSMesa context: {detail}")
     return mesa_oracle
+
+
+def pytest_sessionfinish(session):
+    """With HARD_CASES_REPORT=path, write every measured difference of the run there (JSON)."""
+    path = os.environ.get("HARD_CASES_REPORT")
+    if path:
+        from hard_case_support import RECORDS
+
+        with open(path, "w") as report:
+            json.dump([dict(test=t, what=w, error=e, tolerance=tol) for t, w, e, tol in RECORDS], report, indent=0)

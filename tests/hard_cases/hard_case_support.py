@@ -3,8 +3,8 @@
 Tolerances are absolute, per channel, on colours in [0, 1], against the float64 reference
 (warp_light.reference) or a hand-derived value:
 
-* fp64: 1e-7: the engine computes in float64 but returns float32 colours (the API contract),
-  whose rounding is 2^-25 = 3e-8 on [0.5, 1];
+* fp64: 1e-12 through the array API, asked for float64 colours (``out_dtype``); 1e-7 through
+  USD, whose colours are float32 (rounding 2^-25 = 3e-8 on [0.5, 1]): USD_TOLERANCE;
 * fp32: 1e-5 (the spec's "about 1 part in 10^5", section 2.1.1);
 * fp16: 2e-3 for the single-light cases of this suite (vertex data and the colour sum are
   half: 11 significant bits, 2^-11 = 4.9e-4 per rounding, a few roundings per colour).
@@ -16,6 +16,7 @@ Every stage here is ``Usd.Stage.CreateInMemory()``; ``shade_usd`` runs it throug
 
 from __future__ import annotations
 
+import os
 from typing import Sequence
 
 import numpy as np
@@ -24,12 +25,25 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 import warp_light as wl
 
 PRECISIONS = ("fp64", "fp32", "fp16")
-TOLERANCE = {"fp64": 1e-7, "fp32": 1e-5, "fp16": 2e-3}
+TOLERANCE = {"fp64": 1e-12, "fp32": 1e-5, "fp16": 2e-3}
+USD_TOLERANCE = dict(TOLERANCE, fp64=1e-7)
 
 BLACK = (0.0, 0.0, 0.0, 1.0)
 WHITE = (1.0, 1.0, 1.0, 1.0)
 #: No scene ambient: only the lights under test contribute.
 DARK = wl.LightModel(ambient=BLACK)
+
+
+#: Every comparison of the run: (test id, what, largest difference, tolerance). conftest.py
+#: writes them to $HARD_CASES_REPORT (JSON) at the end of the session; error_table.py turns
+#: that file into the table of docs/hard-cases.md.
+RECORDS: list[tuple[str, str, float, float]] = []
+
+
+def record(what: str, error: float, tolerance: float) -> None:
+    """Note a measured difference (assert_close notes its own) for the error table."""
+    test = os.environ.get("PYTEST_CURRENT_TEST", "").rsplit(" ", 1)[0]
+    RECORDS.append((test, what, error, tolerance))
 
 
 def max_error(actual, expected) -> float:
@@ -43,6 +57,7 @@ def assert_close(actual, expected, tolerance: float, what: str) -> float:
     assert np.isfinite(actual).all(), f"{what}: non-finite output {actual[~np.isfinite(actual)][:4]}"
     difference = np.abs(actual - expected)
     worst = np.unravel_index(np.argmax(difference), difference.shape)
+    record(what, float(difference.max()), tolerance)
     assert difference.max() <= tolerance, (
         f"{what}: max |difference| {difference.max():.3g} > {tolerance:g} at {tuple(int(i) for i in worst)}:"
         f" {actual[worst]!r} vs {expected[worst]!r}"
@@ -57,6 +72,13 @@ def assert_valid_colours(colours, what: str) -> None:
     assert colours.min() >= 0.0 and colours.max() <= 1.0, f"{what}: colours outside [0, 1]: [{colours.min()}, {colours.max()}]"
 
 
+def engine_shade(*arguments, precision, **options) -> np.ndarray:
+    """wl.shade, with float64 colours for fp64 (so that its own accuracy is measured)."""
+    if precision == "fp64":
+        options.setdefault("out_dtype", np.float64)
+    return wl.shade(*arguments, precision=precision, **options)
+
+
 def check_case(positions, normals, lights, material=wl.Material(), model=wl.LightModel(), *, precision, expected=None,
                tolerance=None, **options) -> np.ndarray:
     """Shade in ``precision``; assert valid colours, the reference's value and ``expected`` (if given).
@@ -64,7 +86,7 @@ def check_case(positions, normals, lights, material=wl.Material(), model=wl.Ligh
     Returns the engine's colours.
     """
     tolerance = TOLERANCE[precision] if tolerance is None else tolerance
-    colours = wl.shade(positions, normals, lights, material, model, precision=precision, **options)
+    colours = engine_shade(positions, normals, lights, material, model, precision=precision, **options)
     assert_valid_colours(colours, precision)
     reference = wl.shade_reference(positions, normals, lights, material, model, **options).color
     if expected is not None:

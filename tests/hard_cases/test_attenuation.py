@@ -20,6 +20,7 @@ from hard_case_support import (
     DARK,
     PRECISIONS,
     TOLERANCE,
+    USD_TOLERANCE,
     WHITE,
     add_light,
     add_mesh,
@@ -109,7 +110,7 @@ def test_usd_attenuation_overflow_and_distance_zero(precision):
     add_mesh(stage, "/Near", near, [3], [0, 1, 2], normals=[[0.0, 0.0, 1.0]] * 3)
     add_light(stage, "/Far_light", ambient=(1.0, 1.0, 1.0), attenuation=(0.0, 0.0, 1e30))
     colours, _, _ = shade_usd(stage, "/Far", precision)
-    assert_close(colours, 0.0, TOLERANCE[precision], "USD far quad")
+    assert_close(colours, 0.0, USD_TOLERANCE[precision], "USD far quad")
 
     stage = new_stage()
     add_mesh(stage, "/Near", near, [3], [0, 1, 2], normals=[[0.0, 0.0, 1.0]] * 3)
@@ -118,7 +119,7 @@ def test_usd_attenuation_overflow_and_distance_zero(precision):
     light = wl.Light(position=(0, 0, 0, 1), ambient=(0.5, 0.0, 0.0, 1.0), attenuation=(0.0, 0.0, 1.0))
     expected = wl.shade_reference(near, [[0.0, 0.0, 1.0]] * 3, [light], wl.Material(), DARK).color
     assert_close(expected[0], (1.0, 0.0, 0.0, 1.0), 1e-12, "reference at the light")
-    assert_close(colours, expected[:, :3], TOLERANCE[precision], f"USD near triangle {precision}")
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], f"USD near triangle {precision}")
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -129,4 +130,4 @@ def test_usd_physical_falloff_at_the_light_is_finite(precision):
     add_mesh(stage, "/Triangle", points, [3], [0, 1, 2], normals=[[0.0, 0.0, 1.0]] * 3)
     add_light(stage, "/Light", ambient=(0.5, 0.0, 0.0))
     colours, _, _ = shade_usd(stage, "/Triangle", precision, falloff="physical")
-    assert_close(colours[0], (1.0, 0.0, 0.0), TOLERANCE[precision], "USD at the light")
+    assert_close(colours[0], (1.0, 0.0, 0.0), USD_TOLERANCE[precision], "USD at the light")

@@ -17,6 +17,7 @@ from hard_case_support import (
     DARK,
     PRECISIONS,
     TOLERANCE,
+    USD_TOLERANCE,
     WHITE,
     add_camera,
     add_light,
@@ -93,7 +94,7 @@ def test_usd_shaping_fallbacks_are_cutoff_90_exponent_0_and_light_behind_the_lig
     expected = wl.shade_reference(points, [[0.0, 0.0, -1.0]] * 4, [light], wl.Material(), DARK).color
     diffuse_at_corner = 0.8 * 3.0 / np.sqrt(11.0)  # n.VP = 3 / sqrt(1 + 1 + 9)
     assert_close(expected[:, :3], 0.2 * 0.25 + diffuse_at_corner, 1e-12, "reference (hand value)")
-    assert_close(colours, expected[:, :3], TOLERANCE[precision], f"USD {precision}")
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], f"USD {precision}")
 
 
 # --------------------------------------------------------------------------------------
@@ -151,7 +152,7 @@ def test_usd_vertex_at_a_sphere_light(precision):
     light = wl.Light(position=AT_LIGHT_POINT + (1.0,), ambient=(0.4, 0.2, 0.0, 1.0), attenuation=(2.0, 1.0, 1.0))
     expected = wl.shade_reference(points, [normal] * 3, [light], wl.Material(), DARK).color
     assert_close(expected[0], (0.2 * 0.4 / 2, 0.2 * 0.2 / 2, 0.0, 1.0), 1e-12, "reference at the light (hand value)")
-    assert_close(colours, expected[:, :3], TOLERANCE[precision], f"USD {precision}")
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], f"USD {precision}")
 
 
 # --------------------------------------------------------------------------------------
@@ -196,9 +197,9 @@ def test_usd_zero_half_vector_local_viewer_and_mirrored_distant_light(precision)
         add_mesh(stage, "/Triangle", points, [3], [0, 1, 2], normals=[normal] * 3, material=material)
         add_light(stage, "/Light", light_kind, **light_transform)
         colours, _, _ = shade_usd(stage, "/Triangle", precision)
-        assert_close(colours[0], (0.5, 0.5, 0.5), TOLERANCE[precision], f"USD {light_kind} {precision}")
+        assert_close(colours[0], (0.5, 0.5, 0.5), USD_TOLERANCE[precision], f"USD {light_kind} {precision}")
         if light_kind == "DistantLight":  # the other corners have the same h = 0: diffuse only
-            assert_close(colours, 0.5, TOLERANCE[precision], f"USD {light_kind} {precision}")
+            assert_close(colours, 0.5, USD_TOLERANCE[precision], f"USD {light_kind} {precision}")
 
 
 # --------------------------------------------------------------------------------------

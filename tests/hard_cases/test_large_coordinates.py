@@ -16,19 +16,24 @@ import warp_light as wl
 from hard_case_support import (
     PRECISIONS,
     TOLERANCE,
+    USD_TOLERANCE,
     add_camera,
     add_light,
     add_mesh,
     add_xform,
     assert_close,
+    engine_shade,
     max_error,
     new_stage,
+    record,
     shade_usd,
 )
 
 OFFSETS = (1e5, 1e6, 1e7)
 #: The bound of the issue for fp32 at any offset; fp16 and fp64 keep their own tolerances.
-LARGE_COORDINATE_BOUND = {"fp64": TOLERANCE["fp64"], "fp32": 1e-4, "fp16": TOLERANCE["fp16"]}
+#: fp64: float64 itself rounds a coordinate of 1e7 to 1e-9, which moves a colour by ~1e-9.
+LARGE_COORDINATE_BOUND = {"fp64": 1e-8, "fp32": 1e-4, "fp16": TOLERANCE["fp16"]}
+USD_LARGE_COORDINATE_BOUND = dict(LARGE_COORDINATE_BOUND, fp64=USD_TOLERANCE["fp64"])  # float32 colours
 DIRECTION = np.array([1.0, -0.7, 0.3])  # translate along a non-axis direction
 
 RNG = np.random.default_rng(11)
@@ -56,11 +61,11 @@ def scene_model(offset: np.ndarray, local_viewer: bool) -> wl.LightModel:
 def test_translated_scene_keeps_its_colours(precision, offset, local_viewer):
     at_origin = wl.shade_reference(POSITIONS, NORMALS, scene_lights(np.zeros(3)), MATERIAL, scene_model(np.zeros(3), local_viewer)).color
     shift = offset * DIRECTION
-    colours = wl.shade(POSITIONS + shift, NORMALS, scene_lights(shift), MATERIAL, scene_model(shift, local_viewer),
-                       precision=precision)
+    colours = engine_shade(POSITIONS + shift, NORMALS, scene_lights(shift), MATERIAL, scene_model(shift, local_viewer),
+                           precision=precision)
     assert_close(colours, at_origin, LARGE_COORDINATE_BOUND[precision], f"{precision} at {offset:g}")
-    engine_at_origin = wl.shade(POSITIONS, NORMALS, scene_lights(np.zeros(3)), MATERIAL,
-                                scene_model(np.zeros(3), local_viewer), precision=precision)
+    engine_at_origin = engine_shade(POSITIONS, NORMALS, scene_lights(np.zeros(3)), MATERIAL,
+                                    scene_model(np.zeros(3), local_viewer), precision=precision)
     assert_close(colours, engine_at_origin, LARGE_COORDINATE_BOUND[precision], f"{precision} against itself at the origin")
 
 
@@ -74,8 +79,10 @@ def test_naive_float32_fails_the_bound(offset):
     lights, model = scene_lights(shift), scene_model(shift, False)
     naive = wl.shade_reference((POSITIONS + shift).astype(np.float32), NORMALS.astype(np.float32), lights, MATERIAL, model,
                                dtype=np.float32).color
+    record(f"naive float32 at {offset:g} (must exceed the bound)", max_error(naive, at_origin), 1e-4)
     assert max_error(naive, at_origin) > 1e-4
     rounded_input = wl.shade((POSITIONS + shift).astype(np.float32), NORMALS, lights, MATERIAL, model, precision="fp32")
+    record(f"engine on float32-rounded input at {offset:g} (must exceed the bound)", max_error(rounded_input, at_origin), 1e-4)
     assert max_error(rounded_input, at_origin) > 1e-4
     naive_at_origin = wl.shade_reference(POSITIONS.astype(np.float32), NORMALS.astype(np.float32), scene_lights(np.zeros(3)),
                                          MATERIAL, scene_model(np.zeros(3), False), dtype=np.float32).color
@@ -111,4 +118,4 @@ def test_usd_translated_scene_keeps_its_colours(precision, local_viewer):
     assert at_origin.std() > 0.05  # a varied image: the comparison is not vacuous
     for offset in OFFSETS:
         colours, _, _ = shade_usd(usd_scene(offset * DIRECTION, local_viewer), "/Rig/Grid", precision)
-        assert_close(colours, at_origin, LARGE_COORDINATE_BOUND[precision], f"USD {precision} at {offset:g}")
+        assert_close(colours, at_origin, USD_LARGE_COORDINATE_BOUND[precision], f"USD {precision} at {offset:g}")

@@ -16,7 +16,7 @@ import pytest
 from pxr import Gf, Sdf, Usd
 
 import warp_light as wl
-from hard_case_support import PRECISIONS, TOLERANCE, add_light, add_mesh, add_xform, assert_close, assert_valid_colours, new_stage
+from hard_case_support import PRECISIONS, TOLERANCE, add_light, add_mesh, add_xform, assert_close, engine_shade, assert_valid_colours, new_stage
 from warp_light.cli import EXIT_BAD_INPUT, main
 
 NAN, INF = math.nan, math.inf
@@ -75,8 +75,8 @@ def test_extreme_finite_colours_saturate_without_nan(precision):
     negative ambient) and green (a huge negative diffuse) clamp to 0, blue is 0.5 (1 + cos 45)."""
     light = wl.Light(diffuse=(1e300, 1e300, 1.0, 1.0), ambient=(1e300, 0.0, 0.0, 1.0))
     material = wl.Material(diffuse=(1e-300, -1e300, 0.5, 1.0), ambient=(-1e300, 0.0, 0.0, 1.0))
-    colours = wl.shade(POSITIONS, NORMALS, [light, light.replace(position=(0.0, 1.0, 1.0, 0.0))], material,
-                       precision=precision)
+    colours = engine_shade(POSITIONS, NORMALS, [light, light.replace(position=(0.0, 1.0, 1.0, 0.0))], material,
+                           precision=precision)
     assert_valid_colours(colours, precision)
     reference = wl.shade_reference(POSITIONS, NORMALS, [light, light.replace(position=(0.0, 1.0, 1.0, 0.0))], material).color
     assert_valid_colours(reference, "reference")

@@ -29,6 +29,7 @@ from hard_case_support import (
     DARK,
     PRECISIONS,
     TOLERANCE,
+    USD_TOLERANCE,
     WHITE,
     add_light,
     add_mesh,
@@ -50,7 +51,7 @@ LIGHT = wl.Light(position=(1.0, 0.0, 1.0, 0.0), ambient=rgba(0.25))
 @pytest.mark.parametrize(
     "normal",
     [(0.0, 0.0, 0.0), (5e-324, 0.0, 0.0), (1e-40, -1e-40, 1e-40), (1e-20, 1e-20, 0.0), (1.0e-19, 0.0, 0.0)],
-    ids=["zero", "fp64-denormal", "fp32-denormal", "1e-20", "1e-19"],
+    ids=["zero", "double-denormal", "single-denormal", "1e-20", "1e-19"],
 )
 @pytest.mark.parametrize("precision", PRECISIONS)
 def test_normals_without_direction_get_emission_and_ambient_only(precision, normal):
@@ -92,10 +93,10 @@ def test_usd_zero_area_faces_have_no_normal(precision):
     add_light(stage, "/Sun", "DistantLight", ambient=(0.25, 0.25, 0.25), rotate_xyz=(0.0, 45.0, 0.0))
     colours, _, interpolation = shade_usd(stage, "/Mesh", precision)
     assert interpolation == "faceVarying"
-    assert_close(colours[3:], NO_NORMAL_VALUE[:3], TOLERANCE[precision], "degenerate faces")
+    assert_close(colours[3:], NO_NORMAL_VALUE[:3], USD_TOLERANCE[precision], "degenerate faces")
     light = wl.Light(position=(np.sin(np.radians(45.0)), 0.0, np.cos(np.radians(45.0)), 0.0), ambient=rgba(0.25))
     expected = wl.shade_reference(np.array(points)[[0, 1, 2]], [[0.0, 0.0, 1.0]] * 3, [light], EMISSIVE).color
-    assert_close(colours[:3], expected[:, :3], TOLERANCE[precision], "the good triangle")
+    assert_close(colours[:3], expected[:, :3], USD_TOLERANCE[precision], "the good triangle")
     assert expected[0, 1] > NO_NORMAL_VALUE[1] + 0.1  # lit: the comparison above is not vacuous
 
 
@@ -109,9 +110,9 @@ def test_usd_smooth_normals_of_points_on_degenerate_faces_only(precision):
     add_light(stage, "/Sun", "DistantLight", ambient=(0.25, 0.25, 0.25))
     colours, _, interpolation = shade_usd(stage, "/Mesh", precision)
     assert interpolation == "vertex"
-    assert_close(colours[3:], NO_NORMAL_VALUE[:3], TOLERANCE[precision], "points of the degenerate face")
+    assert_close(colours[3:], NO_NORMAL_VALUE[:3], USD_TOLERANCE[precision], "points of the degenerate face")
     expected = wl.shade_reference(points[:3], [[0.0, 0.0, 1.0]] * 3, [wl.Light(ambient=rgba(0.25))], EMISSIVE).color
-    assert_close(colours[:3], expected[:, :3], TOLERANCE[precision], "points of the good face")
+    assert_close(colours[:3], expected[:, :3], USD_TOLERANCE[precision], "points of the good face")
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -122,9 +123,9 @@ def test_usd_authored_zero_and_denormal_normals(precision):
     add_mesh(stage, "/Quad", points, [4], [0, 1, 2, 3], normals=normals, material=EMISSIVE)
     add_light(stage, "/Sun", "DistantLight", ambient=(0.25, 0.25, 0.25))
     colours, _, _ = shade_usd(stage, "/Quad", precision)
-    assert_close(colours[:3], NO_NORMAL_VALUE[:3], TOLERANCE[precision], "zero, denormal and 1e-30 normals")
+    assert_close(colours[:3], NO_NORMAL_VALUE[:3], USD_TOLERANCE[precision], "zero, denormal and 1e-30 normals")
     expected = wl.shade_reference([points[3]], [[0.0, 0.0, 1.0]], [wl.Light(ambient=rgba(0.25))], EMISSIVE).color
-    assert_close(colours[3], expected[0, :3], TOLERANCE[precision], "a 1e-15 normal is a direction")
+    assert_close(colours[3], expected[0, :3], USD_TOLERANCE[precision], "a 1e-15 normal is a direction")
 
 
 # --------------------------------------------------------------------------------------
@@ -170,7 +171,7 @@ def test_usd_non_uniform_and_mirroring_mesh_transforms(precision, scale, authore
     world_points = local * np.asarray(scale)
     world_normal = normal / np.asarray(scale)
     expected = wl.shade_reference(world_points, [world_normal] * 4, [oblique_light()], EMISSIVE).color
-    assert_close(colours, expected[:, :3], TOLERANCE[precision], f"scale {scale}")
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], f"scale {scale}")
     assert expected[:, 1].max() > NO_NORMAL_VALUE[1] + 0.05  # lit: not vacuous
 
 
@@ -182,14 +183,14 @@ def test_usd_singular_mesh_transform(precision):
         stage = quad_stage(points, scale=(1.0, 1.0, 0.0))
         colours, _, _ = shade_usd(stage, "/Quad", precision)
         if normal is None:
-            assert_close(colours, NO_NORMAL_VALUE[:3], TOLERANCE[precision], "collapsed quad")
+            assert_close(colours, NO_NORMAL_VALUE[:3], USD_TOLERANCE[precision], "collapsed quad")
         else:
             world = np.asarray(points) * [1.0, 1.0, 0.0]
             expected = wl.shade_reference(world, [normal] * 4, [oblique_light()], EMISSIVE).color
-            assert_close(colours, expected[:, :3], TOLERANCE[precision], "flattened XY quad")
+            assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], "flattened XY quad")
     stage = quad_stage(QUAD_XY, scale=(0.0, 0.0, 0.0))  # everything at one point
     colours, _, _ = shade_usd(stage, "/Quad", precision)
-    assert_close(colours, NO_NORMAL_VALUE[:3], TOLERANCE[precision], "zero scale")
+    assert_close(colours, NO_NORMAL_VALUE[:3], USD_TOLERANCE[precision], "zero scale")
 
 
 # --------------------------------------------------------------------------------------
@@ -210,7 +211,7 @@ def test_usd_distant_light_under_a_non_uniform_parent_scale(precision):
     light = wl.Light(position=(0.0, 2.0, 1.0, 0.0), ambient=rgba(0.25))
     expected = wl.shade_reference(QUAD_XY, [[0.0, 0.6, 0.8]] * 4, [light], matte).color
     assert_close(expected[0, 1], 0.09 + 0.8 * (1.2 + 0.8) / np.sqrt(5.0), 1e-12, "hand value of n.VP")
-    assert_close(colours, expected[:, :3], TOLERANCE[precision], "non-uniformly scaled DistantLight")
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], "non-uniformly scaled DistantLight")
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -221,7 +222,7 @@ def test_usd_sphere_light_with_zero_scale_is_accepted(precision):
     colours, _, _ = shade_usd(stage, "/Quad", precision)
     light = wl.Light(position=(0.5, 0.5, 2.0, 1.0), ambient=rgba(0.25))
     expected = wl.shade_reference(QUAD_XY, [[0.0, 0.0, 1.0]] * 4, [light], EMISSIVE).color
-    assert_close(colours, expected[:, :3], TOLERANCE[precision], "zero-scale SphereLight")
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], "zero-scale SphereLight")
 
 
 @pytest.mark.parametrize(

@@ -20,14 +20,17 @@ from hard_case_support import (
     DARK,
     PRECISIONS,
     TOLERANCE,
+    USD_TOLERANCE,
     WHITE,
     add_light,
     add_mesh,
     assert_close,
+    engine_shade,
     assert_valid_colours,
     check_case,
     max_error,
     new_stage,
+    record,
     rgba,
     shade_usd,
 )
@@ -169,15 +172,17 @@ def test_intensities_in_the_thousands(precision):
     light = wl.Light(position=(1.0, 2.0, 3.0, 1.0), diffuse=(5000.0, 3000.0, 1e-4, 1.0), specular=rgba(2000.0),
                      attenuation=(0.0, 0.0, 1.0))
     material = wl.Material(specular=rgba(0.2), shininess=20.0)
-    colours = wl.shade(positions, normals, [light], material, precision=precision)
+    colours = engine_shade(positions, normals, [light], material, precision=precision)
     assert_valid_colours(colours, precision)
     reference = wl.shade_reference(positions, normals, [light], material).color
     gain = 5000.0 / np.sum((positions - light.point) ** 2, axis=1)  # I att, the amplification
     bound = TOLERANCE[precision] * np.maximum(1.0, gain)[:, None]
+    record(f"{precision} error / (tolerance x I att)", float(np.max(np.abs(colours - reference) / bound)), 1.0)
     assert (np.abs(colours - reference) <= bound).all(), np.max(np.abs(colours - reference) / bound)
     assert (reference[:, 0] == 1.0).any() and ((reference[:, 0] > 0.1) & (reference[:, 0] < 0.9)).any()
     far = gain < 1.0  # the far group: no amplification, the plain tolerance
-    assert far.sum() == 30 and max_error(colours[far], reference[far]) <= TOLERANCE[precision]
+    assert far.sum() == 30
+    assert_close(colours[far], reference[far], TOLERANCE[precision], f"{precision}, the far group")
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -190,17 +195,17 @@ def test_usd_intensities_in_the_thousands(precision):
     light = wl.Light(position=(0.0, 0.0, 80.0, 1.0), diffuse=(5000.0, 2500.0, 5000.0 * 1e-7, 1.0),
                      specular=(5000.0, 2500.0, 5000.0 * 1e-7, 1.0), attenuation=(0.0, 0.0, 1.0))
     expected = wl.shade_reference(points, [[0.0, 0.0, 1.0]] * 4, [light], wl.Material(), wl.LightModel()).color
-    assert_close(colours, expected[:, :3], TOLERANCE[precision], f"USD {precision}")
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], f"USD {precision}")
     assert 0.3 < expected[0, 0] < 0.9  # 0.8 x 5000 / 6402 + 0.04: mid-range, not clamped
 
 
 # --------------------------------------------------------------------------------------
 # 1000 lights, each contributing a tiny amount
 
-#: The summation error bound per precision (measured on the configurations below: fp64 1.5e-8
-#: (float32 output rounding), fp32 1.6e-6, fp16 1.2e-4 with float32 accumulation; summed in
-#: half it was 1.5e-2).
-SUM_BOUND = {"fp64": 1e-7, "fp32": 1e-5, "fp16": 5e-4}
+#: The summation error bound per precision (measured on the configurations below: see
+#: docs/hard-cases.md; fp16 summed in half, before the kernels accumulated in float32, was off
+#: by 1.5e-2).
+SUM_BOUND = {"fp64": 1e-12, "fp32": 1e-5, "fp16": 5e-4}
 
 
 @pytest.mark.parametrize("each", [2e-4, 1e-5], ids=["2e-4", "1e-5"])
@@ -215,8 +220,7 @@ def test_thousand_small_lights_sum_accurately(precision, each):
         for _ in range(1000)
     ]
     material = wl.Material(ambient=WHITE)
-    colours = wl.shade(positions, normals, lights, material, DARK, precision=precision)
+    colours = engine_shade(positions, normals, lights, material, DARK, precision=precision)
     reference = wl.shade_reference(positions, normals, lights, material, DARK).color
     assert reference[:, :3].max() < 0.9 and reference[:, :3].min() > 0.5 * 1000 * each  # no clamping
-    assert_valid_colours(colours, precision)
-    assert max_error(colours, reference) <= SUM_BOUND[precision]
+    assert_close(colours, reference, SUM_BOUND[precision], f"{precision}, 1000 lights of {each:g}")

@@ -27,7 +27,7 @@ from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import warp_light as wl
-from hard_case_support import PRECISIONS, TOLERANCE, assert_valid_colours
+from hard_case_support import PRECISIONS, TOLERANCE, assert_valid_colours, record
 
 VERTICES = 12
 SETTINGS = settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
@@ -191,7 +191,8 @@ def test_rigid_motions_of_the_whole_scene_leave_the_colours(precision, scene, mo
     moved = move_scene(scene, *motion)
     keep = compared(scene, precision) & compared(moved, precision)
     difference = np.abs(shade(scene, precision) - shade(moved, precision))[keep]
-    assert difference.size == 0 or difference.max() <= ROTATION_TOLERANCE[precision]
+    record(f"{precision} rigid motion", float(difference.max(initial=0.0)), ROTATION_TOLERANCE[precision])
+    assert difference.max(initial=0.0) <= ROTATION_TOLERANCE[precision]
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -202,7 +203,8 @@ def test_translation_to_large_offsets_leaves_the_colours(precision, scene, offse
     moved = move_scene(scene, np.eye(3), translation)
     keep = compared(scene, precision)
     difference = np.abs(shade(scene, precision) - shade(moved, precision))[keep]
-    assert difference.size == 0 or difference.max() <= TRANSLATION_TOLERANCE[precision]
+    record(f"{precision} translation by {offset:.3g}", float(difference.max(initial=0.0)), TRANSLATION_TOLERANCE[precision])
+    assert difference.max(initial=0.0) <= TRANSLATION_TOLERANCE[precision]
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
@@ -215,4 +217,6 @@ def test_a_tiny_input_change_changes_the_colours_as_the_reference(precision, sce
     engine_change = shade(nudged, precision) - shade(scene, precision)
     reference_change = wl.shade_reference(*nudged).color - wl.shade_reference(*scene).color
     assert np.abs(reference_change[keep]).max(initial=0.0) < 1e-3  # bounded: the equation is smooth there
-    assert np.abs(engine_change - reference_change)[keep].max(initial=0.0) <= 2.0 * TOLERANCE[precision]
+    change_error = float(np.abs(engine_change - reference_change)[keep].max(initial=0.0))
+    record(f"{precision} change under a 1e-6 nudge vs the reference's", change_error, 2.0 * TOLERANCE[precision])
+    assert change_error <= 2.0 * TOLERANCE[precision]
