@@ -442,8 +442,8 @@ def test_fp16_scales_positions_beyond_half_range():
     np.testing.assert_allclose(colour, [[0.84, 0.84, 0.84, 1.0]] * 2, atol=1e-6)
 
 
-def test_positions_beyond_float32_are_refused_in_fp32():
-    positions = np.array([[0.0, 0.0, 0.0], [1.0e39, 0.0, 0.0]])
+def test_positions_beyond_the_fp32_range_are_refused():
+    positions = np.array([[0.0, 0.0, 0.0], [1.0e19, 0.0, 0.0]])  # squared distances overflow float32
     normals = np.array([[0.0, 0.0, 1.0]] * 2)
     with pytest.raises(ValueError, match="positions extend .* precision 'fp32'.*use precision='fp64'"):
         wl.shade(positions, normals, [wl.Light()], precision="fp32")

@@ -27,6 +27,7 @@ from typing import Sequence
 
 import numpy as np
 
+from . import approx as _approx
 from . import features, kernels
 from .model import Light, LightModel, Material
 from .reference import Shaded
@@ -180,7 +181,7 @@ def _normalize_normals_on_host(normals: np.ndarray, precision: str) -> bool:
     if normals.dtype.kind != "f" or normals.size == 0:
         return False
     largest = max(float(normals.max()), -float(normals.min()))
-    return largest > kernels.coordinate_limit(precision)
+    return largest > kernels.squared_length_limit(precision)
 
 
 def _unit_rows(vectors: np.ndarray) -> np.ndarray:
@@ -220,7 +221,7 @@ def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
 
 
 @functools.lru_cache(maxsize=256)
-def _plan(lights, material, model, back, back_material, has_material_index, has_vertex_color, precision, split, specialize=True):
+def _plan(lights, material, model, back, back_material, has_material_index, has_vertex_color, precision, split, specialize=True, approx=None):
     return features.plan(
         lights,
         material,
@@ -232,6 +233,7 @@ def _plan(lights, material, model, back, back_material, has_material_index, has_
         precision=precision,
         split=split,
         specialize=specialize,
+        approx=approx,
     )
 
 
@@ -241,7 +243,10 @@ def _constants(key, lights, materials, model, origin, scale=1.0):
 
     constants, layout = kernels.pack_constants(key, lights, materials, model, origin, scale)
     _, wide, _, _ = kernels.scalar_types(key.precision)
-    return wp.array(constants, dtype=wide, device="cpu"), layout
+    points64 = kernels.pack_points64(key, lights, model, origin, scale)
+    if points64 is not None:
+        points64 = wp.array(points64, dtype=wp.float64, device="cpu")
+    return wp.array(constants, dtype=wide, device="cpu"), layout, points64
 
 
 def _kernel(key):
@@ -272,10 +277,12 @@ class _Call:
     def __init__(
         self, key, kernel, constants, layout, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs,
         scale=1.0,
+        points64=None,
     ):
         import warp as wp
 
         self.wp = wp
+        self.points64 = points64  # float64 viewer and light points of fp32's half vector, or None
         self.key = key
         self.kernel = kernel
         self.constants = constants
@@ -332,6 +339,7 @@ class _Call:
                 self.layout.light_count,
                 self.layout.light_base,
                 self.layout.product_base,
+                self.points64,
                 *outputs,
             ],
             device="cpu",
@@ -352,6 +360,7 @@ def _shade(
     split,
     out_dtype,
     specialize=True,
+    approx=None,
 ):
     positions = _vertex_array("positions", positions, (3,), None)
     count = positions.shape[0]
@@ -375,6 +384,8 @@ def _shade(
         back_material = features.as_material_list(back_material, "back_material")
     if not isinstance(model, LightModel):
         raise TypeError(f"model must be a LightModel, got {model!r}")
+    approx = _approx.as_approx(approx)
+    model, precision = _approx.effective(model, precision, approx)  # infinite viewer, half storage
 
     key, active_lights, materials = _plan(
         light_tuple,
@@ -387,6 +398,7 @@ def _shade(
         precision,
         split,
         specialize,
+        approx,
     )
     if material_index is not None:
         material_index = _material_index_array(material_index, count, len(materials))
@@ -415,7 +427,7 @@ def _shade(
 
     _init_warp()
     kernel = _kernel(key)
-    constants, layout = _constants(key, active_lights, materials, model, origin, scale)
+    constants, layout, points64 = _constants(key, active_lights, materials, model, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
     call = _Call(
         key,
@@ -430,6 +442,7 @@ def _shade(
         vertex_color,
         outputs,
         scale=scale,
+        points64=points64,
     )
     bounds = _chunk_bounds(count, _settings)
     if len(bounds) == 1:
@@ -463,6 +476,7 @@ def shade(
     vertex_color: np.ndarray | None = None,
     out_dtype=np.float32,
     specialize: bool = True,
+    approx=None,
 ) -> np.ndarray:
     """Light every vertex by OpenGL 2.1's fixed-function equation (section 2.14.1).
 
@@ -483,6 +497,8 @@ def shade(
             with AMBIENT_AND_DIFFUSE; alpha 1 when 3 components).
         specialize: True (default) compiles only the terms this call needs; False runs the
             "everything enabled" kernel (every term, every light; features.plan), for comparisons.
+        approx: approximations trading accuracy for speed, "NAME[,NAME]" or a
+            warp_light.approx.Approx (names and error bounds there); None (default) is exact.
 
         out_dtype: numpy.float32 (default, the API contract) or numpy.float64 (keeps the
             accuracy of "fp64", whose kernels compute and write float64).
@@ -497,7 +513,7 @@ def shade(
             material index out of range, or an unknown precision.
     """
     return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False, out_dtype, specialize
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False, out_dtype, specialize, approx
     )
 
 
@@ -515,6 +531,7 @@ def shade_split(
     vertex_color: np.ndarray | None = None,
     out_dtype=np.float32,
     specialize: bool = True,
+    approx=None,
 ) -> Shaded:
     """As :func:`shade`, but returns the primary and secondary colours separately.
 
@@ -523,5 +540,5 @@ def shade_split(
         the specular part when ``model.separate_specular`` is on, else (0, 0, 0, 1).
     """
     return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True, out_dtype, specialize
+        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True, out_dtype, specialize, approx
     )
