@@ -49,6 +49,7 @@ from functools import cache
 from typing import Iterable
 
 import numpy as np
+import warp as wp
 
 __all__ = [
     "Approx",
@@ -293,7 +294,7 @@ def attach_power_tables(constants: np.ndarray, exponent_slots: Iterable[int]) ->
 
 
 # --------------------------------------------------------------------------------------
-# Warp functions (imported lazily: this module's spec part needs no Warp)
+# Warp functions
 
 
 def _wide_type(precision: str):
@@ -303,7 +304,6 @@ def _wide_type(precision: str):
 
 
 def _named(function, name: str):
-    import warp as wp
 
     function.__name__ = function.__qualname__ = name  # Warp keys functions by name
     return wp.func(function)
@@ -316,7 +316,6 @@ def power_function(power: str, precision: str):
     For "table" the exponent argument is the offset of the exponent's table in
     ``constants`` (attach_power_tables); the other modes ignore ``constants``.
     """
-    import warp as wp
 
     wide = _wide_type(precision)
     limit = wide(_SQUARING_LIMIT)
@@ -397,20 +396,23 @@ _RSQRT_SNIPPETS = {
 
 @cache
 def _rsqrt_function(precision: str):
-    import warp as wp
 
-    wide = _wide_type(precision)
-    name = "float32" if wide is wp.float32 else "float64"
+    # (Warp reads a native function's return type only under the decorator syntax)
+    if _wide_type(precision) is wp.float32:
 
-    def approx_rsqrt(x: wide) -> wide: ...
+        @wp.func_native(_RSQRT_SNIPPETS["float32"])
+        def approx_rsqrt_float32(x: wp.float32) -> wp.float32: ...
 
-    approx_rsqrt.__name__ = approx_rsqrt.__qualname__ = f"approx_rsqrt_{name}"
-    return wp.func_native(_RSQRT_SNIPPETS[name])(approx_rsqrt)
+        return approx_rsqrt_float32
+
+    @wp.func_native(_RSQRT_SNIPPETS["float64"])
+    def approx_rsqrt_float64(x: wp.float64) -> wp.float64: ...
+
+    return approx_rsqrt_float64
 
 
 @cache
 def _normalize_rsqrt(precision: str):
-    import warp as wp
 
     from .model import ZERO_LENGTH_SQUARED
 
