@@ -181,7 +181,7 @@ def _normalize_normals_on_host(normals: np.ndarray, precision: str) -> bool:
     if normals.dtype.kind != "f" or normals.size == 0:
         return False
     largest = max(float(normals.max()), -float(normals.min()))
-    return largest > kernels.coordinate_limit(precision)
+    return largest > kernels.squared_length_limit(precision)
 
 
 def _unit_rows(vectors: np.ndarray) -> np.ndarray:
@@ -243,7 +243,10 @@ def _constants(key, lights, materials, model, origin, scale=1.0):
 
     constants, layout = kernels.pack_constants(key, lights, materials, model, origin, scale)
     _, wide, _, _ = kernels.scalar_types(key.precision)
-    return wp.array(constants, dtype=wide, device="cpu"), layout
+    points64 = kernels.pack_points64(key, lights, model, origin, scale)
+    if points64 is not None:
+        points64 = wp.array(points64, dtype=wp.float64, device="cpu")
+    return wp.array(constants, dtype=wide, device="cpu"), layout, points64
 
 
 def _kernel(key):
@@ -274,10 +277,12 @@ class _Call:
     def __init__(
         self, key, kernel, constants, layout, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs,
         scale=1.0,
+        points64=None,
     ):
         import warp as wp
 
         self.wp = wp
+        self.points64 = points64  # float64 viewer and light points of fp32's half vector, or None
         self.key = key
         self.kernel = kernel
         self.constants = constants
@@ -334,6 +339,7 @@ class _Call:
                 self.layout.light_count,
                 self.layout.light_base,
                 self.layout.product_base,
+                self.points64,
                 *outputs,
             ],
             device="cpu",
@@ -421,7 +427,7 @@ def _shade(
 
     _init_warp()
     kernel = _kernel(key)
-    constants, layout = _constants(key, active_lights, materials, model, origin, scale)
+    constants, layout, points64 = _constants(key, active_lights, materials, model, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
     call = _Call(
         key,
@@ -436,6 +442,7 @@ def _shade(
         vertex_color,
         outputs,
         scale=scale,
+        points64=points64,
     )
     bounds = _chunk_bounds(count, _settings)
     if len(bounds) == 1:
