@@ -15,13 +15,14 @@ products, distances, attenuation, both powers, each light's contribution and the
 sums) runs in the *wide* type:
 
 * fp64: float64 throughout.
-* fp32: float32 vertex data, float64 arithmetic. The half vector h = VP_pli + VP_e is
-  ill-conditioned where the light is nearly behind the vertex as seen from the eye
-  (|h| -> 0), in any float32 transcription of the equation: float32 arithmetic reached
-  1.05e-5 error on 20,000 random vertices (tools/bench_peers.py's scene workload), over
-  the 1e-5 bound; float64 keeps it at 4.6e-7 there. The price: 2.0e7 instead of 2.8e7
-  vertex-lights/s per core (CPU time, 1M vertices x 8 spotlights, 2026-12-13). Computing
-  only the half vector in float64 (from float64 light points) would recover most of it.
+* fp32: float32 throughout, except the half vector. h = VP_pli + VP_e is ill-conditioned
+  where the light is nearly behind the vertex as seen from the eye (|h| -> 0): in float32
+  it reached 1.05e-5 error on 20,000 random vertices (tools/bench_peers.py's scene
+  workload), over the 1e-5 bound. fp32 kernels therefore compute h in float64, from the
+  (exact) float32 position and float64 copies of the light points and viewer
+  (pack_points64). Cost, in CPU time per core on 1M vertices x 8 spotlights (2026-12-13):
+  2.3e7 vertex-lights/s, against 2.7e7 for float32 only and 2.0e7 for float64 throughout.
+  (Taking the float64 path only where |h| is small would recover most of the difference.)
 * fp16: half vertex data, float32 arithmetic. Half overflows at 65504 and cannot hold the
   2^-126 zero-length threshold, so distances, squared distances, attenuation and powers
   could not be half anyway; summed in half, many small contributions drift (1000 lights of
@@ -57,10 +58,13 @@ __all__ = [
     "ConstantLayout",
     "kernel_for",
     "pack_constants",
+    "pack_points64",
+    "precise_half_vector",
     "scalar_types",
     "output_type",
     "output_dtype",
     "coordinate_limit",
+    "squared_length_limit",
     "colour_limit",
 ]
 
@@ -99,11 +103,15 @@ _HALF_MAX = 65504.0
 def coordinate_limit(precision: str) -> float:
     """The largest |coordinate| (after rebasing) a precision's kernels take.
 
-    fp32 stores positions in float32 (1e38 is safe; its float64 geometry keeps squared
-    distances finite); fp64 keeps squared distances finite. fp16 takes any: its positions
-    are scaled to about 1 before they are stored in half (see position_scale).
+    fp32 and fp64 keep squared distances finite in their wide type. fp16 takes any: its
+    positions are scaled to about 1 before they are stored in half (see position_scale).
     """
-    return {"fp16": math.inf, "fp32": 1.0e38, "fp64": _POINT_LIMIT[np.float64]}[precision]
+    return math.inf if precision == "fp16" else squared_length_limit(precision)
+
+
+def squared_length_limit(precision: str) -> float:
+    """The largest vector component whose square the precision's arithmetic holds (with margin)."""
+    return _POINT_LIMIT[scalar_types(precision)[3]]
 
 
 def position_scale(precision: str, extent: float) -> float:
@@ -134,7 +142,7 @@ def scalar_types(precision: str):
     """(scalar, wide, numpy scalar, numpy wide) types of a precision."""
     return {
         "fp16": (wp.float16, wp.float32, np.float16, np.float32),
-        "fp32": (wp.float32, wp.float64, np.float32, np.float64),  # float64 geometry: see above
+        "fp32": (wp.float32, wp.float32, np.float32, np.float32),
         "fp64": (wp.float64, wp.float64, np.float64, np.float64),
     }[precision]
 
@@ -292,6 +300,36 @@ def pack_constants(
     return constants, layout
 
 
+def precise_half_vector(precision: str) -> bool:
+    """Whether the precision's kernels compute the half vector in float64 (fp32; see above)."""
+    return precision == "fp32"
+
+
+def pack_points64(
+    key: FeatureKey, lights: tuple[Light, ...], model: LightModel, origin: tuple[float, float, float], scale: float = 1.0
+) -> np.ndarray | None:
+    """float64 copies of the viewer and the light points for the float64 half vector.
+
+    Layout: the local viewer's rebased position or the infinite viewer's direction (3),
+    then per light its rebased (pulled-in) point or unit direction (3), as pack_constants
+    packs them. None when the key's precision does not use them.
+    """
+    if not (precise_half_vector(key.precision) and key.any_specular):
+        return None
+    point_limit = _POINT_LIMIT[np.float32]
+    values: list[float] = []
+    if model.local_viewer:
+        values += _pull_in([(p - o) * scale for p, o in zip(model.viewer_position, origin)], point_limit)
+    else:
+        values += model.viewer_direction
+    for light in lights:
+        if light.is_directional:
+            values += _unit(light.point)
+        else:
+            values += _pull_in([(p - o) * scale for p, o in zip(light.point, origin)], point_limit)
+    return np.array(values, dtype=np.float64)
+
+
 # --------------------------------------------------------------------------------------
 # Kernel generation
 
@@ -377,6 +415,9 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
     cutoff = approx.cutoff is not None  # skip a light where att * spot < the threshold
     cutoff_threshold = wide(approx.cutoff or 0.0)
     power_of = _approx.power_function(approx.power, precision)  # x^e approximated (warp_light.approx)
+    load3_64 = _helpers("fp64")["load3"]
+    normalize_or_zero_64 = _helpers("fp64")["normalize_or_zero"]
+    precise_half = precise_half_vector(precision)
     tiny = wide(ZERO_LENGTH_SQUARED)
     only_directional = bits.directional and not bits.positional
     mixed = bits.directional and bits.positional
@@ -390,6 +431,9 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
         vertex_to_eye: vec3w,
         shininess: wide,
         reflectance: vec3w,
+        points64: wp.array(dtype=wp.float64),
+        point64: int,
+        vertex_to_eye64: wp.vec3d,
     ):
         # VP_pli, att_i and "the vertex is at the light" (which makes spot_i = 1).
         vertex_to_light = wp.static(load3)(constants, geometry + wp.static(_POINT))
@@ -444,12 +488,18 @@ def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_
 
         specular = vec3w(wide(0.0))
         if wp.static(bits.specular):
-            if wp.static(local_viewer):
-                half = wp.static(normalize_or_zero)(vertex_to_light + vertex_to_eye)
+            # A directional light with the infinite viewer has a constant half vector.
+            half = wp.static(load3)(constants, geometry + wp.static(_HALF))
+            if wp.static(precise_half):
+                # fp32: h is ill-conditioned where VP_pli ~ -VP_e, so it is computed in
+                # float64 from the exact float32 position and float64 points.
+                if wp.static(local_viewer) or is_positional:
+                    to_light64 = wp.static(load3_64)(points64, point64)
+                    if is_positional:
+                        to_light64 = wp.static(normalize_or_zero_64)(to_light64 - wp.vec3d(position))
+                    half = vec3w(wp.static(normalize_or_zero_64)(to_light64 + vertex_to_eye64))
             else:
-                # A directional light with the infinite viewer has a constant half vector.
-                half = wp.static(load3)(constants, geometry + wp.static(_HALF))
-                if is_positional:
+                if wp.static(local_viewer) or is_positional:
                     half = wp.static(normalize_or_zero)(vertex_to_light + vertex_to_eye)
             # f_i: no specular where n . VP_pli is 0; a zero half vector has no direction.
             if n_dot_l != wide(0.0) and wp.dot(half, half) > wide(0.0):
@@ -471,7 +521,7 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
     Launch arguments, in order: positions, normals (N) vec3 of the scalar type, already
     rebased; material_index (N) int32 or None; vertex_color (N) vec4 or None; constants
     (wide, from pack_constants); light_count, light_base, product_base (ints, from the
-    ConstantLayout); then either color, None, None or None, primary, secondary, depending
+    ConstantLayout); points64 (float64, from pack_points64, or None); then either color, None, None or None, primary, secondary, depending
     on ``key.split``: (N) vec4 of the output type (float64 for fp64, else float32).
     """
     scalar, wide, _, _ = scalar_types(key.precision)
@@ -484,6 +534,9 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
     load3, normalize_or_zero, narrow = helpers["load3"], helpers["normalize_or_zero"], helpers["narrow"]
     normalize_or_zero = _approx.normalize_function(key.approx, key.precision, normalize_or_zero)  # rsqrt
     clamp01, clamp3 = helpers["clamp01"], helpers["clamp3"]
+    load3_64 = _helpers("fp64")["load3"]
+    normalize_or_zero_64 = _helpers("fp64")["normalize_or_zero"]
+    precise_half = precise_half_vector(key.precision)
     light_terms = [
         _light_function(bits, key.precision, key.local_viewer, key.vertex_color, key.approx) for bits in key.lights
     ]
@@ -503,6 +556,7 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
         light_count: int,
         light_base: int,
         product_base: int,
+        points64: wp.array(dtype=wp.float64),
         color_out: wp.array(dtype=vec4o),
         primary_out: wp.array(dtype=vec4o),
         secondary_out: wp.array(dtype=vec4o),
@@ -543,6 +597,11 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
         vertex_to_eye = wp.static(load3)(constants, 0)  # the infinite viewer's direction
         if wp.static(key.local_viewer):
             vertex_to_eye = wp.static(normalize_or_zero)(vertex_to_eye - position)
+        vertex_to_eye64 = wp.vec3d()  # the same in float64, for the float64 half vector
+        if wp.static(precise_half and key.any_specular):
+            vertex_to_eye64 = wp.static(load3_64)(points64, 0)
+            if wp.static(key.local_viewer):
+                vertex_to_eye64 = wp.static(normalize_or_zero_64)(vertex_to_eye64 - wp.vec3d(position))
 
         specular_sum = vec3w(wide(0.0))
         product_row = product_base + material * light_count * wp.static(PRODUCT_SIZE)
@@ -556,6 +615,9 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
                 vertex_to_eye,
                 shininess,
                 reflectance,
+                points64,
+                3 + 3 * i,
+                vertex_to_eye64,
             )
             primary = primary + ambient_diffuse
             if wp.static(specular_flags[i]):
@@ -571,6 +633,9 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
                     vertex_to_eye,
                     shininess,
                     reflectance,
+                    points64,
+                    3 + 3 * i,
+                    vertex_to_eye64,
                 )
                 primary = primary + ambient_diffuse
                 if wp.static(loop_specular):
