@@ -226,7 +226,44 @@ def add_render_parser(subparsers) -> None:
     parser.set_defaults(handler=render_command)
 
 
-SUBCOMMANDS: list[Callable] = [add_shade_parser, add_inspect_parser, add_render_parser]
+#: ``warp-light bench NAME [ARGS...]`` runs tools/bench_NAME.py's ``main(ARGS)`` (the benchmarks
+#: live in tools/, which imports warp_light, never the reverse: they are loaded by path).
+BENCHMARKS = {
+    "specialize": "specialized path against everything enabled (tools/bench_specialize.py)",
+    "peers": "warp-light against numpy, numba and Mesa (tools/bench_peers.py)",
+}
+
+
+def _tools_directory():
+    from pathlib import Path
+
+    return Path(__file__).resolve().parents[1] / "tools"
+
+
+def add_bench_parser(subparsers) -> None:
+    parser = subparsers.add_parser("bench", help="run a benchmark of tools/ (writes its report into docs/)",
+                                   description="Run one of the benchmarks in tools/ (a source checkout is needed). "
+                                   "Arguments after NAME go to the benchmark, e.g. warp-light bench specialize --quick.")
+    benchmarks = parser.add_subparsers(dest="benchmark", metavar="NAME", required=True)
+    for name, summary in BENCHMARKS.items():
+        if (_tools_directory() / f"bench_{name}.py").is_file():
+            bench = benchmarks.add_parser(name, help=summary, add_help=False)
+            bench.add_argument("arguments", nargs=argparse.REMAINDER, help="the benchmark's own arguments (--help lists them)")
+            bench.set_defaults(handler=run_bench)
+
+
+def run_bench(arguments: argparse.Namespace) -> int:
+    import importlib.util
+
+    path = _tools_directory() / f"bench_{arguments.benchmark}.py"
+    spec = importlib.util.spec_from_file_location(f"bench_{arguments.benchmark}", path)
+    module = importlib.util.module_from_spec(spec)
+    sys.modules[spec.name] = module  # (dataclasses look their module up there)
+    spec.loader.exec_module(module)
+    return int(module.main(list(arguments.arguments)) or 0)
+
+
+SUBCOMMANDS: list[Callable] = [add_shade_parser, add_inspect_parser, add_render_parser, add_bench_parser]
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -241,7 +278,13 @@ def build_parser() -> argparse.ArgumentParser:
 def main(argv: Sequence[str] | None = None) -> int:
     """Run the command; returns the exit status (2 for bad input, after one line on stderr)."""
     parser = build_parser()
-    arguments = parser.parse_args(argv)  # exits with status 2 on bad arguments, like argparse does
+    # exits with status 2 on bad arguments, like argparse does; a benchmark's own options
+    # (e.g. --quick, --help) are passed on to it
+    arguments, unknown = parser.parse_known_args(argv)
+    if unknown and getattr(arguments, "command", None) == "bench":
+        arguments.arguments = unknown + list(arguments.arguments)
+    elif unknown:
+        parser.error(f"unrecognized arguments: {' '.join(unknown)}")
     try:
         return arguments.handler(arguments)
     except ValueError as error:  # UsdInputError is a ValueError; so are the mapping modules' checks

@@ -91,6 +91,29 @@ def position_error(precision: str, extent: float) -> float:
 _default_position_error = position_error
 
 
+def _column_range(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column (min, max) of an (N, 3) array (columns made contiguous: numpy's axis-0
+    reduction of a C-ordered (N, 3) array is many times slower)."""
+    columns = np.ascontiguousarray(rows.T)
+    return columns.min(axis=1), columns.max(axis=1)
+
+
+def _unit_rows(vectors: np.ndarray) -> np.ndarray:
+    """The directions of the non-zero rows (zero rows left out), without a length threshold.
+
+    Rows whose squared length under- or overflows float64 are scaled by their largest
+    component first (rare, so only those rows pay for it).
+    """
+    squared = np.einsum("ij,ij->i", vectors, vectors)
+    plain = (squared > 0.0) & np.isfinite(squared)
+    units = vectors[plain] / np.sqrt(squared[plain])[:, None]
+    odd = ~plain & (np.abs(vectors).max(axis=1) > 0.0) if not plain.all() else None
+    if odd is not None and odd.any():
+        scaled = vectors[odd] / np.abs(vectors[odd]).max(axis=1)[:, None]
+        units = np.concatenate([units, scaled / np.sqrt(np.einsum("ij,ij->i", scaled, scaled))[:, None]])
+    return units
+
+
 def _unit(vector) -> np.ndarray:
     vector = np.asarray(vector, dtype=np.float64)
     largest = float(np.abs(vector).max())
@@ -100,9 +123,12 @@ def _unit(vector) -> np.ndarray:
     return scaled / math.sqrt(float(scaled @ scaled))
 
 
-def _angle(a: np.ndarray, b: np.ndarray) -> float:
+def _angle(a, b) -> float:
     """The angle between two non-zero vectors in radians, accurate near 0 and pi (atan2 form)."""
-    return math.atan2(float(np.linalg.norm(np.cross(a, b))), float(a @ b))
+    ax, ay, az = (float(c) for c in a)
+    bx, by, bz = (float(c) for c in b)
+    cross = math.hypot(ay * bz - az * by, az * bx - ax * bz, ax * by - ay * bx)  # (np.cross is slow on 3-vectors)
+    return math.atan2(cross, ax * bx + ay * by + az * bz)
 
 
 @dataclass(frozen=True)
@@ -140,26 +166,26 @@ class MeshBounds:
         normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
         if positions.shape[0] == 0:
             raise ValueError("positions: culling needs at least one vertex")
-        low, high = positions.min(axis=0), positions.max(axis=0)
+        low, high = _column_range(positions)
         center = (low + high) * 0.5
         offsets = positions - center
         radius = float(np.sqrt(np.einsum("ij,ij->i", offsets, offsets).max()))
         if back_facing is not None:
             normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
-        largest = np.abs(normals).max(axis=1)
-        nonzero = largest > 0.0
-        scaled = normals[nonzero] / largest[nonzero, None]
-        units = scaled / np.sqrt(np.einsum("ij,ij->i", scaled, scaled))[:, None]
+        units = _unit_rows(normals)
         if units.shape[0] == 0:
             zero = np.zeros(3)
             return cls(low, high, center, radius, zero, zero, zero, math.pi, False)
-        mean = units.sum(axis=0)
+        mean = np.ones(units.shape[0]) @ units  # (a matrix product: faster than an axis-0 sum)
         axis = _unit(mean) if np.abs(mean).max() > 0.0 else units[0]
-        # max angle from the axis, atan2 form (accurate for narrow cones)
+        # the largest angle from the axis is at the smallest cosine; its angle by atan2 of the
+        # perpendicular and parallel parts (accurate for narrow cones, unlike arccos), plus
+        # 1e-7 rad for rows whose cosines tie within rounding (they differ by < 1.5e-8 rad)
         cosines = units @ axis
-        sines = np.linalg.norm(np.cross(units, axis), axis=1)
-        angle = float(np.arctan2(sines, cosines).max())
-        return cls(low, high, center, radius, units.min(axis=0), units.max(axis=0), axis, angle, True)
+        widest = units[int(np.argmin(cosines))]
+        angle = min(_angle(widest, axis) + 1e-7, math.pi)
+        normal_low, normal_high = _column_range(units)
+        return cls(low, high, center, radius, normal_low, normal_high, axis, angle, True)
 
 
 @dataclass(frozen=True)

@@ -37,6 +37,7 @@ from typing import Callable, Sequence
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux
 
+from .approx import as_approx
 from .culling import CullResult, MeshBounds, cull_lights, precision_epsilons
 from .engine import shade as engine_shade
 from .features import feature_key
@@ -313,11 +314,11 @@ def _mesh_inputs(geometry: usd_stage.MeshGeometry, mesh_materials, scene: _Scene
     return _MeshInputs(interpolation, positions, normals, material, material_index, vertex_color, back_facing)
 
 
-def _shade_arrays(positions, normals, lights, material, model, *, back, precision, material_index, vertex_color, specialize=True) -> np.ndarray:
+def _shade_arrays(positions, normals, lights, material, model, *, back, precision, material_index, vertex_color, specialize=True, approx=None) -> np.ndarray:
     """The one place that calls the engine (tests count engine calls by wrapping it)."""
     return engine_shade(
         positions, normals, lights, material, model, back=back, precision=precision,
-        material_index=material_index, vertex_color=vertex_color, specialize=specialize,
+        material_index=material_index, vertex_color=vertex_color, specialize=specialize, approx=approx,
     )
 
 
@@ -351,7 +352,7 @@ class _MeshPlan:
     inputs: _MeshInputs
     light_paths: tuple[str, ...]  # the lights light linking lets reach it
     candidates: list  # (path, Light, reaches) of every light of the scene
-    bounds: MeshBounds
+    bounds: MeshBounds | None  # None when not specializing (no culling)
     cull: CullResult | None = None
     jobs: list = field(default_factory=list)
 
@@ -420,7 +421,7 @@ def _batch_key(job: _Job):
     return (replace(job.key, indexed_material=False), job.lights, job.model)
 
 
-def _run_batch(jobs: list[_Job], precision: str, specialize: bool) -> list[np.ndarray]:
+def _run_batch(jobs: list[_Job], precision: str, specialize: bool, approx=None) -> list[np.ndarray]:
     """Shade jobs in one engine call (concatenated, materials merged); (N_j, 4) colours per job."""
     first = jobs[0]
     if len(jobs) == 1:
@@ -429,7 +430,7 @@ def _run_batch(jobs: list[_Job], precision: str, specialize: bool) -> list[np.nd
             _shade_arrays(
                 first.positions, first.normals, list(first.lights), material, first.model, back=first.back,
                 precision=precision, material_index=first.material_index, vertex_color=first.vertex_color,
-                specialize=specialize,
+                specialize=specialize, approx=approx,
             )
         ]
     merged: list[Material] = []
@@ -446,7 +447,7 @@ def _run_batch(jobs: list[_Job], precision: str, specialize: bool) -> list[np.nd
         np.concatenate([job.positions for job in jobs]), np.concatenate([job.normals for job in jobs]),
         list(first.lights), merged if len(merged) > 1 else merged[0], first.model, back=first.back, precision=precision,
         material_index=np.concatenate(indices) if len(merged) > 1 else None, vertex_color=vertex_color,
-        specialize=specialize,
+        specialize=specialize, approx=approx,
     )
     ends = np.cumsum([job.positions.shape[0] for job in jobs])
     return np.split(colors, ends[:-1])
@@ -461,7 +462,7 @@ def _as_rgba_rows(colors: np.ndarray) -> np.ndarray:
 def _scene_position_error(plans: list[_MeshPlan], precision: str, batching: bool) -> float | None:
     """The rounding of positions culling must allow for: the diagonal of everything that may
     share an engine call (all meshes when batching; None: each mesh's own, culling's default)."""
-    if not batching or not plans:
+    if not batching or not plans or plans[0].bounds is None:
         return None
     low = np.min([plan.bounds.low for plan in plans], axis=0)
     high = np.max([plan.bounds.high for plan in plans], axis=0)
@@ -469,7 +470,7 @@ def _scene_position_error(plans: list[_MeshPlan], precision: str, batching: bool
     return float(np.linalg.norm(high - low)) * 2.0 * (scalar_epsilon + wide_epsilon)
 
 
-def _shade_jobs(jobs: list[_Job], precision: str, specialize: bool, batching: bool, counter: dict) -> list[np.ndarray]:
+def _shade_jobs(jobs: list[_Job], precision: str, specialize: bool, batching: bool, counter: dict, approx=None) -> list[np.ndarray]:
     """Colours per job; jobs sharing a batch key are shaded in one engine call."""
     groups: dict = {}
     for position, job in enumerate(jobs):
@@ -478,7 +479,7 @@ def _shade_jobs(jobs: list[_Job], precision: str, specialize: bool, batching: bo
     colors: list = [None] * len(jobs)
     for members in groups.values():
         counter["engine_calls"] = counter.get("engine_calls", 0) + 1
-        for position, result in zip(members, _run_batch([jobs[m] for m in members], precision, specialize)):
+        for position, result in zip(members, _run_batch([jobs[m] for m in members], precision, specialize, approx)):
             colors[position] = result
     return colors
 
@@ -544,7 +545,7 @@ class _Cached:
     geometry: usd_stage.MeshGeometry
     mesh_materials: object
     inputs: _MeshInputs
-    bounds: MeshBounds
+    bounds: MeshBounds | None
     viewer: usd_stage.Viewer  # the viewer the inputs were made for (two-sided facing)
 
 
@@ -563,6 +564,9 @@ class _StageShader:
         self.options = options
         self.precision = options.get("precision", "fp32")
         self.specialize = bool(options.get("specialize", True))
+        self.approx = as_approx(options.get("approx"))  # warp_light.approx; passed to every engine call
+        if self.approx.half_storage:
+            self.precision = "fp16"  # what half storage is (and culling and batching must know it)
         # fp16 keeps one call per mesh: a batch's larger extent would coarsen half's rounding
         self.batching = self.specialize and self.precision != "fp16"
         self.reuse = self.specialize and frames > 1
@@ -592,7 +596,7 @@ class _StageShader:
         if cached is not None:
             if cached.inputs.back_facing is not None and cached.viewer != scene.viewer:
                 cached.inputs = _mesh_inputs(cached.geometry, cached.mesh_materials, scene)  # facing follows the viewer
-                cached.bounds, cached.viewer = _mesh_bounds(cached.inputs), scene.viewer
+                cached.bounds, cached.viewer = _mesh_bounds(cached.inputs) if self.specialize else None, scene.viewer
             return cached
         self.counter["mesh_reads"] += 1
         geometry = usd_stage.read_mesh(self.stage, prim, time, scene.xform_cache, warn=self.warn)
@@ -600,7 +604,7 @@ class _StageShader:
             return None
         mesh_materials = _read_materials(prim, time, scene, self.warn)
         inputs = _mesh_inputs(geometry, mesh_materials, scene)
-        entry = _Cached(geometry, mesh_materials, inputs, _mesh_bounds(inputs), scene.viewer)
+        entry = _Cached(geometry, mesh_materials, inputs, _mesh_bounds(inputs) if self.specialize else None, scene.viewer)
         if self.reuse:
             static = self._static.get(path)
             if static is None:
@@ -651,7 +655,7 @@ class _StageShader:
                 self.counter["reused"] += 1
                 continue
             jobs.extend(plan.jobs)
-        colors_per_job = _shade_jobs(jobs, self.precision, self.specialize, self.batching, self.counter)
+        colors_per_job = _shade_jobs(jobs, self.precision, self.specialize, self.batching, self.counter, self.approx)
         colors_per_mesh: dict[int, np.ndarray] = {}
         for job, colors in zip(jobs, colors_per_job):
             plan = plans[job.mesh]
@@ -694,7 +698,7 @@ class _StageShader:
 def _check_options(options: dict) -> None:
     known = {
         "camera", "precision", "local_viewer", "separate_specular", "ambient", "falloff", "default_light", "strict", "warn",
-        "specialize",
+        "specialize", "approx",
     }
     unknown = set(options) - known
     if unknown:
@@ -702,6 +706,7 @@ def _check_options(options: dict) -> None:
     precision = options.get("precision", "fp32")
     if precision not in PRECISIONS:
         raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    as_approx(options.get("approx"))  # ValueError naming a bad approximation
 
 
 def _as_time_code(time) -> Usd.TimeCode:
@@ -733,6 +738,7 @@ def shade_stage(stage: Usd.Stage, time=Usd.TimeCode.Default(), **options) -> lis
                 engine call, and over frames unchanged meshes shaded once. False: the
                 "everything enabled" comparison path (no culling, every term compiled in,
                 one engine call per mesh side, every frame recomputed); same colours.
+            approx (str | None): approximations, "NAME[,NAME]" (warp_light.approx); None: exact.
 
     Returns:
         One ``MeshShading`` per shaded mesh, in stage traversal order.

@@ -1,0 +1,480 @@
+"""Benchmark: what specialization buys (issue 6), the specialized path against everything enabled.
+
+The specialized path is warp-light's default: exact light culling per mesh, a kernel with only
+the terms each mesh needs, meshes sharing a kernel and lights batched into one engine call,
+and over frames unchanged meshes shaded once. The comparison path is the same engine with
+everything enabled (``specialize=False``): every term compiled in, every light evaluated at
+every vertex, one engine call per mesh side, every frame recomputed. Both give the same
+colours (within 1e-6; tests/test_specialize.py).
+
+Workloads: each sample scene (scenes/*.usda, one time), and synthetic scenes: one distant
+light on a 1M-vertex mesh (array API); 8 spotlights of which 7 miss a 250k-vertex grid (USD);
+1000 small meshes (64 vertices) with 10 materials and 2 lights (USD); 100 frames of 10 meshes
+of which only one spotlight moves, and reaches one mesh (USD, ``shade_file``).
+
+Timing: each workload once per round in each mode, the modes alternating and the rounds
+interleaved across workloads so that the machine's noise falls on all alike; medians. The
+compile cost is measured in subprocesses: "cold" with a fresh, empty Warp kernel cache
+(``wp.config.kernel_cache_dir`` set to a temporary directory), "cached" with that directory
+filled by the cold run; each is the first run of a workload in the process minus its second.
+Workloads run in order in one process, so a kernel an earlier workload compiled is reused.
+
+    python tools/bench_specialize.py                       # full sizes (minutes), writes docs/specialization.md
+    python tools/bench_specialize.py --quick --out /tmp/s.md   # small sizes, seconds
+"""
+
+from __future__ import annotations
+
+import argparse
+import contextlib
+import datetime
+import json
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import asdict, dataclass, field
+from pathlib import Path
+from typing import Callable
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(REPO))
+
+import warp_light as wl  # noqa: E402
+
+SCENES = REPO / "scenes"
+
+
+def _quiet(_message: str) -> None:
+    pass
+
+
+# --------------------------------------------------------------------------------------
+# Workloads
+
+
+@dataclass
+class Workload:
+    """One thing to time in both modes.
+
+    Attributes:
+        name: the row's name.
+        description: what it is, for the table.
+        vertices: vertices shaded per run (all frames together).
+        run: run(specialize) shades it once.
+    """
+
+    name: str
+    description: str
+    vertices: int
+    run: Callable[[bool], object]
+
+
+@contextlib.contextmanager
+def counting_engine_calls():
+    """Count the USD path's engine calls (warp_light.shading._shade_arrays) in the block."""
+    from warp_light import shading
+
+    calls = []
+    original = shading._shade_arrays
+
+    def counting(*args, **kwargs):
+        calls.append(1)
+        return original(*args, **kwargs)
+
+    shading._shade_arrays = counting
+    try:
+        yield calls
+    finally:
+        shading._shade_arrays = original
+
+
+def _grid_mesh(stage, path: str, size: int, origin=(0.0, 0.0, 0.0), spacing: float = 1.0, material=None):
+    """A size x size grid of points in z = origin z, quads, +Z vertex normals."""
+    from pxr import UsdGeom, UsdShade, Vt
+
+    xs = np.arange(size, dtype=np.float64) * spacing
+    x, y = np.meshgrid(xs, xs)
+    points = np.column_stack([x.ravel() + origin[0], y.ravel() + origin[1], np.full(x.size, origin[2])])
+    rows = np.arange(size - 1)
+    corner = (rows[:, None] * size + rows[None, :]).ravel()
+    indices = np.column_stack([corner, corner + 1, corner + size + 1, corner + size]).ravel()
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
+    mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(corner.size, 4, dtype=np.int32)))
+    mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(indices.astype(np.int32)))
+    mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(np.tile(np.float32([0, 0, 1]), (points.shape[0], 1))))
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    if material is not None:
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
+    return mesh
+
+
+def _material(stage, path: str, diffuse, specular=(0.3, 0.3, 0.3), shininess=24.0):
+    from pxr import Gf, Sdf, UsdShade
+
+    material = UsdShade.Material.Define(stage, path)
+    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    prim = material.GetPrim()
+    prim.CreateAttribute("gl:specular", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*specular))
+    prim.CreateAttribute("gl:shininess", Sdf.ValueTypeNames.Float, custom=True).Set(shininess)
+    return material
+
+
+def _spot(stage, path: str, position, rotate_x: float, cone: float):
+    from pxr import Gf, UsdLux
+
+    light = UsdLux.SphereLight.Define(stage, path)
+    light.AddTranslateOp().Set(Gf.Vec3d(*position))
+    light.AddRotateXOp().Set(rotate_x)
+    UsdLux.ShapingAPI.Apply(light.GetPrim()).CreateShapingConeAngleAttr(cone)
+    UsdLux.ShapingAPI(light.GetPrim()).CreateShapingFocusAttr(4.0)
+    return light
+
+
+def distant_on_big_mesh(quick: bool) -> Workload:
+    count = 20_000 if quick else 1_000_000
+    rng = np.random.default_rng(1)
+    positions = rng.uniform(-5.0, 5.0, (count, 3))
+    normals = rng.normal(size=(count, 3))
+    lights = [wl.Light(position=(0.3, 0.5, 1.0, 0.0), diffuse=(0.9, 0.9, 0.9), specular=(0.0, 0.0, 0.0))]
+    material = wl.Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.8, 0.6, 0.4))
+    return Workload(
+        "distant light, big mesh", f"1 distant light (diffuse only) on {count:,} vertices, array API (wl.shade)", count,
+        lambda specialize: wl.shade(positions, normals, lights, material, specialize=specialize),
+    )
+
+
+def spots_that_miss(quick: bool) -> Workload:
+    from pxr import Usd, UsdGeom
+
+    size = 60 if quick else 500
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.Camera.Define(stage, "/Camera").AddTranslateOp().Set((size / 2, size / 2, size))
+    _grid_mesh(stage, "/Grid", size, spacing=1.0, material=_material(stage, "/Look", (0.7, 0.7, 0.7)))
+    centre = size / 2
+    _spot(stage, "/Spot0", (centre, centre, size / 4), 0.0, 30.0)  # points down (-Z) at the grid
+    for index in range(1, 8):  # beside the grid or pointing away: their cones miss it
+        if index % 2:
+            _spot(stage, f"/Spot{index}", (centre + (index + 1) * size, centre, size / 4), 0.0, 20.0)
+        else:
+            _spot(stage, f"/Spot{index}", (centre + index, centre, size / 4), 180.0, 40.0)
+    return Workload(
+        "8 spots, 7 miss", f"8 spotlights, 7 of whose cones miss a {size * size:,}-vertex grid (USD)", size * size,
+        lambda specialize: wl.shade_stage(stage, specialize=specialize, warn=_quiet),
+    )
+
+
+def many_small_meshes(quick: bool) -> Workload:
+    from pxr import Gf, Usd, UsdGeom, UsdLux
+
+    count = 100 if quick else 1000
+    stage = Usd.Stage.CreateInMemory()
+    UsdGeom.Camera.Define(stage, "/Camera").AddTranslateOp().Set((50, 50, 200))
+    rng = np.random.default_rng(2)
+    materials = [_material(stage, f"/Looks/M{i}", tuple(rng.uniform(0.2, 0.9, 3))) for i in range(10)]
+    columns = int(np.ceil(np.sqrt(count)))
+    for index in range(count):
+        origin = (10.0 * (index % columns), 10.0 * (index // columns), 0.0)
+        _grid_mesh(stage, f"/Meshes/M{index}", 8, origin=origin, spacing=1.0, material=materials[index % 10])
+    sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.GetIntensityAttr().Set(0.8)
+    sun.AddRotateXOp().Set(-20.0)
+    point = UsdLux.SphereLight.Define(stage, "/Lamp")
+    point.AddTranslateOp().Set(Gf.Vec3d(40, 40, 30))
+    point.GetIntensityAttr().Set(0.5)
+    return Workload(
+        "1000 small meshes" if not quick else f"{count} small meshes",
+        f"{count} meshes of 64 vertices, 10 materials, a distant and a point light (USD)", count * 64,
+        lambda specialize: wl.shade_stage(stage, specialize=specialize, warn=_quiet),
+    )
+
+
+def frames_one_light_moves(quick: bool, directory: Path) -> Workload:
+    from pxr import Gf, Usd, UsdGeom, UsdLux
+
+    frames, meshes, size = (4, 3, 20) if quick else (100, 10, 40)
+    path = directory / "frames.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(frames)
+    UsdGeom.Camera.Define(stage, "/Camera").AddTranslateOp().Set((meshes * size / 2, size / 2, 100))
+    look = _material(stage, "/Look", (0.6, 0.6, 0.6))
+    for index in range(meshes):
+        _grid_mesh(stage, f"/Meshes/M{index}", size, origin=(index * (size + 5.0), 0.0, 0.0), material=look)
+    sun = UsdLux.DistantLight.Define(stage, "/Sun")
+    sun.GetIntensityAttr().Set(0.6)
+    lamp = UsdLux.SphereLight.Define(stage, "/Lamp")
+    lamp.AddTranslateOp().Set(Gf.Vec3d(meshes * size / 2, size / 2, 20))
+    lamp.GetIntensityAttr().Set(0.4)
+    moving = _spot(stage, "/Moving", (size / 2, size / 2, size / 2), 0.0, 25.0)  # over the first mesh only
+    translate = UsdGeom.Xformable(moving).GetOrderedXformOps()[0]
+    for frame in range(1, frames + 1):
+        translate.Set(Gf.Vec3d(size / 2 + 0.1 * frame, size / 2, size / 2), frame)
+    stage.GetRootLayer().Save()
+    output = directory / "frames.lit.usda"
+    return Workload(
+        f"{frames} frames, one light moves",
+        f"{frames} frames of {meshes} meshes ({size * size} vertices each); only a spotlight over one mesh moves (shade_file)",
+        frames * meshes * size * size,
+        lambda specialize: wl.shade_file(path, output, frames=f"1:{frames}", specialize=specialize, warn=_quiet),
+    )
+
+
+def sample_scene(path: Path) -> Workload:
+    from pxr import Usd, UsdGeom
+
+    stage = Usd.Stage.Open(str(path))
+    vertices = sum(len(UsdGeom.Mesh(prim).GetPointsAttr().Get() or ()) for prim in stage.Traverse() if prim.IsA(UsdGeom.Mesh))
+    return Workload(
+        path.name, f"sample scene {path.name}, one time (USD)", vertices,
+        lambda specialize: wl.shade_stage(stage, specialize=specialize, warn=_quiet),
+    )
+
+
+def workloads(quick: bool, directory: Path) -> list[Workload]:
+    scenes = sorted(path for path in SCENES.glob("*.usda") if ".lit." not in path.name)
+    return [sample_scene(path) for path in scenes] + [
+        distant_on_big_mesh(quick),
+        spots_that_miss(quick),
+        many_small_meshes(quick),
+        frames_one_light_moves(quick, directory),
+    ]
+
+
+# --------------------------------------------------------------------------------------
+# Timing
+
+
+@dataclass
+class Row:
+    """The measurements of one workload (seconds; None where not measured)."""
+
+    name: str
+    description: str
+    vertices: int
+    specialized: float = 0.0
+    everything: float = 0.0
+    calls_specialized: int = 0
+    calls_everything: int = 0
+    compile_cold: dict = field(default_factory=dict)  # mode -> seconds
+    compile_cached: dict = field(default_factory=dict)
+
+    @property
+    def speedup(self) -> float:
+        return self.everything / self.specialized
+
+
+def _timed(function) -> float:
+    started = time.perf_counter()
+    function()
+    return time.perf_counter() - started
+
+
+def time_workloads(items: list[Workload], rounds: int) -> list[Row]:
+    rows = [Row(item.name, item.description, item.vertices) for item in items]
+    for item, row in zip(items, rows):  # warm up (compile) and count engine calls
+        for specialize in (True, False):
+            with counting_engine_calls() as calls:
+                item.run(specialize)
+            if specialize:
+                row.calls_specialized = len(calls)
+            else:
+                row.calls_everything = len(calls)
+    samples = {(row.name, mode): [] for row in rows for mode in (True, False)}
+    for round_index in range(rounds):
+        for item in items:
+            modes = (True, False) if round_index % 2 == 0 else (False, True)
+            for specialize in modes:
+                samples[(item.name, specialize)].append(_timed(lambda: item.run(specialize)))
+    for row in rows:
+        row.specialized = statistics.median(samples[(row.name, True)])
+        row.everything = statistics.median(samples[(row.name, False)])
+    return rows
+
+
+#: --quick measures the compile cost of this workload only (a cold compile takes seconds per kernel).
+QUICK_COMPILE_WORKLOAD = "distant light, big mesh"
+
+
+def _warm_up_cache() -> None:
+    """Compile and run a trivial kernel, so that later first runs time only their own kernels."""
+    import warp as wp
+
+    @wp.kernel(module="unique")
+    def warm_up(values: wp.array(dtype=float)):
+        values[wp.tid()] = values[wp.tid()] + 1.0
+
+    wp.launch(warm_up, dim=1, inputs=[wp.zeros(1, dtype=float, device="cpu")], device="cpu")
+
+
+def compile_child(mode: str, cache_dir: str, quick: bool) -> dict:
+    """In a subprocess: first and second run of each workload with Warp's cache at ``cache_dir``."""
+    import warp as wp
+
+    from warp_light import engine
+
+    wp.config.kernel_cache_dir = cache_dir
+    engine._init_warp()  # Warp's own start-up is not the kernels' compile cost,
+    _warm_up_cache()  # nor is its one-time setup of a new cache directory
+    specialize = mode == "specialized"
+    with tempfile.TemporaryDirectory() as directory:
+        items = workloads(quick, Path(directory))
+        result = {}
+        for item in items:
+            if quick and item.name != QUICK_COMPILE_WORKLOAD:
+                continue
+            first = _timed(lambda: item.run(specialize))
+            second = _timed(lambda: item.run(specialize))
+            result[item.name] = max(first - second, 0.0)
+    return result
+
+
+def measure_compile(quick: bool) -> dict:
+    """{(state, mode): {workload: seconds}} for state cold/cached, mode specialized/everything."""
+    measured = {}
+    for mode in ("specialized", "everything"):
+        with tempfile.TemporaryDirectory(prefix="warp-cache-") as cache_dir:
+            for state in ("cold", "cached"):  # the cold run fills the cache the cached run reads
+                command = [sys.executable, str(Path(__file__).resolve()), "--compile-child", mode, cache_dir]
+                if quick:
+                    command.append("--quick")
+                done = subprocess.run(command, capture_output=True, text=True, check=True)
+                measured[(state, mode)] = json.loads(done.stdout.strip().splitlines()[-1])
+    return measured
+
+
+# --------------------------------------------------------------------------------------
+# Report
+
+
+def machine_description() -> dict:
+    model = platform.processor() or "?"
+    try:
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
+        fields = dict(line.split(":", 1) for line in lscpu.splitlines() if ":" in line)
+        model = fields.get("Model name", model).strip()
+    except OSError:
+        pass
+    import warp
+
+    return {
+        "cpu": model,
+        "cores": os.cpu_count(),
+        "python": platform.python_version(),
+        "warp": warp.__version__,
+        "load_average": [round(load, 2) for load in os.getloadavg()],
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+    }
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:.1f}" if seconds < 10 else f"{seconds * 1e3:.0f}"
+
+
+def _s(seconds) -> str:
+    return "–" if seconds is None else f"{seconds:.2f}"
+
+
+def table(rows: list[Row]) -> list[str]:
+    lines = [
+        "| workload | vertices | specialized (ms) | everything enabled (ms) | speedup | engine calls (spec. / all) "
+        "| compile cold, s (spec. / all) | compile cached, s (spec. / all) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in rows:
+        lines.append(
+            f"| {row.name} | {row.vertices:,} | {_ms(row.specialized)} | {_ms(row.everything)} | {row.speedup:.2f}x "
+            f"| {row.calls_specialized} / {row.calls_everything} "
+            f"| {_s(row.compile_cold.get('specialized'))} / {_s(row.compile_cold.get('everything'))} "
+            f"| {_s(row.compile_cached.get('specialized'))} / {_s(row.compile_cached.get('everything'))} |"
+        )
+    return lines
+
+
+def write_report(rows: list[Row], machine: dict, rounds: int, path: Path, quick: bool) -> None:
+    lines = [
+        "# Specialization: what it buys",
+        "",
+        "Written by `python tools/bench_specialize.py" + (" --quick" if quick else "") + "` (also `warp-light bench specialize`; do not edit by hand).",
+        "",
+        "The specialized path (the default) culls lights exactly per mesh, compiles only the terms each",
+        "mesh needs, shades meshes that share a kernel and lights in one engine call, and over frames",
+        "shades a mesh again only when its inputs changed. The comparison is the same engine with",
+        "everything enabled (`specialize=False`): every term compiled in, every light evaluated at every",
+        "vertex, one engine call per mesh side, every frame recomputed. Colours agree within 1e-6",
+        "(bit for bit through the array API; tests/test_specialize.py).",
+        "",
+        f"- Machine: {machine['cpu']}, {machine['cores']} cores; shared and noisy, so read the ratios.",
+        f"- Date: {machine['date']}; Python {machine['python']}, Warp {machine['warp']}; load average at the end {machine['load_average'][0]}.",
+        f"- Times: medians of {rounds} interleaved rounds (both modes each round, alternating which goes first), after a warm-up run.",
+        "- Compile: the first run of a workload in a fresh process minus its second run, with an empty",
+        "  Warp kernel cache (cold) and with the cache the cold run filled (cached). Workloads run in the",
+        "  order of the table in one process, so a kernel compiled for an earlier row is not counted again."
+        + (f" (--quick: only for \"{QUICK_COMPILE_WORKLOAD}\".)" if quick else ""),
+        "",
+        *table(rows),
+        "",
+        "## Workloads",
+        "",
+        *[f"- **{row.name}**: {row.description}." for row in rows],
+        "",
+        "## How exact culling works",
+        "",
+        "See warp_light/culling.py: a light is dropped from a mesh only when its contribution is exactly",
+        "zero at every vertex as the kernel computes it (light linking, black products, a spot cone that",
+        "cannot reach the mesh's bounding sphere or box, or n . VP <= 0 provable from the normals' cone",
+        "and per-axis bounds for a light with zero ambient), with margins for the kernel's rounding.",
+        "",
+    ]
+    path.parent.mkdir(parents=True, exist_ok=True)
+    path.write_text("\n".join(lines))
+    path.with_suffix(".json").write_text(
+        json.dumps({"machine": machine, "rounds": rounds, "quick": quick, "rows": [asdict(row) | {"speedup": row.speedup} for row in rows]}, indent=2)
+    )
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench_specialize", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (a smoke test of seconds)")
+    parser.add_argument("--rounds", type=int, default=None, help="interleaved rounds (default 5, quick 1)")
+    parser.add_argument("--out", type=Path, default=REPO / "docs" / "specialization.md", help="the Markdown report (JSON beside it)")
+    parser.add_argument("--no-compile", dest="compile", action="store_false", help="skip the compile-time subprocesses")
+    parser.add_argument("--compile-child", nargs=2, metavar=("MODE", "CACHE_DIR"), help=argparse.SUPPRESS)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    arguments = build_parser().parse_args(argv)
+    if arguments.compile_child:
+        mode, cache_dir = arguments.compile_child
+        print(json.dumps(compile_child(mode, cache_dir, arguments.quick)))
+        return 0
+    rounds = arguments.rounds or (1 if arguments.quick else 5)
+    with tempfile.TemporaryDirectory() as directory:
+        items = workloads(arguments.quick, Path(directory))
+        rows = time_workloads(items, rounds)
+    if arguments.compile:
+        measured = measure_compile(arguments.quick)
+        for row in rows:
+            for mode in ("specialized", "everything"):
+                row.compile_cold[mode] = measured[("cold", mode)].get(row.name)
+                row.compile_cached[mode] = measured[("cached", mode)].get(row.name)
+    machine = machine_description()
+    write_report(rows, machine, rounds, arguments.out, arguments.quick)
+    print("\n".join(table(rows)))
+    print(f"written: {arguments.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
