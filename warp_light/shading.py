@@ -352,7 +352,7 @@ class _MeshPlan:
     inputs: _MeshInputs
     light_paths: tuple[str, ...]  # the lights light linking lets reach it
     candidates: list  # (path, Light, reaches) of every light of the scene
-    bounds: MeshBounds | None  # None when not specializing (no culling)
+    bounds: MeshBounds
     cull: CullResult | None = None
     jobs: list = field(default_factory=list)
 
@@ -462,7 +462,7 @@ def _as_rgba_rows(colors: np.ndarray) -> np.ndarray:
 def _scene_position_error(plans: list[_MeshPlan], precision: str, batching: bool) -> float | None:
     """The rounding of positions culling must allow for: the diagonal of everything that may
     share an engine call (all meshes when batching; None: each mesh's own, culling's default)."""
-    if not batching or not plans or plans[0].bounds is None:
+    if not batching or not plans:
         return None
     low = np.min([plan.bounds.low for plan in plans], axis=0)
     high = np.max([plan.bounds.high for plan in plans], axis=0)
@@ -545,7 +545,7 @@ class _Cached:
     geometry: usd_stage.MeshGeometry
     mesh_materials: object
     inputs: _MeshInputs
-    bounds: MeshBounds | None
+    bounds: MeshBounds
     viewer: usd_stage.Viewer  # the viewer the inputs were made for (two-sided facing)
 
 
@@ -596,7 +596,7 @@ class _StageShader:
         if cached is not None:
             if cached.inputs.back_facing is not None and cached.viewer != scene.viewer:
                 cached.inputs = _mesh_inputs(cached.geometry, cached.mesh_materials, scene)  # facing follows the viewer
-                cached.bounds, cached.viewer = _mesh_bounds(cached.inputs) if self.specialize else None, scene.viewer
+                cached.bounds, cached.viewer = _mesh_bounds(cached.inputs), scene.viewer
             return cached
         self.counter["mesh_reads"] += 1
         geometry = usd_stage.read_mesh(self.stage, prim, time, scene.xform_cache, warn=self.warn)
@@ -604,7 +604,7 @@ class _StageShader:
             return None
         mesh_materials = _read_materials(prim, time, scene, self.warn)
         inputs = _mesh_inputs(geometry, mesh_materials, scene)
-        entry = _Cached(geometry, mesh_materials, inputs, _mesh_bounds(inputs) if self.specialize else None, scene.viewer)
+        entry = _Cached(geometry, mesh_materials, inputs, _mesh_bounds(inputs), scene.viewer)
         if self.reuse:
             static = self._static.get(path)
             if static is None:
