@@ -49,7 +49,6 @@ from functools import cache
 from typing import Iterable
 
 import numpy as np
-import warp as wp
 
 __all__ = [
     "Approx",
@@ -296,6 +295,20 @@ def attach_power_tables(constants: np.ndarray, exponent_slots: Iterable[int]) ->
 # --------------------------------------------------------------------------------------
 # Warp functions
 
+#: Warp, imported on first use: the names, parsing and bounds above need no Warp (the CLI
+#: lists the names without loading it). A module global, because Warp resolves the
+#: annotations of native functions in the module's globals.
+wp = None
+
+
+def _load_warp():
+    global wp
+    if wp is None:
+        import warp
+
+        wp = warp
+    return wp
+
 
 def _wide_type(precision: str):
     from .kernels import scalar_types  # the precision's arithmetic type is the kernels' choice
@@ -304,7 +317,7 @@ def _wide_type(precision: str):
 
 
 def _named(function, name: str):
-
+    _load_warp()
     function.__name__ = function.__qualname__ = name  # Warp keys functions by name
     return wp.func(function)
 
@@ -316,7 +329,7 @@ def power_function(power: str, precision: str):
     For "table" the exponent argument is the offset of the exponent's table in
     ``constants`` (attach_power_tables); the other modes ignore ``constants``.
     """
-
+    _load_warp()
     wide = _wide_type(precision)
     limit = wide(_SQUARING_LIMIT)
     last = TABLE_SIZE - 2
@@ -396,7 +409,7 @@ _RSQRT_SNIPPETS = {
 
 @cache
 def _rsqrt_function(precision: str):
-
+    _load_warp()
     # (Warp reads a native function's return type only under the decorator syntax)
     if _wide_type(precision) is wp.float32:
 
@@ -413,7 +426,7 @@ def _rsqrt_function(precision: str):
 
 @cache
 def _normalize_rsqrt(precision: str):
-
+    _load_warp()
     from .model import ZERO_LENGTH_SQUARED
 
     wide = _wide_type(precision)

@@ -65,6 +65,14 @@ def add_precision_argument(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--precision", choices=("fp16", "fp32", "fp64"), default="fp32", help="the engine's arithmetic (default fp32)")
 
 
+def add_approx_argument(parser: argparse.ArgumentParser) -> None:
+    from .approx import NAMES
+
+    parser.add_argument("--approx", metavar="NAME[,NAME]", default=None,
+                        help="trade accuracy for speed (default: exact; docs/accuracy.md measures each): " + "; ".join(
+                            f"{name}: {summary}" for name, summary in NAMES.items() if name != "exact"))
+
+
 def _stage_options(arguments: argparse.Namespace) -> dict:
     """The shade_stage options given on the command line."""
     options = {
@@ -77,6 +85,8 @@ def _stage_options(arguments: argparse.Namespace) -> dict:
     }
     if hasattr(arguments, "precision"):
         options["precision"] = arguments.precision
+    if getattr(arguments, "approx", None) is not None:
+        options["approx"] = arguments.approx
     return options
 
 
@@ -93,6 +103,7 @@ def add_shade_parser(subparsers) -> None:
     add_time_arguments(parser, frames=True)
     add_viewer_arguments(parser)
     add_precision_argument(parser)
+    add_approx_argument(parser)
     parser.add_argument("--primvar", default="displayColor", metavar="NAME", help="write primvars:NAME instead of primvars:displayColor")
     parser.add_argument("--flatten", action="store_true", help="write a self-contained stage instead of a layer over INPUT")
     parser.add_argument("--preview-material", action="store_true",
@@ -231,7 +242,15 @@ def add_render_parser(subparsers) -> None:
 BENCHMARKS = {
     "specialize": "specialized path against everything enabled (tools/bench_specialize.py)",
     "peers": "warp-light against numpy, numba and Mesa (tools/bench_peers.py)",
+    "accuracy": "what each precision and approximation costs in time and in error (tools/accuracy_cost.py)",
 }
+
+#: Benchmarks whose file is not tools/bench_NAME.py.
+BENCHMARK_FILES = {"accuracy": "accuracy_cost.py"}
+
+
+def _benchmark_file(name: str) -> str:
+    return BENCHMARK_FILES.get(name, f"bench_{name}.py")
 
 
 def _tools_directory():
@@ -246,7 +265,7 @@ def add_bench_parser(subparsers) -> None:
                                    "Arguments after NAME go to the benchmark, e.g. warp-light bench specialize --quick.")
     benchmarks = parser.add_subparsers(dest="benchmark", metavar="NAME", required=True)
     for name, summary in BENCHMARKS.items():
-        if (_tools_directory() / f"bench_{name}.py").is_file():
+        if (_tools_directory() / _benchmark_file(name)).is_file():
             bench = benchmarks.add_parser(name, help=summary, add_help=False)
             bench.add_argument("arguments", nargs=argparse.REMAINDER, help="the benchmark's own arguments (--help lists them)")
             bench.set_defaults(handler=run_bench)
@@ -255,7 +274,7 @@ def add_bench_parser(subparsers) -> None:
 def run_bench(arguments: argparse.Namespace) -> int:
     import importlib.util
 
-    path = _tools_directory() / f"bench_{arguments.benchmark}.py"
+    path = _tools_directory() / _benchmark_file(arguments.benchmark)
     spec = importlib.util.spec_from_file_location(f"bench_{arguments.benchmark}", path)
     module = importlib.util.module_from_spec(spec)
     sys.modules[spec.name] = module  # (dataclasses look their module up there)
