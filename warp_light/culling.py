@@ -91,6 +91,10 @@ def position_error(precision: str, extent: float) -> float:
 _default_position_error = position_error
 
 
+def _floats(vector) -> tuple[float, float, float]:
+    return (float(vector[0]), float(vector[1]), float(vector[2]))
+
+
 def _column_range(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Per-column (min, max) of an (N, 3) array (columns made contiguous: numpy's axis-0
     reduction of a C-ordered (N, 3) array is many times slower)."""
@@ -136,22 +140,22 @@ class MeshBounds:
     """What culling knows about a mesh: its bounding volume and its normals' bounds.
 
     Attributes:
-        low, high: (3,) world-space box of the positions.
+        low, high: world-space box of the positions (3 floats each).
         center, radius: a bounding sphere (the box centre and the farthest position from it).
-        normal_low, normal_high: (3,) per-axis bounds of the unit normals the vertices are
+        normal_low, normal_high: per-axis bounds of the unit normals the vertices are
             shaded with (zero normals left out: they light nothing).
         normal_axis, normal_angle: a normal cone containing those unit normals (radians;
             pi when no cone is narrower than the whole sphere).
         has_normals: some vertex has a non-zero normal.
     """
 
-    low: np.ndarray
-    high: np.ndarray
-    center: np.ndarray
+    low: tuple[float, float, float]
+    high: tuple[float, float, float]
+    center: tuple[float, float, float]
     radius: float
-    normal_low: np.ndarray
-    normal_high: np.ndarray
-    normal_axis: np.ndarray
+    normal_low: tuple[float, float, float]
+    normal_high: tuple[float, float, float]
+    normal_axis: tuple[float, float, float]
     normal_angle: float
     has_normals: bool
 
@@ -174,8 +178,8 @@ class MeshBounds:
             normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
         units = _unit_rows(normals)
         if units.shape[0] == 0:
-            zero = np.zeros(3)
-            return cls(low, high, center, radius, zero, zero, zero, math.pi, False)
+            zero = (0.0, 0.0, 0.0)
+            return cls(_floats(low), _floats(high), _floats(center), radius, zero, zero, zero, math.pi, False)
         mean = np.ones(units.shape[0]) @ units  # (a matrix product: faster than an axis-0 sum)
         axis = _unit(mean) if np.abs(mean).max() > 0.0 else units[0]
         # the largest angle from the axis is at the smallest cosine; its angle by atan2 of the
@@ -185,7 +189,7 @@ class MeshBounds:
         widest = units[int(np.argmin(cosines))]
         angle = min(_angle(widest, axis) + 1e-7, math.pi)
         normal_low, normal_high = _column_range(units)
-        return cls(low, high, center, radius, normal_low, normal_high, axis, angle, True)
+        return cls(_floats(low), _floats(high), _floats(center), radius, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
 
 
 @dataclass(frozen=True)
@@ -203,17 +207,32 @@ class CullResult:
     dropped: tuple[tuple[int, str], ...]
 
 
+# Per-light tests: plain Python floats on 3-tuples (numpy's per-call overhead on 3-vectors
+# cost more than the tests themselves; a scene of 1000 small meshes runs them 1000 times).
+
+
+def _sub(a, b) -> tuple[float, float, float]:
+    return (a[0] - b[0], a[1] - b[1], a[2] - b[2])
+
+
+def _dot(a, b) -> float:
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
+
+
+def _norm(a) -> float:
+    return math.hypot(a[0], a[1], a[2])
+
+
+def _unit3(vector) -> tuple[float, float, float]:
+    length = _norm(vector)
+    return (vector[0] / length, vector[1] / length, vector[2] / length) if length > 0.0 else (0.0, 0.0, 0.0)
+
+
 def _interval_product_max(a_low, a_high, b_low, b_high) -> float:
     """Upper bound of sum_k a_k b_k over a_k in [a_low, a_high], b_k in [b_low, b_high]."""
-    products = np.stack([a_low * b_low, a_low * b_high, a_high * b_low, a_high * b_high])
-    return float(products.max(axis=0).sum())
-
-
-def _box_distances(point: np.ndarray, low: np.ndarray, high: np.ndarray) -> tuple[float, float]:
-    """(nearest, farthest) distance from a point to a box."""
-    nearest = np.maximum(np.maximum(low - point, point - high), 0.0)
-    farthest = np.maximum(np.abs(point - low), np.abs(point - high))
-    return float(np.linalg.norm(nearest)), float(np.linalg.norm(farthest))
+    return sum(
+        max(a_low[k] * b_low[k], a_low[k] * b_high[k], a_high[k] * b_low[k], a_high[k] * b_high[k]) for k in range(3)
+    )
 
 
 def _cosine_bound(upper: float, nearest: float, farthest: float) -> float:
@@ -226,17 +245,19 @@ def _cosine_bound(upper: float, nearest: float, farthest: float) -> float:
 class _Geometry:
     """A mesh's bounds with the rounding margins of one light applied."""
 
-    def __init__(self, bounds: MeshBounds, point: np.ndarray, precision: str, position_error: float):
+    def __init__(self, bounds: MeshBounds, point, precision: str, position_error: float):
         _, wide_epsilon = precision_epsilons(precision)
-        scene_size = float(np.linalg.norm(point - bounds.center)) + bounds.radius
+        scene_size = _norm(_sub(point, bounds.center)) + bounds.radius
         # positions err by position_error, the light's rebased point by its size x eps_wide
         margin = position_error + 4.0 * wide_epsilon * scene_size + _AT_LIGHT_DISTANCE
-        self.low = bounds.low - margin
-        self.high = bounds.high + margin
+        self.low = tuple(c - margin for c in bounds.low)
+        self.high = tuple(c + margin for c in bounds.high)
         self.center = bounds.center
         self.radius = bounds.radius + margin
-        self.contains_light = bool(np.all(point >= self.low) and np.all(point <= self.high))
-        self.nearest, self.farthest = _box_distances(point, self.low, self.high)
+        self.contains_light = all(lo <= p <= hi for lo, p, hi in zip(self.low, point, self.high))
+        nearest = [max(lo - p, p - hi, 0.0) for lo, p, hi in zip(self.low, point, self.high)]
+        farthest = [max(abs(p - lo), abs(p - hi)) for lo, p, hi in zip(self.low, point, self.high)]
+        self.nearest, self.farthest = _norm(nearest), _norm(farthest)
         self.too_far = scene_size > 0.5 * _PULL_IN_LIMIT[precision]
 
 
@@ -246,23 +267,22 @@ def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, positio
     threshold = cos_cutoff - (32.0 * wide_epsilon + 1e-12)
     if not light.is_spot or threshold <= 0.0:
         return False  # cutoff >= 90 (or within rounding of it): max(dot, 0) >= cos(cutoff) always
-    axis = _unit(light.spot_direction)
+    axis = _unit3(light.spot_direction)
     if light.is_directional:
-        light_to_vertex = -_unit(light.point)
-        return max(float(light_to_vertex @ axis), 0.0) < threshold
-    point = np.asarray(light.point, dtype=np.float64)
+        return max(-_dot(_unit3(light.point), axis), 0.0) < threshold
+    point = light.point
     geometry = _Geometry(bounds, point, precision, position_error)
     if geometry.contains_light or geometry.too_far:
         return False
     # sphere: the cone of directions from the light to the sphere, against the spot axis
-    to_center = geometry.center - point
-    distance = float(np.linalg.norm(to_center))
+    to_center = _sub(geometry.center, point)
+    distance = _norm(to_center)
     if distance > geometry.radius:
         gap = _angle(to_center, axis) - math.asin(geometry.radius / distance)
         if gap > 0.0 and math.cos(gap) < threshold:
             return True
     # box: the largest axis . (x - P) over the box, over the distances to it
-    upper = float(np.maximum(axis * (geometry.low - point), axis * (geometry.high - point)).sum())
+    upper = sum(max(axis[k] * (geometry.low[k] - point[k]), axis[k] * (geometry.high[k] - point[k])) for k in range(3))
     return _cosine_bound(upper, geometry.nearest, geometry.farthest) < threshold
 
 
@@ -272,22 +292,22 @@ def _behind_every_face(light: Light, bounds: MeshBounds, precision: str, positio
     scalar_epsilon, wide_epsilon = precision_epsilons(precision)
     threshold = -(4.0 * scalar_epsilon + 16.0 * wide_epsilon + 1e-12)
     if light.is_directional:
-        direction = _unit(light.point)
+        direction = _unit3(light.point)
         if _interval_product_max(bounds.normal_low, bounds.normal_high, direction, direction) <= threshold:
             return True
         gap = _angle(bounds.normal_axis, direction) - bounds.normal_angle
         return gap > 0.5 * math.pi and math.cos(gap) <= threshold
-    point = np.asarray(light.point, dtype=np.float64)
+    point = light.point
     geometry = _Geometry(bounds, point, precision, position_error)
     if geometry.contains_light or geometry.too_far:
         return False
     # per-axis: n . (P - x) with n in the normal box and x in the position box
-    upper = _interval_product_max(bounds.normal_low, bounds.normal_high, point - geometry.high, point - geometry.low)
+    upper = _interval_product_max(bounds.normal_low, bounds.normal_high, _sub(point, geometry.high), _sub(point, geometry.low))
     if _cosine_bound(upper, geometry.nearest, geometry.farthest) <= threshold:
         return True
     # cones: the normal cone against the cone of directions from the sphere to the light
-    to_light = point - geometry.center
-    distance = float(np.linalg.norm(to_light))
+    to_light = _sub(point, geometry.center)
+    distance = _norm(to_light)
     if distance <= geometry.radius:
         return False
     gap = _angle(bounds.normal_axis, to_light) - bounds.normal_angle - math.asin(geometry.radius / distance)

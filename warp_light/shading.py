@@ -27,6 +27,7 @@ The choices made here (docs/usd-to-gl.md, "Viewer", "Meshes", "Output"):
 
 from __future__ import annotations
 
+import functools
 import math
 import os
 import time as _clock
@@ -352,7 +353,7 @@ class _MeshPlan:
     inputs: _MeshInputs
     light_paths: tuple[str, ...]  # the lights light linking lets reach it
     candidates: list  # (path, Light, reaches) of every light of the scene
-    bounds: MeshBounds
+    bounds: MeshBounds | None  # None when not specializing (no culling)
     cull: CullResult | None = None
     jobs: list = field(default_factory=list)
 
@@ -407,12 +408,19 @@ def _plan_jobs(plan: _MeshPlan, mesh: int, model: LightModel, precision: str, sp
             vertex_color=inputs.vertex_color if rows is None else take(inputs.vertex_color),
             back=back, model=side_model, lights=kept, key=None,
         )
-        job.key = feature_key(
-            kept, materials if len(materials) > 1 else materials[0], side_model, back=back,
-            has_material_index=job.material_index is not None, has_vertex_color=job.vertex_color is not None,
-            precision=precision, specialize=specialize,
+        job.key = _job_key(
+            kept, materials, side_model, back, job.material_index is not None, job.vertex_color is not None, precision, specialize
         )
         plan.jobs.append(job)
+
+
+@functools.lru_cache(maxsize=1024)
+def _job_key(lights, materials, model, back, has_material_index, has_vertex_color, precision, specialize):
+    """features.feature_key of a job, cached (many meshes share their inputs)."""
+    return feature_key(
+        lights, materials if len(materials) > 1 else materials[0], model, back=back,
+        has_material_index=has_material_index, has_vertex_color=has_vertex_color, precision=precision, specialize=specialize,
+    )
 
 
 def _batch_key(job: _Job):
@@ -462,7 +470,7 @@ def _as_rgba_rows(colors: np.ndarray) -> np.ndarray:
 def _scene_position_error(plans: list[_MeshPlan], precision: str, batching: bool) -> float | None:
     """The rounding of positions culling must allow for: the diagonal of everything that may
     share an engine call (all meshes when batching; None: each mesh's own, culling's default)."""
-    if not batching or not plans:
+    if not batching or not plans or plans[0].bounds is None:
         return None
     low = np.min([plan.bounds.low for plan in plans], axis=0)
     high = np.max([plan.bounds.high for plan in plans], axis=0)
@@ -545,7 +553,7 @@ class _Cached:
     geometry: usd_stage.MeshGeometry
     mesh_materials: object
     inputs: _MeshInputs
-    bounds: MeshBounds
+    bounds: MeshBounds | None
     viewer: usd_stage.Viewer  # the viewer the inputs were made for (two-sided facing)
 
 
@@ -596,7 +604,7 @@ class _StageShader:
         if cached is not None:
             if cached.inputs.back_facing is not None and cached.viewer != scene.viewer:
                 cached.inputs = _mesh_inputs(cached.geometry, cached.mesh_materials, scene)  # facing follows the viewer
-                cached.bounds, cached.viewer = _mesh_bounds(cached.inputs), scene.viewer
+                cached.bounds, cached.viewer = _mesh_bounds(cached.inputs) if self.specialize else None, scene.viewer
             return cached
         self.counter["mesh_reads"] += 1
         geometry = usd_stage.read_mesh(self.stage, prim, time, scene.xform_cache, warn=self.warn)
@@ -604,7 +612,7 @@ class _StageShader:
             return None
         mesh_materials = _read_materials(prim, time, scene, self.warn)
         inputs = _mesh_inputs(geometry, mesh_materials, scene)
-        entry = _Cached(geometry, mesh_materials, inputs, _mesh_bounds(inputs), scene.viewer)
+        entry = _Cached(geometry, mesh_materials, inputs, _mesh_bounds(inputs) if self.specialize else None, scene.viewer)
         if self.reuse:
             static = self._static.get(path)
             if static is None:
