@@ -183,6 +183,18 @@ def _unit(vector, limit_squared: float = ZERO_LENGTH_SQUARED) -> tuple[float, fl
     return tuple(c * inverse for c in vector)  # type: ignore[return-value]
 
 
+def _stored_like_positions(point, precision: str) -> tuple[float, float, float]:
+    """fp16: a (rebased, scaled) point rounded to half as the positions are, within half's range.
+
+    A vertex exactly at a positional light (or at the local viewer) must stay exactly there:
+    rounded to half while the light stays float32, it sat ~2^-11 of the scene's size away in
+    half of the cases, with a made-up direction (diffuse, spot) instead of the defined value.
+    """
+    if precision != "fp16":
+        return tuple(point)  # type: ignore[return-value]
+    return tuple(float(np.float16(c)) if abs(c) <= _HALF_MAX else c for c in point)  # type: ignore[return-value]
+
+
 def _pull_in(point, limit: float) -> tuple[float, float, float]:
     length = math.hypot(*point)  # no overflow: a light at 1e200 must not land at the origin
     if length <= limit:
@@ -243,6 +255,7 @@ def pack_constants(
     scene_ambient = model.ambient[:3]
     if model.local_viewer:
         viewer = _pull_in([(p - o) * scale for p, o in zip(model.viewer_position, origin)], point_limit)
+        viewer = _stored_like_positions(viewer, key.precision)
     else:
         viewer = model.viewer_direction
     values += viewer
@@ -263,7 +276,7 @@ def pack_constants(
             half = _unit([v + e for v, e in zip(vector, model.viewer_direction)])
         else:
             rebased = [(p - o) * scale for p, o in zip(light.point, origin)]
-            vector = _pull_in(rebased, point_limit)
+            vector = _stored_like_positions(_pull_in(rebased, point_limit), key.precision)
             pulled_by = max(math.hypot(*rebased) - point_limit, 0.0)
             half = (0.0, 0.0, 0.0)
         values += vector

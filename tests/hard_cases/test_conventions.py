@@ -290,3 +290,24 @@ def test_directional_spotlight_outside_its_cone_is_dark(precision):
     """The same light with its spot axis turned away (dot -0.5 -> clamped 0 < cos 89): 0."""
     light = PIGLIT_INFINITE_SPOT["lights"][0].replace(spot_direction=(0.866025404, 0.0, -0.5))
     check_case(**dict(PIGLIT_INFINITE_SPOT, lights=[light]), precision=precision, expected=[(0.0, 0.0, 0.0, 1.0)])
+
+
+@pytest.mark.parametrize("offset", [0.0, 1e7], ids=["near", "at-1e7"])
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_vertex_at_a_light_with_coordinates_no_precision_holds_exactly(precision, offset):
+    """A vertex at a light (and one at the local viewer) among other vertices, at coordinates
+    like 1/3 that neither half nor float32 represent, near the origin and at 1e7: still exactly
+    at the light in every precision. (fp16 rounded the rebased position to half but not the
+    light: in half of 200 random cases the vertex sat 2^-11 of the scene away, with a made-up
+    direction; kernels._stored_like_positions now rounds the light as the positions.)"""
+    rng = np.random.default_rng(4)
+    eye = np.array([-1.0 / 7.0, 2.0 / 3.0, 1.3]) + offset
+    for trial in range(20):
+        at = rng.uniform(-3.0, 3.0, 3) + offset
+        positions = np.vstack([at, eye, rng.uniform(-3.0, 3.0, (2, 3)) + offset])
+        normals = np.vstack([rng.normal(size=3)] * 4)
+        light = wl.Light(position=tuple(at) + (1.0,), ambient=(0.4, 0.2, 0.0, 1.0), attenuation=(2.0, 1.0, 1.0),
+                         spot_cutoff=30.0, spot_direction=tuple(rng.normal(size=3)))
+        model = DARK.replace(local_viewer=True, viewer_position=tuple(eye))
+        colours = check_case(positions, normals, [light], AT_LIGHT_MATERIAL, model, precision=precision)
+        assert_close(colours[0], AT_LIGHT_CASES["k0=2"][1], TOLERANCE[precision], f"trial {trial}: at the light")
