@@ -16,7 +16,7 @@ import pytest
 from pxr import Gf, Sdf, Usd
 
 import warp_light as wl
-from hard_case_support import PRECISIONS, TOLERANCE, add_light, add_mesh, add_xform, assert_close, engine_shade, assert_valid_colours, new_stage
+from hard_case_support import PRECISIONS, TOLERANCE, add_light, add_mesh, add_xform, assert_close, bind_gl_material, engine_shade, assert_valid_colours, new_stage
 from warp_light.cli import EXIT_BAD_INPUT, main
 
 NAN, INF = math.nan, math.inf
@@ -144,6 +144,16 @@ def _break_display_color(stage, mesh, light):
     mesh.CreateAttribute("primvars:displayColor", Sdf.ValueTypeNames.Color3fArray).Set([Gf.Vec3f(NAN, 0.5, 0.5)])
 
 
+def _break_material(stage, mesh, light):
+    bind_gl_material(stage, mesh, wl.Material())
+    stage.GetPrimAtPath("/World/Quad_Material").GetAttribute("gl:diffuse").Set(Gf.Vec3f(NAN, 0.0, 0.0))
+
+
+def _break_shininess(stage, mesh, light):
+    bind_gl_material(stage, mesh, wl.Material())
+    stage.GetPrimAtPath("/World/Quad_Material").GetAttribute("gl:shininess").Set(INF)
+
+
 BREAKS = {
     "points": (_break_points, "/World/Quad", "points"),
     "normals": (_break_normals, "/World/Quad", "normals"),
@@ -154,6 +164,8 @@ BREAKS = {
     "light-color": (_break_color, "/World/Light", "color"),
     "light-attenuation": (_break_attenuation, "/World/Light", "gl:attenuation"),
     "display-color": (_break_display_color, "/World/Quad", "displayColor"),
+    "material-diffuse": (_break_material, "/World/Quad_Material", "gl:diffuse"),
+    "material-shininess": (_break_shininess, "/World/Quad_Material", "gl:shininess"),
 }
 
 
