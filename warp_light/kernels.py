@@ -175,12 +175,15 @@ class ConstantLayout:
 
 
 def _unit(vector, limit_squared: float = ZERO_LENGTH_SQUARED) -> tuple[float, float, float]:
-    """A unit vector in float64, or zero below the zero-length threshold (as reference.py)."""
-    length_squared = sum(c * c for c in vector)
-    if length_squared < limit_squared:
+    """A unit vector in float64, or zero below the zero-length threshold (as reference.py).
+
+    The length is math.hypot's (no overflow: a direction of 1e300 stays a direction; squared,
+    it was Inf and the unit vector 0).
+    """
+    length = math.hypot(*vector)
+    if length * length < limit_squared:
         return (0.0, 0.0, 0.0)
-    inverse = 1.0 / math.sqrt(length_squared)
-    return tuple(c * inverse for c in vector)  # type: ignore[return-value]
+    return tuple(c / length for c in vector)  # type: ignore[return-value]
 
 
 def _stored_like_positions(point, precision: str) -> tuple[float, float, float]:

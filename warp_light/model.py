@@ -226,7 +226,7 @@ class LightModel:
             set_(self, name, bool(value))
         set_(self, "viewer_position", _finite_tuple("LightModel.viewer_position", self.viewer_position, 3))
         direction = _finite_tuple("LightModel.viewer_direction", self.viewer_direction, 3)
-        length = math.sqrt(sum(c * c for c in direction))
+        length = math.hypot(*direction)  # no overflow: (1e300, 0, 0) is +X, not (0, 0, 0)
         if length == 0.0:
             raise ValueError(f"LightModel.viewer_direction must be non-zero, got {self.viewer_direction!r}")
         set_(self, "viewer_direction", tuple(c / length for c in direction))

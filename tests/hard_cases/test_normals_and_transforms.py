@@ -237,3 +237,26 @@ def test_usd_lights_whose_axis_collapses_are_an_error_naming_the_prim(kind, shap
     add_light(stage, "/Bad_light", kind, cone_angle=45.0 if shaping else None, scale=(1.0, 1.0, 0.0))
     with pytest.raises(wl.UsdInputError, match="/Bad_light"):
         wl.shade_stage(stage, warn=lambda message: None)
+
+
+@pytest.mark.parametrize("scale", [1e-15, 1.0, 1e200, 1e300], ids=lambda s: f"x{s:g}")
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_unnormalized_light_spot_and_viewer_directions(precision, scale):
+    """A directional light's direction, a spot axis and the infinite viewer's direction of any
+    length are directions (their squares overflow at 1e300). **Fixed**: the host-side unit
+    vectors (kernels._unit, LightModel) squared the components: a direction of 1e200 or more
+    became 0 (the light went dark, the viewer had no direction)."""
+    positions = np.array([[3.0, 0.0, 0.0], [0.0, 3.0, 0.0], [1.0, 1.0, -2.0]])
+    normals = np.array([[1.0, 0.3, 0.2], [0.2, 1.0, 0.3], [0.3, 0.2, -1.0]])
+    lights = [
+        wl.Light(position=(1.0 * scale, 1.0 * scale, 0.0, 0.0), specular=WHITE),
+        wl.Light(position=(0.0, 0.0, 0.0, 1.0), spot_cutoff=70.0, spot_exponent=2.0,
+                 spot_direction=(1.0 * scale, 1.0 * scale, -0.5 * scale), diffuse=rgba(0.5)),
+    ]
+    model = wl.LightModel(viewer_direction=(0.2 * scale, 0.1 * scale, 1.0 * scale))
+    unit_lights = [
+        lights[0].replace(position=(1.0, 1.0, 0.0, 0.0)),
+        lights[1].replace(spot_direction=(1.0, 1.0, -0.5)),
+    ]
+    expected = wl.shade_reference(positions, normals, unit_lights, EMISSIVE, wl.LightModel(viewer_direction=(0.2, 0.1, 1.0))).color
+    check_case(positions, normals, lights, EMISSIVE, model, precision=precision, expected=expected)
