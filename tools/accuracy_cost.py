@@ -1,0 +1,523 @@
+"""What accuracy costs in time: every precision and approximation, measured on this machine.
+
+Modes: the precisions fp64, fp32 and fp16 exact, each approximation of warp_light.approx in
+each precision, and named combinations (COMBINATIONS). Workloads:
+
+* ``random``: a large random mesh (positions in a box, random normals) under many lights
+  (positional, spot and directional, attenuated, a local viewer): the timing workload;
+* each sample scene (scenes/*.usda), read to engine arrays the way ``shade_stage`` reads it
+  (warp_light.shading's plans: culled lights, one engine call per mesh side);
+* ``hard cases``: small inputs from the hard-case catalogue (docs/hard-cases.md): exponent 128
+  near n.h = 1, grazing light, 1000 small lights, far from the origin, strong attenuation near
+  the light, the spot cone's edge, intensities in the thousands, zero and tiny normals.
+
+For each mode and workload: time per vertex-light (the median of repeated runs after a
+warm-up, the modes alternating within each round so that the machine's noise falls on all
+alike; all cores, the engine's default thread pool), the first call's extra time (kernel
+compile or Warp cache load) separately, and the error against the float64 reference
+(warp_light.reference): maximum and 99.9th-percentile absolute error per channel (R, G, B;
+alpha is the material's and never differs), and the fraction of vertices whose 8-bit
+quantized colour (round(255 c)) differs from the reference's.
+
+    python tools/accuracy_cost.py                 # full sizes (tens of minutes cold, minutes cached)
+    python tools/accuracy_cost.py --quick --out /tmp/acc   # small sizes
+    warp-light bench accuracy --quick --out /tmp/acc
+
+Writes OUT/docs/accuracy.md (the tables) and OUT/docs/images/accuracy_cost.png (error against
+time, log-log, the Pareto front marked), OUT being the repository by default.
+"""
+
+import argparse
+import datetime
+import math
+import os
+import platform
+import statistics
+import subprocess
+import sys
+import time
+from pathlib import Path
+from typing import NamedTuple
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(REPO))
+
+import warp_light as wl  # noqa: E402
+from warp_light import approx as approximations  # noqa: E402
+
+SCENES = REPO / "scenes"
+
+PRECISIONS = ("fp64", "fp32", "fp16")
+
+#: One approximation alone, in each precision (half-storage is the fp16 precision itself).
+SINGLE_APPROXIMATIONS = ("pow-squaring", "pow-table", "pow-schlick", "cutoff", "infinite-viewer", "rsqrt")
+
+#: Named combinations: name -> (precision, approx).
+COMBINATIONS = {
+    "mesa-like": ("fp32", "pow-table,cutoff"),
+    "fast": ("fp32", "pow-table,cutoff,rsqrt,infinite-viewer"),
+    "fast-half": ("fp32", "half-storage,pow-table,cutoff,rsqrt,infinite-viewer"),
+}
+
+#: The 8-bit quantization step and the spec's accuracy, drawn on the plot.
+EIGHT_BIT_STEP = 1.0 / 255.0
+SPEC_ACCURACY = 1.0e-5
+
+
+class Mode(NamedTuple):
+    """One point on the curve: a precision and the approximations it runs with."""
+
+    name: str
+    precision: str
+    approx: str  # warp_light.approx text ("exact" for none)
+
+
+def all_modes() -> list[Mode]:
+    """Every mode the tool measures, in table order."""
+    modes = [Mode(precision, precision, "exact") for precision in PRECISIONS]
+    for approx in SINGLE_APPROXIMATIONS:
+        modes += [Mode(f"{precision} {approx}", precision, approx) for precision in PRECISIONS]
+    modes += [Mode(f"{name} ({precision} {approx})", precision, approx) for name, (precision, approx) in COMBINATIONS.items()]
+    return modes
+
+
+def select_modes(names: str | None) -> list[Mode]:
+    """The modes named in a comma-separated list (of Mode.name, or a combination's short name); all when None."""
+    modes = all_modes()
+    if not names:
+        return modes
+    by_name = {mode.name: mode for mode in modes}
+    by_name.update({mode.name.split(" (")[0]: mode for mode in modes})
+    chosen = []
+    for name in (part.strip() for part in names.split(";" if ";" in names else ",")):
+        if name not in by_name:
+            raise SystemExit(f"accuracy_cost: unknown mode {name!r}; known: {', '.join(m.name for m in modes)}")
+        chosen.append(by_name[name])
+    return chosen
+
+
+# --------------------------------------------------------------------------------------
+# Workloads: lists of engine calls (keyword arguments of wl.shade)
+
+
+class Workload(NamedTuple):
+    name: str
+    calls: list  # dicts of wl.shade arguments
+    timed: bool  # timed (else error only)
+
+    @property
+    def vertex_lights(self) -> int:
+        return sum(len(call["positions"]) * max(len(call["lights"]), 1) for call in self.calls)
+
+    @property
+    def vertices(self) -> int:
+        return sum(len(call["positions"]) for call in self.calls)
+
+
+def _call(positions, normals, lights, material=wl.Material(), model=wl.LightModel(), **extra) -> dict:
+    return dict(positions=np.asarray(positions, dtype=np.float64), normals=np.asarray(normals, dtype=np.float64),
+                lights=list(lights), material=material, model=model, **extra)
+
+
+def random_workload(vertices: int, lights: int, seed: int = 11) -> Workload:
+    """A random mesh in [-1, 1]^3 under ``lights`` lights of every kind, with a local viewer."""
+    rng = np.random.default_rng(seed)
+    positions = rng.uniform(-1.0, 1.0, (vertices, 3))
+    normals = rng.normal(size=(vertices, 3))
+    light_list = []
+    for index in range(lights):
+        kind = index % 3
+        colour = tuple(rng.uniform(0.05, 0.4, 3))
+        if kind == 0:  # directional
+            light_list.append(wl.Light(position=(*rng.normal(size=3), 0.0), diffuse=colour, specular=colour))
+        else:
+            point = rng.uniform(-3.0, 3.0, 3)
+            spot = {}
+            if kind == 2:
+                spot = dict(spot_direction=tuple(-point), spot_cutoff=float(rng.uniform(20, 80)), spot_exponent=float(rng.uniform(0, 20)))
+            light_list.append(
+                wl.Light(position=(*point, 1.0), diffuse=colour, specular=colour, ambient=tuple(c * 0.1 for c in colour),
+                         attenuation=(0.5, 0.3, float(rng.uniform(0.05, 0.5))), **spot)
+            )
+    material = wl.Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.7, 0.6, 0.5), specular=(0.8, 0.8, 0.8), shininess=24.0)
+    model = wl.LightModel(local_viewer=True, viewer_position=(0.0, 0.0, 5.0), ambient=(0.1, 0.1, 0.1))
+    return Workload(f"random ({vertices:,} vertices x {lights} lights)", [_call(positions, normals, light_list, material, model)], True)
+
+
+def scene_workload(path: Path) -> Workload:
+    """A sample scene as the engine calls shade_stage makes (culled lights, one call per mesh side)."""
+    from pxr import Usd
+
+    from warp_light import shading
+
+    stage = Usd.Stage.Open(str(path))
+    shader = shading._StageShader(stage, {"warn": lambda message: None})
+    _, plans = shader.plans(Usd.TimeCode.Default())
+    calls = []
+    for plan in plans:
+        for job in plan.jobs:
+            if not job.lights and job.positions.shape[0] == 0:
+                continue
+            material = list(job.materials) if job.material_index is not None else job.materials[0]
+            calls.append(_call(job.positions, job.normals, job.lights, material, job.model, back=job.back,
+                               material_index=job.material_index, vertex_color=job.vertex_color))
+    return Workload(f"scene {path.stem}", calls, True)
+
+
+def _sphere(count: int, seed: int = 0) -> np.ndarray:
+    rng = np.random.default_rng(seed)
+    points = rng.normal(size=(count, 3))
+    return points / np.linalg.norm(points, axis=1, keepdims=True)
+
+
+def hard_case_workload(size: int) -> Workload:
+    """Small inputs of the hard-case catalogue (replicated here: tools never import tests)."""
+    shiny = wl.Material(ambient=(0, 0, 0), diffuse=(0.2, 0.2, 0.2), specular=(1, 1, 1), shininess=128.0)
+    dark = wl.LightModel(ambient=(0, 0, 0, 1))
+    calls = []
+    # exponent 128 near n.h = 1: normals within 2 degrees of the (constant) half vector
+    angles = np.linspace(0.0, math.radians(2.0), size)
+    normals = np.stack([np.sin(angles), np.zeros(size), np.cos(angles)], axis=1)
+    calls.append(_call(np.zeros((size, 3)), normals, [wl.Light(position=(0, 0, 1, 0))], shiny, dark))
+    # grazing light: n . l within 1e-3 of 0
+    grazing = np.linspace(-1e-3, 1e-3, size)
+    normals = np.stack([np.sqrt(1 - grazing**2), np.zeros(size), grazing], axis=1)
+    calls.append(_call(np.zeros((size, 3)), normals, [wl.Light(position=(0, 0, 1, 0))], wl.Material(shininess=10.0), dark))
+    # 1000 small lights of about 5e-4 each
+    rng = np.random.default_rng(2)
+    small = [wl.Light(position=(*rng.normal(size=3), 0.0), diffuse=(5e-4, 5e-4, 5e-4), specular=(0, 0, 0)) for _ in range(1000)]
+    sphere = _sphere(max(size // 4, 16), 3)
+    calls.append(_call(sphere, sphere, small, wl.Material(diffuse=(1, 1, 1)), dark))
+    # far from the origin: a unit sphere translated by 1e5, lit by a light beside it
+    sphere = _sphere(size, 4)
+    offset = np.array([1.0e5, -2.0e5, 3.0e5])
+    calls.append(_call(sphere + offset, sphere, [wl.Light(position=(*(offset + [2.0, 1.0, 2.0]), 1.0), attenuation=(1, 0.2, 0.1))],
+                       shiny, wl.LightModel(local_viewer=True, viewer_position=tuple(offset + [0, 0, 5]))))
+    # strong attenuation near the light: k0 = 0, vertices from 1e-3 to 10 away
+    distances = np.geomspace(1e-3, 10.0, size)
+    positions = np.stack([distances, np.zeros(size), np.zeros(size)], axis=1)
+    calls.append(_call(positions, np.tile([-1.0, 0.0, 0.0], (size, 1)), [wl.Light(position=(0, 0, 0, 1), attenuation=(0, 0.5, 2.0))],
+                       wl.Material(ambient=(0.3, 0.3, 0.3)), dark))
+    # the spot cone's edge, exponent 128: directions within 1 degree of a 30-degree cutoff
+    angles = np.radians(np.linspace(29.0, 31.0, size))
+    positions = np.stack([np.sin(angles), np.zeros(size), -np.cos(angles)], axis=1)
+    spot = wl.Light(position=(0, 0, 0, 1), spot_direction=(0, 0, -1), spot_cutoff=30.0, spot_exponent=128.0, specular=(0, 0, 0))
+    calls.append(_call(positions, -positions, [spot], wl.Material(diffuse=(1, 1, 1)), dark))
+    # intensities in the thousands (saturate), with a local viewer
+    sphere = _sphere(size, 5)
+    bright = [wl.Light(position=(2, 2, 2, 1), diffuse=(2000, 1500, 1000), specular=(3000, 3000, 3000), attenuation=(1, 0, 1))]
+    calls.append(_call(sphere, sphere, bright, shiny, wl.LightModel(local_viewer=True)))
+    # zero and tiny normals (emission and ambient only where there is no direction)
+    normals = _sphere(size, 6) * np.geomspace(1e-30, 1.0, size)[:, None]
+    normals[::7] = 0.0
+    calls.append(_call(_sphere(size, 7), normals, [wl.Light(position=(1, 2, 3, 1))], wl.Material(emission=(0.1, 0, 0))))
+    return Workload("hard cases (8 catalogue inputs)", calls, False)
+
+
+def workloads(quick: bool) -> list[Workload]:
+    """The workloads of a run: full sizes, or a small configuration (seconds, for the test)."""
+    if quick:
+        return [random_workload(4_000, 20), hard_case_workload(64)]
+    result = [random_workload(200_000, 32)]
+    result += [scene_workload(path) for path in sorted(SCENES.glob("*.usda"))]
+    result.append(hard_case_workload(2_000))
+    return result
+
+
+# --------------------------------------------------------------------------------------
+# Measurement
+
+
+class Measured(NamedTuple):
+    """One mode on one workload."""
+
+    seconds: float  # median over the repeats
+    first_call_extra: float  # the warm-up call's time minus the median (compile or cache load)
+    colours: np.ndarray  # (N, 3) float64, every call's rows concatenated
+
+
+def _run(workload: Workload, mode: Mode) -> list[np.ndarray]:
+    return [wl.shade(**call, precision=mode.precision, approx=mode.approx, out_dtype=np.float64) for call in workload.calls]
+
+
+def _timed(workload: Workload, mode: Mode) -> tuple[float, list[np.ndarray]]:
+    start = time.perf_counter()
+    outputs = _run(workload, mode)
+    return time.perf_counter() - start, outputs
+
+
+def reference_colours(workload: Workload) -> np.ndarray:
+    """The float64 reference's colours (RGB) of every call, concatenated."""
+    colours = []
+    for call in workload.calls:
+        arguments = {key: value for key, value in call.items()}
+        colours.append(wl.shade_reference(**arguments).color[:, :3])
+    return np.concatenate(colours)
+
+
+def measure(workloads_: list[Workload], modes: list[Mode], repeats: int, progress=print) -> dict:
+    """{(workload name, mode name): Measured}; rounds alternate the modes."""
+    first: dict = {}
+    colours: dict = {}
+    for workload in workloads_:
+        for mode in modes:
+            seconds, outputs = _timed(workload, mode)
+            first[workload.name, mode.name] = seconds
+            colours[workload.name, mode.name] = np.concatenate([out[:, :3] for out in outputs])
+        progress(f"# warmed up: {workload.name}")
+    samples: dict = {key: [] for key in first}
+    for round_ in range(repeats):
+        for workload in workloads_:
+            if not workload.timed and round_ > 0:
+                continue
+            for mode in modes:
+                samples[workload.name, mode.name].append(_timed(workload, mode)[0])
+        progress(f"# round {round_ + 1}/{repeats}")
+    results = {}
+    for key, times in samples.items():
+        median = statistics.median(times)
+        results[key] = Measured(median, max(first[key] - median, 0.0), colours[key])
+    return results
+
+
+class Errors(NamedTuple):
+    max: np.ndarray  # (3,) per channel
+    p999: np.ndarray  # (3,)
+    eight_bit: float  # fraction of vertices whose 8-bit colour differs
+
+    @property
+    def worst(self) -> float:
+        return float(self.max.max())
+
+
+def errors(colours: np.ndarray, reference: np.ndarray) -> Errors:
+    difference = np.abs(colours - reference)
+    quantized = np.rint(np.clip(colours, 0, 1) * 255.0) != np.rint(np.clip(reference, 0, 1) * 255.0)
+    return Errors(difference.max(axis=0), np.percentile(difference, 99.9, axis=0), float(quantized.any(axis=1).mean()))
+
+
+# --------------------------------------------------------------------------------------
+# Report
+
+
+def machine_description() -> dict:
+    """The CPU model (lscpu), core count and date the numbers belong to."""
+    model = platform.processor() or platform.machine()
+    try:
+        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
+        fields = dict(line.split(":", 1) for line in lscpu.splitlines() if ":" in line)
+        model = fields.get("Model name", model).strip()
+    except OSError:
+        pass
+    return {
+        "cpu": model,
+        "cores": os.cpu_count() or 1,
+        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
+        "load": " ".join(f"{value:.2f}" for value in os.getloadavg()) if hasattr(os, "getloadavg") else "n/a",
+    }
+
+
+class Row(NamedTuple):
+    mode: Mode
+    nanoseconds: float  # per vertex-light, timed workloads together
+    first_call: float  # seconds, summed over workloads
+    errors: Errors  # every workload's vertices pooled
+    per_workload: dict  # workload name -> (ns per vertex-light or None, worst error)
+
+
+def summarize(workloads_: list[Workload], modes: list[Mode], results: dict) -> list[Row]:
+    references = {workload.name: reference_colours(workload) for workload in workloads_}
+    timed = [workload for workload in workloads_ if workload.timed]
+    rows = []
+    for mode in modes:
+        seconds = sum(results[w.name, mode.name].seconds for w in timed)
+        vertex_lights = sum(w.vertex_lights for w in timed)
+        pooled = np.concatenate([results[w.name, mode.name].colours for w in workloads_])
+        pooled_reference = np.concatenate([references[w.name] for w in workloads_])
+        per_workload = {}
+        for workload in workloads_:
+            measured = results[workload.name, mode.name]
+            nanoseconds = measured.seconds / workload.vertex_lights * 1e9 if workload.timed else None
+            per_workload[workload.name] = (nanoseconds, errors(measured.colours, references[workload.name]).worst)
+        rows.append(Row(mode, seconds / vertex_lights * 1e9, sum(results[w.name, mode.name].first_call_extra for w in workloads_),
+                        errors(pooled, pooled_reference), per_workload))
+    return rows
+
+
+def pareto(rows: list[Row]) -> set[str]:
+    """Mode names no other mode beats in both time and worst error."""
+    front = set()
+    for row in rows:
+        dominated = any(
+            other.nanoseconds <= row.nanoseconds and other.errors.worst <= row.errors.worst
+            and (other.nanoseconds < row.nanoseconds or other.errors.worst < row.errors.worst)
+            for other in rows
+        )
+        if not dominated:
+            front.add(row.mode.name)
+    return front
+
+
+def _e(value: float) -> str:
+    return f"{value:.1e}" if value else "0"
+
+
+def _channels(values: np.ndarray) -> str:
+    return " / ".join(_e(float(v)) for v in values)
+
+
+def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: bool, repeats: int) -> str:
+    baseline = next((row.nanoseconds for row in rows if row.mode.name == "fp32"), rows[0].nanoseconds)
+    front = pareto(rows)
+    timed = [w for w in workloads_ if w.timed]
+    lines = [
+        "# What accuracy costs in time",
+        "",
+        f"Machine: {machine['cpu']}, {machine['cores']} cores; {machine['date']}; load average {machine['load']}.",
+        f"Written by `python tools/accuracy_cost.py{' --quick' if quick else ''}` (also `warp-light bench accuracy`; do not edit by hand).",
+        "",
+        "Each mode is a precision (`--precision`) and approximations (`--approx`, warp_light/approx.py, which documents",
+        "each one's error bound; tests/test_approx.py asserts them). Time: median of "
+        f"{repeats} runs after a warm-up, all cores, per vertex-light on the timed workloads "
+        f"({', '.join(w.name for w in timed)}); the first call's extra time (kernel compile, or a Warp kernel cache load) "
+        "is summed over all workloads separately. Errors: against the float64 reference (warp_light/reference.py), "
+        f"every workload's vertices pooled ({sum(w.vertices for w in workloads_):,}), per channel R / G / B; "
+        "\"8-bit\" is the fraction of vertices whose colour quantized to 8 bits (round(255 c)) differs from the reference's. "
+        "**Bold**: on the Pareto front (no mode is both faster and more accurate).",
+        "",
+        "![error against time](images/accuracy_cost.png)",
+        "",
+        "| mode | precision | approx | ns / vertex-light | vs fp32 | first call, s | max abs error (R / G / B) | 99.9% abs error (R / G / B) | 8-bit differs |",
+        "|---|---|---|---:|---:|---:|---|---|---:|",
+    ]
+    for row in rows:
+        name = f"**{row.mode.name}**" if row.mode.name in front else row.mode.name
+        lines.append(
+            f"| {name} | {row.mode.precision} | {row.mode.approx} | {row.nanoseconds:.2f} | {row.nanoseconds / baseline:.2f}x | "
+            f"{row.first_call:.2f} | {_channels(row.errors.max)} | {_channels(row.errors.p999)} | {row.errors.eight_bit:.2%} |"
+        )
+    lines += [
+        "",
+        "## Per workload",
+        "",
+        "Worst absolute error over the channels; ns per vertex-light for the timed workloads.",
+        "",
+        "| mode | " + " | ".join(w.name for w in workloads_) + " |",
+        "|---|" + "---:|" * len(workloads_),
+    ]
+    for row in rows:
+        cells = []
+        for workload in workloads_:
+            nanoseconds, worst = row.per_workload[workload.name]
+            cells.append(f"{_e(worst)}" + (f" ({nanoseconds:.2f} ns)" if nanoseconds is not None else ""))
+        lines.append(f"| {row.mode.name} | " + " | ".join(cells) + " |")
+    lines += ["", EXPLANATION]
+    return "\n".join(lines) + "\n"
+
+
+EXPLANATION = """## Reading the table
+
+* **fp16 is slower than fp32 and less accurate.** warp-light's fp16 is half *storage*: positions,
+  normals and vertex colours are stored in half, the arithmetic runs in float32 (what
+  `--approx half-storage` names; the two are the same kernels). On the CPU, Warp has no native
+  half arithmetic: every half value is converted to float32 and back in software (Warp's
+  `float_to_half`/`half_to_float` bit manipulations), so each load and the final narrowing cost
+  extra instructions, and the memory saved is small next to them (a vertex is 12 bytes of
+  positions and 12 of normals in float32, 6 and 6 in half, read once per vertex for all its lights).
+  Accuracy follows half's 11-bit significand: positions and normals are rounded to about 5e-4
+  relative, far beyond fp32's 1e-7, and the 8-bit colours differ on a visible fraction of vertices.
+* **fp64** costs what float64 arithmetic costs on this CPU (wider registers hold half as many
+  lanes), for errors at the 1e-15 level.
+* **pow-squaring** is exact up to rounding and only differs from pow for integer exponents; whether it
+  is faster depends on the exponent (log2 e multiplications against pow's exp/log).
+* **pow-table** is Mesa's software path: errors up to the table's interpolation bound (0.025 at
+  exponent 128, 4.5e-4 at 16), visible in 8 bits where highlights are sharp.
+* **pow-schlick** is a shape, not a value: 0.2 absolute error at high exponents.
+* **cutoff** (Mesa's 1e-3 on attenuation x spot) changes a colour by at most 1e-3 times the
+  light's colour products per skipped light; it saves time only where many vertex-lights fall below it.
+* **infinite-viewer** is the spec's own trade for local-viewer scenes; its error is the difference
+  between two light models (specular only), not a rounding; it changes nothing for scenes that
+  already use the infinite viewer.
+* **rsqrt** (bit trick + 2 Newton steps) keeps lengths within 5e-6; float32 `1/sqrt` is already
+  fast on x86, so the saving is small.
+* The 8-bit step (1/255) and the spec's 1e-5 are drawn on the plot: a mode below 1e-5 is as good
+  as the exact engine for any purpose; one below 1/255 rarely changes an 8-bit colour by more than one step.
+"""
+
+
+def plot(rows: list[Row], machine: dict, path: Path) -> Path:
+    """Error against time, log-log, one point per mode, the Pareto front joined."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    front = pareto(rows)
+    floor = 1e-17  # exact zeros on a log axis
+    figure, axes = plt.subplots(figsize=(10, 6.5), dpi=110)
+    colours = {"fp64": "tab:blue", "fp32": "tab:green", "fp16": "tab:red"}
+    for row in rows:
+        x, y = row.nanoseconds, max(row.errors.worst, floor)
+        on_front = row.mode.name in front
+        axes.scatter([x], [y], s=60 if on_front else 30, color=colours[row.mode.precision],
+                     edgecolors="black" if on_front else "none", zorder=3,
+                     marker="o" if row.mode.approx == "exact" else ("D" if "," in row.mode.approx else "s"))
+        axes.annotate(row.mode.name.split(" (")[0], (x, y), textcoords="offset points", xytext=(5, 3), fontsize=7)
+    front_rows = sorted((row for row in rows if row.mode.name in front), key=lambda row: row.nanoseconds)
+    axes.plot([r.nanoseconds for r in front_rows], [max(r.errors.worst, floor) for r in front_rows], color="black",
+              linewidth=1.0, linestyle="--", label="Pareto front", zorder=2)
+    axes.axhline(EIGHT_BIT_STEP, color="tab:orange", linewidth=1.0, label="8-bit step 1/255")
+    axes.axhline(SPEC_ACCURACY, color="tab:purple", linewidth=1.0, label="spec accuracy 1e-5")
+    axes.set_xscale("log")
+    axes.set_yscale("log")
+    axes.set_xlabel("time per vertex-light (ns, median, all cores)")
+    axes.set_ylabel("max absolute error vs float64 reference (any channel)")
+    axes.set_title(f"What accuracy costs: {machine['cpu']}, {machine['cores']} cores, {machine['date']}", fontsize=9)
+    for precision, colour in colours.items():
+        axes.scatter([], [], color=colour, label=precision)
+    axes.legend(fontsize=8, loc="upper right")
+    axes.grid(True, which="both", alpha=0.25)
+    figure.tight_layout()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    figure.savefig(path)
+    plt.close(figure)
+    return path
+
+
+def run(out_root: Path, quick: bool, repeats: int | None = None, modes: list[Mode] | None = None, progress=print) -> list[Path]:
+    """Measure, write OUT/docs/accuracy.md and OUT/docs/images/accuracy_cost.png; returns the paths."""
+    modes = modes or all_modes()
+    repeats = repeats or (2 if quick else 7)
+    chosen = workloads(quick)
+    results = measure(chosen, modes, repeats, progress)
+    rows = summarize(chosen, modes, results)
+    machine = machine_description()
+    table = Path(out_root) / "docs" / "accuracy.md"
+    table.parent.mkdir(parents=True, exist_ok=True)
+    table.write_text(markdown(rows, chosen, machine, quick, repeats))
+    image = plot(rows, machine, Path(out_root) / "docs" / "images" / "accuracy_cost.png")
+    return [table, image]
+
+
+def make_images(out_dir, quick: bool = False) -> list[Path]:
+    """For tools/make_docs.py: the table and the plot under ``out_dir`` (the repository root or a copy)."""
+    return run(Path(out_dir), quick)
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(prog="accuracy_cost", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small workloads and 2 repeats (seconds once kernels are cached)")
+    parser.add_argument("--out", type=Path, default=REPO, help="write OUT/docs/accuracy.md and OUT/docs/images/accuracy_cost.png (default: the repository)")
+    parser.add_argument("--repeats", type=int, default=None, help="timed runs per mode (default 7, quick 2)")
+    parser.add_argument("--modes", default=None, help="comma-separated mode names (default: all; see the table)")
+    arguments = parser.parse_args(argv)
+    for path in run(arguments.out, arguments.quick, arguments.repeats, select_modes(arguments.modes)):
+        print(path)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
