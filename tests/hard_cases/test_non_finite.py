@@ -195,3 +195,19 @@ def test_cli_non_finite_input_exits_2_with_one_line_and_writes_nothing(tmp_path,
     assert len(error_lines) == 1 and error_lines[0].startswith("warp-light: error:"), error_lines
     assert BREAKS[case][1] in error_lines[0]
     assert not output.exists()
+
+
+def test_cli_mesh_beyond_fp32_exits_2_with_one_line(tmp_path, capsys):
+    """A finite mesh too wide for fp32 (points at 3e19): one line naming the precision to use,
+    exit status 2, nothing written. (The engine's message does not name the mesh prim yet.)"""
+    stage = new_stage()
+    add_mesh(stage, "/Wide", [[0.0, 0.0, 0.0], [3e19, 0.0, 0.0], [0.0, 3e19, 0.0]], [3], [0, 1, 2])
+    add_light(stage, "/Light")
+    source = tmp_path / "wide.usda"
+    stage.GetRootLayer().Export(str(source))
+    output = tmp_path / "out.usda"
+    assert main(["shade", str(source), "-o", str(output), "--precision", "fp32"]) == EXIT_BAD_INPUT
+    error_lines = capsys.readouterr().err.strip().splitlines()
+    assert len(error_lines) == 1 and "use precision='fp64'" in error_lines[0], error_lines
+    assert not output.exists()
+    assert main(["shade", str(source), "-o", str(output), "--precision", "fp64"]) == 0
