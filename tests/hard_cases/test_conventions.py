@@ -311,3 +311,22 @@ def test_vertex_at_a_light_with_coordinates_no_precision_holds_exactly(precision
         model = DARK.replace(local_viewer=True, viewer_position=tuple(eye))
         colours = check_case(positions, normals, [light], AT_LIGHT_MATERIAL, model, precision=precision)
         assert_close(colours[0], AT_LIGHT_CASES["k0=2"][1], TOLERANCE[precision], f"trial {trial}: at the light")
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_back_side_of_the_hard_cases(precision):
+    """Two-sided lighting's back colour (back=True: -n, the back material) at a zero half vector,
+    at a light and with a zero normal: the same rules. Light (0, 0, 2), vertex (0, 0, 1), eye at
+    the origin, normal -Z: the front faces away (ambient 0.04 only); the back (+Z) gets the
+    diffuse 0.8 but no specular from h = 0, although shininess is 0."""
+    material = wl.Material(specular=WHITE, shininess=0.0)
+    model = wl.LightModel(local_viewer=True)
+    positions = [[0.0, 0.0, 1.0], [0.0, 0.0, 2.0], [0.0, 0.0, 1.0]]
+    normals = [[0.0, 0.0, -1.0], [0.0, 0.0, -1.0], [0.0, 0.0, 0.0]]
+    light = wl.Light(position=(0.0, 0.0, 2.0, 1.0), ambient=rgba(0.25))
+    front = check_case(positions, normals, [light], material, model, precision=precision,
+                       expected=[rgba(0.04 + 0.05), rgba(0.04 + 0.05), rgba(0.04 + 0.05)])
+    back = check_case(positions, normals, [light], material, model, precision=precision, back=True,
+                      back_material=material.replace(ambient=rgba(0.4)),
+                      expected=[rgba(0.08 + 0.1 + 0.8), rgba(0.08 + 0.1), rgba(0.08 + 0.1)])
+    assert front.shape == back.shape

@@ -211,3 +211,13 @@ def test_cli_mesh_beyond_fp32_exits_2_with_one_line(tmp_path, capsys):
     assert len(error_lines) == 1 and "use precision='fp64'" in error_lines[0], error_lines
     assert not output.exists()
     assert main(["shade", str(source), "-o", str(output), "--precision", "fp64"]) == 0
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_extreme_vertex_colours_saturate_without_nan(precision):
+    """Vertex colours of +-1e300 (beyond float32 and half): clipped before narrowing, finite."""
+    vertex_color = np.array([[1e300, -1e300, 0.5]] * 2)
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
+    colours = engine_shade(np.zeros((2, 3)), normals, [wl.Light()], precision=precision, vertex_color=vertex_color)
+    assert_valid_colours(colours, precision)
+    assert_close(colours, [(1.0, 0.0, 0.6, 1.0), (1.0, 0.0, 0.1, 1.0)], TOLERANCE[precision], precision)
