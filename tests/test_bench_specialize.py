@@ -22,7 +22,10 @@ def test_quick_benchmark_reports_every_workload(tmp_path):
     assert main(["bench", "specialize", "--quick", "--no-compile", "--out", str(out)]) == 0
     report = json.loads(out.with_suffix(".json").read_text())
     rows = {row["name"]: row for row in report["rows"]}
-    synthetic = ["distant light, big mesh", "8 spots, 7 miss", "100 small meshes", "4 frames, one light moves"]
+    synthetic = [
+        "distant light, big mesh", "8 spots, 7 miss", "8 spots, 7 miss (engine)", "100 small meshes",
+        "100 small meshes (engine)", "4 frames, one light moves",
+    ]
     assert list(rows) == SAMPLE_SCENES + synthetic
     for row in rows.values():
         for column in ("specialized", "everything", "speedup"):

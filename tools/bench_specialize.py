@@ -174,6 +174,67 @@ def spots_that_miss(quick: bool) -> Workload:
     )
 
 
+def spots_that_miss_engine(quick: bool) -> Workload:
+    """The same 8 spots on the same grid through the array API: culling + the kept light's kernel
+    against every light evaluated (no USD reading in the time)."""
+    from warp_light.culling import MeshBounds, cull_lights
+
+    size = 60 if quick else 500
+    xs = np.arange(size, dtype=np.float64)
+    x, y = np.meshgrid(xs, xs)
+    positions = np.column_stack([x.ravel(), y.ravel(), np.zeros(x.size)])
+    normals = np.tile([0.0, 0.0, 1.0], (positions.shape[0], 1))
+    centre = size / 2
+    down, up = (0.0, 0.0, -1.0), (0.0, 0.0, 1.0)
+
+    def spot(position, direction, cone):
+        return wl.Light(position=(*position, 1.0), spot_direction=direction, spot_cutoff=cone, spot_exponent=4.0)
+
+    lights = [spot((centre, centre, size / 4), down, 30.0)]
+    for index in range(1, 8):
+        if index % 2:
+            lights.append(spot((centre + (index + 1) * size, centre, size / 4), down, 20.0))
+        else:
+            lights.append(spot((centre + index, centre, size / 4), up, 40.0))
+    material = wl.Material(specular=(0.3, 0.3, 0.3), shininess=24.0)
+
+    def run(specialize: bool):
+        if not specialize:
+            return wl.shade(positions, normals, lights, material, specialize=False)
+        kept = cull_lights(MeshBounds.from_arrays(positions, normals), lights, material).kept
+        return wl.shade(positions, normals, list(kept), material)
+
+    return Workload(
+        "8 spots, 7 miss (engine)", f"the same 8 spotlights on the {size * size:,}-vertex grid, array API: "
+        "culling (bounds included in the time) + wl.shade against every light evaluated", size * size, run,
+    )
+
+
+def many_small_meshes_engine(quick: bool) -> Workload:
+    """1000 meshes of 64 vertices with 10 materials through the array API: one call over the
+    concatenated meshes with a material index (what batching does) against one call per mesh."""
+    count = 100 if quick else 1000
+    rng = np.random.default_rng(2)
+    materials = [wl.Material(ambient=tuple(c), diffuse=tuple(c), specular=(0.3, 0.3, 0.3), shininess=24.0)
+                 for c in rng.uniform(0.2, 0.9, (10, 3))]
+    grid = np.stack(np.meshgrid(np.arange(8.0), np.arange(8.0)), axis=-1).reshape(-1, 2)
+    meshes = [np.column_stack([grid + (10.0 * (i % 32), 10.0 * (i // 32)), np.zeros(64)]) for i in range(count)]
+    normals = np.tile([0.0, 0.0, 1.0], (64, 1))
+    lights = [wl.Light(position=(0.0, 0.34, 0.94, 0.0), diffuse=(0.8,) * 3, specular=(0.8,) * 3),
+              wl.Light(position=(40.0, 40.0, 30.0, 1.0), diffuse=(0.5,) * 3, specular=(0.5,) * 3)]
+
+    def run(specialize: bool):
+        if not specialize:
+            return [wl.shade(points, normals, lights, materials[i % 10], specialize=False) for i, points in enumerate(meshes)]
+        index = np.repeat(np.arange(count) % 10, 64)
+        return wl.shade(np.concatenate(meshes), np.tile(normals, (count, 1)), lights, materials, material_index=index)
+
+    return Workload(
+        f"{count} small meshes (engine)", f"{count} meshes of 64 vertices, 10 materials, array API: one batched call "
+        "(concatenated, material index) against one call per mesh", count * 64, run,
+    )
+
+
 def many_small_meshes(quick: bool) -> Workload:
     from pxr import Gf, Usd, UsdGeom, UsdLux
 
@@ -246,7 +307,9 @@ def workloads(quick: bool, directory: Path) -> list[Workload]:
     return [sample_scene(path) for path in scenes] + [
         distant_on_big_mesh(quick),
         spots_that_miss(quick),
+        spots_that_miss_engine(quick),
         many_small_meshes(quick),
+        many_small_meshes_engine(quick),
         frames_one_light_moves(quick, directory),
     ]
 
@@ -394,8 +457,8 @@ def table(rows: list[Row]) -> list[str]:
     for row in rows:
         lines.append(
             f"| {row.name} | {row.vertices:,} | {_ms(row.specialized)} | {_ms(row.everything)} | {row.speedup:.2f}x "
-            f"| {row.calls_specialized} / {row.calls_everything} "
-            f"| {_s(row.compile_cold.get('specialized'))} / {_s(row.compile_cold.get('everything'))} "
+            + (f"| {row.calls_specialized} / {row.calls_everything} " if row.calls_everything else "| – (array API) ")
+            + f"| {_s(row.compile_cold.get('specialized'))} / {_s(row.compile_cold.get('everything'))} "
             f"| {_s(row.compile_cached.get('specialized'))} / {_s(row.compile_cached.get('everything'))} |"
         )
     return lines
@@ -443,12 +506,41 @@ def write_report(rows: list[Row], machine: dict, rounds: int, path: Path, quick:
     )
 
 
+README = REPO / "README.md"
+README_START = "<!-- bench_specialize: start (written by tools/bench_specialize.py) -->"
+README_END = "<!-- bench_specialize: end -->"
+
+
+def update_readme(rows: list[Row], machine: dict, path: Path = README) -> None:
+    """Put the table (time columns only) into the README between its markers, or append it."""
+    section = [
+        README_START,
+        f"Specialized path against everything enabled ({machine['cpu']}, {machine['cores']} cores, {machine['date']}; "
+        "details in [docs/specialization.md](docs/specialization.md)):",
+        "",
+        "| workload | specialized (ms) | everything enabled (ms) | speedup |",
+        "|---|---:|---:|---:|",
+        *[f"| {row.name} | {_ms(row.specialized)} | {_ms(row.everything)} | {row.speedup:.2f}x |" for row in rows],
+        README_END,
+    ]
+    text = path.read_text()
+    if README_START in text and README_END in text:
+        before, rest = text.split(README_START, 1)
+        after = rest.split(README_END, 1)[1]
+        text = before + "\n".join(section) + after
+    else:
+        text = text.rstrip("\n") + "\n\n## Specialization\n\n" + "\n".join(section) + "\n"
+    path.write_text(text)
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bench_specialize", description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (a smoke test of seconds)")
     parser.add_argument("--rounds", type=int, default=None, help="interleaved rounds (default 5, quick 1)")
     parser.add_argument("--out", type=Path, default=REPO / "docs" / "specialization.md", help="the Markdown report (JSON beside it)")
     parser.add_argument("--no-compile", dest="compile", action="store_false", help="skip the compile-time subprocesses")
+    parser.add_argument("--readme", action=argparse.BooleanOptionalAction, default=None,
+                        help="put the table into README.md (default: on for a full run to docs/specialization.md)")
     parser.add_argument("--compile-child", nargs=2, metavar=("MODE", "CACHE_DIR"), help=argparse.SUPPRESS)
     return parser
 
@@ -471,6 +563,9 @@ def main(argv: list[str] | None = None) -> int:
                 row.compile_cached[mode] = measured[("cached", mode)].get(row.name)
     machine = machine_description()
     write_report(rows, machine, rounds, arguments.out, arguments.quick)
+    default_out = arguments.out.resolve() == (REPO / "docs" / "specialization.md").resolve()
+    if arguments.readme or (arguments.readme is None and default_out and not arguments.quick):
+        update_readme(rows, machine)
     print("\n".join(table(rows)))
     print(f"written: {arguments.out}")
     return 0

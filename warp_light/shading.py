@@ -23,6 +23,23 @@ The choices made here (docs/usd-to-gl.md, "Viewer", "Meshes", "Output"):
 * Lights: each mesh gets the lights whose light link includes it. A stage with no UsdLux
   light at all (DomeLights count) gets ``lights.default_headlight`` with a warning, unless
   ``default_light=False``.
+
+Specialization (docs/specialization.md; ``specialize=False`` turns all of it off, for
+comparisons, with the same colours within 1e-6):
+
+* Culling: each mesh's lights are culled exactly (``culling.cull_lights``: light linking,
+  black, outside the spot cone, behind every face) before any kernel runs; its feature key is
+  that of the lights kept.
+* Batching: the sides of meshes (one job each; two-sided meshes have a front and a back job)
+  that share a feature key (but for the material index) and the same lights and light model are
+  shaded in one engine call, their materials merged into one list selected per vertex. Not in
+  fp16, where a batch's larger extent would coarsen half's rounding of the positions.
+* Frames (``shade_file(frames=...)``): a mesh whose prim, GeomSubsets, ancestors and bound
+  materials have no attribute that ``ValueMightBeTimeVarying`` is read once; lights and the
+  viewer are read once when no light or camera (or their ancestors) varies. Such a mesh is shaded
+  again only when its kept lights, the light model or (for specular or two-sided meshes) the
+  viewer changed; otherwise its colours are reused, and ``usd.write`` writes them once, as a
+  default value.
 """
 
 from __future__ import annotations
