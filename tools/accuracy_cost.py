@@ -24,7 +24,8 @@ quantized colour (round(255 c)) differs from the reference's.
     warp-light bench accuracy --quick --out /tmp/acc
 
 Writes OUT/docs/accuracy.md (the tables) and OUT/docs/images/accuracy_cost.png (error against
-time, log-log, the Pareto front marked), OUT being the repository by default.
+time, log-log, the Pareto front marked), OUT being the repository by default, and the short
+table in OUT/README.md between its accuracy_cost markers when it has them.
 """
 
 import argparse
@@ -330,7 +331,7 @@ class Row(NamedTuple):
 
 def summarize(workloads_: list[Workload], modes: list[Mode], results: dict) -> list[Row]:
     references = {workload.name: reference_colours(workload) for workload in workloads_}
-    timed = [workload for workload in workloads_ if workload.timed]
+    timed = workloads_[:1]  # the main table's time: the large random mesh (the others are in the per-workload table)
     rows = []
     for mode in modes:
         seconds = sum(results[w.name, mode.name].seconds for w in timed)
@@ -372,7 +373,7 @@ def _channels(values: np.ndarray) -> str:
 def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: bool, repeats: int) -> str:
     baseline = next((row.nanoseconds for row in rows if row.mode.name == "fp32"), rows[0].nanoseconds)
     front = pareto(rows)
-    timed = [w for w in workloads_ if w.timed]
+    timed = workloads_[:1]
     lines = [
         "# What accuracy costs in time",
         "",
@@ -381,8 +382,8 @@ def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: 
         "",
         "Each mode is a precision (`--precision`) and approximations (`--approx`, warp_light/approx.py, which documents",
         "each one's error bound; tests/test_approx.py asserts them). Time: median of "
-        f"{repeats} runs after a warm-up, all cores, per vertex-light on the timed workloads "
-        f"({', '.join(w.name for w in timed)}); the first call's extra time (kernel compile, or a Warp kernel cache load) "
+        f"{repeats} runs after a warm-up, all cores, per vertex-light on the "
+        f"{', '.join(w.name for w in timed)} workload (the scenes' times are in the per-workload table); the first call's extra time (kernel compile, or a Warp kernel cache load) "
         "is summed over all workloads separately. Errors: against the float64 reference (warp_light/reference.py), "
         f"every workload's vertices pooled ({sum(w.vertices for w in workloads_):,}), per channel R / G / B; "
         "\"8-bit\" is the fraction of vertices whose colour quantized to 8 bits (round(255 c)) differs from the reference's. "
@@ -448,6 +449,44 @@ EXPLANATION = """## Reading the table
 """
 
 
+README_BEGIN = "<!-- accuracy_cost:begin (written by tools/accuracy_cost.py) -->"
+README_END = "<!-- accuracy_cost:end -->"
+
+
+def readme_section(rows: list[Row], machine: dict) -> str:
+    """The README's short table (the full one is docs/accuracy.md) and the plot."""
+    baseline = next((row.nanoseconds for row in rows if row.mode.name == "fp32"), rows[0].nanoseconds)
+    front = pareto(rows)
+    lines = [
+        README_BEGIN,
+        f"Measured on {machine['cpu']}, {machine['cores']} cores, {machine['date']} "
+        "([docs/accuracy.md](docs/accuracy.md) has every column and workload; **bold**: the Pareto front).",
+        "",
+        "![error against time](docs/images/accuracy_cost.png)",
+        "",
+        "| mode | ns / vertex-light | vs fp32 | max abs error | 8-bit differs |",
+        "|---|---:|---:|---:|---:|",
+    ]
+    for row in rows:
+        name = f"**{row.mode.name}**" if row.mode.name in front else row.mode.name
+        lines.append(f"| {name} | {row.nanoseconds:.2f} | {row.nanoseconds / baseline:.2f}x | {_e(row.errors.worst)} | {row.errors.eight_bit:.2%} |")
+    lines.append(README_END)
+    return "\n".join(lines)
+
+
+def update_readme(path: Path, section: str) -> bool:
+    """Replace the README's accuracy section (between the markers); False when it has none."""
+    if not path.is_file():
+        return False
+    text = path.read_text()
+    if README_BEGIN not in text or README_END not in text:
+        return False
+    head, rest = text.split(README_BEGIN, 1)
+    _, tail = rest.split(README_END, 1)
+    path.write_text(head + section + tail)
+    return True
+
+
 def plot(rows: list[Row], machine: dict, path: Path) -> Path:
     """Error against time, log-log, one point per mode, the Pareto front joined."""
     import matplotlib
@@ -499,7 +538,11 @@ def run(out_root: Path, quick: bool, repeats: int | None = None, modes: list[Mod
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text(markdown(rows, chosen, machine, quick, repeats))
     image = plot(rows, machine, Path(out_root) / "docs" / "images" / "accuracy_cost.png")
-    return [table, image]
+    written = [table, image]
+    readme = Path(out_root) / "README.md"
+    if update_readme(readme, readme_section(rows, machine)):
+        written.append(readme)
+    return written
 
 
 def make_images(out_dir, quick: bool = False) -> list[Path]:
