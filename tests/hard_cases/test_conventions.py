@@ -330,3 +330,42 @@ def test_back_side_of_the_hard_cases(precision):
                       back_material=material.replace(ambient=rgba(0.4)),
                       expected=[rgba(0.08 + 0.1 + 0.8), rgba(0.08 + 0.1), rgba(0.08 + 0.1)])
     assert front.shape == back.shape
+
+
+def _usd_case(case: str):
+    """(stage, mesh points, normals, the GL light) of one culling-sensitive USD case."""
+    quad = [[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [1.0, 1.0, 0.0], [0.0, 1.0, 0.0]]
+    stage = new_stage()
+    if case == "at-a-spot-pointing-away":  # spot = 1 at its own position, whatever the cone
+        points = [AT_LIGHT_POINT, (2.0, 2.0, 2.0), (1.0, 3.0, 2.0)]
+        add_mesh(stage, "/Mesh", points, [3], [0, 1, 2])
+        add_light(stage, "/Light", ambient=(0.4, 0.2, 0.0), attenuation=(2.0, 1.0, 1.0), cone_angle=30.0,
+                  translate=AT_LIGHT_POINT, scale=(1.0, 1.0, -1.0))  # the cone's axis -Z mirrored to +Z
+        normal = np.cross(np.subtract(points[1], points[0]), np.subtract(points[2], points[0]))
+        light = wl.Light(position=AT_LIGHT_POINT + (1.0,), ambient=(0.4, 0.2, 0.0, 1.0), attenuation=(2.0, 1.0, 1.0),
+                         spot_cutoff=30.0, spot_direction=(0.0, 0.0, 1.0))
+        return stage, points, [normal] * 3, light
+    if case == "behind-every-face-ambient":  # n.VP < 0 everywhere, but the ambient term stays
+        add_mesh(stage, "/Mesh", quad, [4], [0, 1, 2, 3])
+        add_light(stage, "/Light", ambient=(0.5, 0.5, 0.5), translate=(0.5, 0.5, -2.0))
+        return stage, quad, [[0.0, 0.0, 1.0]] * 4, wl.Light(position=(0.5, 0.5, -2.0, 1.0), ambient=rgba(0.5))
+    if case == "on-the-axis-of-a-zero-cone":  # cutoff 0: the axis itself is inside (>=)
+        points = [[0.0, 0.0, -3.0], [1.0, 0.0, -3.0], [0.0, 1.0, -3.0]]
+        add_mesh(stage, "/Mesh", points, [3], [0, 1, 2], normals=[[0.0, 0.0, 1.0]] * 3)
+        add_light(stage, "/Light", ambient=(0.5, 0.5, 0.5), cone_angle=0.0)
+        light = wl.Light(position=(0.0, 0.0, 0.0, 1.0), ambient=rgba(0.5), spot_cutoff=0.0)
+        return stage, points, [[0.0, 0.0, 1.0]] * 3, light
+    raise ValueError(case)
+
+
+@pytest.mark.parametrize("case", ["at-a-spot-pointing-away", "behind-every-face-ambient", "on-the-axis-of-a-zero-cone"])
+@pytest.mark.parametrize("precision", PRECISIONS)
+def test_usd_light_culling_keeps_the_hard_cases(precision, case):
+    """The USD path culls lights that cannot reach a mesh (warp_light/culling.py): these lights
+    look unreachable (cone pointing away, behind every face, a zero-width cone) but the
+    conventions make them contribute, so they must be kept."""
+    stage, points, normals, light = _usd_case(case)
+    colours, _, _ = shade_usd(stage, "/Mesh", precision)
+    expected = wl.shade_reference(points, normals, [light], wl.Material(), DARK).color
+    assert expected[:, :3].max() > 0.04  # the light does contribute somewhere
+    assert_close(colours, expected[:, :3], USD_TOLERANCE[precision], f"USD {case} {precision}")
