@@ -220,3 +220,16 @@ def test_a_tiny_input_change_changes_the_colours_as_the_reference(precision, sce
     change_error = float(np.abs(engine_change - reference_change)[keep].max(initial=0.0))
     record(f"{precision} change under a 1e-6 nudge vs the reference's", change_error, 2.0 * TOLERANCE[precision])
     assert change_error <= 2.0 * TOLERANCE[precision]
+
+
+APPROXIMATIONS = ["rsqrt", "pow-squaring", "pow-table", "pow-schlick", "cutoff", "infinite-viewer", "pow-table,cutoff=1e-3,rsqrt"]
+
+
+@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@given(scene=scenes(), approx=st.sampled_from(APPROXIMATIONS), precision=st.sampled_from(PRECISIONS))
+def test_approximations_keep_colours_finite_and_in_the_unit_interval(scene, approx, precision):
+    """warp_light.approx's modes trade accuracy, never validity: the adversarial scenes above
+    stay finite and in [0, 1] under each (the bit-trick rsqrt, power tables, Schlick, cutoff)."""
+    positions, normals, lights, material, model = scene
+    colours = wl.shade(positions, normals, lights, material, model, precision=precision, approx=approx)
+    assert_valid_colours(colours, f"{precision} approx={approx}")
