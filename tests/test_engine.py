@@ -1,9 +1,9 @@
 """The engine (warp_light.engine) against the float64 reference and hand-derived values.
 
 Tolerances per precision (absolute, per channel, on colours in [0, 1]):
-    fp64: 1e-12; fp32: 1e-5 (the spec's "about 1 part in 10^5"); fp16: 5e-3, twice the error
-    measured (at most 2.3e-3 over 72 random configurations: half-precision vertex data and
-    colour sums). Measured likewise: fp32 at most 4.3e-6, fp64 9.2e-15.
+    fp64: 1e-12; fp32: 1e-5 (the spec's "about 1 part in 10^5"); fp16: 5e-3. Measured on
+    72 random configurations of these scenarios (2026-12-13): fp64 9.2e-15, fp32 2.4e-6,
+    fp16 3.3e-3 (half-precision vertex data and light points).
 Vertices within a small margin of one of the equation's discontinuities (the spot cone's
 edge, the f_i gate at n . VP = 0) are left out of the comparison: there a rounding in the
 last place legitimately flips a term on or off. Each test checks that most vertices remain.
