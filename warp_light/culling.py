@@ -102,19 +102,21 @@ def _column_range(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return columns.min(axis=1), columns.max(axis=1)
 
 
-def _unit_rows(vectors: np.ndarray) -> np.ndarray:
-    """The directions of the non-zero rows (zero rows left out), without a length threshold.
-
-    Rows whose squared length under- or overflows float64 are scaled by their largest
-    component first (rare, so only those rows pay for it).
-    """
-    squared = np.einsum("ij,ij->i", vectors, vectors)
-    plain = (squared > 0.0) & np.isfinite(squared)
-    units = vectors[plain] / np.sqrt(squared[plain])[:, None]
-    odd = ~plain & (np.abs(vectors).max(axis=1) > 0.0) if not plain.all() else None
-    if odd is not None and odd.any():
-        scaled = vectors[odd] / np.abs(vectors[odd]).max(axis=1)[:, None]
-        units = np.concatenate([units, scaled / np.sqrt(np.einsum("ij,ij->i", scaled, scaled))[:, None]])
+def _unit_columns(columns: np.ndarray) -> np.ndarray:
+    """The directions of the non-zero columns of a (3, N) array (zero columns left out),
+    without a length threshold. Columns whose squared length under- or overflows float64 are
+    scaled by their largest component first (rare, so only those pay for it)."""
+    x, y, z = columns
+    with np.errstate(over="ignore", under="ignore"):  # such columns take the scaled path below
+        squared = x * x + y * y + z * z
+    plain = (squared > 0.0) & (squared < math.inf)
+    if plain.all():
+        return columns * (1.0 / np.sqrt(squared))
+    units = columns[:, plain] * (1.0 / np.sqrt(squared[plain]))
+    odd = ~plain & (np.abs(columns).max(axis=0) > 0.0)
+    if odd.any():
+        scaled = columns[:, odd] / np.abs(columns[:, odd]).max(axis=0)
+        units = np.concatenate([units, scaled / np.sqrt((scaled * scaled).sum(axis=0))], axis=1)
     return units
 
 
@@ -172,23 +174,23 @@ class MeshBounds:
             raise ValueError("positions: culling needs at least one vertex")
         low, high = _column_range(positions)
         center = (low + high) * 0.5
-        offsets = positions - center
-        radius = float(np.sqrt(np.einsum("ij,ij->i", offsets, offsets).max()))
+        radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
         if back_facing is not None:
             normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
-        units = _unit_rows(normals)
-        if units.shape[0] == 0:
+        # columns (3, N), contiguous: every step below is a fast 1-D operation
+        units = _unit_columns(np.ascontiguousarray(normals.T))
+        if units.shape[1] == 0:
             zero = (0.0, 0.0, 0.0)
             return cls(_floats(low), _floats(high), _floats(center), radius, zero, zero, zero, math.pi, False)
-        mean = np.ones(units.shape[0]) @ units  # (a matrix product: faster than an axis-0 sum)
-        axis = _unit(mean) if np.abs(mean).max() > 0.0 else units[0]
+        mean = units.sum(axis=1)
+        axis = _unit(mean) if np.abs(mean).max() > 0.0 else units[:, 0]
         # the largest angle from the axis is at the smallest cosine; its angle by atan2 of the
         # perpendicular and parallel parts (accurate for narrow cones, unlike arccos), plus
         # 1e-7 rad for rows whose cosines tie within rounding (they differ by < 1.5e-8 rad)
-        cosines = units @ axis
-        widest = units[int(np.argmin(cosines))]
+        cosines = units[0] * axis[0] + units[1] * axis[1] + units[2] * axis[2]
+        widest = units[:, int(np.argmin(cosines))]
         angle = min(_angle(widest, axis) + 1e-7, math.pi)
-        normal_low, normal_high = _column_range(units)
+        normal_low, normal_high = units.min(axis=1), units.max(axis=1)
         return cls(_floats(low), _floats(high), _floats(center), radius, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
 
 
