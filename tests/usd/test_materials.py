@@ -23,7 +23,13 @@ from warp_light.usd.materials import (
 
 approx = pytest.approx
 DEFAULT = Usd.TimeCode.Default()
-ASSETS = Path("/work/shared/assets/usd-wg")
+# The USD-WG assets live in shared/ beside the clone (in CI too); /work/shared in this workplace.
+_REPO = Path(__file__).resolve().parents[2]
+ASSETS = next(
+    (candidate for candidate in (_REPO.parent / "shared" / "assets" / "usd-wg", Path("/work/shared/assets/usd-wg"))
+     if candidate.is_dir()),
+    _REPO.parent / "shared" / "assets" / "usd-wg",
+)
 
 
 def mapped(stage, build, warn=None, **inputs) -> Material:
