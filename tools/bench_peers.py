@@ -661,6 +661,7 @@ class Result:
     status: str = "ok"  # or why it did not run
     times: list = field(default_factory=list)
     vertex_lights: int = 0
+    vertices: int = 0
     calls_per_sample: int = 1
     max_error: float | None = None
     peak_rss_mib: float | None = None
@@ -700,7 +701,7 @@ def run_benchmark(workloads: list[Workload], peers: list[Peer], rounds: int, log
         active = []
         for peer in peers:
             result = Result(workload.name, peer.name, peer.threads, vertex_lights=workload.vertex_lights,
-                            calls_per_sample=workload.calls_per_sample)
+                            vertices=workload.vertices, calls_per_sample=workload.calls_per_sample)
             ok, why = peer.available()
             if ok:
                 ok, why = peer.supports(workload)
@@ -819,11 +820,11 @@ def _format_seconds(seconds: float) -> str:
     return f"{seconds * 1e6:.0f} µs" if seconds < 1e-3 else f"{seconds:.4f} s" if seconds < 1 else f"{seconds:.2f} s"
 
 
-def write_report(results: list[Result], machine: dict, rounds: int, path: Path, quick: bool) -> None:
+def write_report(results: list[Result], machine: dict, rounds: int, path: Path) -> None:
     lines = [
         "# Performance: warp-light against its CPU peers",
         "",
-        "Written by `python tools/bench_peers.py" + (" --quick" if quick else "") + "` (do not edit by hand).",
+        "Written by `" + " ".join(["python tools/bench_peers.py", machine.get("arguments", "")]).strip() + "` (do not edit by hand).",
         "",
         f"- Machine: {machine['cpu']}, {machine['cores']} cores {machine['simd']}; shared and noisy, so compare ratios.",
         f"- Date: {machine['date']}. Rounds: {rounds}, every implementation once per round, interleaved."
@@ -836,7 +837,8 @@ def write_report(results: list[Result], machine: dict, rounds: int, path: Path, 
         "- Peak memory: in a fresh process that builds the workload and runs the implementation once (compiling,"
         " creating contexts), the resident-set high-water mark is reset (/proc/self/clear_refs) and one more call"
         " made: `peak` is VmHWM during that call (libraries and inputs included), `call` its growth over the"
-        " resident set before it.",
+        " resident set before it. Mesa's rows allocate their GL buffers (copies of the inputs, room for the"
+        " outputs) when prepared, so their `call` is 0: compare their `peak`.",
         "- Timings include everything a caller pays: Mesa's rows upload the vertices and read the colours back.",
         "  The `nothing captured` rows read nothing back: they bound Mesa's lighting arithmetic and are not a usable peer.",
         "",
@@ -846,7 +848,13 @@ def write_report(results: list[Result], machine: dict, rounds: int, path: Path, 
         by_workload.setdefault(result.workload, []).append(result)
     for workload, rows in by_workload.items():
         warp = next((r for r in rows if r.peer == WarpLight.name and r.status == "ok"), None)
-        lines += [f"## {workload}", "", "| implementation | threads | min | median | vertex-lights/s | x warp-light | max error | peak memory |",
+        lines += [f"## {workload}", ""]
+        if any(r.peak_rss_mib is not None for r in rows):
+            vertices = rows[0].vertices
+            array_mib = vertices * (3 + 3 + 4) * 4 / 2**20
+            lines += [f"Input and output arrays (float32 positions and normals, (N, 4) float32 colours):"
+                      f" {array_mib:.0f} MiB; `call` is the memory a call adds on top of them.", ""]
+        lines += ["| implementation | threads | min | median | vertex-lights/s | x warp-light | max error | peak memory |",
                   "|---|---|---|---|---|---|---|---|"]
         for r in rows:
             if r.status != "ok":
@@ -880,6 +888,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="peak memory in subprocesses: for the main (and 10M) workload, every workload, or none")
     parser.add_argument("--only", metavar="TEXT", action="append", default=[],
                         help="run only the implementations whose name contains TEXT (repeatable)")
+    parser.add_argument("--render", type=Path, metavar="JSON",
+                        help="only rewrite the Markdown report (--out) from a JSON file an earlier run wrote")
     parser.add_argument("--memory-child", nargs=2, metavar=("PEER", "WORKLOAD"), help=argparse.SUPPRESS)
     return parser
 
@@ -889,6 +899,13 @@ def main(argv: list[str] | None = None) -> int:
     if arguments.memory_child:
         peer, index = arguments.memory_child
         print(json.dumps(memory_child(peer, int(index), arguments.quick, arguments.large)))
+        return 0
+    if arguments.render:
+        saved = json.loads(arguments.render.read_text())
+        fields = set(Result.__dataclass_fields__)
+        results = [Result(**{k: v for k, v in record.items() if k in fields}) for record in saved["results"]]
+        write_report(results, saved["machine"], saved["rounds"], arguments.out)
+        print(f"wrote {arguments.out}")
         return 0
     rounds = arguments.rounds or (2 if arguments.quick else 5)
     if rounds < 1:
@@ -901,8 +918,9 @@ def main(argv: list[str] | None = None) -> int:
     if arguments.memory != "none":
         which = set(range(len(workloads))) if arguments.memory == "all" else {0} | ({len(workloads) - 1} if arguments.large else set())
         measure_memory(results, workloads, which, arguments.quick, arguments.large)
-    machine = machine_description() | {"load_average_start": load_average_start}
-    write_report(results, machine, rounds, arguments.out, arguments.quick)
+    command = " ".join(sys.argv[1:] if argv is None else argv)
+    machine = machine_description() | {"load_average_start": load_average_start, "arguments": command}
+    write_report(results, machine, rounds, arguments.out)
     print(f"wrote {arguments.out}")
     return 0
 
