@@ -72,8 +72,8 @@ def test_small_run_writes_a_row_per_mode_and_the_plot(tmp_path):
         assert len(measured) >= 10 and all(math.isfinite(value) for value in measured), (name, cells)
         assert numbers(cells[3])[0] > 0.0  # ns per vertex-light
     # the reference comparison is real: fp64 is exact to rounding, the table lookup is not
-    assert max(numbers(rows["fp64"][6])) < 1e-12
-    assert max(numbers(rows["fp32 pow-table"][6])) > 1e-4
+    assert max(numbers(rows["fp64"][8])) < 1e-12
+    assert max(numbers(rows["fp32 pow-table"][8])) > 1e-4
     assert re.search(r"Machine: .+, \d+ cores; \d{4}-\d\d-\d\d", markdown)  # stamped
     image = Image.open(tmp_path / "docs" / "images" / "accuracy_cost.png")
     assert image.size[0] > 500 and np.asarray(image).std() > 0

@@ -221,8 +221,8 @@ def hard_case_workload(size: int) -> Workload:
 def workloads(quick: bool) -> list[Workload]:
     """The workloads of a run: full sizes, or a small configuration (seconds, for the test)."""
     if quick:
-        return [random_workload(4_000, 20), hard_case_workload(64)]
-    result = [random_workload(200_000, 32)]
+        return [random_workload(4_000, 20), random_workload(4_000, 1), hard_case_workload(64)]
+    result = [random_workload(200_000, 32), random_workload(200_000, 1)]
     result += [scene_workload(path) for path in sorted(SCENES.glob("*.usda"))]
     result.append(hard_case_workload(2_000))
     return result
@@ -323,7 +323,8 @@ def machine_description() -> dict:
 
 class Row(NamedTuple):
     mode: Mode
-    nanoseconds: float  # per vertex-light, timed workloads together
+    nanoseconds: float  # per vertex-light on the many-light random mesh (the plot's x)
+    one_light: float  # per vertex-light on the one-light random mesh
     first_call: float  # seconds, summed over workloads
     errors: Errors  # every workload's vertices pooled
     per_workload: dict  # workload name -> (ns per vertex-light or None, worst error)
@@ -331,11 +332,9 @@ class Row(NamedTuple):
 
 def summarize(workloads_: list[Workload], modes: list[Mode], results: dict) -> list[Row]:
     references = {workload.name: reference_colours(workload) for workload in workloads_}
-    timed = workloads_[:1]  # the main table's time: the large random mesh (the others are in the per-workload table)
+    many, one = workloads_[0], workloads_[1]  # the main table's times: the random meshes (others per workload)
     rows = []
     for mode in modes:
-        seconds = sum(results[w.name, mode.name].seconds for w in timed)
-        vertex_lights = sum(w.vertex_lights for w in timed)
         pooled = np.concatenate([results[w.name, mode.name].colours for w in workloads_])
         pooled_reference = np.concatenate([references[w.name] for w in workloads_])
         per_workload = {}
@@ -343,7 +342,7 @@ def summarize(workloads_: list[Workload], modes: list[Mode], results: dict) -> l
             measured = results[workload.name, mode.name]
             nanoseconds = measured.seconds / workload.vertex_lights * 1e9 if workload.timed else None
             per_workload[workload.name] = (nanoseconds, errors(measured.colours, references[workload.name]).worst)
-        rows.append(Row(mode, seconds / vertex_lights * 1e9, sum(results[w.name, mode.name].first_call_extra for w in workloads_),
+        rows.append(Row(mode, per_workload[many.name][0], per_workload[one.name][0], sum(results[w.name, mode.name].first_call_extra for w in workloads_),
                         errors(pooled, pooled_reference), per_workload))
     return rows
 
@@ -372,8 +371,8 @@ def _channels(values: np.ndarray) -> str:
 
 def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: bool, repeats: int) -> str:
     baseline = next((row.nanoseconds for row in rows if row.mode.name == "fp32"), rows[0].nanoseconds)
+    one_baseline = next((row.one_light for row in rows if row.mode.name == "fp32"), rows[0].one_light)
     front = pareto(rows)
-    timed = workloads_[:1]
     lines = [
         "# What accuracy costs in time",
         "",
@@ -382,8 +381,8 @@ def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: 
         "",
         "Each mode is a precision (`--precision`) and approximations (`--approx`, warp_light/approx.py, which documents",
         "each one's error bound; tests/test_approx.py asserts them). Time: median of "
-        f"{repeats} runs after a warm-up, all cores, per vertex-light on the "
-        f"{', '.join(w.name for w in timed)} workload (the scenes' times are in the per-workload table); the first call's extra time (kernel compile, or a Warp kernel cache load) "
+        f"{repeats} runs after a warm-up, all cores, per vertex-light on the random meshes "
+        f"({workloads_[0].name}; {workloads_[1].name}; the scenes' times are in the per-workload table); the first call's extra time (kernel compile, or a Warp kernel cache load) "
         "is summed over all workloads separately. Errors: against the float64 reference (warp_light/reference.py), "
         f"every workload's vertices pooled ({sum(w.vertices for w in workloads_):,}), per channel R / G / B; "
         "\"8-bit\" is the fraction of vertices whose colour quantized to 8 bits (round(255 c)) differs from the reference's. "
@@ -391,14 +390,15 @@ def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: 
         "",
         "![error against time](images/accuracy_cost.png)",
         "",
-        "| mode | precision | approx | ns / vertex-light | vs fp32 | first call, s | max abs error (R / G / B) | 99.9% abs error (R / G / B) | 8-bit differs |",
-        "|---|---|---|---:|---:|---:|---|---|---:|",
+        "| mode | precision | approx | ns / vertex-light, many lights | vs fp32 | ns / vertex-light, 1 light | vs fp32 | first call, s "
+        "| max abs error (R / G / B) | 99.9% abs error (R / G / B) | 8-bit differs |",
+        "|---|---|---|---:|---:|---:|---:|---:|---|---|---:|",
     ]
     for row in rows:
         name = f"**{row.mode.name}**" if row.mode.name in front else row.mode.name
         lines.append(
             f"| {name} | {row.mode.precision} | {row.mode.approx} | {row.nanoseconds:.2f} | {row.nanoseconds / baseline:.2f}x | "
-            f"{row.first_call:.2f} | {_channels(row.errors.max)} | {_channels(row.errors.p999)} | {row.errors.eight_bit:.2%} |"
+            f"{row.one_light:.2f} | {row.one_light / one_baseline:.2f}x | {row.first_call:.2f} | {_channels(row.errors.max)} | {_channels(row.errors.p999)} | {row.errors.eight_bit:.2%} |"
         )
     lines += [
         "",
@@ -421,31 +421,44 @@ def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: 
 
 EXPLANATION = """## Reading the table
 
-* **fp16 is slower than fp32 and less accurate.** warp-light's fp16 is half *storage*: positions,
-  normals and vertex colours are stored in half, the arithmetic runs in float32 (what
-  `--approx half-storage` names; the two are the same kernels). On the CPU, Warp has no native
-  half arithmetic: every half value is converted to float32 and back in software (Warp's
-  `float_to_half`/`half_to_float` bit manipulations), so each load and the final narrowing cost
-  extra instructions, and the memory saved is small next to them (a vertex is 12 bytes of
-  positions and 12 of normals in float32, 6 and 6 in half, read once per vertex for all its lights).
-  Accuracy follows half's 11-bit significand: positions and normals are rounded to about 5e-4
-  relative, far beyond fp32's 1e-7, and the 8-bit colours differ on a visible fraction of vertices.
-* **fp64** costs what float64 arithmetic costs on this CPU (wider registers hold half as many
-  lanes), for errors at the 1e-15 level.
-* **pow-squaring** is exact up to rounding and only differs from pow for integer exponents; whether it
-  is faster depends on the exponent (log2 e multiplications against pow's exp/log).
-* **pow-table** is Mesa's software path: errors up to the table's interpolation bound (0.025 at
-  exponent 128, 4.5e-4 at 16), visible in 8 bits where highlights are sharp.
-* **pow-schlick** is a shape, not a value: 0.2 absolute error at high exponents.
-* **cutoff** (Mesa's 1e-3 on attenuation x spot) changes a colour by at most 1e-3 times the
-  light's colour products per skipped light; it saves time only where many vertex-lights fall below it.
-* **infinite-viewer** is the spec's own trade for local-viewer scenes; its error is the difference
-  between two light models (specular only), not a rounding; it changes nothing for scenes that
-  already use the infinite viewer.
-* **rsqrt** (bit trick + 2 Newton steps) keeps lengths within 5e-6; float32 `1/sqrt` is already
-  fast on x86, so the saving is small.
-* The 8-bit step (1/255) and the spec's 1e-5 are drawn on the plot: a mode below 1e-5 is as good
-  as the exact engine for any purpose; one below 1/255 rarely changes an 8-bit colour by more than one step.
+* **fp16 on the CPU: slower with few lights, less accurate always.** Warp's half type has no
+  arithmetic of its own on the CPU: each operator converts its operands to float32, computes,
+  and rounds back to half (warp/native/builtin.h; Clang's `_Float16` conversions, F16C
+  instructions on this CPU). Half *arithmetic* would therefore only add conversions, so
+  warp-light's fp16 is half *storage* (positions, normals and vertex colours in half, every
+  operation in float32; `--approx half-storage` names the same kernels). What it adds is host
+  work per vertex: normals are normalized in float64 before they are narrowed (half holds
+  neither long nor very short normals; 43 ms for 200,000 normals here, more than the one-light
+  kernel itself) and positions are scaled to an extent of about 1 in float64. With one light
+  that makes fp16 markedly slower than fp32 (the "1 light" column); with many lights the host
+  work is shared by all of them, and fp16's kernel, float32 throughout, beats fp32's, which
+  computes the half vector in float64 for accuracy (warp_light/kernels.py). Saving memory
+  traffic buys little: a vertex is read once for all its lights. Accuracy follows half's 11-bit
+  significand: positions are rounded to 2^-11 of the scene's extent and normals to about 5e-4,
+  so errors are ~1e-3 where fp32's are ~1e-6; in the hard cases a vertex 1e-3 from a light in a
+  scene 10 wide is rounded onto the light itself and loses its whole (saturated) light: the
+  error 1.0 of every fp16 row.
+* **fp64** computes everything in float64; on this CPU that costs little over fp32, whose
+  kernels already compute the half vector in float64; errors are at the 1e-14 level.
+* **pow-squaring** is exact up to rounding; it replaces pow (exp and log) by log2(e)
+  multiplications for integer exponents (the random mesh's shininess 24; its spot exponents are
+  not integers and keep pow). Where it is not faster, pow was not what the time went to.
+* **pow-table** is Mesa's software path: errors up to the table's interpolation bound (0.025
+  at exponent 128, 4.5e-4 at 16), visible in 8 bits where highlights are sharp.
+* **pow-schlick** is a shape, not a value: about 0.2 absolute error at high exponents.
+* **cutoff** (Mesa's 1e-3, here on attenuation x spot) changes a colour by at most 1e-3 times
+  the light's colour products per skipped light; it saves time only where many vertex-lights
+  fall below it (on the random mesh few do: its lights are near).
+* **infinite-viewer** is the spec's own trade for local-viewer scenes; its error is the
+  difference between two light models (specular only), not a rounding, and it saves one
+  normalization per vertex: little.
+* **rsqrt** (bit trick + 2 Newton steps) keeps lengths within 5e-6 (exponent 128 makes that
+  up to 1e-3 on a highlight), and is not faster than the hardware's 1/sqrt.
+* The machine is shared and its load changes during a run (the load average is above); the
+  modes alternate within each round so that the noise falls on all alike, but differences
+  under about 10% are within the noise.
+* The 8-bit step (1/255) and the spec's 1e-5 are drawn on the plot: a mode below 1e-5 is as
+  good as the exact engine; one below 1/255 rarely changes an 8-bit colour by more than a step.
 """
 
 
@@ -456,6 +469,7 @@ README_END = "<!-- accuracy_cost:end -->"
 def readme_section(rows: list[Row], machine: dict) -> str:
     """The README's short table (the full one is docs/accuracy.md) and the plot."""
     baseline = next((row.nanoseconds for row in rows if row.mode.name == "fp32"), rows[0].nanoseconds)
+    one_baseline = next((row.one_light for row in rows if row.mode.name == "fp32"), rows[0].one_light)
     front = pareto(rows)
     lines = [
         README_BEGIN,
@@ -464,12 +478,15 @@ def readme_section(rows: list[Row], machine: dict) -> str:
         "",
         "![error against time](docs/images/accuracy_cost.png)",
         "",
-        "| mode | ns / vertex-light | vs fp32 | max abs error | 8-bit differs |",
-        "|---|---:|---:|---:|---:|",
+        "| mode | ns / vertex-light, many lights | vs fp32 | 1 light | vs fp32 | max abs error | 8-bit differs |",
+        "|---|---:|---:|---:|---:|---:|---:|",
     ]
     for row in rows:
         name = f"**{row.mode.name}**" if row.mode.name in front else row.mode.name
-        lines.append(f"| {name} | {row.nanoseconds:.2f} | {row.nanoseconds / baseline:.2f}x | {_e(row.errors.worst)} | {row.errors.eight_bit:.2%} |")
+        lines.append(
+            f"| {name} | {row.nanoseconds:.2f} | {row.nanoseconds / baseline:.2f}x | {row.one_light:.2f} | "
+            f"{row.one_light / one_baseline:.2f}x | {_e(row.errors.worst)} | {row.errors.eight_bit:.2%} |"
+        )
     lines.append(README_END)
     return "\n".join(lines)
 
@@ -512,12 +529,12 @@ def plot(rows: list[Row], machine: dict, path: Path) -> Path:
     axes.axhline(SPEC_ACCURACY, color="tab:purple", linewidth=1.0, label="spec accuracy 1e-5")
     axes.set_xscale("log")
     axes.set_yscale("log")
-    axes.set_xlabel("time per vertex-light (ns, median, all cores)")
+    axes.set_xlabel("time per vertex-light on the many-light random mesh (ns, median, all cores)")
     axes.set_ylabel("max absolute error vs float64 reference (any channel)")
     axes.set_title(f"What accuracy costs: {machine['cpu']}, {machine['cores']} cores, {machine['date']}", fontsize=9)
     for precision, colour in colours.items():
         axes.scatter([], [], color=colour, label=precision)
-    axes.legend(fontsize=8, loc="upper right")
+    axes.legend(fontsize=8, loc="center left")
     axes.grid(True, which="both", alpha=0.25)
     figure.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
