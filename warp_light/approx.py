@@ -33,11 +33,15 @@ colour channel, before GL's clamp, which can only shrink it):
 ``rsqrt``
     Normalizations use the bit-trick reciprocal square root (0x5f3759df, or 0x5fe6eb50c7b537a9
     in float64) refined by two Newton steps instead of 1/sqrt. Relative error of a length
-    <= RSQRT_RELATIVE_ERROR (5e-6); a term (n . h)^e then changes by a relative <= 3 e 5e-6.
+    <= RSQRT_RELATIVE_ERROR (5e-6): n . VP changes by a relative <= (1 + 5e-6)^2 - 1, and
+    (n . h)^e by <= (1 + 5e-6)^e - 1 where h is exact (a directional light and the infinite
+    viewer, whose h is packed on the host); more where h is itself normalized approximately.
 ``half-storage``
     Inputs stored in half, arithmetic in float32: that is warp-light's "fp16" precision
     (warp_light.kernels), so this name selects it. Bound: positions and normals rounded to
-    half (2^-11 relative to the scene's extent), about 2e-3 absolute on a colour term.
+    half (2^-11 relative to the scene's extent), about 2e-3 absolute on a colour term of an
+    ordinary scene; a vertex nearer a light than that rounding is rounded onto the light
+    (and loses its direction to it), so near a bright light the error can reach 1.
 
 Several names combine with commas (``pow-table,cutoff=1e-3``); the power names exclude each
 other. ``exact`` (or an empty string) is no approximation.
