@@ -187,6 +187,8 @@ class Peer:
         self.run(workload)
 
     def run(self, workload: Workload) -> np.ndarray:
+        if workload.meshes == 1:  # no copy into a shared output
+            return self.shade(workload.positions, workload.normals, workload.lights, workload.material, workload.model)
         output = np.empty((workload.vertices, 4), dtype=np.float32)
         for part, material in workload.mesh_slices():
             output[part] = self.shade(workload.positions[part], workload.normals[part], workload.lights, material, workload.model)
