@@ -130,6 +130,17 @@ def test_feedback_reports_the_primary_colour_only_with_separate_specular(mesa):
     np.testing.assert_allclose(split.color[0], [0.75, 0.75, 0.75, 1.0], atol=1e-6)
 
 
+def test_batched_feedback_equals_one_batch(mesa, monkeypatch):
+    """Large inputs go through the feedback buffer in batches; batch edges change nothing."""
+    config = random_config(5, vertices=50)
+    arguments = (config.positions, config.normals, config.lights, config.material, config.model)
+    whole = [mesa.mesa_shade(*arguments, back=back, back_material=config.back_material) for back in (False, True)]
+    monkeypatch.setattr(mesa, "BATCH_VERTICES", 7)  # points: batches of 7; triangles: of 2
+    batched = [mesa.mesa_shade(*arguments, back=back, back_material=config.back_material) for back in (False, True)]
+    for one, many in zip(whole, batched):
+        np.testing.assert_array_equal(many, one)
+
+
 @pytest.mark.parametrize(
     "change, message",
     [
