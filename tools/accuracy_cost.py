@@ -453,7 +453,7 @@ EXPLANATION = """## Reading the table
   difference between two light models (specular only), not a rounding, and it saves one
   normalization per vertex: little.
 * **rsqrt** (bit trick + 2 Newton steps) keeps lengths within 5e-6 (exponent 128 makes that
-  up to 1e-3 on a highlight), and is not faster than the hardware's 1/sqrt.
+  up to 3e-3 on a highlight), for a time within the noise of the hardware's 1/sqrt.
 * The machine is shared and its load changes during a run (the load average is above); the
   modes alternate within each round so that the noise falls on all alike, but differences
   under about 10% are within the noise.
@@ -473,10 +473,8 @@ def readme_section(rows: list[Row], machine: dict) -> str:
     front = pareto(rows)
     lines = [
         README_BEGIN,
-        f"Measured on {machine['cpu']}, {machine['cores']} cores, {machine['date']} "
-        "([docs/accuracy.md](docs/accuracy.md) has every column and workload; **bold**: the Pareto front).",
-        "",
-        "![error against time](docs/images/accuracy_cost.png)",
+        f"Error against the float64 reference and time per vertex-light ({machine['cpu']}, {machine['cores']} cores, "
+        f"{machine['date']}; every column and workload in [docs/accuracy.md](docs/accuracy.md); **bold**: the Pareto front):",
         "",
         "| mode | ns / vertex-light, many lights | vs fp32 | 1 light | vs fp32 | max abs error | 8-bit differs |",
         "|---|---:|---:|---:|---:|---:|---:|",
