@@ -20,10 +20,12 @@ from warp_light.reference import shade_reference
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
 #: The batching path's bound against per-mesh shading (and the everything-enabled path): a
-#: batch rebases its positions on its own centre, so float32 positions round differently
-#: (measured at most 6e-8 on the sample scenes; fp64 and fp16, which is not batched, agree
-#: bit for bit, as does the array API).
-BATCH_BOUND = 1e-6
+#: batch rebases its positions on its own centre, so float32 positions round differently, and
+#: a high specular exponent amplifies that (measured at most 5.1e-6, bunny.usda). The bound is
+#: the engine's own fp32 tolerance against the float64 reference (tests/test_engine.py). Without
+#: batching (fp16 is not batched; one mesh per call) the paths agree bit for bit; fp64 results,
+#: rounded to float32, agree bit for bit on the sample scenes too.
+BATCH_BOUND = 1e-5
 TOLERANCE = 2e-6  # float32 results against the float64 reference
 
 
@@ -171,6 +173,11 @@ def test_everything_enabled_usd_path_agrees_within_the_bound(scene):
     for a, b in zip(specialized, everything):
         assert np.abs(a.colors - b.colors).max() <= BATCH_BOUND, a.path
         np.testing.assert_array_equal(a.opacity, b.opacity)
+    # without batching, culling and specialized kernels change no bit
+    unbatched = shading._StageShader(stage, {"warn": quiet})
+    unbatched.batching = False
+    for a, b in zip(unbatched.shade(Usd.TimeCode.Default()), everything):
+        np.testing.assert_array_equal(a.colors, b.colors)
 
 
 # --------------------------------------------------------------------------------------
@@ -352,3 +359,35 @@ def test_a_moving_camera_recomputes_only_meshes_with_specular(tmp_path, count_en
     assert sampled(layer, "/S")[0] == [1.0, 2.0, 3.0, 4.0, 5.0]  # specular follows the camera
     # frames 2-5: B, W and S (S no longer batched with A)
     assert summary.engine_calls == 3 + 4 * 3
+
+
+def test_a_time_varying_material_or_ancestor_transform_makes_a_mesh_vary(tmp_path, count_engine_calls):
+    path = tmp_path / "varying.usda"
+    stage = Usd.Stage.CreateNew(str(path))
+    fading = material(stage, "/Looks/Fading", (0.5, 0.5, 0.5))
+    colour = UsdShade.Shader(stage.GetPrimAtPath("/Looks/Fading/Surface")).GetInput("diffuseColor")
+    quad(stage, "/Painted", 0.0, material=fading)
+    UsdGeom.Xform.Define(stage, "/Moving")
+    quad(stage, "/Moving/Child", 0.0, x=3.0)
+    quad(stage, "/Still", 0.0, x=6.0)
+    mover = UsdGeom.Xformable(stage.GetPrimAtPath("/Moving")).AddTranslateOp()
+    for frame in (1, 2, 3):
+        colour.Set(Gf.Vec3f(0.2 * frame, 0.5, 0.5), frame)
+        mover.Set(Gf.Vec3d(0, 0, -0.5 * frame), frame)
+    UsdLux.SphereLight.Define(stage, "/Light").AddTranslateOp().Set(Gf.Vec3d(4.5, 0.5, 2))
+    stage.GetRootLayer().Save()
+    output = tmp_path / "out.usda"
+    summary = wl.shade_file(path, output, frames="1:3", warn=quiet)
+    layer = Sdf.Layer.FindOrOpen(str(output))
+    assert sampled(layer, "/Painted")[0] == [1.0, 2.0, 3.0]
+    assert sampled(layer, "/Moving/Child")[0] == [1.0, 2.0, 3.0]
+    assert sampled(layer, "/Still")[0] == [] and sampled(layer, "/Still")[1] is not None
+    assert summary.mesh_shadings == 3 + 2 * 2  # /Still once
+    lit_stage = Usd.Stage.Open(layer)  # (kept: its prims expire with it)
+    lit = lit_stage.GetPrimAtPath("/Painted").GetAttribute("primvars:displayColor")
+    points = np.array([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], float)
+    light = Light(position=(4.5, 0.5, 2.0, 1.0), ambient=(0, 0, 0))
+    for frame in (1, 2, 3):
+        diffuse = (0.2 * frame, 0.5, 0.5)
+        expected = shade_reference(points, np.tile([0, 0, 1.0], (4, 1)), [light], gl_material(diffuse)).color
+        np.testing.assert_allclose(np.array(lit.Get(frame)), expected[:, :3], atol=TOLERANCE)

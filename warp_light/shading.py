@@ -25,7 +25,8 @@ The choices made here (docs/usd-to-gl.md, "Viewer", "Meshes", "Output"):
   ``default_light=False``.
 
 Specialization (docs/specialization.md; ``specialize=False`` turns all of it off, for
-comparisons, with the same colours within 1e-6):
+comparisons: the same colours bit for bit, except that a batch's own rebasing origin rounds
+float32 positions differently, within the engine's fp32 tolerance of 1e-5):
 
 * Culling: each mesh's lights are culled exactly (``culling.cull_lights``: light linking,
   black, outside the spot cone, behind every face) before any kernel runs; its feature key is
@@ -554,7 +555,8 @@ class _TimeDependence:
         )
 
     def of_type(self, test) -> bool:
-        return any(self.with_ancestors(prim) for prim in self.stage.Traverse() if test(prim))
+        traversal = Usd.PrimRange.Stage(self.stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
+        return any(self.with_ancestors(prim) for prim in traversal if test(prim))
 
     def lights(self) -> bool:
         return self.of_type(lambda prim: prim.HasAPI(UsdLux.LightAPI))
