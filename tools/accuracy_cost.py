@@ -12,8 +12,8 @@ each precision, and named combinations (COMBINATIONS). Workloads:
   the light, the spot cone's edge, intensities in the thousands, zero and tiny normals.
 
 For each mode and workload: time per vertex-light (the median of repeated runs after a
-warm-up, the modes alternating within each round so that the machine's noise falls on all
-alike; all cores, the engine's default thread pool), the first call's extra time (kernel
+warm-up, every mode once per round in a shuffled order so that the machine's noise falls on
+all alike; all cores, the engine's default thread pool), the first call's extra time (kernel
 compile or Warp cache load) separately, and the error against the float64 reference
 (warp_light.reference): maximum and 99.9th-percentile absolute error per channel (R, G, B;
 alpha is the material's and never differs), and the fraction of vertices whose 8-bit
@@ -260,7 +260,7 @@ def reference_colours(workload: Workload) -> np.ndarray:
 
 
 def measure(workloads_: list[Workload], modes: list[Mode], repeats: int, progress=print) -> dict:
-    """{(workload name, mode name): Measured}; rounds alternate the modes."""
+    """{(workload name, mode name): Measured}; every round runs every mode, in a shuffled order."""
     first: dict = {}
     colours: dict = {}
     for workload in workloads_:
@@ -270,11 +270,13 @@ def measure(workloads_: list[Workload], modes: list[Mode], repeats: int, progres
             colours[workload.name, mode.name] = np.concatenate([out[:, :3] for out in outputs])
         progress(f"# warmed up: {workload.name}")
     samples: dict = {key: [] for key in first}
+    order = np.random.default_rng(0)  # a new mode order each round: a burst of load hits different modes
     for round_ in range(repeats):
         for workload in workloads_:
             if not workload.timed and round_ > 0:
                 continue
-            for mode in modes:
+            for index in order.permutation(len(modes)):
+                mode = modes[index]
                 samples[workload.name, mode.name].append(_timed(workload, mode)[0])
         progress(f"# round {round_ + 1}/{repeats}")
     results = {}
@@ -454,9 +456,9 @@ EXPLANATION = """## Reading the table
   normalization per vertex: little.
 * **rsqrt** (bit trick + 2 Newton steps) keeps lengths within 5e-6 (exponent 128 makes that
   up to 3e-3 on a highlight), for a time within the noise of the hardware's 1/sqrt.
-* The machine is shared and its load changes during a run (the load average is above); the
-  modes alternate within each round so that the noise falls on all alike, but differences
-  under about 10% are within the noise.
+* The machine is shared and its load changes during a run (the load average is above); every
+  round runs every mode in a shuffled order so that the noise falls on all alike, but
+  differences under about 15% are within the noise (compare runs before reading them).
 * The 8-bit step (1/255) and the spec's 1e-5 are drawn on the plot: a mode below 1e-5 is as
   good as the exact engine; one below 1/255 rarely changes an 8-bit colour by more than a step.
 """
