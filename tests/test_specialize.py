@@ -391,3 +391,32 @@ def test_a_time_varying_material_or_ancestor_transform_makes_a_mesh_vary(tmp_pat
         diffuse = (0.2 * frame, 0.5, 0.5)
         expected = shade_reference(points, np.tile([0, 0, 1.0], (4, 1)), [light], gl_material(diffuse)).color
         np.testing.assert_allclose(np.array(lit.Get(frame)), expected[:, :3], atol=TOLERANCE)
+
+
+def test_kernel_cache_status_follows_warps_cache_directory(tmp_path):
+    """In a fresh process with an empty kernel cache: not cached, then compiled by shading,
+    then cached, and the reported module directory is the one Warp wrote."""
+    import subprocess
+    import sys
+
+    script = f"""
+import json, os, warp as wp
+wp.config.kernel_cache_dir = {str(tmp_path / 'cache')!r}
+from pxr import Usd
+import warp_light as wl
+stage = Usd.Stage.Open({str(SCENES / 'distant_sphere.usda')!r})
+before = wl.inspect_stage(stage)["kernels"]
+wl.shade_stage(stage)
+after = wl.inspect_stage(stage)["kernels"]
+print(json.dumps({{"before": before, "after": after, "dirs": sorted(os.listdir(wp.config.kernel_cache_dir))}}))
+"""
+    done = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300,
+                          cwd=str(SCENES.parent), env=dict(__import__("os").environ, PYTHONPATH=str(SCENES.parent)))
+    assert done.returncode == 0, done.stderr
+    import json
+
+    result = json.loads(done.stdout.strip().splitlines()[-1])
+    assert (result["before"]["count"], result["before"]["cached"]) == (1, 0)
+    assert (result["after"]["count"], result["after"]["cached"]) == (1, 1)
+    module = result["after"]["list"][0]["module"]
+    assert module in result["dirs"] and result["before"]["list"][0]["module"] == module
