@@ -288,3 +288,23 @@ def test_random_scenes_do_cull():
         light = wl.Light(position=(*position, 1.0), spot_direction=rng.normal(size=3), spot_cutoff=float(rng.uniform(1, 120)))
         seen.update(reason for _, reason in cull_lights(MeshBounds.from_arrays(points, normals), [light, light.replace(spot_cutoff=180.0)], GREY).dropped)
     assert seen == {"outside-spot-cone", "behind-every-face"}
+
+
+def test_cone_edge_with_approximate_normalization():
+    """With the rsqrt approximation a direction's length errs by RSQRT_RELATIVE_ERROR: the spot
+    test allows for it (length_error), and culling stays exact for that kernel too."""
+    from warp_light.approx import RSQRT_RELATIVE_ERROR
+
+    height, cutoff = 2.0, 30.0
+    radius = height * math.tan(math.radians(cutoff))
+    azimuths = np.radians(np.arange(0, 360, 30))
+    for scale in (1.0, 1.0 + 2e-6, 1.0 + 1e-5, 1.05):
+        points = np.column_stack([radius * scale * np.cos(azimuths[:1]), radius * scale * np.sin(azimuths[:1]), [0.0]])
+        normals = np.tile([0.0, 0.0, 1.0], (points.shape[0], 1))
+        light = spot((0, 0, height), (0, 0, -1), cutoff, exponent=2.0)
+        result = cull_lights(MeshBounds.from_arrays(points, normals), [light], GREY, length_error=4 * RSQRT_RELATIVE_ERROR)
+        full = wl.shade(points, normals, [light], GREY, approx="rsqrt")
+        culled = wl.shade(points, normals, list(result.kept), GREY, approx="rsqrt")
+        np.testing.assert_array_equal(culled, full)
+        if scale == 1.05:
+            assert reasons(result) == {0: "outside-spot-cone"}

@@ -263,10 +263,11 @@ class _Geometry:
         self.too_far = scene_size > 0.5 * _PULL_IN_LIMIT[precision]
 
 
-def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, position_error: float) -> bool:
+def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, position_error: float, length_error: float = 0.0) -> bool:
     cos_cutoff = light.spot_cos_cutoff
     _, wide_epsilon = precision_epsilons(precision)
-    threshold = cos_cutoff - (32.0 * wide_epsilon + 1e-12)
+    # an approximate normalization scales spot_dot by up to (1 + length_error)^2
+    threshold = cos_cutoff / (1.0 + length_error) ** 2 - (32.0 * wide_epsilon + 1e-12)
     if not light.is_spot or threshold <= 0.0:
         return False  # cutoff >= 90 (or within rounding of it): max(dot, 0) >= cos(cutoff) always
     axis = _unit3(light.spot_direction)
@@ -325,6 +326,7 @@ def cull_lights(
     reaches: Sequence[bool] | None = None,
     precision: str = "fp32",
     position_error: float | None = None,
+    length_error: float = 0.0,
 ) -> CullResult:
     """The lights of a mesh that can change a colour, and the reason for each other one.
 
@@ -339,6 +341,9 @@ def cull_lights(
         position_error: absolute error of the kernel's rebased positions, world units
             (default: :func:`position_error` of the mesh's own bounding-sphere diameter,
             right when the mesh is shaded in its own engine call).
+        length_error: relative error of the kernel's vector lengths when its normalizations
+            are approximate (warp_light.approx's rsqrt: RSQRT_RELATIVE_ERROR); 0 when exact.
+            Scaling a direction changes no sign, so only the spot test needs it.
 
     Returns:
         A ``CullResult``.
@@ -357,7 +362,7 @@ def cull_lights(
             reason = "light-linking"
         elif bits is None:
             reason = "black"
-        elif _outside_spot_cone(light, bounds, precision, position_error):
+        elif _outside_spot_cone(light, bounds, precision, position_error, length_error):
             reason = "outside-spot-cone"
         elif not bits.ambient and _behind_every_face(light, bounds, precision, position_error):
             reason = "behind-every-face"

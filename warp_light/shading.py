@@ -56,7 +56,7 @@ from typing import Callable, Sequence
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux
 
-from .approx import as_approx
+from .approx import RSQRT_RELATIVE_ERROR, as_approx
 from .culling import CullResult, MeshBounds, cull_lights, precision_epsilons
 from .engine import shade as engine_shade
 from .features import feature_key
@@ -396,7 +396,10 @@ def _material_tuple(inputs: _MeshInputs) -> tuple:
     return tuple(inputs.material) if isinstance(inputs.material, list) else (inputs.material,)
 
 
-def _plan_jobs(plan: _MeshPlan, mesh: int, model: LightModel, precision: str, specialize: bool, position_error: float) -> None:
+def _plan_jobs(
+    plan: _MeshPlan, mesh: int, model: LightModel, precision: str, specialize: bool, position_error: float,
+    length_error: float = 0.0, approx=None,
+) -> None:
     """Cull the mesh's lights (when specializing) and split it into jobs, one per side."""
     inputs = plan.inputs
     materials = _material_tuple(inputs)
@@ -405,7 +408,7 @@ def _plan_jobs(plan: _MeshPlan, mesh: int, model: LightModel, precision: str, sp
     if specialize:
         plan.cull = cull_lights(
             plan.bounds, lights, materials, has_vertex_color=inputs.vertex_color is not None, reaches=reaches,
-            precision=precision, position_error=position_error,
+            precision=precision, position_error=position_error, length_error=length_error,
         )
         kept = plan.cull.kept
     else:  # everything enabled: light linking still decides (it is semantics, not culling)
@@ -427,17 +430,19 @@ def _plan_jobs(plan: _MeshPlan, mesh: int, model: LightModel, precision: str, sp
             back=back, model=side_model, lights=kept, key=None,
         )
         job.key = _job_key(
-            kept, materials, side_model, back, job.material_index is not None, job.vertex_color is not None, precision, specialize
+            kept, materials, side_model, back, job.material_index is not None, job.vertex_color is not None, precision, specialize,
+            approx,
         )
         plan.jobs.append(job)
 
 
 @functools.lru_cache(maxsize=1024)
-def _job_key(lights, materials, model, back, has_material_index, has_vertex_color, precision, specialize):
-    """features.feature_key of a job, cached (many meshes share their inputs)."""
+def _job_key(lights, materials, model, back, has_material_index, has_vertex_color, precision, specialize, approx=None):
+    """features.feature_key of a job (the key its engine call compiles), cached (many meshes share their inputs)."""
     return feature_key(
         lights, materials if len(materials) > 1 else materials[0], model, back=back,
         has_material_index=has_material_index, has_vertex_color=has_vertex_color, precision=precision, specialize=specialize,
+        approx=approx,
     )
 
 
@@ -594,6 +599,8 @@ class _StageShader:
         self.approx = as_approx(options.get("approx"))  # warp_light.approx; passed to every engine call
         if self.approx.half_storage:
             self.precision = "fp16"  # what half storage is (and culling and batching must know it)
+        # approximate normalizations (rsqrt) scale directions: culling's spot test allows for it
+        self._length_error = 4.0 * RSQRT_RELATIVE_ERROR if self.approx.rsqrt else 0.0
         # fp16 keeps one call per mesh: a batch's larger extent would coarsen half's rounding
         self.batching = self.specialize and self.precision != "fp16"
         self.reuse = self.specialize and frames > 1
@@ -659,7 +666,7 @@ class _StageShader:
                 on_mesh()
         position_error = _scene_position_error(plans, self.precision, self.batching)
         for index, plan in enumerate(plans):
-            _plan_jobs(plan, index, scene.model, self.precision, self.specialize, position_error)
+            _plan_jobs(plan, index, scene.model, self.precision, self.specialize, position_error, self._length_error, self.approx)
         return scene, plans
 
     def _signature(self, plan: _MeshPlan, scene: _Scene):
