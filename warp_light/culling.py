@@ -27,7 +27,9 @@ error ``position_error``, see :func:`position_error`), light points in its wide 
 kernel's normalizations and dot products err by a few units of the wide type's epsilon.
 The bounding box is expanded by those position errors, and a cosine must clear the
 threshold by ``32 * eps_wide`` (spot) or ``4 * eps_scalar + 16 * eps_wide`` (facing, the
-normals being rounded to the scalar type). A light whose point is far enough to be pulled
+normals being rounded to the scalar type); with approximate normalizations (``length_error``,
+warp_light.approx's rsqrt) the spot threshold is also divided by (1 + length_error)^2, while
+the facing test needs nothing more (scaling a direction keeps its sign). A light whose point is far enough to be pulled
 in by the kernel's packing (``kernels``: 1e18 for float32, 1e150 for float64) is not culled
 for geometric reasons. Within those margins nothing is dropped that the kernel would light,
 so colours with and without culling are bit-identical (tests/test_culling.py asserts
