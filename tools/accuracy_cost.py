@@ -437,9 +437,11 @@ EXPLANATION = """## Reading the table
   computes the half vector in float64 for accuracy (warp_light/kernels.py). Saving memory
   traffic buys little: a vertex is read once for all its lights. Accuracy follows half's 11-bit
   significand: positions are rounded to 2^-11 of the scene's extent and normals to about 5e-4,
-  so errors are ~1e-3 where fp32's are ~1e-6; in the hard cases a vertex 1e-3 from a light in a
-  scene 10 wide is rounded onto the light itself and loses its whole (saturated) light: the
-  error 1.0 of every fp16 row.
+  so errors are ~1e-3 where fp32's are ~1e-6 (the 99.9% column). The maxima are larger: on the
+  random mesh (0.12; 25 of 200,000 vertices above 0.01) mostly vertices within 1e-4 of a spot
+  cone's edge, where the rounding flips the cone test; in the hard cases (1.0, every fp16 row)
+  the vertices within about 2.5e-3 of a light with k0 = 0 in a scene 10 wide, whose distance
+  to it half's rounding changes by more than itself, and with it their saturated light.
 * **fp64** computes everything in float64; on this CPU that costs little over fp32, whose
   kernels already compute the half vector in float64; errors are at the 1e-14 level.
 * **pow-squaring** is exact up to rounding; it replaces pow (exp and log) by log2(e)
