@@ -164,5 +164,7 @@ def test_switched_off_terms_are_not_compiled():
     plain = wl.feature_key([wl.Light(position=(1, 2, 3, 1))])
     spot = wl.feature_key([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
     spot_specular = wl.feature_key([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)], SHINY)
-    counts = [generated_source(key).count("wp::pow(") for key in (plain, spot, spot_specular)]
+    # (the lanes kernel calls pow once per lane of its vectors: kernels.lane_width)
+    width = kernels.lane_width("fp32")
+    counts = [generated_source(key).count("wp::pow(") / width for key in (plain, spot, spot_specular)]
     assert counts == [0, 1, 2]

@@ -249,25 +249,33 @@ def _constants(key, lights, materials, model, origin, scale=1.0):
     return wp.array(constants, dtype=wide, device="cpu"), layout, points64
 
 
-def _kernel(key):
+def _kernel(key, exponents=None):
     import warp as wp
 
-    kernel = kernels.kernel_for(key)
-    if key not in _loaded_kernels:
+    kernel = kernels.kernel_for(key, exponents)
+    if (key, exponents) not in _loaded_kernels:
         # Load (compile or fetch from the cache) in this thread, before any pool thread launches.
         wp.load_module(kernel.module, device="cpu")
-        _loaded_kernels.add(key)
+        _loaded_kernels.add((key, exponents))
     return kernel
+
+
+@functools.lru_cache(maxsize=256)
+def _exponents(key, lights, materials):
+    return kernels.baked_exponents(key, lights, materials)
 
 
 # --------------------------------------------------------------------------------------
 # Launching
 
 
-def _chunk_bounds(count: int, settings: Parallelism) -> list[tuple[int, int]]:
+def _chunk_bounds(count: int, settings: Parallelism, width: int = 1) -> list[tuple[int, int]]:
+    """Contiguous (start, stop) chunks of a call; every start is a multiple of ``width``
+    (the kernel's lanes), so that chunks tile the lane groups of one launch exactly."""
     if count < settings.parallel_threshold or (settings.workers == 1 and settings.chunk_size is None):
         return [(0, count)]
     size = settings.chunk_size or -(-count // settings.workers)
+    size = -(-size // width) * width
     return [(start, min(start + size, count)) for start in range(0, count, size)]
 
 
@@ -297,44 +305,52 @@ class _Call:
         self.outputs = outputs
         scalar, _, np_scalar, _ = kernels.scalar_types(key.precision)
         self.np_scalar = np_scalar
-        self.vec3 = wp.types.vector(3, scalar)
-        self.vec4 = wp.types.vector(4, scalar)
+        self.width = kernels.lane_width(key.precision)
+        self.stored_lanes, _, self.int_lanes = kernels.lane_types(key.precision, self.width)
         self.vec4_out = wp.types.vector(4, kernels.output_type(key.precision))
 
     def run(self, start: int, stop: int) -> None:
+        """Shade vertices [start, stop): start is a multiple of the lane width."""
         wp = self.wp
         np_scalar = self.np_scalar
-        # Rebase in float64, then narrow: precision stays where the vertices are.
-        positions = np.empty((stop - start, 3), dtype=np_scalar)
+        width = self.width
+        count = stop - start
+        groups = -(-count // width)
+        padded = groups * width
+        # Structure of arrays, one row per component, padded to whole lane groups; the
+        # rebase (in float64, then narrowed: precision stays where the vertices are) and
+        # the transposition are one pass. Padding is zero (a vertex at the origin without
+        # a normal: finite), and its results land in the rows past N, dropped.
+        rows = 10 if self.key.vertex_color else 6
+        lanes = np.empty((rows, padded), dtype=np_scalar)
+        lanes[:, count:] = 0.0
         if self.scale == 1.0:
-            np.subtract(self.positions[start:stop], self.origin, out=positions, dtype=np.float64, casting="unsafe")
+            np.subtract(self.positions[start:stop], self.origin, out=lanes[0:3, :count].T, dtype=np.float64, casting="unsafe")
         else:  # fp16: scaled to an extent of about 1 in float64 too (kernels.position_scale)
-            positions[:] = np.subtract(self.positions[start:stop], self.origin, dtype=np.float64) * self.scale
+            lanes[0:3, :count].T[:] = np.subtract(self.positions[start:stop], self.origin, dtype=np.float64) * self.scale
         normals = self.normals[start:stop]
         if self.normalize_on_host:
             normals = _unit_rows(normals)
-        normals = np.ascontiguousarray(normals, dtype=np_scalar)
-        material_index = None
-        if self.key.indexed_material:
-            material_index = wp.array(
-                np.ascontiguousarray(self.material_index[start:stop], dtype=np.int32), dtype=wp.int32, copy=False
-            )
-        vertex_color = None
+        np.copyto(lanes[3:6, :count].T, normals, casting="unsafe")
         if self.key.vertex_color:
             colours = self.vertex_color[start:stop]
-            rgba = np.ones((stop - start, 4), dtype=np_scalar)
             limit = kernels.colour_limit(self.key.precision)
-            rgba[:, : colours.shape[1]] = np.clip(colours, -limit, limit)
-            vertex_color = wp.array(rgba, dtype=self.vec4, copy=False)
-        outputs = [None if out is None else wp.array(out[start:stop], dtype=self.vec4_out, copy=False) for out in self.outputs]
+            lanes[9, :count] = 1.0
+            np.copyto(lanes[6 : 6 + colours.shape[1], :count].T, np.clip(colours, -limit, limit), casting="unsafe")
+        material_index = None
+        if self.key.indexed_material:
+            indices = np.zeros(padded, dtype=np.int32)
+            indices[:count] = self.material_index[start:stop]
+            material_index = wp.array(indices.reshape(groups, width), dtype=self.int_lanes, copy=False)
+        outputs = [
+            None if out is None else wp.array(out[start : start + padded], dtype=self.vec4_out, copy=False) for out in self.outputs
+        ]
         wp.launch(
             self.kernel,
-            dim=stop - start,
+            dim=groups,
             inputs=[
-                wp.array(positions, dtype=self.vec3, copy=False),
-                wp.array(normals, dtype=self.vec3, copy=False),
+                wp.array(lanes.reshape(rows, groups, width), dtype=self.stored_lanes, copy=False),
                 material_index,
-                vertex_color,
                 self.constants,
                 self.layout.light_count,
                 self.layout.light_base,
@@ -410,10 +426,12 @@ def _shade(
     if out_dtype not in (np.float32, np.float64):
         raise ValueError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype}")
     kernel_dtype = kernels.output_dtype(precision)
-    primary = np.empty((count, 4), dtype=kernel_dtype)
-    secondary = np.empty((count, 4), dtype=kernel_dtype) if split else None
+    # whole lane groups are written: the rows past N are padding, returned as views of N rows
+    padded = -(-count // kernels.lane_width(precision)) * kernels.lane_width(precision)
+    primary = np.empty((padded, 4), dtype=kernel_dtype)
+    secondary = np.empty((padded, 4), dtype=kernel_dtype) if split else None
     if count == 0:
-        return _result(primary, secondary, split, out_dtype)
+        return _result(primary, secondary, split, out_dtype, count)
 
     low, high = _column_range(positions)
     if not (np.isfinite(low).all() and np.isfinite(high).all()):  # NaN and Inf reach the bounds
@@ -426,7 +444,7 @@ def _shade(
     scale = kernels.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
 
     _init_warp()
-    kernel = _kernel(key)
+    kernel = _kernel(key, _exponents(key, active_lights, materials))
     constants, layout, points64 = _constants(key, active_lights, materials, model, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
     call = _Call(
@@ -444,21 +462,21 @@ def _shade(
         scale=scale,
         points64=points64,
     )
-    bounds = _chunk_bounds(count, _settings)
+    bounds = _chunk_bounds(count, _settings, kernels.lane_width(precision))
     if len(bounds) == 1:
         call.run(0, count)
     else:
         futures = [_executor().submit(call.run, start, stop) for start, stop in bounds]
         for future in futures:
             future.result()
-    return _result(primary, secondary, split, out_dtype)
+    return _result(primary, secondary, split, out_dtype, count)
 
 
-def _result(primary, secondary, split: bool, out_dtype):
+def _result(primary, secondary, split: bool, out_dtype, count: int):
     # fp64 kernels write float64; the API returns float32 unless float64 is asked for.
-    primary = primary.astype(out_dtype, copy=False)
+    primary = primary[:count].astype(out_dtype, copy=False)
     if split:
-        return Shaded(primary, secondary.astype(out_dtype, copy=False))
+        return Shaded(primary, secondary[:count].astype(out_dtype, copy=False))
     return primary
 
 

@@ -1,12 +1,32 @@
 """FeatureKey -> a Warp kernel of the GL lighting equation, generated with ``wp.static``.
 
-One kernel source, specialised at code generation by the key: every ``if wp.static(...)``
-below is decided when the kernel is built, so a term the key switches off is not in the
-compiled code. Up to ``MAX_UNROLLED_LIGHTS`` lights the light loop is unrolled with one
-light function per light, each generated for that light's bits; above it one light
-function, generated for the union of the bits, runs in a loop over the light array.
-Kernels are cached per key (``functools.cache``) and each lives in its own Warp module
-(``module="unique"``), so that Warp's kernel cache on disk serves later processes.
+One kernel source (:func:`kernel_for`), specialised at code generation by the key: every
+``if wp.static(...)`` below is decided when the kernel is built, so a term the key switches
+off is not in the compiled code. Kernels are cached per key (``functools.cache``) and each
+lives in its own Warp module (``module="unique"``), so that Warp's kernel cache on disk
+serves later processes.
+
+Lanes: each thread shades W consecutive vertices (``lane_width``: 16 for fp32 and fp16, 8
+for fp64; a code-generation parameter), held in fixed-length Warp vectors
+(``wp.types.vector(W, ...)``) on structure-of-arrays inputs, so that clang vectorizes across
+vertices. Per-lane operations that Warp has no vector form for (sqrt, division, selects) are
+small functions unrolled over the lanes. Built with ``-march=native`` at ``-O3``
+(MODULE_OPTIONS; Warp 1.19's default CPU flags limit the SLP vectorizer's depth and it
+compiles at -O2, which kept the lanes scalar). Measured levers: docs/performance-levers.md.
+
+Lights: consecutive lights with equal bits (and equal baked exponents) form a run, and each
+run is a *dynamic* loop over the light array: clang vectorizes a short loop body well, and
+eight unrolled copies of it not (1M vertices x 8 spotlights, one thread: 2.3x faster). Above
+``MAX_UNROLLED_LIGHTS`` lights the key holds the union of the bits and one loop runs them all.
+
+Exponents: integer shininess and spot exponents in [0, BAKED_EXPONENT_LIMIT] (GL's range) are
+baked into the kernel as squaring chains (exact up to rounding, at most
+approx.SQUARING_RELATIVE_ULPS ulps; 0^0 = 1): decided, because a uniform exponent read at run
+time costs a squaring loop that clang does not vectorize (62 ms against 34 ms, 1M x 8, one
+thread). The price is one kernel per distinct exponent set (``baked_exponents``, a second
+argument of kernel_for beside the key). Other exponents (fractions, above 128, per-lane
+shininess of indexed materials) use run-time squaring for integers up to 2^20, else pow.
+warp_light.approx's power modes other than squaring are applied lane by lane.
 
 Precision: the key's "fp64" / "fp32" / "fp16" picks the *scalar* type, in which the
 vertex data (positions, normals, vertex colours) are stored and to which the lit colours
@@ -15,14 +35,16 @@ products, distances, attenuation, both powers, each light's contribution and the
 sums) runs in the *wide* type:
 
 * fp64: float64 throughout.
-* fp32: float32 throughout, except the half vector. h = VP_pli + VP_e is ill-conditioned
-  where the light is nearly behind the vertex as seen from the eye (|h| -> 0): in float32
-  it reached 1.05e-5 error on 20,000 random vertices (tools/bench_peers.py's scene
-  workload), over the 1e-5 bound. fp32 kernels therefore compute h in float64, from the
+* fp32: float32 throughout, except the half vector where it is ill-conditioned.
+  h = VP_pli + VP_e loses digits where the light is nearly behind the vertex as seen from
+  the eye (|h| -> 0): in float32 alone it reached 7.2e-4 against the reference on float32-
+  rounded inputs in an adversarial scene (vertices between the eye and a light on one line,
+  shininess 128). fp32 kernels compute h in float32 and redo n . h in float64, from the
   (exact) float32 position and float64 copies of the light points and viewer
-  (pack_points64). Cost, in CPU time per core on 1M vertices x 8 spotlights (2026-12-13):
-  2.3e7 vertex-lights/s, against 2.7e7 for float32 only and 2.0e7 for float64 throughout.
-  (Taking the float64 path only where |h| is small would recover most of the difference.)
+  (pack_points64), for the lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED (1/16; when any lane
+  of the group needs it): 1.25e-5 there (the former everywhere-float64 kernel: 1.8e-5), and
+  2.4e-6 on 1M random vertices x 8 spotlights as before. Cost there: about 20% of the
+  kernel's time, for 0.05% of the vertex-lights redone (the test and branch cost most).
 * fp16: half vertex data, float32 arithmetic. Half overflows at 65504 and cannot hold the
   2^-126 zero-length threshold, so distances, squared distances, attenuation and powers
   could not be half anyway; summed in half, many small contributions drift (1000 lights of
@@ -32,10 +54,10 @@ sums) runs in the *wide* type:
   gets half's 2^-11 relative to its size.
 
 Per-call constants are packed on the host by :func:`pack_constants` into one flat array of
-the wide type, in the layout described by the ``*_SIZE`` constants below; the kernel reads
-it with offsets passed as launch arguments. This module is the one place that knows the
-layout, so that later specialisations (baked constants, several vertices per thread) stay
-in one place.
+the wide type, in the layout described by the ``*_SIZE`` constants below (per-light
+products, cos of the cutoff, unit spot axes and the base colour are computed there once per
+call); the kernel reads it with offsets passed as launch arguments. This module is the one
+place that knows the layout.
 """
 
 import functools
@@ -415,159 +437,556 @@ def _helpers(precision: str):
     }
 
 
-@functools.cache
-def _light_function(bits: LightBits, precision: str, local_viewer: bool, vertex_color: bool, approx=_approx.EXACT):
-    """The Warp function computing one light's contribution, generated for ``bits``.
+# --------------------------------------------------------------------------------------
+# Lanes: W vertices per thread
 
-    Returns (ambient + diffuse, specular), both already multiplied by att_i * spot_i, in
-    the wide type.
-    """
-    _, wide, _, _ = scalar_types(precision)
+
+#: Lanes per thread of each precision: a thread shades W consecutive vertices held in
+#: fixed-length Warp vectors, so that clang vectorizes across vertices (AVX-512: 16 floats,
+#: 8 doubles). fp16 computes in float32, so it takes float32's width.
+LANE_WIDTH = {"fp32": 16, "fp64": 8, "fp16": 16}
+
+#: fp32's half vector is redone in float64 for the lanes where |h|^2 (before normalization,
+#: |VP_pli + VP_e|^2, in [0, 4]) is below this: there the float32 sum loses digits (see the
+#: module docstring); elsewhere float32 is as accurate as the fp64 reference needs.
+HALF_VECTOR_REDO_SQUARED = 1.0 / 16.0
+
+#: Module options of every kernel: -march=native and -O3 let clang vectorize the lanes; Warp
+#: 1.19's default CPU flags (-mllvm=-slp-recursion-max-depth=4, -O2) keep them scalar.
+MODULE_OPTIONS = {
+    "cpu_compiler_flags": "-march=native -mllvm=-inline-threshold=9000 -mllvm=-inline-cold-callsite-threshold=3000",
+    "optimization_level": 3,
+}
+
+
+def lane_width(precision: str) -> int:
+    """Vertices per kernel thread of a precision (the lanes kernel's W)."""
+    return LANE_WIDTH[precision]
+
+
+@functools.cache
+def lane_types(precision: str, width: int):
+    """(stored lanes, wide lanes, int32 lanes) Warp vector types of a precision and width."""
+    scalar, wide, _, _ = scalar_types(precision)
+    return wp.types.vector(width, scalar), wp.types.vector(width, wide), wp.types.vector(width, wp.int32)
+
+
+@functools.cache
+def _lane_helpers(precision: str, width: int, approx=_approx.EXACT):
+    """Warp functions on lanes (one value per vertex of a thread) of one precision and width."""
+    scalar, wide, _, _ = scalar_types(precision)
+    stored, lanes, int_lanes = lane_types(precision, width)
     vec3w = wp.types.vector(3, wide)
+    tiny = wide(ZERO_LENGTH_SQUARED)
+    redo = wide(HALF_VECTOR_REDO_SQUARED)
+    is_half = precision == "fp16"
+    half_max = wide(_HALF_MAX)
+    rsqrt = approx.rsqrt
+    approx_normalize = _approx.normalize_function(approx, precision, _helpers(precision)["normalize_or_zero"])
+    suffix = f"{precision}_w{width}"
+    if rsqrt:
+        suffix += "_rsqrt"
     helpers = _helpers(precision)
-    load3 = helpers["load3"]
-    normalize_or_zero = _approx.normalize_function(approx, precision, helpers["normalize_or_zero"])  # rsqrt
-    exact_power = approx.power == "exact"
-    cutoff = approx.cutoff is not None  # skip a light where att * spot < the threshold
-    cutoff_threshold = wide(approx.cutoff or 0.0)
-    power_of = _approx.power_function(approx.power, precision)  # x^e approximated (warp_light.approx)
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def widen(values: stored) -> lanes:
+        if wp.static(is_half):
+            result = lanes()
+            for j in range(wp.static(width)):
+                result[j] = wide(values[j])
+            return result
+        else:
+            return values
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def inverse_length(length_squared: lanes) -> lanes:
+        # reference.py's rule: shorter than 2^-126 (squared) has no direction.
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.where(length_squared[j] >= wp.static(tiny), wide(1.0) / wp.sqrt(length_squared[j]), wide(0.0))
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def normalize3(x: lanes, y: lanes, z: lanes):
+        if wp.static(rsqrt):  # warp_light.approx's normalization, lane by lane
+            rx = lanes()
+            ry = lanes()
+            rz = lanes()
+            for j in range(wp.static(width)):
+                unit = wp.static(approx_normalize)(vec3w(x[j], y[j], z[j]))
+                rx[j] = unit[0]
+                ry[j] = unit[1]
+                rz[j] = unit[2]
+            return rx, ry, rz
+        else:
+            inverse = inverse_length(wp.cw_mul(x, x) + wp.cw_mul(y, y) + wp.cw_mul(z, z))
+            return wp.cw_mul(x, inverse), wp.cw_mul(y, inverse), wp.cw_mul(z, inverse)
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def dot3(ax: lanes, ay: lanes, az: lanes, bx: lanes, by: lanes, bz: lanes) -> lanes:
+        return wp.cw_mul(ax, bx) + wp.cw_mul(ay, by) + wp.cw_mul(az, bz)
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def lane_sqrt(values: lanes) -> lanes:
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.sqrt(values[j])
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def reciprocal_floored(values: lanes) -> lanes:
+        # attenuation's 1 / max(denominator, 2^-126)
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wide(1.0) / wp.max(values[j], wp.static(tiny))
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def select_at_least(values: lanes, threshold: wide, chosen: lanes) -> lanes:
+        # chosen where values >= threshold, else 0
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.where(values[j] >= threshold, chosen[j], wide(0.0))
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def select_below(values: lanes, threshold: wide, chosen: lanes, otherwise: lanes) -> lanes:
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.where(values[j] < threshold, chosen[j], otherwise[j])
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def specular_gate(n_dot_l: lanes, half_length: lanes, values: lanes) -> lanes:
+        # f_i: no specular where n . VP_pli is 0; a zero half vector (length 0) has no direction.
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.where(n_dot_l[j] != wide(0.0), wp.where(half_length[j] > wide(0.0), values[j], wide(0.0)), wide(0.0))
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def gather(constants: wp.array(dtype=wide), rows: int_lanes, offset: int) -> lanes:
+        # per-lane constants (indexed materials)
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = constants[rows[j] + offset]
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def all_equal(values: lanes) -> bool:
+        same = int(0)
+        for j in range(wp.static(width)):
+            same = same + wp.where(values[j] == values[0], 1, 0)
+        return same == wp.static(width)
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def any_below(values: lanes, threshold: wide) -> bool:
+        count = int(0)
+        for j in range(wp.static(width)):
+            count = count + wp.where(values[j] < threshold, 1, 0)
+        return count > 0
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def finish(values: lanes) -> lanes:
+        # narrow to the scalar type once (fp16: saturating), then GL's clamp to [0, 1],
+        # written so that a NaN (only from inf - inf with negative colours) comes out as 0.
+        result = lanes()
+        for j in range(wp.static(width)):
+            value = values[j]
+            if wp.static(is_half):
+                value = wide(scalar(wp.clamp(value, -wp.static(half_max), wp.static(half_max))))
+            result[j] = wp.where(value > wide(0.0), wp.min(value, wide(1.0)), wide(0.0))
+        return result
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def clamp_sum(a: lanes, b: lanes) -> lanes:
+        # GL's colour sum of the clamped primary and secondary colours, clamped again
+        total = a + b
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.min(total[j], wide(1.0))
+        return result
+
     load3_64 = _helpers("fp64")["load3"]
     normalize_or_zero_64 = _helpers("fp64")["normalize_or_zero"]
+
+    def half_vector64(points64: wp.array(dtype=wp.float64), point64: int, positional: bool, position: wp.vec3d, local_viewer: bool) -> wp.vec3d:
+        # fp32's half vector of one lane, in float64 from the exact float32 position
+        to_light = load3_64(points64, point64)
+        if positional:
+            to_light = normalize_or_zero_64(to_light - position)
+        to_eye = load3_64(points64, 0)
+        if local_viewer:
+            to_eye = normalize_or_zero_64(to_eye - position)
+        return normalize_or_zero_64(to_light + to_eye)
+
+    half_vector64 = _warp_func(half_vector64, suffix)
+
+    @functools.partial(_warp_func, suffix=suffix)
+    def redo_half_vector(
+        squared: lanes, n_dot_h: lanes, half_length: lanes, px: lanes, py: lanes, pz: lanes, nx: lanes, ny: lanes, nz: lanes,
+        points64: wp.array(dtype=wp.float64), point64: int, positional: bool, local_viewer: bool,
+    ):
+        # lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED get n . h in float64 (then narrowed)
+        dots = lanes(n_dot_h)
+        lengths = lanes(half_length)
+        for j in range(wp.static(width)):
+            if squared[j] < wp.static(redo):
+                half = half_vector64(points64, point64, positional, wp.vec3d(wp.float64(px[j]), wp.float64(py[j]), wp.float64(pz[j])), local_viewer)
+                normal = wp.vec3d(wp.float64(nx[j]), wp.float64(ny[j]), wp.float64(nz[j]))
+                dots[j] = wide(wp.max(wp.dot(normal, half), wp.float64(0.0)))
+                lengths[j] = wide(wp.dot(half, half))
+        return dots, lengths
+
+    return {
+        "widen": widen,
+        "inverse_length": inverse_length,
+        "normalize3": normalize3,
+        "dot3": dot3,
+        "sqrt": lane_sqrt,
+        "reciprocal_floored": reciprocal_floored,
+        "select_at_least": select_at_least,
+        "select_below": select_below,
+        "specular_gate": specular_gate,
+        "gather": gather,
+        "all_equal": all_equal,
+        "any_below": any_below,
+        "finish": finish,
+        "clamp_sum": clamp_sum,
+        "redo_half_vector": redo_half_vector,
+    }
+
+
+@functools.cache
+def _lane_power(precision: str, width: int, power: str, role: str):
+    """(uniform, per-lane) Warp functions x^e on lanes for one use ("spot" or "specular").
+
+    uniform(constants, x, e) takes one exponent for every lane, per_lane(constants, x, e)
+    one per lane (indexed materials' shininess). "exact" and "squaring": integer exponents
+    up to 2^20 by repeated squaring (exact up to rounding: SQUARING_RELATIVE_ULPS), others
+    by pow; 0^0 = 1 either way. "table" and "schlick": warp_light.approx's function, lane by
+    lane. One pair per use, so that a switched-off power is not compiled.
+    """
+    _, wide, _, _ = scalar_types(precision)
+    _, lanes, _ = lane_types(precision, width)
+    squaring_limit = wide(2.0**20)
+    by_squaring = power in ("exact", "squaring")
+    scalar_power = _approx.power_function("squaring" if by_squaring else power, precision)
+    suffix = f"{role}_{power}_{precision}_w{width}"
+
+    def power_uniform(constants: wp.array(dtype=wide), x: lanes, exponent: wide) -> lanes:
+        if wp.static(by_squaring):
+            if exponent == wp.floor(exponent) and exponent <= wp.static(squaring_limit):
+                remaining = int(exponent)
+                base = x
+                result = lanes(wide(1.0))
+                while remaining > 0:
+                    if remaining % 2 == 1:
+                        result = wp.cw_mul(result, base)
+                    base = wp.cw_mul(base, base)
+                    remaining = remaining // 2
+                return result
+            powered = lanes()
+            for j in range(wp.static(width)):
+                powered[j] = wp.pow(x[j], exponent)
+            return powered
+        else:
+            approximated = lanes()
+            for j in range(wp.static(width)):
+                approximated[j] = wp.static(scalar_power)(constants, x[j], exponent)
+            return approximated
+
+    def power_per_lane(constants: wp.array(dtype=wide), x: lanes, exponent: lanes) -> lanes:
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.static(scalar_power)(constants, x[j], exponent[j])
+        return result
+
+    return _warp_func(power_uniform, suffix), _warp_func(power_per_lane, suffix)
+
+
+#: Integer exponents up to this are baked into the kernel as squaring chains (GL's largest
+#: shininess and spot exponent is 128).
+BAKED_EXPONENT_LIMIT = 128
+
+
+def bakeable_exponent(exponent: float) -> int | None:
+    """``exponent`` as an int when a kernel bakes it (an integer in [0, BAKED_EXPONENT_LIMIT]), else None."""
+    if 0.0 <= exponent <= BAKED_EXPONENT_LIMIT and float(exponent).is_integer():
+        return int(exponent)
+    return None
+
+
+@functools.cache
+def _lane_power_baked(precision: str, width: int, exponent: int):
+    """x^exponent on lanes by a squaring chain unrolled at code generation (x^0 = 1, 0^0 included).
+
+    Exact up to rounding (at most SQUARING_RELATIVE_ULPS(exponent) ulps). A uniform exponent
+    read at run time costs a loop that clang does not vectorize (1M x 8 spotlights, one
+    thread: 62 ms against 34 ms baked).
+    """
+    _, wide, _, _ = scalar_types(precision)
+    _, lanes, _ = lane_types(precision, width)
+    bit_count = max(exponent.bit_length(), 1)
+
+    def power_baked(x: lanes) -> lanes:
+        result = lanes(wide(1.0))
+        base = x
+        for bit in range(wp.static(bit_count)):
+            if wp.static((exponent >> bit) & 1 == 1):
+                result = wp.cw_mul(result, base)
+            base = wp.cw_mul(base, base)
+        return result
+
+    return _warp_func(power_baked, f"e{exponent}_{precision}_w{width}")
+
+
+@functools.cache
+def _lane_light_function(bits: LightBits, key_part: tuple, width: int, spot_exponent=None, shininess_exponent=None):
+    """The Warp function of one light's contribution on lanes, generated for ``bits``.
+
+    ``key_part`` is (precision, local_viewer, vertex_color, indexed_material, approx);
+    ``spot_exponent`` and ``shininess_exponent`` are baked exponents (ints) or None (read
+    from the constants at run time).
+    Returns six lanes: ambient + diffuse (r, g, b) and specular (r, g, b), both already
+    multiplied by att_i * spot_i, in the wide type.
+    """
+    precision, local_viewer, vertex_color, indexed, approx = key_part
+    _, wide, _, _ = scalar_types(precision)
+    _, lanes, int_lanes = lane_types(precision, width)
+    h = _lane_helpers(precision, width, approx)
+    normalize3, dot3, gather = h["normalize3"], h["dot3"], h["gather"]
+    spot_power, _ = _lane_power(precision, width, approx.power, "spot")
+    specular_power, specular_power_per_lane = _lane_power(precision, width, approx.power, "specular")
+    cutoff = approx.cutoff is not None  # skip a light where att * spot < the threshold
+    cutoff_threshold = wide(approx.cutoff or 0.0)
     precise_half = precise_half_vector(precision)
     tiny = wide(ZERO_LENGTH_SQUARED)
     only_directional = bits.directional and not bits.positional
     mixed = bits.directional and bits.positional
+    shininess_type = lanes if indexed else wide
+    baked_spot = spot_exponent is not None and bits.spot and approx.power in ("exact", "squaring")
+    baked_shininess = shininess_exponent is not None and bits.specular and not indexed and approx.power in ("exact", "squaring")
+    spot_baked = _lane_power_baked(precision, width, spot_exponent) if baked_spot else None
+    shininess_baked = _lane_power_baked(precision, width, shininess_exponent) if baked_shininess else None
+    rows_type = int_lanes if indexed else int
 
     def light_term(
         constants: wp.array(dtype=wide),
         geometry: int,
+        rows: rows_type,
         products: int,
-        position: vec3w,
-        normal: vec3w,
-        vertex_to_eye: vec3w,
-        shininess: wide,
-        reflectance: vec3w,
+        px: lanes, py: lanes, pz: lanes,
+        nx: lanes, ny: lanes, nz: lanes,
+        ex: lanes, ey: lanes, ez: lanes,
+        shininess: shininess_type,
+        uniform_shininess: bool,
+        rr: lanes, rg: lanes, rb: lanes,
         points64: wp.array(dtype=wp.float64),
         point64: int,
-        vertex_to_eye64: wp.vec3d,
     ):
+        zero = lanes(wide(0.0))
         # VP_pli, att_i and "the vertex is at the light" (which makes spot_i = 1).
-        vertex_to_light = wp.static(load3)(constants, geometry + wp.static(_POINT))
-        attenuation = wide(1.0)
-        at_light = False
+        lx = lanes(constants[geometry + wp.static(_POINT)])
+        ly = lanes(constants[geometry + wp.static(_POINT) + 1])
+        lz = lanes(constants[geometry + wp.static(_POINT) + 2])
+        attenuation = lanes(wide(1.0))
+        distance_squared = lanes(wide(1.0))
         is_positional = wp.static(not only_directional)
         if wp.static(mixed):
             is_positional = constants[geometry + wp.static(_IS_DIRECTIONAL)] == wide(0.0)
         if wp.static(bits.positional):
             if is_positional:
-                offset = vertex_to_light - position
-                distance_squared = wp.dot(offset, offset)
-                vertex_to_light = wp.static(normalize_or_zero)(offset)
+                dx = lx - px
+                dy = ly - py
+                dz = lz - pz
+                distance_squared = dot3(dx, dy, dz, dx, dy, dz)
+                lx, ly, lz = normalize3(dx, dy, dz)
                 if wp.static(bits.attenuation):
-                    distance = wp.sqrt(distance_squared)
-                    k = wp.static(load3)(constants, geometry + wp.static(_ATTENUATION))
-                    denominator = k[0] + k[1] * distance + k[2] * distance_squared
-                    attenuation = wide(1.0) / wp.max(denominator, wp.static(tiny))
-                if wp.static(bits.spot):
-                    at_light = distance_squared < wp.static(tiny)
+                    distance = wp.static(h["sqrt"])(distance_squared)
+                    k0 = constants[geometry + wp.static(_ATTENUATION)]
+                    k1 = constants[geometry + wp.static(_ATTENUATION) + 1]
+                    k2 = constants[geometry + wp.static(_ATTENUATION) + 2]
+                    attenuation = wp.static(h["reciprocal_floored"])(lanes(k0) + k1 * distance + k2 * distance_squared)
 
-        spot = wide(1.0)
+        spot = lanes(wide(1.0))
         if wp.static(bits.spot):
-            axis = wp.static(load3)(constants, geometry + wp.static(_SPOT_AXIS))
-            spot_dot = wp.max(-wp.dot(vertex_to_light, axis), wide(0.0))
-            if spot_dot >= constants[geometry + wp.static(_COS_CUTOFF)]:
-                if wp.static(exact_power):
-                    spot = wp.pow(spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
-                else:
-                    spot = wp.static(power_of)(constants, spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
+            ax = constants[geometry + wp.static(_SPOT_AXIS)]
+            ay = constants[geometry + wp.static(_SPOT_AXIS) + 1]
+            az = constants[geometry + wp.static(_SPOT_AXIS) + 2]
+            spot_dot = wp.max(-(lx * ax + ly * ay + lz * az), zero)
+            if wp.static(baked_spot):
+                powered = wp.static(spot_baked)(spot_dot)
             else:
-                spot = wide(0.0)
-            if at_light:
-                spot = wide(1.0)
-        scale = attenuation * spot
-        if wp.static(cutoff):
-            if scale < wp.static(cutoff_threshold):
-                return vec3w(wide(0.0)), vec3w(wide(0.0))
+                powered = wp.static(spot_power)(constants, spot_dot, constants[geometry + wp.static(_SPOT_EXPONENT)])
+            spot = wp.static(h["select_at_least"])(spot_dot, constants[geometry + wp.static(_COS_CUTOFF)], powered)
+            if is_positional:  # at the light: spot_i = 1
+                spot = wp.static(h["select_below"])(distance_squared, wp.static(tiny), lanes(wide(1.0)), spot)
+        scale = wp.cw_mul(attenuation, spot)
 
-        n_dot_l = wp.max(wp.dot(normal, vertex_to_light), wide(0.0))
-        ambient_diffuse = vec3w(wide(0.0))
+        n_dot_l = wp.max(dot3(nx, ny, nz, lx, ly, lz), zero)
+        ar = zero
+        ag = zero
+        ab = zero
         if wp.static(bits.ambient):
-            ambient = wp.static(load3)(constants, products)
-            if wp.static(vertex_color):
-                ambient = wp.cw_mul(reflectance, ambient)
-            ambient_diffuse = ambient
-        if wp.static(bits.diffuse):
-            diffuse = wp.static(load3)(constants, products + 3)
-            if wp.static(vertex_color):
-                diffuse = wp.cw_mul(reflectance, diffuse)
-            ambient_diffuse = ambient_diffuse + n_dot_l * diffuse
-
-        specular = vec3w(wide(0.0))
-        if wp.static(bits.specular):
-            # A directional light with the infinite viewer has a constant half vector.
-            half = wp.static(load3)(constants, geometry + wp.static(_HALF))
-            if wp.static(precise_half):
-                # fp32: h is ill-conditioned where VP_pli ~ -VP_e, so it is computed in
-                # float64 from the exact float32 position and float64 points.
-                if wp.static(local_viewer) or is_positional:
-                    to_light64 = wp.static(load3_64)(points64, point64)
-                    if is_positional:
-                        to_light64 = wp.static(normalize_or_zero_64)(to_light64 - wp.vec3d(position))
-                    half = vec3w(wp.static(normalize_or_zero_64)(to_light64 + vertex_to_eye64))
+            if wp.static(indexed):
+                ar = gather(constants, rows, products)
+                ag = gather(constants, rows, products + 1)
+                ab = gather(constants, rows, products + 2)
             else:
-                if wp.static(local_viewer) or is_positional:
-                    half = wp.static(normalize_or_zero)(vertex_to_light + vertex_to_eye)
-            # f_i: no specular where n . VP_pli is 0; a zero half vector has no direction.
-            if n_dot_l != wide(0.0) and wp.dot(half, half) > wide(0.0):
-                n_dot_h = wp.max(wp.dot(normal, half), wide(0.0))
-                if wp.static(exact_power):
-                    power = wp.pow(n_dot_h, shininess)
-                else:
-                    power = wp.static(power_of)(constants, n_dot_h, shininess)
-                specular = (scale * power) * wp.static(load3)(constants, products + 6)
-        return scale * ambient_diffuse, specular
+                ar = lanes(constants[rows + products])
+                ag = lanes(constants[rows + products + 1])
+                ab = lanes(constants[rows + products + 2])
+            if wp.static(vertex_color):
+                ar = wp.cw_mul(rr, ar)
+                ag = wp.cw_mul(rg, ag)
+                ab = wp.cw_mul(rb, ab)
+        if wp.static(bits.diffuse):
+            if wp.static(indexed):
+                dr = gather(constants, rows, products + 3)
+                dg = gather(constants, rows, products + 4)
+                db = gather(constants, rows, products + 5)
+            else:
+                dr = lanes(constants[rows + products + 3])
+                dg = lanes(constants[rows + products + 4])
+                db = lanes(constants[rows + products + 5])
+            if wp.static(vertex_color):
+                dr = wp.cw_mul(rr, dr)
+                dg = wp.cw_mul(rg, dg)
+                db = wp.cw_mul(rb, db)
+            ar = ar + wp.cw_mul(n_dot_l, dr)
+            ag = ag + wp.cw_mul(n_dot_l, dg)
+            ab = ab + wp.cw_mul(n_dot_l, db)
 
-    return _warp_func(light_term, _unique_name(bits.tag.replace("-", "_"), f"{precision}/{local_viewer}/{vertex_color}/{approx.tag}"))
+        sr = zero
+        sg = zero
+        sb = zero
+        if wp.static(bits.specular):
+            # A directional light with the infinite viewer has a constant (unit) half vector.
+            hx = constants[geometry + wp.static(_HALF)]
+            hy = constants[geometry + wp.static(_HALF) + 1]
+            hz = constants[geometry + wp.static(_HALF) + 2]
+            n_dot_h = wp.max(nx * hx + ny * hy + nz * hz, zero)
+            half_length = lanes(hx * hx + hy * hy + hz * hz)  # > 0: the half vector has a direction
+            if wp.static(local_viewer) or is_positional:
+                sx = lx + ex
+                sy = ly + ey
+                sz = lz + ez
+                squared = dot3(sx, sy, sz, sx, sy, sz)
+                if wp.static(approx.rsqrt):
+                    ux, uy, uz = normalize3(sx, sy, sz)
+                    n_dot_h = wp.max(dot3(nx, ny, nz, ux, uy, uz), zero)
+                    half_length = dot3(ux, uy, uz, ux, uy, uz)
+                else:
+                    # n . (s / |s|) as (n . s) / |s|: three multiplications fewer
+                    half_length = wp.static(h["inverse_length"])(squared)
+                    n_dot_h = wp.cw_mul(wp.max(dot3(nx, ny, nz, sx, sy, sz), zero), half_length)
+                if wp.static(precise_half):
+                    # fp32: h is ill-conditioned where VP_pli ~ -VP_e; those lanes are redone
+                    # in float64 from the exact float32 position and float64 points.
+                    if wp.static(h["any_below"])(squared, wp.static(wide(HALF_VECTOR_REDO_SQUARED))):
+                        n_dot_h, half_length = wp.static(h["redo_half_vector"])(
+                            squared, n_dot_h, half_length, px, py, pz, nx, ny, nz, points64, point64, is_positional, wp.static(local_viewer)
+                        )
+            if wp.static(indexed):
+                if uniform_shininess:
+                    powered = wp.static(specular_power)(constants, n_dot_h, shininess[0])
+                else:
+                    powered = wp.static(specular_power_per_lane)(constants, n_dot_h, shininess)
+            else:
+                if wp.static(baked_shininess):
+                    powered = wp.static(shininess_baked)(n_dot_h)
+                else:
+                    powered = wp.static(specular_power)(constants, n_dot_h, shininess)
+            weight = wp.static(h["specular_gate"])(n_dot_l, half_length, wp.cw_mul(scale, powered))
+            if wp.static(indexed):
+                sr = wp.cw_mul(weight, gather(constants, rows, products + 6))
+                sg = wp.cw_mul(weight, gather(constants, rows, products + 7))
+                sb = wp.cw_mul(weight, gather(constants, rows, products + 8))
+            else:
+                sr = weight * constants[rows + products + 6]
+                sg = weight * constants[rows + products + 7]
+                sb = weight * constants[rows + products + 8]
+        ar = wp.cw_mul(scale, ar)
+        ag = wp.cw_mul(scale, ag)
+        ab = wp.cw_mul(scale, ab)
+        if wp.static(cutoff):
+            cut = wp.static(h["select_below"])
+            threshold = wp.static(cutoff_threshold)
+            ar = cut(scale, threshold, zero, ar)
+            ag = cut(scale, threshold, zero, ag)
+            ab = cut(scale, threshold, zero, ab)
+            sr = cut(scale, threshold, zero, sr)
+            sg = cut(scale, threshold, zero, sg)
+            sb = cut(scale, threshold, zero, sb)
+        return ar, ag, ab, sr, sg, sb
+
+    text = f"{precision}/{local_viewer}/{vertex_color}/{indexed}/{approx.tag}/w{width}/{spot_exponent}/{shininess_exponent}"
+    return _warp_func(light_term, _unique_name("lanes_" + bits.tag.replace("-", "_"), text))
+
+
+def baked_exponents(key: FeatureKey, lights: tuple[Light, ...], materials: tuple[Material, ...]):
+    """The exponents a call's kernel bakes: (shininess or None, per light spot exponent or None).
+
+    An exponent is baked when it is an integer in [0, BAKED_EXPONENT_LIMIT] (bakeable_exponent),
+    the power mode is exact or squaring, and (shininess) one value holds for every material.
+    Returns None when nothing is baked, so that such calls share the key's plain kernel.
+    """
+    if key.approx.power not in ("exact", "squaring"):
+        return None
+    shininess = None
+    if key.any_specular and len({m.shininess for m in materials}) == 1:
+        shininess = bakeable_exponent(materials[0].shininess)
+    spots = [bakeable_exponent(light.spot_exponent) if light.is_spot else None for light in lights]
+    if key.light_loop:  # one loop body: baked only when every light shares the exponent
+        spots = [spots[0]] if len(set(spots)) == 1 else [None]
+    if shininess is None and all(spot is None for spot in spots):
+        return None
+    return (shininess, tuple(spots))
 
 
 @functools.cache
-def kernel_for(key: FeatureKey) -> wp.Kernel:
-    """The Warp kernel of a feature key (generated once per key, then cached).
+def kernel_for(key: FeatureKey, exponents=None) -> wp.Kernel:
+    """The Warp kernel of a feature key (generated once per key and exponents, then cached).
 
-    Launch arguments, in order: positions, normals (N) vec3 of the scalar type, already
-    rebased; material_index (N) int32 or None; vertex_color (N) vec4 or None; constants
-    (wide, from pack_constants); light_count, light_base, product_base (ints, from the
-    ConstantLayout); points64 (float64, from pack_points64, or None); then either color, None, None or None, primary, secondary, depending
-    on ``key.split``: (N) vec4 of the output type (float64 for fp64, else float32).
+    ``exponents``: from :func:`baked_exponents`, or None (every exponent read at run time).
+
+    Each thread shades ``lane_width(key.precision)`` consecutive vertices. Launch
+    arguments, in order: ``lanes_in``, a (rows, N / W) 2-D array of stored-type lanes with
+    rows x, y, z of the rebased positions, x, y, z of the normals, then r, g, b, a of the
+    vertex colours when the key has them; material_index, (N / W) int32 lanes or None;
+    constants (wide, from pack_constants); light_count, light_base, product_base (ints,
+    from the ConstantLayout); points64 (float64, from pack_points64, or None); then either
+    color, None, None or None, primary, secondary, depending on ``key.split``: (N) vec4 of
+    the output type (float64 for fp64, else float32). N must be a multiple of W (the
+    engine pads).
     """
-    scalar, wide, _, _ = scalar_types(key.precision)
+    width = lane_width(key.precision)
+    _, wide, _, _ = scalar_types(key.precision)
     output = output_type(key.precision)
-    vec3s = wp.types.vector(3, scalar)
-    vec4s = wp.types.vector(4, scalar)
     vec4o = wp.types.vector(4, output)
-    vec3w = wp.types.vector(3, wide)
-    helpers = _helpers(key.precision)
-    load3, normalize_or_zero, narrow = helpers["load3"], helpers["normalize_or_zero"], helpers["narrow"]
-    normalize_or_zero = _approx.normalize_function(key.approx, key.precision, normalize_or_zero)  # rsqrt
-    clamp01, clamp3 = helpers["clamp01"], helpers["clamp3"]
-    load3_64 = _helpers("fp64")["load3"]
-    normalize_or_zero_64 = _helpers("fp64")["normalize_or_zero"]
-    precise_half = precise_half_vector(key.precision)
+    stored, lanes, int_lanes = lane_types(key.precision, width)
+    h = _lane_helpers(key.precision, width, key.approx)
+    widen, normalize3, gather, finish = h["widen"], h["normalize3"], h["gather"], h["finish"]
+    indexed = key.indexed_material
+    key_part = (key.precision, key.local_viewer, key.vertex_color, indexed, key.approx)
+    shininess_exponent, spot_exponents = exponents if exponents is not None else (None, (None,) * len(key.lights))
     light_terms = [
-        _light_function(bits, key.precision, key.local_viewer, key.vertex_color, key.approx) for bits in key.lights
+        _lane_light_function(bits, key_part, width, spot, shininess_exponent) for bits, spot in zip(key.lights, spot_exponents)
     ]
-    unrolled_count = 0 if key.light_loop else len(key.lights)
-    loop_term = light_terms[0] if key.light_loop else None
-    loop_specular = key.light_loop and key.lights[0].specular
-    specular_flags = [bits.specular for bits in key.lights]
+    # runs of consecutive lights with equal bits: (first light, count, light function, specular)
+    runs: list[list] = []
+    for index, (bits, term) in enumerate(zip(key.lights, light_terms)):
+        if runs and runs[-1][2] is term:
+            runs[-1][1] += 1
+        else:
+            runs.append([index, 1, term, bits.specular])
     any_specular = key.any_specular
     base_colour = key.emission or key.global_ambient
 
     def shade(
-        positions: wp.array(dtype=vec3s),
-        normals: wp.array(dtype=vec3s),
-        material_index: wp.array(dtype=wp.int32),
-        vertex_color: wp.array(dtype=vec4s),
+        lanes_in: wp.array2d(dtype=stored),
+        material_index: wp.array(dtype=int_lanes),
         constants: wp.array(dtype=wide),
         light_count: int,
         light_base: int,
@@ -577,103 +996,135 @@ def kernel_for(key: FeatureKey) -> wp.Kernel:
         primary_out: wp.array(dtype=vec4o),
         secondary_out: wp.array(dtype=vec4o),
     ):
-        v = wp.tid()
-        position = vec3w(positions[v])
-        normal = wp.static(normalize_or_zero)(vec3w(normals[v]))
+        group = wp.tid()
+        px = widen(lanes_in[0, group])
+        py = widen(lanes_in[1, group])
+        pz = widen(lanes_in[2, group])
+        nx, ny, nz = normalize3(widen(lanes_in[3, group]), widen(lanes_in[4, group]), widen(lanes_in[5, group]))
         if wp.static(key.back):
-            normal = -normal
+            nx = -nx
+            ny = -ny
+            nz = -nz
 
-        material = int(0)
-        if wp.static(key.indexed_material):
-            material = int(material_index[v])
-        material_offset = wp.static(GLOBAL_SIZE) + material * wp.static(MATERIAL_SIZE)
-        shininess = constants[material_offset + 4]
-
-        reflectance = vec3w(wide(0.0))  # the vertex colour's RGB (ambient and diffuse)
-        if wp.static(key.vertex_color):
-            colour = vertex_color[v]
-            reflectance = vec3w(wide(colour[0]), wide(colour[1]), wide(colour[2]))
-            alpha = scalar(colour[3])
+        # materials: one for the call, or one per lane (indexed)
+        material_offset = int(wp.static(GLOBAL_SIZE))
+        material_rows = int_lanes()
+        product_rows = int_lanes()
+        if wp.static(indexed):
+            indices = material_index[group]
+            for j in range(wp.static(width)):
+                material_rows[j] = wp.static(GLOBAL_SIZE) + indices[j] * wp.static(MATERIAL_SIZE)
+                product_rows[j] = product_base + indices[j] * light_count * wp.static(PRODUCT_SIZE)
+            shininess = gather(constants, material_rows, 4)
+            uniform_shininess = wp.static(h["all_equal"])(shininess)
+            rows = product_rows
         else:
-            alpha = scalar(constants[material_offset + 3])
+            shininess = constants[material_offset + 4]
+            uniform_shininess = True
+            rows = product_base
+
+        rr = lanes()  # the vertex colour's RGB (ambient and diffuse)
+        rg = lanes()
+        rb = lanes()
+        if wp.static(key.vertex_color):
+            rr = widen(lanes_in[6, group])
+            rg = widen(lanes_in[7, group])
+            rb = widen(lanes_in[8, group])
+            alpha = widen(lanes_in[9, group])
+        else:
+            if wp.static(indexed):
+                alpha = gather(constants, material_rows, 3)
+            else:
+                alpha = lanes(constants[material_offset + 3])
 
         # e_cm + a_cm * a_cs; colour sums are accumulated in the wide type (see the module docstring)
-        primary = vec3w(wide(0.0))
+        red = lanes()
+        green = lanes()
+        blue = lanes()
         if wp.static(base_colour):
             if wp.static(key.vertex_color):
-                base = vec3w(wide(0.0))
                 if wp.static(key.emission):
-                    base = wp.static(load3)(constants, material_offset)
+                    if wp.static(indexed):
+                        red = gather(constants, material_rows, 0)
+                        green = gather(constants, material_rows, 1)
+                        blue = gather(constants, material_rows, 2)
+                    else:
+                        red = lanes(constants[material_offset])
+                        green = lanes(constants[material_offset + 1])
+                        blue = lanes(constants[material_offset + 2])
                 if wp.static(key.global_ambient):
-                    base = base + wp.cw_mul(reflectance, wp.static(load3)(constants, 3))
-                primary = base
+                    red = red + rr * constants[3]
+                    green = green + rg * constants[4]
+                    blue = blue + rb * constants[5]
             else:
-                primary = wp.static(load3)(constants, material_offset)
+                if wp.static(indexed):
+                    red = gather(constants, material_rows, 0)
+                    green = gather(constants, material_rows, 1)
+                    blue = gather(constants, material_rows, 2)
+                else:
+                    red = lanes(constants[material_offset])
+                    green = lanes(constants[material_offset + 1])
+                    blue = lanes(constants[material_offset + 2])
 
-        vertex_to_eye = wp.static(load3)(constants, 0)  # the infinite viewer's direction
+        ex = lanes(constants[0])  # the infinite viewer's direction
+        ey = lanes(constants[1])
+        ez = lanes(constants[2])
         if wp.static(key.local_viewer):
-            vertex_to_eye = wp.static(normalize_or_zero)(vertex_to_eye - position)
-        vertex_to_eye64 = wp.vec3d()  # the same in float64, for the float64 half vector
-        if wp.static(precise_half and key.any_specular):
-            vertex_to_eye64 = wp.static(load3_64)(points64, 0)
-            if wp.static(key.local_viewer):
-                vertex_to_eye64 = wp.static(normalize_or_zero_64)(vertex_to_eye64 - wp.vec3d(position))
+            ex, ey, ez = normalize3(ex - px, ey - py, ez - pz)
 
-        specular_sum = vec3w(wide(0.0))
-        product_row = product_base + material * light_count * wp.static(PRODUCT_SIZE)
-        for i in range(wp.static(unrolled_count)):
-            ambient_diffuse, specular = wp.static(light_terms[i])(
-                constants,
-                light_base + i * wp.static(LIGHT_SIZE),
-                product_row + i * wp.static(PRODUCT_SIZE),
-                position,
-                normal,
-                vertex_to_eye,
-                shininess,
-                reflectance,
-                points64,
-                3 + 3 * i,
-                vertex_to_eye64,
-            )
-            primary = primary + ambient_diffuse
-            if wp.static(specular_flags[i]):
-                specular_sum = specular_sum + specular
-        if wp.static(key.light_loop):
-            for i in range(light_count):
-                ambient_diffuse, specular = wp.static(loop_term)(
-                    constants,
-                    light_base + i * wp.static(LIGHT_SIZE),
-                    product_row + i * wp.static(PRODUCT_SIZE),
-                    position,
-                    normal,
-                    vertex_to_eye,
-                    shininess,
-                    reflectance,
-                    points64,
-                    3 + 3 * i,
-                    vertex_to_eye64,
+        specular_red = lanes()
+        specular_green = lanes()
+        specular_blue = lanes()
+        for run in range(wp.static(len(runs))):
+            # a dynamic loop over each run of lights with equal bits (bounds that are not
+            # compile-time constants, else Warp unrolls it): clang vectorizes the short body
+            # of a loop, not eight unrolled copies of it
+            run_start = light_count * 0 + wp.static(runs[run][0])
+            run_stop = run_start + wp.static(runs[run][1])
+            if wp.static(key.light_loop):
+                run_stop = light_count
+            for i in range(run_start, run_stop):
+                ar, ag, ab, sr, sg, sb = wp.static(runs[run][2])(
+                    constants, light_base + i * wp.static(LIGHT_SIZE), rows, i * wp.static(PRODUCT_SIZE),
+                    px, py, pz, nx, ny, nz, ex, ey, ez, shininess, uniform_shininess, rr, rg, rb, points64, 3 + 3 * i,
                 )
-                primary = primary + ambient_diffuse
-                if wp.static(loop_specular):
-                    specular_sum = specular_sum + specular
+                red = red + ar
+                green = green + ag
+                blue = blue + ab
+                if wp.static(runs[run][3]):
+                    if wp.static(key.separate_specular):
+                        specular_red = specular_red + sr
+                        specular_green = specular_green + sg
+                        specular_blue = specular_blue + sb
+                    else:  # one colour sum: three accumulators fewer in the loop
+                        red = red + sr
+                        green = green + sg
+                        blue = blue + sb
 
-        secondary = vec3s(scalar(0.0))
-        if wp.static(any_specular):
-            if wp.static(key.separate_specular):
-                secondary = wp.static(clamp3)(wp.static(narrow)(specular_sum))
-            else:
-                primary = primary + specular_sum
-        primary_colour = wp.static(clamp3)(wp.static(narrow)(primary))
-        alpha = wp.static(clamp01)(alpha)
+        second_red = lanes()
+        second_green = lanes()
+        second_blue = lanes()
+        if wp.static(any_specular and key.separate_specular):
+            second_red = finish(specular_red)
+            second_green = finish(specular_green)
+            second_blue = finish(specular_blue)
+        red = finish(red)
+        green = finish(green)
+        blue = finish(blue)
+        alpha = finish(alpha)
 
+        first = group * wp.static(width)
         if wp.static(key.split):
-            primary_out[v] = vec4o(output(primary_colour[0]), output(primary_colour[1]), output(primary_colour[2]), output(alpha))
-            secondary_out[v] = vec4o(output(secondary[0]), output(secondary[1]), output(secondary[2]), output(1.0))
+            for j in range(wp.static(width)):
+                primary_out[first + j] = vec4o(output(red[j]), output(green[j]), output(blue[j]), output(alpha[j]))
+                secondary_out[first + j] = vec4o(output(second_red[j]), output(second_green[j]), output(second_blue[j]), output(1.0))
         else:
-            color = primary_colour
             if wp.static(key.separate_specular):
-                color = wp.static(clamp3)(primary_colour + secondary)  # GL's colour sum
-            color_out[v] = vec4o(output(color[0]), output(color[1]), output(color[2]), output(alpha))
+                red = wp.static(h["clamp_sum"])(red, second_red)  # GL's colour sum
+                green = wp.static(h["clamp_sum"])(green, second_green)
+                blue = wp.static(h["clamp_sum"])(blue, second_blue)
+            for j in range(wp.static(width)):
+                color_out[first + j] = vec4o(output(red[j]), output(green[j]), output(blue[j]), output(alpha[j]))
 
-    shade.__name__ = shade.__qualname__ = _unique_name("shade", key.tag)
-    return wp.kernel(shade, module="unique", enable_backward=False)
+    shade.__name__ = shade.__qualname__ = _unique_name("shade_lanes", f"{key.tag}/w{width}/{exponents}")
+    return wp.kernel(shade, module="unique", enable_backward=False, module_options=MODULE_OPTIONS)
