@@ -324,19 +324,22 @@ class _Call:
         rows = 10 if self.key.vertex_color else 6
         lanes = np.empty((rows, padded), dtype=np_scalar)
         lanes[:, count:] = 0.0
+        # (iterating in the order of the (3, n) output, through the (n, 3) input's transposed
+        # view, is 2.5x faster than the other way round: measured in docs/performance-levers.md)
+        origin = self.origin[:, None]
         if self.scale == 1.0:
-            np.subtract(self.positions[start:stop], self.origin, out=lanes[0:3, :count].T, dtype=np.float64, casting="unsafe")
+            np.subtract(self.positions[start:stop].T, origin, out=lanes[0:3, :count], dtype=np.float64, casting="unsafe")
         else:  # fp16: scaled to an extent of about 1 in float64 too (kernels.position_scale)
-            lanes[0:3, :count].T[:] = np.subtract(self.positions[start:stop], self.origin, dtype=np.float64) * self.scale
+            lanes[0:3, :count] = np.subtract(self.positions[start:stop].T, origin, dtype=np.float64) * self.scale
         normals = self.normals[start:stop]
         if self.normalize_on_host:
             normals = _unit_rows(normals)
-        np.copyto(lanes[3:6, :count].T, normals, casting="unsafe")
+        np.copyto(lanes[3:6, :count], normals.T, casting="unsafe")
         if self.key.vertex_color:
             colours = self.vertex_color[start:stop]
             limit = kernels.colour_limit(self.key.precision)
             lanes[9, :count] = 1.0
-            np.copyto(lanes[6 : 6 + colours.shape[1], :count].T, np.clip(colours, -limit, limit), casting="unsafe")
+            np.copyto(lanes[6 : 6 + colours.shape[1], :count], np.clip(colours, -limit, limit).T, casting="unsafe")
         material_index = None
         if self.key.indexed_material:
             indices = np.zeros(padded, dtype=np.int32)
