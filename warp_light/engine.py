@@ -269,12 +269,34 @@ def _exponents(key, lights, materials):
 # Launching
 
 
+#: Largest chunk of an evenly split call (vertices): bounds the lanes the host prepares at
+#: once (24 bytes a vertex in fp32), so that a 10M-vertex call stays within twice the size
+#: of its inputs and outputs.
+MAX_AUTOMATIC_CHUNK = 1 << 20
+
+_scratch = threading.local()
+
+
+def _scratch_lanes(rows: int, columns: int, dtype) -> np.ndarray:
+    """A (rows, columns) array of ``dtype`` reused by this thread from call to call.
+
+    Fresh arrays of megabytes cost their page faults on every call (1M vertices x 1 light:
+    a third of the call); the kernel only reads the lanes during its (synchronous) launch.
+    """
+    dtype = np.dtype(dtype)
+    buffer = getattr(_scratch, dtype.name, None)
+    if buffer is None or buffer.size < rows * columns:
+        buffer = np.empty(rows * columns, dtype=dtype)
+        setattr(_scratch, dtype.name, buffer)
+    return buffer[: rows * columns].reshape(rows, columns)
+
+
 def _chunk_bounds(count: int, settings: Parallelism, width: int = 1) -> list[tuple[int, int]]:
     """Contiguous (start, stop) chunks of a call; every start is a multiple of ``width``
     (the kernel's lanes), so that chunks tile the lane groups of one launch exactly."""
     if count < settings.parallel_threshold or (settings.workers == 1 and settings.chunk_size is None):
         return [(0, count)]
-    size = settings.chunk_size or -(-count // settings.workers)
+    size = settings.chunk_size or min(-(-count // settings.workers), MAX_AUTOMATIC_CHUNK)
     size = -(-size // width) * width
     return [(start, min(start + size, count)) for start in range(0, count, size)]
 
@@ -322,7 +344,7 @@ class _Call:
         # the transposition are one pass. Padding is zero (a vertex at the origin without
         # a normal: finite), and its results land in the rows past N, dropped.
         rows = 10 if self.key.vertex_color else 6
-        lanes = np.empty((rows, padded), dtype=np_scalar)
+        lanes = _scratch_lanes(rows, padded, np_scalar)
         lanes[:, count:] = 0.0
         # (iterating in the order of the (3, n) output, through the (n, 3) input's transposed
         # view, is 2.5x faster than the other way round: measured in docs/performance-levers.md)

@@ -16,8 +16,9 @@ compiles at -O2, which kept the lanes scalar). Measured levers: docs/performance
 
 Lights: consecutive lights with equal bits (and equal baked exponents) form a run, and each
 run is a *dynamic* loop over the light array: clang vectorizes a short loop body well, and
-eight unrolled copies of it not (1M vertices x 8 spotlights, one thread: 2.3x faster). Above
-``MAX_UNROLLED_LIGHTS`` lights the key holds the union of the bits and one loop runs them all.
+eight unrolled copies of it not (1M vertices x 8 lights without specular, one thread:
+about 2x faster). Above ``MAX_UNROLLED_LIGHTS`` lights the key holds the union of the bits
+and one loop runs them all.
 
 Exponents: integer shininess and spot exponents in [0, BAKED_EXPONENT_LIMIT] (GL's range) are
 baked into the kernel as squaring chains (exact up to rounding, at most
