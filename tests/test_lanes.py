@@ -102,3 +102,14 @@ def test_exponents_that_are_not_baked(shininess):
     out = wl.shade(positions, normals, LIGHTS, material, MODEL)
     reference = wl.shade_reference(positions, normals, LIGHTS, material, MODEL).color
     np.testing.assert_allclose(out, reference, rtol=0, atol=TOLERANCE["fp32"])
+
+
+def test_baked_and_run_time_exponents_agree_bit_for_bit(monkeypatch):
+    # The same squarings in the same order: a large call's baked kernel and a small call's
+    # run-time squaring give identical colours.
+    positions, normals = mesh(300, seed=13)
+    run_time = wl.shade(positions, normals, LIGHTS, MATERIAL, MODEL)
+    monkeypatch.setattr(engine, "BAKE_THRESHOLD", 1)
+    baked = wl.shade(positions, normals, LIGHTS, MATERIAL, MODEL)
+    assert kernels.baked_exponents(wl.feature_key(LIGHTS, MATERIAL, MODEL), tuple(LIGHTS), (MATERIAL,)) == (20, (3, None))
+    np.testing.assert_array_equal(baked, run_time)

@@ -269,6 +269,9 @@ def _exponents(key, lights, materials):
 # Launching
 
 
+#: Calls with at least this many vertices run kernels with their integer exponents baked in.
+BAKE_THRESHOLD = 65_536
+
 #: Largest chunk of an evenly split call (vertices): bounds the lanes the host prepares at
 #: once (24 bytes a vertex in fp32), so that a 10M-vertex call stays within twice the size
 #: of its inputs and outputs.
@@ -469,7 +472,11 @@ def _shade(
     scale = kernels.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
 
     _init_warp()
-    kernel = _kernel(key, _exponents(key, active_lights, materials))
+    # Baked exponents (kernels.baked_exponents) pay off on large calls only; smaller ones share
+    # the key's kernel, so that fewer kernels compile (the run-time squaring does the same
+    # multiplications in the same order: the results are bit-identical).
+    exponents = _exponents(key, active_lights, materials) if count >= BAKE_THRESHOLD else None
+    kernel = _kernel(key, exponents)
     constants, layout, points64 = _constants(key, active_lights, materials, model, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
     call = _Call(

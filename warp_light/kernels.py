@@ -25,8 +25,10 @@ baked into the kernel as squaring chains (exact up to rounding, at most
 approx.SQUARING_RELATIVE_ULPS ulps; 0^0 = 1): decided, because a uniform exponent read at run
 time costs a squaring loop that clang does not vectorize (62 ms against 34 ms, 1M x 8, one
 thread). The price is one kernel per distinct exponent set (``baked_exponents``, a second
-argument of kernel_for beside the key). Other exponents (fractions, above 128, per-lane
-shininess of indexed materials) use run-time squaring for integers up to 2^20, else pow.
+argument of kernel_for beside the key); the engine bakes them only for calls of at least
+engine.BAKE_THRESHOLD vertices, the results being bit-identical either way. Other exponents
+(fractions, above 128, per-lane shininess of indexed materials) use run-time squaring for
+integers up to 2^20, else pow.
 warp_light.approx's power modes other than squaring are applied lane by lane.
 
 Precision: the key's "fp64" / "fp32" / "fp16" picks the *scalar* type, in which the
