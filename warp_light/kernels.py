@@ -1045,21 +1045,9 @@ def kernel_for(key: FeatureKey, exponents=None) -> wp.Kernel:
         green = lanes()
         blue = lanes()
         if wp.static(base_colour):
-            if wp.static(key.vertex_color):
-                if wp.static(key.emission):
-                    if wp.static(indexed):
-                        red = gather(constants, material_rows, 0)
-                        green = gather(constants, material_rows, 1)
-                        blue = gather(constants, material_rows, 2)
-                    else:
-                        red = lanes(constants[material_offset])
-                        green = lanes(constants[material_offset + 1])
-                        blue = lanes(constants[material_offset + 2])
-                if wp.static(key.global_ambient):
-                    red = red + rr * constants[3]
-                    green = green + rg * constants[4]
-                    blue = blue + rb * constants[5]
-            else:
+            # The packed base is e_cm + a_cm*a_cs, or e_cm alone with vertex colours (whose
+            # a_cm*a_cs is added per vertex below).
+            if wp.static(not key.vertex_color or key.emission):
                 if wp.static(indexed):
                     red = gather(constants, material_rows, 0)
                     green = gather(constants, material_rows, 1)
@@ -1068,6 +1056,10 @@ def kernel_for(key: FeatureKey, exponents=None) -> wp.Kernel:
                     red = lanes(constants[material_offset])
                     green = lanes(constants[material_offset + 1])
                     blue = lanes(constants[material_offset + 2])
+            if wp.static(key.vertex_color and key.global_ambient):
+                red = red + rr * constants[3]
+                green = green + rg * constants[4]
+                blue = blue + rb * constants[5]
 
         ex = lanes(constants[0])  # the infinite viewer's direction
         ey = lanes(constants[1])
