@@ -467,7 +467,8 @@ def _shade(
     _check_finite_rows("normals", normals)
     if has_vertex_color:
         _check_finite_rows("vertex_color", vertex_color)
-    origin = tuple(float(c) for c in (low.astype(np.float64) + high.astype(np.float64)) * 0.5)
+    # halves first: low + high overflows for coordinates beyond 9e307
+    origin = tuple(float(c) for c in low.astype(np.float64) * 0.5 + high.astype(np.float64) * 0.5)
     _check_extent(low, high, origin, precision)
     scale = kernels.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
 

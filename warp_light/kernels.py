@@ -66,6 +66,7 @@ place that knows the layout.
 import functools
 import hashlib
 import math
+import sys
 
 import numpy as np
 import warp as wp
@@ -152,7 +153,9 @@ def position_scale(precision: str, extent: float) -> float:
         precision: the kernel's precision.
         extent: the largest |rebased coordinate| of the call's positions.
     """
-    if precision != "fp16" or not 0.0 < extent < math.inf:
+    # A subnormal extent is scaled like a zero one (by 1): 2^-frexp would overflow, and the
+    # positions, 1e-308 apart at most, round to the same half values either way.
+    if precision != "fp16" or not sys.float_info.min <= extent < math.inf:
         return 1.0
     return math.ldexp(1.0, -math.frexp(extent)[1])
 
@@ -223,25 +226,57 @@ def _stored_like_positions(point, precision: str) -> tuple[float, float, float]:
     return tuple(float(np.float16(c)) if abs(c) <= _HALF_MAX else c for c in point)  # type: ignore[return-value]
 
 
-def _pull_in(point, limit: float) -> tuple[float, float, float]:
-    length = math.hypot(*point)  # no overflow: a light at 1e200 must not land at the origin
-    if length <= limit:
-        return tuple(point)  # type: ignore[return-value]
-    return tuple(c * (limit / length) for c in point)  # type: ignore[return-value]
+def _ldexp(value: float, exponent: int) -> float:
+    """value * 2^exponent, Inf instead of an OverflowError (underflow gives 0 as ldexp does)."""
+    try:
+        return math.ldexp(value, exponent)
+    except OverflowError:
+        return math.copysign(math.inf, value)
+
+
+def _rebased_point(point, origin, scale: float, limit: float) -> tuple[tuple[float, float, float], float]:
+    """(point - origin) * scale, pulled in along its ray to ``limit``, without overflow.
+
+    Any finite point and origin are taken: the offset is carried as a mantissa vector and a
+    power of two (a light at 1.7e308 seen from an origin at -1e308 must neither become Inf nor
+    land at the origin), and the scale (a power of two, position_scale) is applied to the
+    exponent alone.
+
+    Returns:
+        (rebased point, pulled_by): pulled_by is how far the point was pulled in, in the
+        *unscaled* units of ``point`` (0 if it was not; Inf if that distance overflows).
+    """
+    quarter = [p * 0.25 - o * 0.25 for p, o in zip(point, origin)]  # finite for finite inputs
+    largest = max(abs(c) for c in quarter)
+    if largest == 0.0:
+        return (0.0, 0.0, 0.0), 0.0
+    exponent = math.frexp(largest)[1]
+    mantissa = [math.ldexp(c, -exponent) for c in quarter]  # exact, |components| < 1
+    mantissa_length = math.hypot(*mantissa)  # in [0.5, 1.74)
+    scale_exponent = math.frexp(scale)[1] - 1  # scale = 2^scale_exponent
+    shift = exponent + 2 + scale_exponent  # scaled offset = mantissa * 2^shift
+    if _ldexp(mantissa_length, shift) <= limit:
+        return tuple(_ldexp(c, shift) for c in mantissa), 0.0  # type: ignore[return-value]
+    pulled_in = tuple(c * (limit / mantissa_length) for c in mantissa)
+    pulled_by = _ldexp(mantissa_length, exponent + 2) - _ldexp(limit, -scale_exponent)
+    return pulled_in, (pulled_by if math.isfinite(pulled_by) else math.inf)  # type: ignore[return-value]
 
 
 def _clip_colour(values) -> list[float]:
     return [min(max(v, -COLOR_LIMIT), COLOR_LIMIT) for v in values]
 
 
-def _packed_attenuation(attenuation, pulled_by: float, largest: float) -> list[float]:
-    """(k0, k1, k2) as the kernel needs them for a light pulled in by ``pulled_by`` along its ray.
+def _packed_attenuation(attenuation, pulled_by: float, scale: float, largest: float) -> list[float]:
+    """(k0, k1, k2) as the kernel needs them for a light pulled in by ``pulled_by`` along its ray,
+    in positions scaled by ``scale``.
 
-    The kernel's d' is then d - pulled_by for the scene's vertices, so the coefficients are
-    re-expanded in d' (k0 + k1 d + k2 d^2 = k0' + k1' d' + k2 d'^2): far lights keep their
-    attenuation (tiny coefficients included) instead of the pulled-in distance's. Each is
-    clipped to the wide type's largest finite value: an infinite coefficient times d = 0
-    would make NaN, and a finite huge one still gives att = 0 wherever d > 0.
+    The kernel's d' is then (d - pulled_by) * scale for the scene's vertices, so the
+    coefficients are re-expanded in d' (k0 + k1 d + k2 d^2 = k0' + k1' d' + k2' d'^2): far
+    lights keep their attenuation (tiny coefficients included) instead of the pulled-in
+    distance's, and att is unchanged by the scaling. The expansion is done in unscaled units,
+    then divided by the power of two (no overflow on the way). Each is clipped to the wide
+    type's largest finite value: an infinite coefficient times d = 0 would make NaN, and a
+    finite huge one still gives att = 0 wherever d > 0.
     """
     k0, k1, k2 = attenuation
     if pulled_by > 0.0:  # (a zero coefficient stays out: 0 * inf would be NaN)
@@ -249,6 +284,8 @@ def _packed_attenuation(attenuation, pulled_by: float, largest: float) -> list[f
             k0 + (k1 * pulled_by if k1 else 0.0) + (k2 * pulled_by * pulled_by if k2 else 0.0),
             k1 + (2.0 * k2 * pulled_by if k2 else 0.0),
         )
+    scale_exponent = math.frexp(scale)[1] - 1  # scale = 2^scale_exponent
+    k1, k2 = _ldexp(k1, -scale_exponent), _ldexp(k2, -2 * scale_exponent)
     return [min(k, largest) for k in (k0, k1, k2)]
 
 
@@ -282,7 +319,7 @@ def pack_constants(
 
     scene_ambient = model.ambient[:3]
     if model.local_viewer:
-        viewer = _pull_in([(p - o) * scale for p, o in zip(model.viewer_position, origin)], point_limit)
+        viewer, _ = _rebased_point(model.viewer_position, origin, scale, point_limit)
         viewer = _stored_like_positions(viewer, key.precision)
     else:
         viewer = model.viewer_direction
@@ -303,9 +340,8 @@ def pack_constants(
             vector = _unit(light.point)
             half = _unit([v + e for v, e in zip(vector, model.viewer_direction)])
         else:
-            rebased = [(p - o) * scale for p, o in zip(light.point, origin)]
-            vector = _stored_like_positions(_pull_in(rebased, point_limit), key.precision)
-            pulled_by = max(math.hypot(*rebased) - point_limit, 0.0)
+            rebased, pulled_by = _rebased_point(light.point, origin, scale, point_limit)
+            vector = _stored_like_positions(rebased, key.precision)
             half = (0.0, 0.0, 0.0)
         values += vector
         values += _unit(light.spot_direction)
@@ -314,9 +350,7 @@ def pack_constants(
         if light.is_directional:
             values += light.attenuation  # unused: att = 1 for directional lights
         else:
-            k0, k1, k2 = light.attenuation
-            scaled = (k0, k1 / scale, k2 / scale / scale)  # d' = scale d
-            values += _packed_attenuation(scaled, pulled_by, float(np.finfo(np_wide).max))
+            values += _packed_attenuation(light.attenuation, pulled_by, scale, wide_max)
         values += half
         values.append(1.0 if light.is_directional else 0.0)
 
@@ -360,14 +394,14 @@ def pack_points64(
     point_limit = _POINT_LIMIT[np.float32]
     values: list[float] = []
     if model.local_viewer:
-        values += _pull_in([(p - o) * scale for p, o in zip(model.viewer_position, origin)], point_limit)
+        values += _rebased_point(model.viewer_position, origin, scale, point_limit)[0]
     else:
         values += model.viewer_direction
     for light in lights:
         if light.is_directional:
             values += _unit(light.point)
         else:
-            values += _pull_in([(p - o) * scale for p, o in zip(light.point, origin)], point_limit)
+            values += _rebased_point(light.point, origin, scale, point_limit)[0]
     return np.array(values, dtype=np.float64)
 
 

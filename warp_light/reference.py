@@ -74,6 +74,26 @@ def _lengths_and_directions(vectors: np.ndarray) -> tuple[np.ndarray, np.ndarray
     return length, directions
 
 
+def _offset_lengths_and_directions(to: np.ndarray, origin: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Lengths and unit vectors of ``to - origin`` per row (as _lengths_and_directions).
+
+    Where the difference of two finite points overflows (a light at 1.7e308 seen from a
+    vertex at -1.7e308), the row is taken halved (to/2 - origin/2, finite) and its length
+    doubled (Inf if it overflows: att = 0 there, as for any far light). Other rows are the
+    plain difference, bit for bit.
+    """
+    with np.errstate(over="ignore", invalid="ignore"):
+        offset = to - origin
+    overflowed = ~np.isfinite(offset).all(axis=1)
+    if not overflowed.any():
+        return _lengths_and_directions(offset)
+    offset = np.where(overflowed[:, None], np.broadcast_to(to * 0.5, offset.shape) - origin * 0.5, offset)
+    length, directions = _lengths_and_directions(offset)
+    with np.errstate(over="ignore"):
+        length = np.where(overflowed, length * 2.0, length)
+    return length, directions
+
+
 def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
     """Unit vectors; rows shorter than the zero-length threshold become zero."""
     return _lengths_and_directions(vectors)[1]
@@ -158,7 +178,7 @@ def shade_reference(
     viewer_position = np.asarray(model.viewer_position, dtype=dtype)
     viewer_direction = np.asarray(model.viewer_direction, dtype=dtype)
     if model.local_viewer:
-        vertex_to_eye = _normalize_rows(viewer_position - positions)  # VP_e
+        vertex_to_eye = _offset_lengths_and_directions(viewer_position, positions)[1]  # VP_e
     else:
         vertex_to_eye = np.broadcast_to(viewer_direction, (count, 3))
 
@@ -170,7 +190,7 @@ def shade_reference(
             attenuation = np.ones(count, dtype=dtype)
             at_light = np.zeros(count, dtype=bool)
         else:
-            distance, vertex_to_light = _lengths_and_directions(point - positions)
+            distance, vertex_to_light = _offset_lengths_and_directions(point, positions)
             with np.errstate(over="ignore"):  # d^2 may overflow to inf: then att = 0, as it should
                 distance_squared = distance * distance
             at_light = distance_squared < ZERO_LENGTH_SQUARED

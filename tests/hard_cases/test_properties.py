@@ -22,7 +22,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, given, settings
+from hypothesis import HealthCheck, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
@@ -30,7 +30,12 @@ import warp_light as wl
 from hard_case_support import PRECISIONS, TOLERANCE, assert_valid_colours, record
 
 VERTICES = 12
-SETTINGS = settings(max_examples=15, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+#: Reproducible on any machine: derandomize fixes the seed (and turns the example database
+#: off), and the test extra bounds hypothesis to the releases this suite was run with
+#: (pyproject.toml). Every failure a search found is pinned below as an @example, so a new
+#: release that generates other examples still runs them. The long search is tools/fuzz.py.
+SETTINGS = settings(max_examples=15, deadline=None, derandomize=True, database=None,
+                    suppress_health_check=[HealthCheck.too_slow])
 
 #: Invariance tolerances per precision: the two shadings each carry the precision's error.
 ROTATION_TOLERANCE = {"fp64": 2e-7, "fp32": 3e-5, "fp16": 6e-3}
@@ -173,11 +178,38 @@ def compared(scene, precision):
 
 
 # --------------------------------------------------------------------------------------
+# Failures a search found, pinned (tools/fuzz.py; docs/hard-cases.md)
+
+
+def _found_subnormal_extent_scene():
+    """hypothesis 6.173 (CI, 2026-12): one vertex at x = 2.2e-313, the others at 0, zero normals:
+    fp16's position_scale took 2^-frexp(extent) of a subnormal extent and overflowed."""
+    positions = np.zeros((VERTICES, 3))
+    positions[0, 0] = 2.22507386e-313
+    white = (1.0, 1.0, 1.0, 1.0)
+    lights = [
+        wl.Light(position=(0.0, 0.0, 1.0, 0.0), ambient=white, diffuse=white, specular=white,
+                 spot_direction=(0.0, 0.0, 1.0), spot_exponent=0.0, spot_cutoff=0.0),
+        wl.Light(position=(0.0, 0.0, 2.0, 1.0), ambient=white, diffuse=white, specular=white,
+                 spot_direction=(0.0, 0.0, 1.0), spot_exponent=0.0, spot_cutoff=0.0, attenuation=(0.5, 0.3, 0.1)),
+        wl.Light(position=(0.0, 0.0, 1.0, 1.0), ambient=white, diffuse=white, specular=white,
+                 spot_direction=(0.0, 0.0, -1.0), attenuation=(1.0, 0.2, 0.05)),
+    ]
+    material = wl.Material(ambient=white, diffuse=white, specular=white, emission=(0.125, 0.125, 0.125, 1.0),
+                           shininess=0.0)
+    model = wl.LightModel(ambient=(0.25, 0.25, 0.25, 1.0), viewer_position=(0.0, 0.0, 3.0))
+    return positions, np.zeros((VERTICES, 3)), lights, material, model
+
+
+HALF_TURN_ABOUT_Z = (np.diag([-1.0, -1.0, 1.0]), np.zeros(3))
+
+# --------------------------------------------------------------------------------------
 
 
 @pytest.mark.parametrize("precision", PRECISIONS)
 @SETTINGS
 @given(scene=scenes())
+@example(scene=_found_subnormal_extent_scene())
 def test_colours_are_always_finite_and_in_the_unit_interval(precision, scene):
     colours = shade(scene, precision)
     assert_valid_colours(colours, precision)
@@ -187,6 +219,7 @@ def test_colours_are_always_finite_and_in_the_unit_interval(precision, scene):
 @pytest.mark.parametrize("precision", PRECISIONS)
 @SETTINGS
 @given(scene=scenes(adversarial=False), motion=rigid_motions())
+@example(scene=_found_subnormal_extent_scene(), motion=HALF_TURN_ABOUT_Z)
 def test_rigid_motions_of_the_whole_scene_leave_the_colours(precision, scene, motion):
     moved = move_scene(scene, *motion)
     keep = compared(scene, precision) & compared(moved, precision)
@@ -198,6 +231,7 @@ def test_rigid_motions_of_the_whole_scene_leave_the_colours(precision, scene, mo
 @pytest.mark.parametrize("precision", PRECISIONS)
 @SETTINGS
 @given(scene=scenes(adversarial=False), offset=st.floats(1e3, 1e7), direction=nonzero_direction())
+@example(scene=_found_subnormal_extent_scene(), offset=1e7, direction=(0.0, 0.0, 1.0))
 def test_translation_to_large_offsets_leaves_the_colours(precision, scene, offset, direction):
     translation = np.asarray(direction) / np.linalg.norm(direction) * offset
     moved = move_scene(scene, np.eye(3), translation)
@@ -210,6 +244,7 @@ def test_translation_to_large_offsets_leaves_the_colours(precision, scene, offse
 @pytest.mark.parametrize("precision", PRECISIONS)
 @SETTINGS
 @given(scene=scenes(adversarial=False), nudge=vectors(VERTICES))
+@example(scene=_found_subnormal_extent_scene(), nudge=np.ones((VERTICES, 3)))
 def test_a_tiny_input_change_changes_the_colours_as_the_reference(precision, scene, nudge):
     positions, normals, lights, material, model = scene
     nudged = (positions + 1e-6 * nudge, normals, lights, material, model)
@@ -225,8 +260,9 @@ def test_a_tiny_input_change_changes_the_colours_as_the_reference(precision, sce
 APPROXIMATIONS = ["rsqrt", "pow-squaring", "pow-table", "pow-schlick", "cutoff", "infinite-viewer", "pow-table,cutoff=1e-3,rsqrt"]
 
 
-@settings(max_examples=20, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+@settings(max_examples=20, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
 @given(scene=scenes(), approx=st.sampled_from(APPROXIMATIONS), precision=st.sampled_from(PRECISIONS))
+@example(scene=_found_subnormal_extent_scene(), approx="pow-table,cutoff=1e-3,rsqrt", precision="fp16")
 def test_approximations_keep_colours_finite_and_in_the_unit_interval(scene, approx, precision):
     """warp_light.approx's modes trade accuracy, never validity: the adversarial scenes above
     stay finite and in [0, 1] under each (the bit-trick rsqrt, power tables, Schlick, cutoff)."""
