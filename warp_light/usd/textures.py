@@ -1,0 +1,348 @@
+"""UsdUVTexture sampled per vertex: what a vertex-colour baker does with a texture (no Warp).
+
+A ``UsdUVTexture`` node (UsdPreviewSurface spec) is read into a :class:`UVTexture`; its
+image is decoded once per (resolved file, colour space) by Pillow, through USD's asset
+resolver (so files inside .usdz packages work), and :meth:`UVTexture.sample` evaluates
+the node at texture coordinates ``st``. The rules follow Storm (hdSt) where the spec is
+silent; docs/usd-to-gl.md ("Textures") states them:
+
+* Coordinates: ``st = (0, 0)`` is the image's lower-left corner (GL's convention; image rows
+  are stored top first, so t is flipped). Texel centres sit at ``(i + 0.5) / width``.
+* Filtering: bilinear between the four nearest texels (GL_LINEAR, level 0: a vertex has no
+  footprint, so no mipmap level is chosen).
+* Wrap modes ``black`` (GL_CLAMP_TO_BORDER with transparent black), ``clamp``
+  (GL_CLAMP_TO_EDGE), ``repeat``, ``mirror`` (GL_MIRRORED_REPEAT). ``useMetadata`` (the
+  fallback) takes the file's own wrap opinion; JPEG, PNG and the other formats Pillow reads
+  carry none, so it is ``black``, as in Storm (hdSt/samplerObject.cpp resolves a missing
+  opinion to HdWrapNoOpinion, which maps to a black border).
+* ``sourceColorSpace``: ``sRGB`` decodes the colour channels with the sRGB transfer function
+  (alpha stays linear); ``raw`` takes the values as they are; ``auto`` (the fallback) is sRGB
+  for 8-bit images with three or four channels and raw otherwise (HioImage's rule).
+* Values: ``texel * scale + bias`` per channel, from 8- or 16-bit (or float) channels in
+  [0, 1]; a grey image gives r = g = b, and a missing alpha is 1.
+* A file that cannot be resolved, read or decoded (e.g. EXR, which Pillow does not read) gives
+  the node's ``fallback`` everywhere, and a warning naming the file once.
+* ``st`` comes from a connected ``UsdPrimvarReader_float2`` (its ``varname`` primvar on the
+  mesh, else its ``fallback``), else from the node's own ``inputs:st`` value (default (0, 0):
+  the texture is then constant over the mesh, sampled at the lower-left corner as Storm does).
+"""
+
+from __future__ import annotations
+
+import functools
+import io
+import math
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from pxr import Ar, Sdf, UsdShade
+
+__all__ = [
+    "UVTexture",
+    "WRAP_MODES",
+    "COLOR_SPACES",
+    "OUTPUT_CHANNELS",
+    "read_uv_texture",
+    "decode_image",
+    "sample_bilinear",
+    "srgb_to_linear",
+]
+
+#: The wrap modes UsdUVTexture defines (useMetadata resolved as described above).
+WRAP_MODES = ("black", "clamp", "repeat", "mirror", "useMetadata")
+COLOR_SPACES = ("auto", "raw", "sRGB")
+#: Output name -> the channels of the RGBA texel it carries.
+OUTPUT_CHANNELS = {"rgb": (0, 1, 2), "rgba": (0, 1, 2, 3), "r": (0,), "g": (1,), "b": (2,), "a": (3,)}
+
+_DEFAULT_FALLBACK = (0.0, 0.0, 0.0, 1.0)
+
+
+def srgb_to_linear(values: np.ndarray) -> np.ndarray:
+    """The sRGB electro-optical transfer function (IEC 61966-2-1), elementwise on [0, 1]."""
+    values = np.asarray(values, dtype=np.float64)
+    return np.where(values <= 0.04045, values / 12.92, ((values + 0.055) / 1.055) ** 2.4)
+
+
+@dataclass(frozen=True)
+class DecodedImage:
+    """An image as linear RGBA texels.
+
+    Attributes:
+        texels: (height, width, 4) float64, row 0 at the *bottom* (t = 0), values in [0, 1]
+            after the colour-space decode.
+        srgb: whether the colour channels were sRGB-decoded.
+    """
+
+    texels: np.ndarray
+    srgb: bool
+
+
+def _channels_in_unit_range(image) -> tuple[np.ndarray, int]:
+    """(array (H, W, C) float64 in [0, 1], bits per channel) of a Pillow image."""
+    mode = image.mode
+    if mode in ("I;16", "I;16B", "I;16L", "I"):
+        array = np.asarray(image, dtype=np.float64) / 65535.0
+        return np.clip(array, 0.0, 1.0)[:, :, None], 16
+    if mode == "F":
+        return np.asarray(image, dtype=np.float64)[:, :, None], 32
+    if mode not in ("L", "LA", "RGB", "RGBA"):
+        image = image.convert("RGBA" if "A" in mode or "transparency" in image.info else "RGB")
+    array = np.asarray(image, dtype=np.float64) / 255.0
+    if array.ndim == 2:
+        array = array[:, :, None]
+    return array, 8
+
+
+def decode_image(data: bytes, color_space: str) -> DecodedImage:
+    """Decode an encoded image (PNG, JPEG, TGA, BMP, TIFF... whatever Pillow reads).
+
+    Args:
+        data: the file's bytes.
+        color_space: "auto", "raw" or "sRGB" (see the module docstring).
+
+    Raises:
+        ValueError: Pillow cannot decode it.
+    """
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(io.BytesIO(data)) as image:
+            image.load()
+            array, bits = _channels_in_unit_range(image)
+    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as error:
+        raise ValueError(f"cannot decode the image ({type(error).__name__}: {error})") from None
+    channels = array.shape[2]
+    colour_count = 1 if channels in (1, 2) else 3
+    srgb = color_space == "sRGB" or (color_space == "auto" and bits == 8 and channels in (3, 4))
+    colours = array[:, :, :colour_count]
+    if srgb:
+        colours = srgb_to_linear(colours)
+    alpha = array[:, :, colour_count] if channels in (2, 4) else np.ones(array.shape[:2])
+    rgb = np.repeat(colours, 3, axis=2) if colour_count == 1 else colours
+    texels = np.concatenate([rgb, alpha[:, :, None]], axis=2)
+    return DecodedImage(np.ascontiguousarray(texels[::-1]), srgb)
+
+
+@functools.lru_cache(maxsize=64)
+def _decoded(resolved_path: str, color_space: str) -> DecodedImage:
+    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved_path))
+    if asset is None:
+        raise ValueError("the asset resolver cannot open it")
+    data = bytes(asset.GetBuffer())
+    return decode_image(data, color_space)
+
+
+def _wrapped_index(index: np.ndarray, size: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
+    """(texel index in [0, size), inside) for integer texel coordinates under a wrap mode;
+    ``inside`` is False where the black border is sampled."""
+    if mode == "repeat":
+        return np.mod(index, size), np.ones(index.shape, dtype=bool)
+    if mode == "mirror":
+        period = np.mod(index, 2 * size)
+        return np.where(period < size, period, 2 * size - 1 - period), np.ones(index.shape, dtype=bool)
+    if mode == "clamp":
+        return np.clip(index, 0, size - 1), np.ones(index.shape, dtype=bool)
+    inside = (index >= 0) & (index < size)  # black
+    return np.clip(index, 0, size - 1), inside
+
+
+def sample_bilinear(texels: np.ndarray, st: np.ndarray, wrap_s: str = "black", wrap_t: str = "black") -> np.ndarray:
+    """Bilinear texture lookup, as GL_LINEAR at mipmap level 0.
+
+    Args:
+        texels: (height, width, C) values, row 0 at t = 0.
+        st: (N, 2) texture coordinates (finite).
+        wrap_s, wrap_t: "black", "clamp", "repeat" or "mirror".
+
+    Returns:
+        (N, C) float64 samples; the black border is 0 in every channel.
+    """
+    height, width = texels.shape[:2]
+    st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+    # texel space: centres at integers; far coordinates are folded first (repeat/mirror) or
+    # clipped (clamp/black) so that floor() stays exact and int64 cannot overflow
+    x = _fold(st[:, 0], width, wrap_s) * width - 0.5
+    y = _fold(st[:, 1], height, wrap_t) * height - 0.5
+    x0 = np.floor(x)
+    y0 = np.floor(y)
+    fx = (x - x0)[:, None]
+    fy = (y - y0)[:, None]
+    x0 = x0.astype(np.int64)
+    y0 = y0.astype(np.int64)
+    result = np.zeros((st.shape[0], texels.shape[2]), dtype=np.float64)
+    for dy, wy in ((0, 1.0 - fy), (1, fy)):
+        rows, rows_inside = _wrapped_index(y0 + dy, height, wrap_t)
+        for dx, wx in ((0, 1.0 - fx), (1, fx)):
+            columns, columns_inside = _wrapped_index(x0 + dx, width, wrap_s)
+            inside = (rows_inside & columns_inside)[:, None]
+            result += np.where(inside, wx * wy * texels[rows, columns], 0.0)
+    return result
+
+
+def _fold(coordinate: np.ndarray, size: int, mode: str) -> np.ndarray:
+    """Coordinates brought near [0, 1] without changing what the wrap mode samples."""
+    if mode == "repeat":
+        return coordinate - np.floor(coordinate)
+    if mode == "mirror":
+        return coordinate - 2.0 * np.floor(coordinate / 2.0)  # period 2 in st
+    return np.clip(coordinate, -1.0, 2.0)  # clamp / black: past one texel outside, all alike
+
+
+@dataclass(frozen=True)
+class UVTexture:
+    """One UsdUVTexture node, read.
+
+    Attributes:
+        node: the shader's prim path (for messages).
+        file: the authored asset path; resolved: its resolved path ("" if unresolved).
+        wrap_s, wrap_t: the resolved wrap modes ("black", "clamp", "repeat", "mirror").
+        scale, bias, fallback: float4 each.
+        color_space: "auto", "raw" or "sRGB".
+        st_primvar: the primvar a connected UsdPrimvarReader_float2 reads, or None.
+        st_value: the st used where there is no primvar (the reader's fallback, else the
+            node's own inputs:st, default (0, 0)).
+    """
+
+    node: str
+    file: str
+    resolved: str
+    wrap_s: str
+    wrap_t: str
+    scale: tuple[float, float, float, float]
+    bias: tuple[float, float, float, float]
+    fallback: tuple[float, float, float, float]
+    color_space: str
+    st_primvar: str | None
+    st_value: tuple[float, float]
+
+    def image(self, warn: Callable[[str], None] | None = None) -> DecodedImage | None:
+        """The decoded image, or None (and one warning per file) when it cannot be read."""
+        problem = None
+        if not self.resolved:
+            problem = "cannot be resolved"
+        else:
+            try:
+                return _decoded(self.resolved, self.color_space)
+            except ValueError as error:
+                problem = str(error)
+        if warn is not None:
+            _warn_once(warn, f"{self.node}: texture {self.file!r} {problem}; using its fallback {list(self.fallback)}")
+        return None
+
+    def sample(self, st: np.ndarray | None, count: int, warn: Callable[[str], None] | None = None) -> np.ndarray:
+        """RGBA values of the node at ``count`` points.
+
+        Args:
+            st: (count, 2) texture coordinates, or None to use ``st_value`` everywhere.
+            count: the number of points.
+            warn: where a warning about an unreadable file goes.
+
+        Returns:
+            (count, 4) float64: ``texel * scale + bias``, or the fallback where the image
+            cannot be read.
+        """
+        image = self.image(warn)
+        if image is None:
+            return np.broadcast_to(np.asarray(self.fallback, dtype=np.float64), (count, 4)).copy()
+        if st is None:
+            st = np.broadcast_to(np.asarray(self.st_value, dtype=np.float64), (count, 2))
+        st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+        finite = np.isfinite(st).all(axis=1)
+        texels = sample_bilinear(image.texels, np.where(finite[:, None], st, 0.0), self.wrap_s, self.wrap_t)
+        values = texels * np.asarray(self.scale) + np.asarray(self.bias)
+        return np.where(finite[:, None], values, np.asarray(self.fallback))  # no coordinate, no texel
+
+
+_WARNED: set[str] = set()
+
+
+def _warn_once(warn: Callable[[str], None], message: str) -> None:
+    if message not in _WARNED:
+        _WARNED.add(message)
+        warn(message)
+
+
+def _input_value(shader: UsdShade.Shader, name: str, default):
+    shader_input = shader.GetInput(name)
+    if not shader_input:
+        return default
+    value = shader_input.Get()
+    return default if value is None else value
+
+
+def _float4(value, default, node: str, name: str, problems: list[str]) -> tuple[float, float, float, float]:
+    try:
+        values = tuple(float(c) for c in value)
+    except TypeError:
+        values = ()
+    if len(values) != 4 or not all(math.isfinite(c) for c in values):
+        problems.append(f"{node}: inputs:{name} = {value!r} is not four finite numbers; using {list(default)}")
+        return default
+    return values  # type: ignore[return-value]
+
+
+def _wrap(value, node: str, name: str, problems: list[str]) -> str:
+    mode = str(value)
+    if mode not in WRAP_MODES:
+        problems.append(f"{node}: inputs:{name} = {mode!r} is not one of {', '.join(WRAP_MODES)}; using 'black'")
+        return "black"
+    return "black" if mode == "useMetadata" else mode  # no format Pillow reads carries a wrap opinion
+
+
+def _st_source(shader: UsdShade.Shader, node: str, problems: list[str]) -> tuple[str | None, tuple[float, float]]:
+    """(primvar name, st where there is none) from the node's inputs:st."""
+    st_input = shader.GetInput("st")
+    default = (0.0, 0.0)
+    if not st_input:
+        return None, default
+    sources = st_input.GetConnectedSources()[0] if st_input.HasConnectedSource() else []
+    if not sources:
+        value = st_input.Get()
+        return None, (tuple(float(c) for c in value) if value is not None else default)  # type: ignore[return-value]
+    reader = UsdShade.Shader(sources[0].source.GetPrim())
+    reader_id = reader.GetIdAttr().Get() if reader else None
+    if reader_id is None or not str(reader_id).startswith("UsdPrimvarReader_float2"):
+        problems.append(f"{node}: inputs:st is driven by {reader.GetPath() if reader else '?'} "
+                        f"({reader_id}), not a UsdPrimvarReader_float2; sampling at (0, 0)")
+        return None, default
+    varname = _input_value(reader, "varname", "")
+    fallback = _input_value(reader, "fallback", default)
+    fallback = tuple(float(c) for c in fallback) if len(fallback) == 2 else default
+    return (str(varname) or None), fallback  # type: ignore[return-value]
+
+
+def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None = None) -> UVTexture:
+    """Read a UsdUVTexture shader node (inputs at their default time: textures do not animate here).
+
+    Args:
+        shader: a shader whose info:id is UsdUVTexture.
+        warn: where repaired inputs are reported (one line each, naming the node and input).
+    """
+    node = str(shader.GetPath())
+    problems: list[str] = []
+    asset = _input_value(shader, "file", Sdf.AssetPath(""))
+    file = asset.path if isinstance(asset, Sdf.AssetPath) else str(asset)
+    resolved = asset.resolvedPath if isinstance(asset, Sdf.AssetPath) else ""
+    color_space = str(_input_value(shader, "sourceColorSpace", "auto"))
+    if color_space not in COLOR_SPACES:
+        problems.append(f"{node}: inputs:sourceColorSpace = {color_space!r} is not one of {', '.join(COLOR_SPACES)}; using 'auto'")
+        color_space = "auto"
+    st_primvar, st_value = _st_source(shader, node, problems)
+    texture = UVTexture(
+        node=node,
+        file=file,
+        resolved=resolved or "",
+        wrap_s=_wrap(_input_value(shader, "wrapS", "useMetadata"), node, "wrapS", problems),
+        wrap_t=_wrap(_input_value(shader, "wrapT", "useMetadata"), node, "wrapT", problems),
+        scale=_float4(_input_value(shader, "scale", (1.0, 1.0, 1.0, 1.0)), (1.0, 1.0, 1.0, 1.0), node, "scale", problems),
+        bias=_float4(_input_value(shader, "bias", (0.0, 0.0, 0.0, 0.0)), (0.0, 0.0, 0.0, 0.0), node, "bias", problems),
+        fallback=_float4(_input_value(shader, "fallback", _DEFAULT_FALLBACK), _DEFAULT_FALLBACK, node, "fallback", problems),
+        color_space=color_space,
+        st_primvar=st_primvar,
+        st_value=st_value,
+    )
+    if warn is not None:
+        for problem in problems:
+            warn(problem)
+    return texture
