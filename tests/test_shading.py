@@ -345,7 +345,7 @@ def test_double_sided_faces_take_front_or_back_colour_by_facing_the_perspective_
 def test_double_sided_facing_follows_the_view_direction_without_a_perspective_camera():
     # No camera: GL's default eye is orthographic along -Z; a face whose normal is -Z is a back face.
     stage = Usd.Stage.CreateInMemory()
-    mesh = quad(stage, "/Q", list(reversed(UNIT_QUAD)), double_sided=True)  # clockwise from +Z: normal -Z
+    quad(stage, "/Q", list(reversed(UNIT_QUAD)), double_sided=True)  # clockwise from +Z: normal -Z
     distant_light(stage, "/L", rotate_xyz=(-30, 0, 0))
     result = only(wl.shade_stage(stage))
     light = gl_light_towards((0, math.sin(math.radians(30)), math.cos(math.radians(30))))

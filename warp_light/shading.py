@@ -87,6 +87,9 @@ DEFAULT_LIGHT_PATH = "<default headlight>"
 #: GL's scene ambient (table 2.10), used when the stage sets none.
 _GL_SCENE_AMBIENT = (0.2, 0.2, 0.2, 1.0)
 
+#: The most time codes a frame range may hold.
+MAX_FRAMES = 1_000_000
+
 #: A single-frame job shows a progress bar over meshes from this many points on.
 _LARGE_JOB_POINTS = 200_000
 
@@ -189,10 +192,14 @@ def _once_each(sink: Warn | None) -> Warn:
 
 
 def _as_input_error(error: Exception, file: str, prim: str | None = None) -> UsdInputError:
-    """A ValueError/TypeError of a mapping module as a UsdInputError that names the file."""
+    """A ValueError/TypeError of a mapping module as a UsdInputError that names the file (and
+    the prim, unless the message starts with it already)."""
     if isinstance(error, UsdInputError):
         return error
-    return UsdInputError(str(error), file=file, prim=prim)
+    message = str(error)
+    if prim is not None and message.startswith((prim + ":", prim + ".")):
+        prim = None
+    return UsdInputError(message, file=file, prim=prim)
 
 
 def _light_model_settings(stage: Usd.Stage, warn: Warn) -> dict:
@@ -277,9 +284,15 @@ def _output_interpolation(geometry: usd_stage.MeshGeometry, mesh_materials) -> s
 def _back_facing_faces(geometry: usd_stage.MeshGeometry, viewer: usd_stage.Viewer) -> np.ndarray:
     """(F,) True where a face turns its back to the viewer (GL's facing test, by projection)."""
     if viewer.camera is not None and viewer.projection == UsdGeom.Tokens.perspective:
-        towards_viewer = np.asarray(viewer.position) - geometry.face_centroids
-    else:
-        towards_viewer = np.broadcast_to(np.asarray(viewer.direction), geometry.face_normals.shape)
+        with np.errstate(over="ignore", invalid="ignore"):
+            towards_viewer = np.asarray(viewer.position) - geometry.face_centroids
+            facing = np.einsum("ij,ij->i", geometry.face_normals, towards_viewer)
+        overflowed = ~np.isfinite(facing)
+        if overflowed.any():  # points near float64's limit: the same signs from a 2^-4 scaled difference
+            scaled = np.ldexp(np.asarray(viewer.position), -4) - np.ldexp(geometry.face_centroids[overflowed], -4)
+            facing[overflowed] = np.einsum("ij,ij->i", geometry.face_normals[overflowed], scaled)
+        return facing < 0.0
+    towards_viewer = np.broadcast_to(np.asarray(viewer.direction), geometry.face_normals.shape)
     return np.einsum("ij,ij->i", geometry.face_normals, towards_viewer) < 0.0
 
 
@@ -350,6 +363,7 @@ class _Job:
     """One side of one mesh as one engine call would shade it."""
 
     mesh: int  # index of the mesh in the frame's list
+    path: str  # the mesh prim's path (engine errors name it)
     rows: np.ndarray | None  # (N,) bool: the mesh's output rows; None: all of them
     positions: np.ndarray
     normals: np.ndarray
@@ -421,7 +435,7 @@ def _plan_jobs(
         def take(array):
             return None if array is None or rows is None else array[rows]
         job = _Job(
-            mesh=mesh, rows=rows,
+            mesh=mesh, path=plan.geometry.path, rows=rows,
             positions=inputs.positions if rows is None else inputs.positions[rows],
             normals=inputs.normals if rows is None else inputs.normals[rows],
             materials=materials,
@@ -452,18 +466,53 @@ def _batch_key(job: _Job):
     return (replace(job.key, indexed_material=False), job.lights, job.model)
 
 
+class _JobFailed(Exception):
+    """The engine refused one job's arrays (a ValueError/TypeError naming its argument)."""
+
+    def __init__(self, job: _Job, error: Exception):
+        super().__init__(str(error))
+        self.job, self.error = job, error
+
+
+#: The USD attribute behind each engine argument, for the messages of engine errors.
+_ENGINE_ARGUMENT_SOURCES = {"positions": "points (in world space)", "vertex_color": "primvars:displayColor"}
+
+
+def _engine_input_error(failure: _JobFailed, file: str) -> UsdInputError:
+    """An engine error as bad input naming the file, the mesh and (where one maps) the attribute."""
+    message = " ".join(str(failure.error).split())
+    argument = message.split("[", 1)[0].split(" ", 1)[0]
+    return UsdInputError(message, file=file, prim=failure.job.path, attribute=_ENGINE_ARGUMENT_SOURCES.get(argument))
+
+
 def _run_batch(jobs: list[_Job], precision: str, specialize: bool, approx=None) -> list[np.ndarray]:
-    """Shade jobs in one engine call (concatenated, materials merged); (N_j, 4) colours per job."""
+    """Shade jobs in one engine call (concatenated, materials merged); (N_j, 4) colours per job.
+
+    When the engine refuses a batch (e.g. its extent is beyond the precision's range), each job
+    runs alone; the one it refuses raises _JobFailed.
+    """
     first = jobs[0]
     if len(jobs) == 1:
         material = list(first.materials) if first.material_index is not None else first.materials[0]
-        return [
-            _shade_arrays(
-                first.positions, first.normals, list(first.lights), material, first.model, back=first.back,
-                precision=precision, material_index=first.material_index, vertex_color=first.vertex_color,
-                specialize=specialize, approx=approx,
-            )
-        ]
+        try:
+            return [
+                _shade_arrays(
+                    first.positions, first.normals, list(first.lights), material, first.model, back=first.back,
+                    precision=precision, material_index=first.material_index, vertex_color=first.vertex_color,
+                    specialize=specialize, approx=approx,
+                )
+            ]
+        except (ValueError, TypeError) as error:
+            raise _JobFailed(first, error) from None
+    try:
+        return _run_merged(jobs, precision, specialize, approx)
+    except (ValueError, TypeError):
+        return [colors for job in jobs for colors in _run_batch([job], precision, specialize, approx)]
+
+
+def _run_merged(jobs: list[_Job], precision: str, specialize: bool, approx=None) -> list[np.ndarray]:
+    """Several jobs in one engine call, their materials merged into one list selected per vertex."""
+    first = jobs[0]
     merged: list[Material] = []
     slot: dict[Material, int] = {}
     indices = []
@@ -498,7 +547,14 @@ def _scene_position_error(plans: list[_MeshPlan], precision: str, batching: bool
     low = np.min([plan.bounds.low for plan in plans], axis=0)
     high = np.max([plan.bounds.high for plan in plans], axis=0)
     scalar_epsilon, wide_epsilon = precision_epsilons(precision)
-    return float(np.linalg.norm(high - low)) * 2.0 * (scalar_epsilon + wide_epsilon)
+    with np.errstate(over="ignore", invalid="ignore"):
+        diagonal = high - low
+        length = float(np.sqrt(np.dot(diagonal, diagonal)))
+    if not np.isfinite(length):  # beyond float64: the length of the quartered diagonal, scaled back (may be Inf)
+        quarter = np.ldexp(high, -2) - np.ldexp(low, -2)
+        largest = float(np.abs(quarter).max())
+        length = 4.0 * largest * float(np.sqrt(np.dot(quarter / largest, quarter / largest)))
+    return length * 2.0 * (scalar_epsilon + wide_epsilon)
 
 
 def _shade_jobs(jobs: list[_Job], precision: str, specialize: bool, batching: bool, counter: dict, approx=None) -> list[np.ndarray]:
@@ -689,7 +745,10 @@ class _StageShader:
                 self.counter["reused"] += 1
                 continue
             jobs.extend(plan.jobs)
-        colors_per_job = _shade_jobs(jobs, self.precision, self.specialize, self.batching, self.counter, self.approx)
+        try:
+            colors_per_job = _shade_jobs(jobs, self.precision, self.specialize, self.batching, self.counter, self.approx)
+        except _JobFailed as failure:
+            raise _engine_input_error(failure, scene.file) from None
         colors_per_mesh: dict[int, np.ndarray] = {}
         for job, colors in zip(jobs, colors_per_job):
             plan = plans[job.mesh]
@@ -799,7 +858,10 @@ def parse_frames(text: str) -> list[float]:
         raise ValueError(f"--frames: expected START:END[:STEP] (numbers), got {text!r}") from None
     if not all(math.isfinite(v) for v in (start, end, step)) or step <= 0.0 or end < start:
         raise ValueError(f"--frames: need finite START <= END and STEP > 0, got {text!r}")
-    count = int(math.floor((end - start) / step + 1e-9)) + 1
+    span = (end - start) / step  # Inf when END - START overflows
+    if not span < MAX_FRAMES:
+        raise ValueError(f"--frames: more than {MAX_FRAMES} time codes in {text!r}")
+    count = int(math.floor(span + 1e-9)) + 1
     return [start + index * step for index in range(count)]
 
 

@@ -104,7 +104,7 @@ def test_distant_light_under_a_mirror_follows_the_mirrored_axis(stage, build):
 def test_distant_light_with_a_collapsed_axis_is_an_error(stage, build):
     prim = build.define_light(stage, "DistantLight", "/Flat")
     UsdGeom.Xformable(prim).AddScaleOp().Set((1, 1, 0))
-    with pytest.raises(ValueError, match=r"^/Flat: .*xformOp"):
+    with pytest.raises(ValueError, match=r"^/Flat\.xformOp:scale: .*Z axis"):
         lights_of(stage)
 
 
@@ -171,7 +171,7 @@ def test_spot_with_a_collapsed_axis_is_an_error_but_a_point_light_is_not(stage, 
     assert only_light(stage).position == approx((0.0, 0.0, 0.0, 1.0))
     spot = build.define_light(stage, "DiskLight", "/Spot")
     UsdGeom.Xformable(spot).AddScaleOp().Set((1, 1, 0))
-    with pytest.raises(ValueError, match=r"^/Spot: .*Z axis"):
+    with pytest.raises(ValueError, match=r"^/Spot\.xformOp:scale: .*Z axis"):
         lights_of(stage)
 
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import math
-
 import numpy as np
 import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom
@@ -37,7 +35,7 @@ def test_points_go_to_world_space_in_float64_far_from_the_origin():
     stage = Usd.Stage.CreateInMemory()
     parent = UsdGeom.Xform.Define(stage, "/Far")
     parent.AddTranslateOp().Set(Gf.Vec3d(1e7, 0, 0))
-    mesh = triangle(stage, "/Far/T", points=((0.125, 0, 0), (1, 0, 0), (0, 1, 0)))
+    triangle(stage, "/Far/T", points=((0.125, 0, 0), (1, 0, 0), (0, 1, 0)))
     geometry = read(stage, "/Far/T")
     assert geometry.points.dtype == np.float64
     np.testing.assert_array_equal(geometry.points[0], (1e7 + 0.125, 0, 0))  # exact in float64, not in float32
@@ -52,6 +50,30 @@ def test_normal_matrix_is_the_inverse_transpose_up_to_a_positive_factor():
         got = normal_matrix(matrix)
         ratio = got / expected
         assert np.allclose(ratio, ratio[0, 0]) and ratio[0, 0] > 0
+
+
+def test_normals_survive_any_scale_the_transform_range_accepts():
+    """The normal transform is scaled by a power of two first: a mesh scaled by 1e-30 or 1e90
+    keeps its unit normals (unscaled cofactors, 1e-60 and 1e180, made the first zero and would
+    overflow the products of the second)."""
+    stage = Usd.Stage.CreateInMemory()
+    for name, scale in (("Tiny", 1e-30), ("Huge", 1e90)):
+        mesh = triangle(stage, f"/{name}")
+        mesh.GetSubdivisionSchemeAttr().Set("none")
+        mesh.AddScaleOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(scale, scale, -scale))  # mirrors: -Z
+        with np.errstate(all="raise"):
+            geometry = read(stage, f"/{name}")
+        np.testing.assert_allclose(geometry.normals, np.tile([0.0, 0.0, -1.0], (3, 1)), rtol=0, atol=1e-15)
+        assert geometry.handedness_flipped
+
+
+def test_a_transform_beyond_the_range_names_the_op_that_sets_it():
+    stage = Usd.Stage.CreateInMemory()
+    parent = UsdGeom.Xform.Define(stage, "/Big")
+    parent.AddScaleOp(UsdGeom.XformOp.PrecisionDouble).Set(Gf.Vec3d(1e200, 1e200, 1e200))  # det 1e600
+    triangle(stage, "/Big/T")
+    with np.errstate(all="raise"), pytest.raises(UsdInputError, match=r"/Big\.xformOp:scale: the world transform overflows .* an ancestor of /Big/T"):
+        read(stage, "/Big/T")
 
 
 def test_singular_transform_gives_the_limit_normal_or_zero_never_nan():

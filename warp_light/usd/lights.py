@@ -26,9 +26,11 @@ import warnings
 from dataclasses import dataclass, field
 from typing import Callable, Sequence
 
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, UsdLux
 
-from ..model import RGBA, ZERO_LENGTH_SQUARED, Light
+from ..model import RGBA, Light
+from .transforms import overflow_reason, transform_source, unit_axis, world_matrix
 from .values import exact_bool, finite_number, finite_triple
 
 __all__ = [
@@ -111,8 +113,12 @@ def _custom_triple(prim: Usd.Prim, name: str, time, default: tuple[float, float,
     return finite_triple(str(prim.GetPath()), name, value)
 
 
-def _scale(color: Sequence[float], factor: float) -> tuple[float, float, float]:
-    return (color[0] * factor, color[1] * factor, color[2] * factor)
+def _scale(color: Sequence[float], factor: float, what: str = "") -> tuple[float, float, float]:
+    """color x factor; ValueError "``what`` overflows" when a product is beyond float64."""
+    scaled = (color[0] * factor, color[1] * factor, color[2] * factor)
+    if not all(math.isfinite(c) for c in scaled):
+        raise ValueError(f"{what} overflows ({tuple(color)!r} x {factor!r})")
+    return scaled
 
 
 # ---------------------------------------------------------------------------------------------
@@ -148,41 +154,49 @@ def _light_color(prim: Usd.Prim, time, warn: Warn) -> tuple[float, float, float]
         temperature = finite_number(path, name, value, minimum=0.0)
         tint = _blackbody(path, name, temperature, warn)
         color = (color[0] * tint[0], color[1] * tint[1], color[2] * tint[2])
-    return _scale(color, gain)
+    return _scale(color, gain, f"{path}: inputs:color x inputs:intensity x 2^inputs:exposure")
 
 
 # ---------------------------------------------------------------------------------------------
 # Geometry
 
 
-def _world_matrix(prim: Usd.Prim, xform_cache: UsdGeom.XformCache) -> Gf.Matrix4d:
-    matrix = xform_cache.GetLocalToWorldTransform(prim)
-    if not all(math.isfinite(matrix[row][column]) for row in range(4) for column in range(4)):
-        raise ValueError(f"{prim.GetPath()}: the world transform (xformOp:*) is not finite")
+def _world_matrix(prim: Usd.Prim, xform_cache: UsdGeom.XformCache) -> np.ndarray:
+    matrix = world_matrix(xform_cache, prim)
+    reason = overflow_reason(matrix)
+    if reason is not None:
+        raise ValueError(f"{_transform_where(prim)}: {reason}")
     return matrix
 
 
-def _world_axis(prim: Usd.Prim, matrix: Gf.Matrix4d, sign: float) -> tuple[float, float, float]:
+def _transform_where(prim: Usd.Prim) -> str:
+    """"prim.attribute" of the transform op to blame for a light's world transform."""
+    source, attribute = transform_source(prim)
+    return f"{source.GetPath()}.{attribute}"
+
+
+def _world_axis(prim: Usd.Prim, matrix: np.ndarray, sign: float) -> tuple[float, float, float]:
     """The unit world-space direction of the light's local +Z (sign 1) or -Z (sign -1) axis.
 
     The axis is transformed as a direction by the world matrix (row vectors, as USD and
     Storm do), so a mirroring transform mirrors the light with it. An axis the transform
     collapses to (almost) zero has no direction: an error naming the prim.
     """
-    axis = matrix.TransformDir(Gf.Vec3d(0.0, 0.0, sign))
-    length_squared = axis[0] ** 2 + axis[1] ** 2 + axis[2] ** 2
-    if not length_squared >= ZERO_LENGTH_SQUARED:
-        raise ValueError(f"{prim.GetPath()}: the world transform (xformOp:*) collapses the light's Z axis to zero")
-    length = math.sqrt(length_squared)
-    return (axis[0] / length, axis[1] / length, axis[2] / length)
+    axis = unit_axis(matrix, 2, sign)
+    if axis is None:
+        raise ValueError(f"{_transform_where(prim)}: the world transform collapses the light's Z axis to zero")
+    return axis
 
 
-def _world_origin(prim: Usd.Prim, matrix: Gf.Matrix4d) -> tuple[float, float, float]:
-    origin = matrix.Transform(Gf.Vec3d(0.0, 0.0, 0.0))
-    point = (float(origin[0]), float(origin[1]), float(origin[2]))
+def _world_origin(prim: Usd.Prim, matrix: np.ndarray) -> tuple[float, float, float]:
+    """The light's local origin in world space (homogeneous: divided by w, as Gf's Transform does)."""
+    w = float(matrix[3, 3])
+    with np.errstate(over="ignore", invalid="ignore"):
+        inverse_w = np.float64(1.0) / w if w != 0.0 else 1.0  # GfProject: no divide by a zero w
+        point = tuple(float(c) for c in matrix[3, :3] * inverse_w)
     if not all(math.isfinite(c) for c in point):
-        raise ValueError(f"{prim.GetPath()}: the world transform (xformOp:*) puts the light at a non-finite position")
-    return point
+        raise ValueError(f"{_transform_where(prim)}: the world transform puts the light at a non-finite position")
+    return point  # type: ignore[return-value]
 
 
 def _spot_shape(prim: Usd.Prim, kind: str, time) -> tuple[float, float]:
@@ -280,15 +294,16 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
     path = str(prim.GetPath())
     api = UsdLux.LightAPI(prim)
     color = _light_color(prim, time, warn)
-    diffuse = _scale(color, _schema_number(path, api.GetDiffuseAttr(), time, minimum=0.0))
-    specular = _scale(color, _schema_number(path, api.GetSpecularAttr(), time, minimum=0.0))
+    diffuse = _scale(color, _schema_number(path, api.GetDiffuseAttr(), time, minimum=0.0), f"{path}: the light colour x inputs:diffuse")
+    specular = _scale(color, _schema_number(path, api.GetSpecularAttr(), time, minimum=0.0), f"{path}: the light colour x inputs:specular")
     ambient = _custom_triple(prim, GL_AMBIENT, time, (0.0, 0.0, 0.0))
     matrix = _world_matrix(prim, xform_cache)
     if kind == _DISTANT_KIND:
         towards_light = _world_axis(prim, matrix, 1.0)
         if falloff == "physical":
             _, solid_angle = _physical_falloff(prim, kind, time)
-            diffuse, specular = _scale(diffuse, solid_angle), _scale(specular, solid_angle)
+            what = f"{path}: the light colour x the solid angle of inputs:angle"
+            diffuse, specular = _scale(diffuse, solid_angle, what), _scale(specular, solid_angle, what)
         else:
             _warn_sun_fallback(prim, api, warn)
         return Light(position=(*towards_light, 0.0), ambient=ambient, diffuse=diffuse, specular=specular)
@@ -303,7 +318,8 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
             spot_direction = (0.0, 0.0, -1.0)
     if falloff == "physical":
         attenuation, area = _physical_falloff(prim, kind, time)
-        diffuse, specular = _scale(diffuse, area), _scale(specular, area)
+        what = f"{path}: the light colour x the emitter's area (falloff 'physical')"
+        diffuse, specular = _scale(diffuse, area, what), _scale(specular, area, what)
     else:
         attenuation = _gl_attenuation(prim, time)
     return Light(

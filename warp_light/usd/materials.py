@@ -265,6 +265,20 @@ def _bound_material(prim: Usd.Prim) -> Usd.Prim | None:
     return None
 
 
+def _warn_dangling_bindings(prim: Usd.Prim, warn: Warn) -> None:
+    """One warning per direct binding of ``prim`` whose target is not a Material on the stage
+    (ComputeBoundMaterial skips it: the mesh gets what else binds, or GL's default)."""
+    binding = UsdShade.MaterialBindingAPI(prim)
+    for purpose in (UsdShade.Tokens.allPurpose, *_BINDING_PURPOSES):
+        relationship = binding.GetDirectBindingRel(purpose)
+        if not relationship:
+            continue
+        for target in relationship.GetTargets():
+            material = prim.GetStage().GetPrimAtPath(target)
+            if not material or not material.IsA(UsdShade.Material):
+                warn(f"{prim.GetPath()}.{relationship.GetName()}: targets {target}, which is not a Material on the stage; ignored")
+
+
 class _Quiet:
     """A warn callable that forwards each material's warnings only the first time."""
 
@@ -309,6 +323,7 @@ def _subset_faces(subset: UsdGeom.Subset, time, face_count: int) -> np.ndarray:
 
 def _face_keys(mesh_prim: Usd.Prim, time, warn: Warn) -> tuple[list[Usd.Prim | None], np.ndarray | None]:
     """The materials bound per face: (bound Material prims, per-face index into them or None)."""
+    _warn_dangling_bindings(mesh_prim, warn)
     own = _bound_material(mesh_prim)
     subsets = UsdShade.MaterialBindingAPI(mesh_prim).GetMaterialBindSubsets()
     face_count = _face_count(mesh_prim, time) if subsets else 0
@@ -326,6 +341,7 @@ def _face_keys(mesh_prim: Usd.Prim, time, warn: Warn) -> tuple[list[Usd.Prim | N
         if overlap.any():  # family materialBind must not overlap: the first subset keeps the face
             warn(f"{subset.GetPath()}: {int(overlap.sum())} face(s) already in another materialBind subset; kept there")
             faces = faces[~overlap]
+        _warn_dangling_bindings(subset.GetPrim(), warn)
         bound.append(_bound_material(subset.GetPrim()))
         face_slot[faces] = len(bound) - 1
         claimed[faces] = True

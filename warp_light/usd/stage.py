@@ -30,6 +30,8 @@ from typing import Callable, Iterator
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from .transforms import determinant_sign, normal_matrix, overflow_reason, transform_points, transform_source, unit_axis, world_matrix
+
 __all__ = [
     "UsdInputError",
     "Viewer",
@@ -123,11 +125,6 @@ class Viewer:
     camera: str | None = None
 
 
-def world_matrix(xform_cache: UsdGeom.XformCache, prim: Usd.Prim) -> np.ndarray:
-    """The prim's local-to-world matrix as a (4, 4) float64 array (USD's row-vector convention)."""
-    return np.array(xform_cache.GetLocalToWorldTransform(prim), dtype=np.float64).reshape(4, 4)
-
-
 def find_viewer(
     stage: Usd.Stage,
     time: Usd.TimeCode,
@@ -148,17 +145,19 @@ def find_viewer(
         if prim is None:
             return Viewer()
     matrix = world_matrix(xform_cache, prim)
-    position = matrix[3, :3]
-    axis_z = matrix[2, :3]  # the image of the camera's +Z axis (row-vector convention)
-    length = float(np.linalg.norm(axis_z))
-    if not np.isfinite(position).all() or not np.isfinite(length) or length * length < _ZERO_LENGTH_SQUARED:
+    reason = overflow_reason(matrix)
+    axis_z = unit_axis(matrix, 2) if reason is None else None  # the image of the camera's +Z axis
+    if reason is not None or axis_z is None:
+        source, attribute = transform_source(prim)
         raise UsdInputError(
-            "the camera's world transform is singular or not finite", file=stage_file(stage), prim=str(prim.GetPath()), attribute="xformOpOrder"
+            reason or "the camera's world transform collapses its +Z axis (singular)", file=stage_file(stage),
+            prim=str(source.GetPath()), attribute=attribute,
         )
+    position = matrix[3, :3]
     projection = UsdGeom.Camera(prim).GetProjectionAttr().Get(time) or UsdGeom.Tokens.perspective
     return Viewer(
         position=tuple(float(c) for c in position),
-        direction=tuple(float(c) for c in axis_z / length),
+        direction=axis_z,
         projection=str(projection),
         camera=str(prim.GetPath()),
     )
@@ -234,23 +233,6 @@ def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
     return vectors * inverse[:, None]
 
 
-def normal_matrix(matrix: np.ndarray) -> np.ndarray:
-    """The (3, 3) matrix that carries row normals to world space: n_world ∝ n @ normal_matrix.
-
-    ``inverse(M3)^T`` up to a positive factor, computed as ``sign(det) * cofactor(M3)`` so that
-    a singular M3 still gives a finite matrix (normals it cannot carry come out zero).
-    """
-    rows = matrix[:3, :3]
-    cofactor = np.array([np.cross(rows[1], rows[2]), np.cross(rows[2], rows[0]), np.cross(rows[0], rows[1])])
-    determinant = float(np.dot(rows[0], cofactor[0]))
-    # cofactor / det = inverse(M3)^T, and inverse(M3)^T is what carries a row normal n as n @ it.
-    return cofactor if determinant >= 0.0 else -cofactor
-
-
-def _transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    return points @ matrix[:3, :3] + matrix[3, :3]
-
-
 def _next_corner(counts: np.ndarray) -> np.ndarray:
     """For each corner, the index of the next corner around its face."""
     corner_count = int(counts.sum())
@@ -286,6 +268,13 @@ def _face_area_vectors(points: np.ndarray, counts: np.ndarray, indices: np.ndarr
 
 def _fail(stage: Usd.Stage, prim: Usd.Prim, attribute: str | None, message: str) -> UsdInputError:
     return UsdInputError(message, file=stage_file(stage), prim=str(prim.GetPath()), attribute=attribute)
+
+
+def _fail_transform(stage: Usd.Stage, prim: Usd.Prim, message: str) -> UsdInputError:
+    source, attribute = transform_source(prim)
+    if source != prim:
+        message = f"{message} (the transform of {source.GetPath()}, an ancestor of {prim.GetPath()})"
+    return _fail(stage, source, attribute, message)
 
 
 def _read_array(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode, dtype, width: int | None) -> np.ndarray:
@@ -395,10 +384,15 @@ def read_mesh(
         )
 
     matrix = world_matrix(xform_cache, prim)
-    if not np.isfinite(matrix).all():
-        raise _fail(stage, prim, "xformOpOrder", "the world transform is not finite")
+    reason = overflow_reason(matrix)
+    if reason is not None:
+        raise _fail_transform(stage, prim, reason)
+    world_points = transform_points(points, matrix)
+    if not np.isfinite(world_points).all():
+        bad = int(np.argmin(np.isfinite(world_points).all(axis=1)))
+        raise _fail_transform(stage, prim, f"the world transform carries points[{bad}] {points[bad].tolist()} beyond float64's range")
     to_world_normal = normal_matrix(matrix)
-    mirrored = np.linalg.det(matrix[:3, :3]) < 0.0
+    mirrored = determinant_sign(matrix) < 0.0
     left_handed = mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
 
     corner_face = np.repeat(np.arange(counts.shape[0]), counts)
@@ -430,7 +424,7 @@ def read_mesh(
         normals = _normalize_rows(local_normals @ to_world_normal)
     return MeshGeometry(
         path=str(prim.GetPath()),
-        points=_transform_points(points, matrix),
+        points=world_points,
         face_vertex_counts=counts,
         face_vertex_indices=indices,
         corner_face=corner_face,
@@ -438,7 +432,7 @@ def read_mesh(
         normals_interpolation=normals_interpolation,
         normals_source=source,
         face_normals=face_normals,
-        face_centroids=_transform_points(centroids, matrix),
+        face_centroids=transform_points(centroids, matrix),
         double_sided=bool(mesh.GetDoubleSidedAttr().Get(time)),
         handedness_flipped=bool(left_handed != mirrored),
     )

@@ -1,0 +1,114 @@
+"""World transforms in float64 without overflow: points, normals, axes, and the range accepted.
+
+USD's row-vector convention: a point p (a row) goes to world space as ``p @ M[:3, :3] + M[3, :3]``.
+
+Range: a world transform (of a mesh, a light or a camera) is accepted when its entries are
+finite and its 3x3 cofactors and determinant, in float64 as written, are finite: a linear scale
+up to about 1e102 along every axis (the determinant is a product of three entries). Beyond it
+the normal transform (the cofactor matrix) does not exist in float64, and the stage is bad
+input (``overflow_reason``). Within it, the computations here scale by powers of two first, so
+that nothing overflows or underflows and numpy never warns.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from ..model import ZERO_LENGTH_SQUARED
+
+__all__ = [
+    "world_matrix",
+    "overflow_reason",
+    "normal_matrix",
+    "determinant_sign",
+    "transform_points",
+    "unit_axis",
+    "transform_source",
+]
+
+
+def world_matrix(xform_cache: UsdGeom.XformCache, prim: Usd.Prim) -> np.ndarray:
+    """The prim's local-to-world matrix as a (4, 4) float64 array (USD's row-vector convention)."""
+    return np.array(xform_cache.GetLocalToWorldTransform(prim), dtype=np.float64).reshape(4, 4)
+
+
+def _cofactor(rows: np.ndarray) -> np.ndarray:
+    return np.array([np.cross(rows[1], rows[2]), np.cross(rows[2], rows[0]), np.cross(rows[0], rows[1])])
+
+
+def _scaled_linear_part(matrix: np.ndarray) -> np.ndarray:
+    """M3 times the power of two taking its largest entry into [0.5, 1) (exact; M3 if zero)."""
+    rows = matrix[:3, :3]
+    largest = float(np.abs(rows).max())
+    return np.ldexp(rows, -math.frexp(largest)[1]) if largest > 0.0 else rows
+
+
+def overflow_reason(matrix: np.ndarray) -> str | None:
+    """Why a (4, 4) world matrix is outside the accepted range (module docstring), or None."""
+    if not np.isfinite(matrix).all():
+        return "the world transform is not finite"
+    rows = matrix[:3, :3]
+    with np.errstate(over="ignore", invalid="ignore"):
+        cofactor = _cofactor(rows)
+        determinant = np.dot(rows[0], cofactor[0])
+    if not (np.isfinite(cofactor).all() and np.isfinite(determinant)):
+        return "the world transform overflows float64 (its normal transform's cofactors or determinant are not finite)"
+    return None
+
+
+def normal_matrix(matrix: np.ndarray) -> np.ndarray:
+    """The (3, 3) matrix that carries row normals to world space: n_world ∝ n @ normal_matrix.
+
+    ``inverse(M3)^T`` up to a positive factor, computed as ``sign(det) * cofactor(M3)`` so that
+    a singular M3 still gives a finite matrix (normals it cannot carry come out zero). M3 is
+    scaled by a power of two first (a positive factor of the result): the entries returned are
+    at most 2 in magnitude whatever the scale of M.
+    """
+    rows = _scaled_linear_part(matrix)
+    cofactor = _cofactor(rows)
+    # cofactor / det = inverse(M3)^T, and inverse(M3)^T is what carries a row normal n as n @ it.
+    return cofactor if float(np.dot(rows[0], cofactor[0])) >= 0.0 else -cofactor
+
+
+def determinant_sign(matrix: np.ndarray) -> float:
+    """The sign (-1, 0 or 1) of det(M3): negative for a mirroring transform."""
+    rows = _scaled_linear_part(matrix)
+    return float(np.sign(np.dot(rows[0], np.cross(rows[1], rows[2]))))
+
+
+def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
+    """(N, 3) row points in world space; rows beyond float64's range come out Inf (no warning)."""
+    with np.errstate(over="ignore", invalid="ignore"):
+        return points @ matrix[:3, :3] + matrix[3, :3]
+
+
+def unit_axis(matrix: np.ndarray, axis: int, sign: float = 1.0) -> tuple[float, float, float] | None:
+    """The unit world direction of the local axis ``axis`` (0, 1, 2 = X, Y, Z) times ``sign``,
+    or None when the transform collapses it (its world length squared is below 2^-126, the
+    zero-length threshold of warp_light.model: no direction). Scaled by a power of two first,
+    so that no square overflows."""
+    row = sign * matrix[axis, :3]
+    largest = float(np.abs(row).max())
+    if not largest > 0.0:
+        return None
+    exponent = math.frexp(largest)[1]
+    scaled = np.ldexp(row, -exponent)
+    length = math.sqrt(float(np.dot(scaled, scaled)))  # in [0.5, 2): the true length is length * 2^exponent
+    if exponent <= -60 and math.ldexp(length, exponent) ** 2 < ZERO_LENGTH_SQUARED:
+        return None
+    return tuple(float(c) for c in scaled / length)  # type: ignore[return-value]
+
+
+def transform_source(prim: Usd.Prim) -> tuple[Usd.Prim, str]:
+    """(prim, attribute) to name for a prim's world transform: its own op when it has one,
+    ``xformOpOrder`` when it has several, else the nearest ancestor's (the transform is theirs)."""
+    current = prim
+    while current and not current.IsPseudoRoot():
+        ops = UsdGeom.Xformable(current).GetOrderedXformOps() if current.IsA(UsdGeom.Xformable) else []
+        if ops:
+            return current, ops[0].GetOpName() if len(ops) == 1 else str(UsdGeom.Tokens.xformOpOrder)
+        current = current.GetParent()
+    return prim, str(UsdGeom.Tokens.xformOpOrder)
