@@ -13,7 +13,7 @@ dtype=np.float32)``), numba (parallel, fastmath, 2 threads; when importable), an
 llvmpipe through OSMesa (when available): a GLSL vertex shader reading the fixed-function
 state (gl_LightSource, gl_FrontLightProduct...) with the light loop unrolled at compile time,
 captured with transform feedback, in one context and in two contexts on two threads; GL's
-fixed-function lighting captured in feedback mode (warp_light.mesa_oracle); and, for scale
+fixed-function lighting captured in feedback mode (tools/support/mesa_oracle.py); and, for scale
 only, fixed-function lighting with nothing captured (rasterizer discard: no colours come back).
 
 Reported per workload: min and median seconds, vertex-lights per second (from the minimum),
@@ -336,8 +336,8 @@ def _numba_kernel():
 
 
 def _mesa():
-    """warp_light.mesa_oracle, or raise with the reason it is unavailable."""
-    from warp_light import mesa_oracle
+    """tools.support.mesa_oracle, or raise with the reason it is unavailable."""
+    from tools.support import mesa_oracle
 
     ok, detail = mesa_oracle.mesa_available()
     if not ok:
@@ -426,9 +426,9 @@ class _GlslContext:
             raise RuntimeError(f"GLSL link failed: {GL.glGetProgramInfoLog(self.program)}")
         GL.glMatrixMode(GL.GL_MODELVIEW)
         GL.glLoadIdentity()
-        mesa._set_lights(workload.lights)  # modelview identity: positions stay in eye space
-        mesa._set_light_model(workload.model, two_side=False)
-        mesa._set_material(GL.GL_FRONT_AND_BACK, workload.material)
+        mesa.set_lights(workload.lights)  # modelview identity: positions stay in eye space
+        mesa.set_light_model(workload.model, two_side=False)
+        mesa.set_material(GL.GL_FRONT_AND_BACK, workload.material)
         self.vertex_array = GL.glGenVertexArrays(1)
         self.buffers = GL.glGenBuffers(3)
         self.capacity = 0  # vertices the buffers hold
@@ -464,7 +464,7 @@ class _GlslContext:
             if first >= last:
                 continue
             if workload.meshes > 1:
-                self.mesa._set_material(GL.GL_FRONT_AND_BACK, material)
+                self.mesa.set_material(GL.GL_FRONT_AND_BACK, material)
             for chunk in range(first, last, MESA_DRAW_CHUNK):
                 size = min(MESA_DRAW_CHUNK, last - chunk)
                 GL.glBindBufferRange(GL.GL_TRANSFORM_FEEDBACK_BUFFER, 0, self.buffers[2], (chunk - start) * 16, size * 16)
@@ -594,9 +594,9 @@ class MesaFixedFunctionDiscard(Peer):
             GL.glEnable(GL.GL_NORMALIZE)
             GL.glMatrixMode(GL.GL_MODELVIEW)
             GL.glLoadIdentity()
-            mesa._set_lights(workload.lights)
-            mesa._set_light_model(workload.model, two_side=False)
-            mesa._set_material(GL.GL_FRONT_AND_BACK, workload.material)
+            mesa.set_lights(workload.lights)
+            mesa.set_light_model(workload.model, two_side=False)
+            mesa.set_material(GL.GL_FRONT_AND_BACK, workload.material)
             return mesa, context
 
         self._workers = [_ContextThread(make_state) for _ in range(self.contexts)]
@@ -616,7 +616,7 @@ class MesaFixedFunctionDiscard(Peer):
 
         mesa, context = state
         context.make_current()
-        kept = mesa._bind_arrays(workload.positions[first:last], workload.normals[first:last], None)
+        kept = mesa.bind_arrays(workload.positions[first:last], workload.normals[first:last], None)
         # Rasterizer discard: the lighting still runs (its time grows with the light count),
         # but no fragment is drawn and nothing is read back.
         GL.glEnable(GL.GL_RASTERIZER_DISCARD)
@@ -624,7 +624,7 @@ class MesaFixedFunctionDiscard(Peer):
             a, b = max(part.start, first), min(part.stop, last)
             if a < b:
                 if workload.meshes > 1:
-                    mesa._set_material(GL.GL_FRONT_AND_BACK, material)
+                    mesa.set_material(GL.GL_FRONT_AND_BACK, material)
                 for chunk in range(a, b, MESA_DRAW_CHUNK):
                     GL.glDrawArrays(GL.GL_POINTS, chunk - first, min(MESA_DRAW_CHUNK, b - chunk))
         GL.glDisable(GL.GL_RASTERIZER_DISCARD)

@@ -25,11 +25,11 @@ def _missing(reason: str):
 
 @pytest.fixture(scope="session")
 def mesa():
-    """The warp_light.mesa_oracle module, with a working OSMesa context on this thread."""
+    """The tools.support.mesa_oracle module, with a working OSMesa context on this thread."""
     try:
-        from warp_light import mesa_oracle
+        from tools.support import mesa_oracle
     except Exception as error:  # ImportError, or OSMesa's library failing to load
-        _missing(f"warp_light.mesa_oracle cannot be imported (PyOpenGL + libOSMesa needed): {type(error).__name__}: {error}")
+        _missing(f"tools.support.mesa_oracle cannot be imported (PyOpenGL + libOSMesa needed): {type(error).__name__}: {error}")
     available, detail = mesa_oracle.mesa_available()
     if not available:
         _missing(f"no OSMesa context: {detail}")

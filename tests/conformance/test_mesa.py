@@ -1,6 +1,6 @@
 """Conformance against Mesa's llvmpipe, an independent implementation of GL lighting.
 
-Three parties: Mesa (warp_light.mesa_oracle: OSMesa, feedback mode), the float64 reference
+Three parties: Mesa (tools/support/mesa_oracle.py: OSMesa, feedback mode), the float64 reference
 (warp_light.reference) and the engine (warp_light.shade). On generic configurations all three
 agree within 1e-5 per channel (fp16: see ENGINE_TOLERANCE). Where Mesa departs from the spec,
 a test named after the departure asserts Mesa's actual value *and* the spec's value, which the
@@ -120,7 +120,7 @@ def test_feedback_reports_the_primary_colour_only_with_separate_specular(mesa):
     material = wl.Material(ambient=BLACK, diffuse=WHITE, specular=(0.5, 0.5, 0.5, 1.0), shininess=1.0)
     model = DARK.replace(separate_specular=True)
     # Normal +Z, light +Z, viewer +Z: n.l = n.h = 1, so c_pri = 0.25 and c_sec = 0.5.
-    single_pass = mesa._mesa_colors(
+    single_pass = mesa.feedback_colors(
         np.zeros((1, 3)), np.array([[0.0, 0.0, 1.0]]), [light], [material], [material], model,
         False, np.zeros(1, dtype=int), None, "triangles",
     )

@@ -13,14 +13,14 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 
 @pytest.fixture(scope="session")
 def mesa():
-    """warp_light.mesa_oracle with a working OSMesa context, for the cases where Mesa follows the spec.
+    """tools.support.mesa_oracle with a working OSMesa context, for the cases where Mesa follows the spec.
 
     Skips when Mesa is unavailable (tests/conformance fails instead under CI=true).
     """
     try:
-        from warp_light import mesa_oracle
+        from tools.support import mesa_oracle
     except Exception as error:  # ImportError, or OSMesa's library failing to load
-        pytest.skip(f"warp_light.mesa_oracle unavailable: {type(error).__name__}: {error}")
+        pytest.skip(f"tools.support.mesa_oracle unavailable: {type(error).__name__}: {error}")
     available, detail = mesa_oracle.mesa_available()
     if not available:
         pytest.skip(f"no OSMesa context: {detail}")

@@ -1,7 +1,8 @@
 """Mesa's llvmpipe as an independent oracle of GL's fixed-function lighting.
 
-An optional module: it needs PyOpenGL and Mesa's off-screen library libOSMesa (Debian:
-``libosmesa6``). Only tests and tools import it; the rest of the package never does.
+It needs PyOpenGL and Mesa's off-screen library libOSMesa (Debian: ``libosmesa6``). Only tests
+and tools import it, as ``tools.support.mesa_oracle``: it is not part of the installed package
+(importing it sets ``PYOPENGL_PLATFORM``, which a library must not do to its users).
 
 How a colour is obtained: an OSMesa context, an identity modelview (so eye coordinates are
 the coordinates we pass, and light positions and spot directions, which GL transforms by the
@@ -9,8 +10,8 @@ modelview current when they are specified, stay as given), an orthographic proje
 keeps every vertex inside the clip volume (the projection is the only matrix we may change:
 a local viewer sits at the origin of eye space, which only the modelview could move),
 ``GL_NORMALIZE`` and ``GL_LIGHTING`` on, the lights and material set from
-:class:`warp_light.model.Light` / :class:`~warp_light.model.Material` /
-:class:`~warp_light.model.LightModel`, and the vertices drawn in ``glRenderMode(GL_FEEDBACK)``
+``warp_light.Light`` / ``warp_light.Material`` /
+``warp_light.LightModel``, and the vertices drawn in ``glRenderMode(GL_FEEDBACK)``
 with ``GL_3D_COLOR``: GL then returns each vertex's lit, clamped colour as floats
 (token, x, y, z, r, g, b, a per point) instead of rasterizing it. PyOpenGL 3.1's wrapper of
 ``glRenderMode`` fails, so the raw entry points of ``OpenGL.raw.GL.VERSION.GL_1_0`` are used.
@@ -42,7 +43,7 @@ from typing import Sequence
 
 os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")
 if os.environ["PYOPENGL_PLATFORM"] != "osmesa":  # OpenGL picks its platform once, at import
-    raise ImportError(f"warp_light.mesa_oracle needs PYOPENGL_PLATFORM=osmesa, got {os.environ['PYOPENGL_PLATFORM']!r}")
+    raise ImportError(f"tools.support.mesa_oracle needs PYOPENGL_PLATFORM=osmesa, got {os.environ['PYOPENGL_PLATFORM']!r}")
 
 import ctypes
 
@@ -50,21 +51,25 @@ import numpy as np
 from OpenGL import GL, arrays, osmesa, platform
 
 if "OSMesa" not in type(platform.PLATFORM).__name__:  # OpenGL was imported before, for another platform
-    raise ImportError(f"warp_light.mesa_oracle needs PyOpenGL's OSMesa platform, got {type(platform.PLATFORM).__name__}")
+    raise ImportError(f"tools.support.mesa_oracle needs PyOpenGL's OSMesa platform, got {type(platform.PLATFORM).__name__}")
 from OpenGL.raw.GL.VERSION import GL_1_0 as gl_raw
 
-from .model import Light, LightModel, Material
-from .reference import Shaded
+from warp_light import Light, LightModel, Material, Shaded
 
 __all__ = [
     "MAX_LIGHTS",
     "MesaContext",
     "MesaUnavailable",
+    "bind_arrays",
     "current_context",
+    "feedback_colors",
     "mesa_available",
     "mesa_shade",
     "mesa_shade_split",
     "mesa_version",
+    "set_light_model",
+    "set_lights",
+    "set_material",
 ]
 
 #: GL_MAX_LIGHTS of Mesa (and the minimum the spec allows).
@@ -160,7 +165,7 @@ def _floats(values) -> "ctypes.Array":
     return (GL.GLfloat * len(values))(*values)
 
 
-def _set_lights(lights: Sequence[Light]) -> None:
+def set_lights(lights: Sequence[Light]) -> None:
     """GL_LIGHTi from Light objects. Must run while the modelview is the identity."""
     for index in range(MAX_LIGHTS):
         gl_light = GL.GL_LIGHT0 + index
@@ -182,7 +187,7 @@ def _set_lights(lights: Sequence[Light]) -> None:
         GL.glLightf(gl_light, GL.GL_QUADRATIC_ATTENUATION, k2)
 
 
-def _set_material(face: int, material: Material) -> None:
+def set_material(face: int, material: Material) -> None:
     GL.glMaterialfv(face, GL.GL_AMBIENT, _floats(material.ambient))
     GL.glMaterialfv(face, GL.GL_DIFFUSE, _floats(material.diffuse))
     GL.glMaterialfv(face, GL.GL_SPECULAR, _floats(material.specular))
@@ -190,7 +195,7 @@ def _set_material(face: int, material: Material) -> None:
     GL.glMaterialf(face, GL.GL_SHININESS, material.shininess)
 
 
-def _set_light_model(model: LightModel, two_side: bool) -> None:
+def set_light_model(model: LightModel, two_side: bool) -> None:
     GL.glLightModelfv(GL.GL_LIGHT_MODEL_AMBIENT, _floats(model.ambient))
     GL.glLightModeli(GL.GL_LIGHT_MODEL_LOCAL_VIEWER, int(model.local_viewer))
     GL.glLightModeli(GL.GL_LIGHT_MODEL_TWO_SIDE, int(two_side))
@@ -232,7 +237,7 @@ def _feedback_points(positions: np.ndarray, normals: np.ndarray, colors: np.ndar
     for start in range(0, count, BATCH_VERTICES):
         stop = min(start + BATCH_VERTICES, count)
         batch = stop - start
-        kept = _bind_arrays(positions[start:stop], normals[start:stop], None if colors is None else colors[start:stop])
+        kept = bind_arrays(positions[start:stop], normals[start:stop], None if colors is None else colors[start:stop])
         gl_raw.glFeedbackBuffer(feedback.size, GL.GL_3D_COLOR, feedback.ctypes.data_as(ctypes.POINTER(GL.GLfloat)))
         gl_raw.glRenderMode(GL.GL_FEEDBACK)
         GL.glDrawArrays(GL.GL_POINTS, 0, batch)
@@ -275,7 +280,7 @@ def _feedback_back_colors(positions: np.ndarray, normals: np.ndarray, colors: np
         corners, corner_normals, corner_colors = _back_facing_triangles(
             positions[start:stop], normals[start:stop], None if colors is None else colors[start:stop], step
         )
-        kept = _bind_arrays(corners, corner_normals, corner_colors)
+        kept = bind_arrays(corners, corner_normals, corner_colors)
         gl_raw.glFeedbackBuffer(feedback.size, GL.GL_3D_COLOR, feedback.ctypes.data_as(ctypes.POINTER(GL.GLfloat)))
         gl_raw.glRenderMode(GL.GL_FEEDBACK)
         GL.glDrawArrays(GL.GL_TRIANGLES, 0, 3 * batch)
@@ -291,7 +296,7 @@ def _feedback_back_colors(positions: np.ndarray, normals: np.ndarray, colors: np
     return result
 
 
-def _bind_arrays(positions: np.ndarray, normals: np.ndarray, colors: np.ndarray | None) -> tuple:
+def bind_arrays(positions: np.ndarray, normals: np.ndarray, colors: np.ndarray | None) -> tuple:
     """Point GL's client arrays at float32 copies (or views) of the arrays.
 
     Returns the arrays GL reads: the caller must keep them alive until its draw call, since
@@ -402,7 +407,7 @@ def mesa_shade_split(
     secondary[:, 3] = 1.0
     if count == 0:
         return Shaded(np.zeros((0, 4)), secondary)
-    primary = _mesa_colors(
+    primary = feedback_colors(
         positions, normals, lights, front_materials, back_materials, model,
         back, material_index, vertex_color, two_sided,
     )
@@ -411,7 +416,7 @@ def mesa_shade_split(
             black = (0.0, 0.0, 0.0, material.diffuse[3])
             return material.replace(emission=black, ambient=black, diffuse=black)
 
-        secondary[:, :3] = _mesa_colors(
+        secondary[:, :3] = feedback_colors(
             positions, normals, lights,
             [specular_only(m) for m in front_materials], [specular_only(m) for m in back_materials],
             model.replace(ambient=(0.0, 0.0, 0.0, 1.0), separate_specular=False),
@@ -420,7 +425,7 @@ def mesa_shade_split(
     return Shaded(primary, secondary)
 
 
-def _mesa_colors(
+def feedback_colors(
     positions, normals, lights, front_materials, back_materials, model, back, material_index, vertex_color, two_sided
 ) -> np.ndarray:
     """The colour Mesa feeds back for each vertex (the primary colour), (N, 4) float64."""
@@ -437,23 +442,23 @@ def _mesa_colors(
         GL.glDisable(GL.GL_COLOR_MATERIAL)
     corner_step = 1e-4 * float(np.ptp(positions, axis=0).max() + 1.0)
     _set_projection(positions if not back else np.vstack([positions, positions + corner_step]))
-    _set_lights(lights)  # after _set_projection: the modelview is the identity now
+    set_lights(lights)  # after _set_projection: the modelview is the identity now
     result = np.empty((count, 4), dtype=np.float64)
     for index in np.unique(material_index):
         selected = np.flatnonzero(material_index == index)
         colors = None if vertex_color is None else vertex_color[selected]
         if not back:
-            _set_light_model(model, two_side=False)
-            _set_material(GL.GL_FRONT_AND_BACK, front_materials[index])
+            set_light_model(model, two_side=False)
+            set_material(GL.GL_FRONT_AND_BACK, front_materials[index])
             result[selected] = _feedback_points(positions[selected], normals[selected], colors)
         elif two_sided == "negate":
-            _set_light_model(model, two_side=False)
-            _set_material(GL.GL_FRONT_AND_BACK, back_materials[index])
+            set_light_model(model, two_side=False)
+            set_material(GL.GL_FRONT_AND_BACK, back_materials[index])
             result[selected] = _feedback_points(positions[selected], -normals[selected], colors)
         else:
-            _set_light_model(model, two_side=True)
-            _set_material(GL.GL_FRONT, front_materials[index])
-            _set_material(GL.GL_BACK, back_materials[index])
+            set_light_model(model, two_side=True)
+            set_material(GL.GL_FRONT, front_materials[index])
+            set_material(GL.GL_BACK, back_materials[index])
             result[selected] = _feedback_back_colors(positions[selected], normals[selected], colors, corner_step)
     _raise_gl_error("lighting in feedback mode")
     return result
