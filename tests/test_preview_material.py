@@ -14,10 +14,11 @@ import hashlib
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, UsdValidation, Vt
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, UsdValidation
 
 import warp_light as wl
 from warp_light.cli import main as cli_main
+from warp_light.usd import author
 
 SCOPE = "/World/WarpLightPreview"
 OPAQUE = f"{SCOPE}/Unlit"
@@ -33,73 +34,49 @@ def strip(stage, path, x, faces=1):
     """``faces`` unit quads side by side along +X from (x, 0, 0), facing +Z."""
     points = [(x + i, y, 0.0) for i in range(faces + 1) for y in (0.0, 1.0)]
     indices = [index for face in range(faces) for index in (2 * face, 2 * face + 2, 2 * face + 3, 2 * face + 1)]
-    mesh = UsdGeom.Mesh.Define(stage, path)
-    mesh.GetPointsAttr().Set(points)
-    mesh.GetFaceVertexCountsAttr().Set([4] * faces)
-    mesh.GetFaceVertexIndicesAttr().Set(indices)
-    mesh.GetSubdivisionSchemeAttr().Set("none")
-    return mesh
+    return author.define_mesh(stage, path, points, [4] * faces, indices, subdivision_scheme="none")
 
 
 def surface_material(stage, path, diffuse):
-    material = UsdShade.Material.Define(stage, path)
-    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    return material
-
-
-def bind(prim, material, strength=UsdShade.Tokens.fallbackStrength, purpose=UsdShade.Tokens.allPurpose):
-    UsdShade.MaterialBindingAPI.Apply(prim).Bind(material, strength, purpose)
+    return author.define_preview_material(stage, path, {"diffuseColor": diffuse})
 
 
 def write_asset(path):
-    stage = Usd.Stage.CreateNew(str(path))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    root = UsdGeom.Xform.Define(stage, "/Asset")
-    stage.SetDefaultPrim(root.GetPrim())
-    bind(strip(stage, "/Asset/Body", 0.0).GetPrim(), surface_material(stage, "/Asset/Looks/AssetRed", (0.9, 0.1, 0.1)))
+    stage = author.create_stage(path, up_axis=UsdGeom.Tokens.y, meters_per_unit=1.0, default_prim="/Asset")
+    author.bind_material(strip(stage, "/Asset/Body", 0.0), surface_material(stage, "/Asset/Looks/AssetRed", (0.9, 0.1, 0.1)))
     stage.GetRootLayer().Save()
 
 
 def write_scene(directory, *, collision=False, self_collection=False):
     """The input (see the module docstring); returns its path."""
     write_asset(directory / "asset.usda")
-    stage = Usd.Stage.CreateNew(str(directory / "scene.usda"))
-    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
-    UsdGeom.SetStageMetersPerUnit(stage, 1.0)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
+    stage = author.create_stage(directory / "scene.usda", up_axis=UsdGeom.Tokens.y, meters_per_unit=1.0, default_prim="/World")
     red = surface_material(stage, "/World/Looks/Red", (0.8, 0.1, 0.1))
     green = surface_material(stage, "/World/Looks/Green", (0.1, 0.8, 0.1))
     blue = surface_material(stage, "/World/Looks/Blue", (0.1, 0.1, 0.8))
 
     plain = strip(stage, "/World/Plain", 0.0, faces=2)
-    bind(plain.GetPrim(), red)
-    bind(plain.GetPrim(), blue, purpose=UsdShade.Tokens.full)
-    binding = UsdShade.MaterialBindingAPI(plain.GetPrim())
+    author.bind_material(plain, red)
+    author.bind_material(plain, blue, purpose=UsdShade.Tokens.full)
     for name, faces, material in (("Left", [0], blue), ("Right", [1], green)):
-        subset = binding.CreateMaterialBindSubset(name, Vt.IntArray(faces), UsdGeom.Tokens.face)
-        bind(subset.GetPrim(), material)
-    binding.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.partition)
+        author.define_material_subset(plain, name, faces, material)
+    author.set_material_subsets_family(plain, UsdGeom.Tokens.partition)
     if self_collection:  # a collection binding on the mesh itself beats any direct binding there
         collection = Usd.CollectionAPI.Apply(plain.GetPrim(), "own")
         collection.IncludePath(plain.GetPath())
         UsdShade.MaterialBindingAPI(plain.GetPrim()).Bind(collection, green, "ownBinding")
 
     strong = UsdGeom.Xform.Define(stage, "/World/Strong")
-    bind(strong.GetPrim(), green, strength=UsdShade.Tokens.strongerThanDescendants)
-    bind(strip(stage, "/World/Strong/Q", 3.0).GetPrim(), red)
+    author.bind_material(strong, green, strength=UsdShade.Tokens.strongerThanDescendants)
+    author.bind_material(strip(stage, "/World/Strong/Q", 3.0), red)
 
     previewed = UsdGeom.Xform.Define(stage, "/World/Previewed")
-    bind(previewed.GetPrim(), blue, purpose=UsdShade.Tokens.preview)
-    bind(strip(stage, "/World/Previewed/Q", 5.0).GetPrim(), red)
+    author.bind_material(previewed, blue, purpose=UsdShade.Tokens.preview)
+    author.bind_material(strip(stage, "/World/Previewed/Q", 5.0), red)
 
     proto = stage.DefinePrim("/Proto", "Xform")
     proto.SetSpecifier(Sdf.SpecifierClass)
-    bind(strip(stage, "/Proto/Q", 7.0).GetPrim(), red)
+    author.bind_material(strip(stage, "/Proto/Q", 7.0), red)
     instance = UsdGeom.Xform.Define(stage, "/World/Instance").GetPrim()
     instance.GetInherits().AddInherit("/Proto")
     instance.SetInstanceable(True)
@@ -113,8 +90,7 @@ def write_scene(directory, *, collision=False, self_collection=False):
 
     if collision:
         UsdGeom.Scope.Define(stage, SCOPE)
-    light = UsdLux.DistantLight.Define(stage, "/World/Sun")
-    light.GetIntensityAttr().Set(1.0)
+    author.define_light(stage, "/World/Sun", "DistantLight", intensity=1.0)
     stage.GetRootLayer().Save()
     return directory / "scene.usda"
 

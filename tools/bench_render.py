@@ -27,29 +27,23 @@ import numpy as np
 ROOT = Path(__file__).resolve().parent.parent
 sys.path.insert(0, str(ROOT))
 
-from pxr import Gf, Sdf, Usd, UsdGeom, Vt  # noqa: E402
+from pxr import Usd  # noqa: E402
 
 import warp as wp  # noqa: E402
 from warp_light import render as wl_render  # noqa: E402
+from warp_light.usd import author  # noqa: E402
 from warp_light.usd.render_input import read_render_input  # noqa: E402
-
-sys.path.insert(0, str(ROOT / "tools"))
-from make_scenes import look_at, uv_sphere  # noqa: E402
 
 
 def build_stage(segments: int, rings: int) -> Usd.Stage:
-    points, counts, indices, _ = uv_sphere(1.0, segments, rings)
-    stage = Usd.Stage.CreateInMemory()
-    mesh = UsdGeom.Mesh.Define(stage, "/Sphere")
-    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
-    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(counts.astype(np.int32)))
-    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(indices.astype(np.int32)))
-    colors = (points * 0.5 + 0.5).astype(np.float32)
-    UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("displayColor", Sdf.ValueTypeNames.Color3fArray, "vertex").Set(
-        Vt.Vec3fArray.FromNumpy(colors))
-    camera = UsdGeom.Camera.Define(stage, "/Camera")
-    camera.AddTransformOp().Set(look_at((0.0, 1.0, 4.5), (0.0, 0.0, 0.0)))
-    camera.CreateFocalLengthAttr(35.0)
+    """In memory: the sphere (subdivisionScheme not authored, vertex displayColor) and a camera it fills."""
+    sphere = author.uv_sphere(1.0, segments, rings)
+    stage = author.create_stage(None)
+    mesh = author.define_mesh(stage, "/Sphere", sphere.points, sphere.face_vertex_counts, sphere.face_vertex_indices,
+                              subdivision_scheme=None)
+    author.set_display_color(mesh, sphere.points * 0.5 + 0.5, "vertex")
+    camera = author.define_camera(stage, "/Camera", focal_length=35.0)
+    author.add_transform_ops(camera, matrix=author.look_at((0.0, 1.0, 4.5), (0.0, 0.0, 0.0)))
     return stage
 
 

@@ -47,6 +47,7 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(REPO))
 
 import warp_light as wl  # noqa: E402
+from warp_light.usd import author  # noqa: E402
 
 SCENES = REPO / "scenes"
 
@@ -96,49 +97,30 @@ def counting_engine_calls():
 
 
 def _grid_mesh(stage, path: str, size: int, origin=(0.0, 0.0, 0.0), spacing: float = 1.0, material=None):
-    """A size x size grid of points in z = origin z, quads, +Z vertex normals."""
-    from pxr import UsdGeom, UsdShade, Vt
-
-    xs = np.arange(size, dtype=np.float64) * spacing
-    x, y = np.meshgrid(xs, xs)
-    points = np.column_stack([x.ravel() + origin[0], y.ravel() + origin[1], np.full(x.size, origin[2])])
-    rows = np.arange(size - 1)
-    corner = (rows[:, None] * size + rows[None, :]).ravel()
-    indices = np.column_stack([corner, corner + 1, corner + size + 1, corner + size]).ravel()
-    mesh = UsdGeom.Mesh.Define(stage, path)
-    mesh.GetPointsAttr().Set(Vt.Vec3fArray.FromNumpy(points.astype(np.float32)))
-    mesh.GetFaceVertexCountsAttr().Set(Vt.IntArray.FromNumpy(np.full(corner.size, 4, dtype=np.int32)))
-    mesh.GetFaceVertexIndicesAttr().Set(Vt.IntArray.FromNumpy(indices.astype(np.int32)))
-    mesh.GetNormalsAttr().Set(Vt.Vec3fArray.FromNumpy(np.tile(np.float32([0, 0, 1]), (points.shape[0], 1))))
-    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    """A size x size grid of points in z = origin z, quads, +Z vertex normals (subdivisionScheme not authored)."""
+    grid = author.grid_xy(size, size, spacing, origin)
+    mesh = author.define_mesh(stage, path, grid.points, grid.face_vertex_counts, grid.face_vertex_indices, subdivision_scheme=None)
+    author.set_normals(mesh, grid.normals, "vertex")
     if material is not None:
-        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
+        author.bind_material(mesh, material)
     return mesh
 
 
 def _material(stage, path: str, diffuse, specular=(0.3, 0.3, 0.3), shininess=24.0):
-    from pxr import Gf, Sdf, UsdShade
-
-    material = UsdShade.Material.Define(stage, path)
-    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    prim = material.GetPrim()
-    prim.CreateAttribute("gl:specular", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*specular))
-    prim.CreateAttribute("gl:shininess", Sdf.ValueTypeNames.Float, custom=True).Set(shininess)
+    material = author.define_preview_material(stage, path, {"diffuseColor": diffuse})
+    author.set_gl_material(material, specular=specular, shininess=shininess)
     return material
 
 
 def _spot(stage, path: str, position, rotate_x: float, cone: float):
-    from pxr import Gf, UsdLux
-
-    light = UsdLux.SphereLight.Define(stage, path)
-    light.AddTranslateOp().Set(Gf.Vec3d(*position))
-    light.AddRotateXOp().Set(rotate_x)
-    UsdLux.ShapingAPI.Apply(light.GetPrim()).CreateShapingConeAngleAttr(cone)
-    UsdLux.ShapingAPI(light.GetPrim()).CreateShapingFocusAttr(4.0)
+    light = author.define_light(stage, path, "SphereLight")
+    author.add_transform_ops(light, translate=position, rotate_xyz=(rotate_x, 0.0, 0.0))
+    author.apply_shaping(light, cone_angle=cone, focus=4.0)
     return light
+
+
+def _camera(stage, position):
+    author.add_transform_ops(author.define_camera(stage, "/Camera"), translate=position)
 
 
 def distant_on_big_mesh(quick: bool) -> Workload:
@@ -155,11 +137,11 @@ def distant_on_big_mesh(quick: bool) -> Workload:
 
 
 def spots_that_miss(quick: bool) -> Workload:
-    from pxr import Usd, UsdGeom
+    from pxr import Usd
 
     size = 60 if quick else 500
     stage = Usd.Stage.CreateInMemory()
-    UsdGeom.Camera.Define(stage, "/Camera").AddTranslateOp().Set((size / 2, size / 2, size))
+    _camera(stage, (size / 2, size / 2, size))
     _grid_mesh(stage, "/Grid", size, spacing=1.0, material=_material(stage, "/Look", (0.7, 0.7, 0.7)))
     centre = size / 2
     _spot(stage, "/Spot0", (centre, centre, size / 4), 0.0, 30.0)  # points down (-Z) at the grid
@@ -236,23 +218,19 @@ def many_small_meshes_engine(quick: bool) -> Workload:
 
 
 def many_small_meshes(quick: bool) -> Workload:
-    from pxr import Gf, Usd, UsdGeom, UsdLux
+    from pxr import Usd
 
     count = 100 if quick else 1000
     stage = Usd.Stage.CreateInMemory()
-    UsdGeom.Camera.Define(stage, "/Camera").AddTranslateOp().Set((50, 50, 200))
+    _camera(stage, (50, 50, 200))
     rng = np.random.default_rng(2)
     materials = [_material(stage, f"/Looks/M{i}", tuple(rng.uniform(0.2, 0.9, 3))) for i in range(10)]
     columns = int(np.ceil(np.sqrt(count)))
     for index in range(count):
         origin = (10.0 * (index % columns), 10.0 * (index // columns), 0.0)
         _grid_mesh(stage, f"/Meshes/M{index}", 8, origin=origin, spacing=1.0, material=materials[index % 10])
-    sun = UsdLux.DistantLight.Define(stage, "/Sun")
-    sun.GetIntensityAttr().Set(0.8)
-    sun.AddRotateXOp().Set(-20.0)
-    point = UsdLux.SphereLight.Define(stage, "/Lamp")
-    point.AddTranslateOp().Set(Gf.Vec3d(40, 40, 30))
-    point.GetIntensityAttr().Set(0.5)
+    author.add_transform_ops(author.define_light(stage, "/Sun", "DistantLight", intensity=0.8), rotate_xyz=(-20.0, 0.0, 0.0))
+    author.add_transform_ops(author.define_light(stage, "/Lamp", "SphereLight", intensity=0.5), translate=(40, 40, 30))
     return Workload(
         "1000 small meshes" if not quick else f"{count} small meshes",
         f"{count} meshes of 64 vertices, 10 materials, a distant and a point light (USD)", count * 64,
@@ -261,22 +239,19 @@ def many_small_meshes(quick: bool) -> Workload:
 
 
 def frames_one_light_moves(quick: bool, directory: Path) -> Workload:
-    from pxr import Gf, Usd, UsdGeom, UsdLux
+    from pxr import Gf, Usd, UsdGeom
 
     frames, meshes, size = (4, 3, 20) if quick else (100, 10, 40)
     path = directory / "frames.usda"
     stage = Usd.Stage.CreateNew(str(path))
     stage.SetStartTimeCode(1)
     stage.SetEndTimeCode(frames)
-    UsdGeom.Camera.Define(stage, "/Camera").AddTranslateOp().Set((meshes * size / 2, size / 2, 100))
+    _camera(stage, (meshes * size / 2, size / 2, 100))
     look = _material(stage, "/Look", (0.6, 0.6, 0.6))
     for index in range(meshes):
         _grid_mesh(stage, f"/Meshes/M{index}", size, origin=(index * (size + 5.0), 0.0, 0.0), material=look)
-    sun = UsdLux.DistantLight.Define(stage, "/Sun")
-    sun.GetIntensityAttr().Set(0.6)
-    lamp = UsdLux.SphereLight.Define(stage, "/Lamp")
-    lamp.AddTranslateOp().Set(Gf.Vec3d(meshes * size / 2, size / 2, 20))
-    lamp.GetIntensityAttr().Set(0.4)
+    author.define_light(stage, "/Sun", "DistantLight", intensity=0.6)
+    author.add_transform_ops(author.define_light(stage, "/Lamp", "SphereLight", intensity=0.4), translate=(meshes * size / 2, size / 2, 20))
     moving = _spot(stage, "/Moving", (size / 2, size / 2, size / 2), 0.0, 25.0)  # over the first mesh only
     translate = UsdGeom.Xformable(moving).GetOrderedXformOps()[0]
     for frame in range(1, frames + 1):

@@ -11,6 +11,10 @@ highlights.
 Bunny: ``scenes/assets/bunny.usd`` is a verbatim copy of Warp's bundled asset
 (warp/examples/assets/bunny.usd, Apache-2.0, see scenes/assets/LICENSE-warp.md). Pass
 ``--copy-bunny`` to copy it (and the licence) again from the installed warp-lang wheel.
+
+The scenes are authored with warp_light.usd.author, the kit the tests use too. ``--out DIR``
+writes them into DIR instead: regenerating into a temporary directory must reproduce
+scenes/*.usda byte for byte (``python tools/make_scenes.py --out /tmp/s && diff -r ...``).
 """
 
 from __future__ import annotations
@@ -18,69 +22,25 @@ from __future__ import annotations
 import argparse
 import math
 import shutil
+import sys
 from pathlib import Path
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
+from pxr import Gf, Usd, UsdGeom, UsdLux, UsdShade
 
-SCENES = Path(__file__).resolve().parent.parent / "scenes"
+REPO = Path(__file__).resolve().parent.parent
+if str(REPO) not in sys.path:  # run as a script from a checkout: the authoring kit of warp_light
+    sys.path.insert(0, str(REPO))
+
+from warp_light.usd import author  # noqa: E402
+
+SCENES = REPO / "scenes"
 
 # ---------------------------------------------------------------------------------------------
-# Geometry: numpy arrays (points, face vertex counts, face vertex indices, vertex normals).
-# Faces wind counter-clockwise seen from the side the normals point to (USD's rightHanded).
+# Geometry: author.MeshArrays (points, face vertex counts, face vertex indices, normals); the
+# sphere and the grid are the authoring kit's. Faces wind counter-clockwise seen from the side
+# the normals point to (USD's rightHanded).
 # ---------------------------------------------------------------------------------------------
-
-
-def uv_sphere(radius: float, segments: int, rings: int, center=(0.0, 0.0, 0.0)):
-    """A UV sphere about +Y: triangle fans at the poles, quads between.
-
-    Args:
-        radius: in scene units.
-        segments: vertices around each ring (longitude).
-        rings: bands from pole to pole (latitude), >= 2.
-
-    Returns:
-        (points, counts, indices, normals); normals are per vertex.
-    """
-    polar = np.linspace(0.0, math.pi, rings + 1)[1:-1]  # ring latitudes, poles excluded
-    azimuth = np.linspace(0.0, 2.0 * math.pi, segments, endpoint=False)
-    theta, phi = np.meshgrid(polar, azimuth, indexing="ij")
-    ring_normals = np.stack([np.sin(theta) * np.cos(phi), np.cos(theta), -np.sin(theta) * np.sin(phi)], axis=-1).reshape(-1, 3)
-    normals = np.concatenate([[[0.0, 1.0, 0.0]], ring_normals, [[0.0, -1.0, 0.0]]])
-    top, bottom = 0, len(normals) - 1
-
-    def ring_vertex(ring, segment):
-        return 1 + ring * segments + segment % segments
-
-    counts, indices = [], []
-    for segment in range(segments):  # top cap: seen from above, counter-clockwise
-        counts.append(3)
-        indices += [top, ring_vertex(0, segment), ring_vertex(0, segment + 1)]
-    for ring in range(rings - 2):
-        for segment in range(segments):
-            counts.append(4)
-            indices += [ring_vertex(ring, segment), ring_vertex(ring + 1, segment),
-                        ring_vertex(ring + 1, segment + 1), ring_vertex(ring, segment + 1)]
-    for segment in range(segments):
-        counts.append(3)
-        indices += [bottom, ring_vertex(rings - 2, segment + 1), ring_vertex(rings - 2, segment)]
-    points = np.asarray(center) + radius * normals
-    return points, np.array(counts), np.array(indices), normals
-
-
-def grid_plane(size_x: float, size_z: float, quads_x: int, quads_z: int, height: float = 0.0):
-    """A flat grid of quads in the XZ plane facing +Y, centred on the origin."""
-    xs = np.linspace(-size_x / 2, size_x / 2, quads_x + 1)
-    zs = np.linspace(-size_z / 2, size_z / 2, quads_z + 1)
-    grid_z, grid_x = np.meshgrid(zs, xs, indexing="ij")  # row = z, column = x
-    points = np.stack([grid_x, np.full_like(grid_x, height), grid_z], axis=-1).reshape(-1, 3)
-    row = quads_x + 1
-    corner = (np.arange(quads_z)[:, None] * row + np.arange(quads_x)[None, :]).reshape(-1)
-    # Seen from +Y with +X right and +Z towards the viewer: (x, z), (x, z+1), (x+1, z+1), (x+1, z).
-    indices = np.stack([corner, corner + row, corner + row + 1, corner + 1], axis=-1).reshape(-1)
-    counts = np.full(quads_x * quads_z, 4)
-    normals = np.array([[0.0, 1.0, 0.0]])  # one normal: constant interpolation (and a smaller file)
-    return points, counts, indices, normals
 
 
 def open_cylinder(radius: float, height: float, segments: int, rings: int, arc_degrees: float = 360.0):
@@ -100,7 +60,7 @@ def open_cylinder(radius: float, height: float, segments: int, rings: int, arc_d
             # Outward: angle increases counter-clockwise seen from +Y, so (a, h), (a+1, h), (a+1, h+1), (a, h+1).
             indices += [ring * columns + segment, ring * columns + nxt,
                         (ring + 1) * columns + nxt, (ring + 1) * columns + segment]
-    return points, np.array(counts), np.array(indices), normals
+    return author.MeshArrays(points, np.array(counts), np.array(indices), normals)
 
 
 def torus(major_radius: float, minor_radius: float, segments: int, sides: int, center=(0.0, 0.0, 0.0)):
@@ -119,7 +79,7 @@ def torus(major_radius: float, minor_radius: float, segments: int, sides: int, c
             c, d = ((i + 1) % segments) * sides + (j + 1) % sides, i * sides + (j + 1) % sides
             counts.append(4)
             indices += [a, b, c, d]
-    return points, np.array(counts), np.array(indices), normals
+    return author.MeshArrays(points, np.array(counts), np.array(indices), normals)
 
 
 def box(size: float, center=(0.0, 0.0, 0.0)):
@@ -131,7 +91,7 @@ def box(size: float, center=(0.0, 0.0, 0.0)):
     points = np.asarray(center) + np.array(
         [[-h, -h, -h], [h, -h, -h], [h, h, -h], [-h, h, -h], [-h, -h, h], [h, -h, h], [h, h, h], [-h, h, h]])
     indices = np.array([0, 4, 7, 3,  1, 2, 6, 5,  0, 1, 5, 4,  3, 7, 6, 2,  0, 3, 2, 1,  4, 5, 6, 7])
-    return points, np.full(6, 4), indices, None
+    return author.MeshArrays(points, np.full(6, 4), indices, None)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -139,140 +99,83 @@ def box(size: float, center=(0.0, 0.0, 0.0)):
 # ---------------------------------------------------------------------------------------------
 
 
-def look_at(eye, target, up=(0.0, 1.0, 0.0)) -> Gf.Matrix4d:
-    """The local-to-world matrix of a prim at ``eye`` whose -Z axis points at ``target``.
-
-    USD matrices act on row vectors: rows 0-2 are the local X, Y, Z axes in world space,
-    row 3 the translation.
-    """
-    eye, target, up = (np.asarray(v, dtype=float) for v in (eye, target, up))
-    back = eye - target
-    back /= np.linalg.norm(back)
-    right = np.cross(up, back)
-    right /= np.linalg.norm(right)
-    true_up = np.cross(back, right)
-    rows = [list(right) + [0.0], list(true_up) + [0.0], list(back) + [0.0], list(eye) + [1.0]]
-    return Gf.Matrix4d(rows)
-
-
-def new_stage(name: str, up_axis=UsdGeom.Tokens.y, meters_per_unit: float = 1.0, doc: str = "") -> Usd.Stage:
-    stage = Usd.Stage.CreateNew(str(SCENES / f"{name}.usda"))
-    UsdGeom.SetStageUpAxis(stage, up_axis)
-    UsdGeom.SetStageMetersPerUnit(stage, meters_per_unit)
-    world = UsdGeom.Xform.Define(stage, "/World")
-    stage.SetDefaultPrim(world.GetPrim())
-    stage.GetRootLayer().documentation = doc + " Generated by tools/make_scenes.py."
+def new_stage(directory: Path, name: str, up_axis=UsdGeom.Tokens.y, meters_per_unit: float = 1.0, doc: str = "") -> Usd.Stage:
+    stage = author.create_stage(directory / f"{name}.usda", up_axis=up_axis, meters_per_unit=meters_per_unit, default_prim="/World",
+                                documentation=doc + " Generated by tools/make_scenes.py.")
     UsdGeom.Scope.Define(stage, "/World/Looks")
     return stage
 
 
-def add_mesh(stage, path: str, geometry, material=None, double_sided: bool = False) -> UsdGeom.Mesh:
+def add_mesh(stage, path: str, geometry: author.MeshArrays, material=None, double_sided: bool = False) -> UsdGeom.Mesh:
     points, counts, indices, normals = geometry
-    mesh = UsdGeom.Mesh.Define(stage, path)
     # Rounded to 1e-5 so that the .usda files print short numbers (half the file size).
-    mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(np.round(points, 5).astype(np.float32)))
-    mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(np.asarray(counts, dtype=np.int32)))
-    mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(np.asarray(indices, dtype=np.int32)))
-    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)  # polygonal: what GL draws
-    mesh.CreateDoubleSidedAttr(double_sided)
+    mesh = author.define_mesh(stage, path, np.round(points, 5), counts, indices, subdivision_scheme=UsdGeom.Tokens.none,
+                              double_sided=double_sided)
     if normals is not None:
         interpolation = UsdGeom.Tokens.constant if len(normals) == 1 else UsdGeom.Tokens.vertex
-        primvar = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("normals", Sdf.ValueTypeNames.Normal3fArray, interpolation)
-        primvar.Set(Vt.Vec3fArray.FromNumpy(np.round(normals, 5).astype(np.float32)))
-    low, high = np.min(points, axis=0), np.max(points, axis=0)
-    mesh.CreateExtentAttr([Gf.Vec3f(*map(float, low)), Gf.Vec3f(*map(float, high))])
+        author.set_normals_primvar(mesh, np.round(normals, 5), interpolation)
+    author.set_extent(mesh, points)
     if material is not None:
-        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
+        author.bind_material(mesh, material)
     return mesh
 
 
 def add_material(stage, name: str, diffuse, roughness: float = 0.5, specular=None, metallic: float = 0.0,
                  emissive=None, opacity: float = 1.0) -> UsdShade.Material:
     """A UsdPreviewSurface material; ``specular`` given means the specular workflow."""
-    material = UsdShade.Material.Define(stage, f"/World/Looks/{name}")
-    shader = UsdShade.Shader.Define(stage, f"/World/Looks/{name}/PreviewSurface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
-    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(roughness)
+    inputs = {"diffuseColor": diffuse, "roughness": roughness}
     if specular is not None:
-        shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
-        shader.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*specular))
+        inputs |= {"useSpecularWorkflow": 1, "specularColor": specular}
     else:
-        shader.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(metallic)
+        inputs["metallic"] = metallic
     if emissive is not None:
-        shader.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*emissive))
+        inputs["emissiveColor"] = emissive
     if opacity != 1.0:
-        shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(opacity)
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    return material
+        inputs["opacity"] = opacity
+    return author.define_preview_material(stage, f"/World/Looks/{name}", inputs, shader_name="PreviewSurface")
 
 
 def add_camera(stage, eye, target, up=(0.0, 1.0, 0.0), focal_length: float = 35.0, path: str = "/World/Camera",
                projection=UsdGeom.Tokens.perspective, aperture=(36.0, 24.0)) -> UsdGeom.Camera:
-    camera = UsdGeom.Camera.Define(stage, path)
-    camera.AddTransformOp().Set(look_at(eye, target, up))
-    camera.CreateProjectionAttr(projection)
-    camera.CreateFocalLengthAttr(focal_length)
-    camera.CreateHorizontalApertureAttr(aperture[0])
-    camera.CreateVerticalApertureAttr(aperture[1])
     distance = float(np.linalg.norm(np.subtract(eye, target)))
-    camera.CreateClippingRangeAttr(Gf.Vec2f(0.01, 100.0 * max(distance, 1.0)))
+    camera = author.define_camera(stage, path, projection=projection, focal_length=focal_length, horizontal_aperture=aperture[0],
+                                  vertical_aperture=aperture[1], clipping_range=(0.01, 100.0 * max(distance, 1.0)))
+    author.add_transform_ops(camera, matrix=author.look_at(eye, target, up))
     return camera
-
-
-def set_light_color(light: UsdLux.LightAPI, color, intensity: float, exposure: float = 0.0) -> None:
-    light.CreateColorAttr(Gf.Vec3f(*color))
-    light.CreateIntensityAttr(intensity)
-    if exposure:
-        light.CreateExposureAttr(exposure)
-
-
-def set_gl_ambient(prim: Usd.Prim, ambient) -> None:
-    """The light's GL ambient colour a_cli (custom attribute; UsdLux has none)."""
-    prim.CreateAttribute("gl:ambient", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*ambient))
-
-
-def set_gl_attenuation(prim: Usd.Prim, constant: float, linear: float, quadratic: float) -> None:
-    """GL's attenuation 1 / (k0 + k1 d + k2 d^2) (custom attribute)."""
-    prim.CreateAttribute("gl:attenuation", Sdf.ValueTypeNames.Float3, custom=True).Set(Gf.Vec3f(constant, linear, quadratic))
 
 
 def add_distant_light(stage, path: str, towards_light, color=(1.0, 1.0, 1.0), intensity: float = 1.0) -> UsdLux.DistantLight:
     """A DistantLight whose +Z axis (GL: the direction towards the light) is ``towards_light``."""
-    light = UsdLux.DistantLight.Define(stage, path)
+    light = author.define_light(stage, path, "DistantLight", color=color, intensity=intensity)
     direction = np.asarray(towards_light, dtype=float)
     up = (0.0, 0.0, 1.0) if abs(direction[1]) > 0.99 * np.linalg.norm(direction) else (0.0, 1.0, 0.0)
     # look_at(direction, origin) turns +Z towards ``direction``; a distant light's position is
     # irrelevant, so the translation is dropped to keep the file tidy.
-    matrix = look_at(direction, (0.0, 0.0, 0.0), up)
+    matrix = author.look_at(direction, (0.0, 0.0, 0.0), up)
     matrix.SetRow(3, Gf.Vec4d(0.0, 0.0, 0.0, 1.0))
-    light.AddTransformOp().Set(matrix)
-    set_light_color(light, color, intensity)
+    author.add_transform_ops(light, matrix=matrix)
     light.CreateAngleAttr(1.0)
     return light
 
 
 def add_sphere_light(stage, path: str, position, color=(1.0, 1.0, 1.0), intensity: float = 1.0, radius: float = 0.05,
                      attenuation=None, target=None) -> UsdLux.SphereLight:
-    light = UsdLux.SphereLight.Define(stage, path)
+    light = author.define_light(stage, path, "SphereLight", color=color, intensity=intensity)
     if target is None:
-        light.AddTranslateOp().Set(Gf.Vec3d(*position))
+        author.add_transform_ops(light, translate=position)
     else:
         direction = np.subtract(target, position)
         up = (0.0, 0.0, -1.0) if abs(direction[1]) > 0.99 * np.linalg.norm(direction) else (0.0, 1.0, 0.0)
-        light.AddTransformOp().Set(look_at(position, target, up))
-    set_light_color(light, color, intensity)
+        author.add_transform_ops(light, matrix=author.look_at(position, target, up))
     light.CreateRadiusAttr(radius)
     if attenuation is not None:
-        set_gl_attenuation(light.GetPrim(), *attenuation)
+        author.set_gl_attenuation(light, attenuation)
     return light
 
 
 def add_dome_light(stage, intensity: float, color=(1.0, 1.0, 1.0), path: str = "/World/Lights/Dome") -> UsdLux.DomeLight:
     """The scene ambient a_cs = color x intensity (the mapping reads DomeLights as global ambient)."""
-    dome = UsdLux.DomeLight.Define(stage, path)
-    set_light_color(dome, color, intensity)
-    return dome
+    return author.define_light(stage, path, "DomeLight", color=color, intensity=intensity)
 
 
 def save(stage: Usd.Stage) -> Path:
@@ -285,42 +188,42 @@ def save(stage: Usd.Stage) -> Path:
 # ---------------------------------------------------------------------------------------------
 
 
-def distant_sphere() -> Path:
-    stage = new_stage("distant_sphere", doc="One DistantLight on a smooth sphere; GL's default scene ambient (no DomeLight).")
+def distant_sphere(directory: Path) -> Path:
+    stage = new_stage(directory, "distant_sphere", doc="One DistantLight on a smooth sphere; GL's default scene ambient (no DomeLight).")
     clay = add_material(stage, "Clay", diffuse=(0.8, 0.35, 0.2), roughness=0.45, specular=(0.5, 0.5, 0.5))
-    add_mesh(stage, "/World/Sphere", uv_sphere(1.0, 80, 40), clay)
+    add_mesh(stage, "/World/Sphere", author.uv_sphere(1.0, 80, 40), clay)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     add_distant_light(stage, "/World/Lights/Sun", towards_light=(-1.0, 1.5, 2.0))
     add_camera(stage, eye=(0.0, 0.4, 4.5), target=(0.0, 0.0, 0.0), focal_length=50.0)
     return save(stage)
 
 
-def point_lights() -> Path:
-    stage = new_stage("point_lights", up_axis=UsdGeom.Tokens.y,
+def point_lights(directory: Path) -> Path:
+    stage = new_stage(directory, "point_lights", up_axis=UsdGeom.Tokens.y,
                       doc="Three coloured SphereLights with GL attenuation (custom gl:attenuation) over a floor, a torus and a sphere.")
     floor = add_material(stage, "Floor", diffuse=(0.7, 0.7, 0.7), roughness=0.8)
     plastic = add_material(stage, "WhitePlastic", diffuse=(0.75, 0.75, 0.75), roughness=0.35, specular=(0.4, 0.4, 0.4))
-    add_mesh(stage, "/World/Floor", grid_plane(8.0, 8.0, 80, 80), floor)
+    add_mesh(stage, "/World/Floor", author.grid_xz(8.0, 8.0, 80, 80), floor)
     add_mesh(stage, "/World/Torus", torus(1.0, 0.35, 96, 32, center=(-1.2, 0.35, 0.0)), plastic)
-    add_mesh(stage, "/World/Sphere", uv_sphere(0.7, 64, 32, center=(1.3, 0.7, 0.3)), plastic)
+    add_mesh(stage, "/World/Sphere", author.uv_sphere(0.7, 64, 32, center=(1.3, 0.7, 0.3)), plastic)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     # att = 1 / (1 + 0.25 d + 0.25 d^2): 0.47 at d = 1.5, 0.25 at d = 2.5; intensity 1.2 keeps diffuse < 1 nearby.
     add_sphere_light(stage, "/World/Lights/Red", (-2.0, 1.5, 1.5), color=(1.0, 0.25, 0.2), intensity=1.6, attenuation=(1.0, 0.25, 0.25))
     add_sphere_light(stage, "/World/Lights/Green", (0.2, 2.0, -1.0), color=(0.3, 1.0, 0.3), intensity=1.6, attenuation=(1.0, 0.25, 0.25))
     blue = add_sphere_light(stage, "/World/Lights/Blue", (2.2, 1.0, 2.0), color=(0.3, 0.4, 1.0), intensity=2.0, attenuation=(0.5, 0.0, 0.5))
-    set_gl_ambient(blue.GetPrim(), (0.02, 0.02, 0.05))
+    author.set_gl_ambient(blue, (0.02, 0.02, 0.05))
     add_dome_light(stage, intensity=0.08)
     add_camera(stage, eye=(0.0, 3.5, 6.5), target=(0.0, 0.4, 0.0), focal_length=30.0)
     return save(stage)
 
 
-def spotlights() -> Path:
-    stage = new_stage("spotlights", up_axis=UsdGeom.Tokens.z,
+def spotlights(directory: Path) -> Path:
+    stage = new_stage(directory, "spotlights", up_axis=UsdGeom.Tokens.z,
                       doc="Three spotlights (SphereLight + UsdLux.ShapingAPI) whose cone edges cross a 200x200-quad plane. "
                           "Z-up: the content is modelled Y-up under a rotateX 90 on /World.")
     UsdGeom.Xformable(stage.GetPrimAtPath("/World")).AddRotateXOp().Set(90.0)  # +Y -> +Z
     floor = add_material(stage, "Floor", diffuse=(0.8, 0.8, 0.8), roughness=0.6, specular=(0.2, 0.2, 0.2))
-    add_mesh(stage, "/World/Floor", grid_plane(10.0, 10.0, 200, 200), floor)
+    add_mesh(stage, "/World/Floor", author.grid_xz(10.0, 10.0, 200, 200), floor)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     # (position, colour, cone angle in degrees, focus = GL spot exponent)
     spots = [((-2.5, 3.0, 0.5), (1.0, 0.85, 0.7), 20.0, 0.0),
@@ -329,21 +232,19 @@ def spotlights() -> Path:
     for index, (position, color, cone_angle, focus) in enumerate(spots):
         target = (position[0] * 1.1, 0.0, position[2] + 0.6)
         light = add_sphere_light(stage, f"/World/Lights/Spot{index}", position, color=color, intensity=1.0, target=target)
-        shaping = UsdLux.ShapingAPI.Apply(light.GetPrim())
-        shaping.CreateShapingConeAngleAttr(cone_angle)
-        shaping.CreateShapingFocusAttr(focus)
+        author.apply_shaping(light, cone_angle=cone_angle, focus=focus)
     add_dome_light(stage, intensity=0.05)
     add_camera(stage, eye=(0.0, 6.0, 7.0), target=(0.0, 0.0, 0.0), focal_length=28.0)
     return save(stage)
 
 
-def two_sided() -> Path:
-    stage = new_stage("two_sided", doc="A doubleSided open cylinder with a slit: the camera sees its outside and, through the slit and the top, its inside.")
+def two_sided(directory: Path) -> Path:
+    stage = new_stage(directory, "two_sided", doc="A doubleSided open cylinder with a slit: the camera sees its outside and, through the slit and the top, its inside.")
     paint = add_material(stage, "Paint", diffuse=(0.15, 0.4, 0.65), roughness=0.4, specular=(0.3, 0.3, 0.3))
     floor = add_material(stage, "Floor", diffuse=(0.6, 0.6, 0.55), roughness=0.9)
     add_mesh(stage, "/World/Tube", open_cylinder(1.0, 1.6, 96, 24, arc_degrees=250.0), paint, double_sided=True)
     UsdGeom.Xformable(stage.GetPrimAtPath("/World/Tube")).AddRotateYOp().Set(20.0)  # slit to the front right: outside and inside both in view
-    add_mesh(stage, "/World/Floor", grid_plane(6.0, 6.0, 30, 30, height=-0.001), floor)
+    add_mesh(stage, "/World/Floor", author.grid_xz(6.0, 6.0, 30, 30, height=-0.001), floor)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 2.0, 1.5), intensity=0.8)
     # Inside the tube: lights the inner (back) faces, whose two-sided normals point inwards.
@@ -354,8 +255,8 @@ def two_sided() -> Path:
     return save(stage)
 
 
-def subsets() -> Path:
-    stage = new_stage("subsets", doc="GeomSubsets (family materialBind) giving faces of one mesh different UsdPreviewSurface materials.")
+def subsets(directory: Path) -> Path:
+    stage = new_stage(directory, "subsets", doc="GeomSubsets (family materialBind) giving faces of one mesh different UsdPreviewSurface materials.")
     red = add_material(stage, "RedPlastic", diffuse=(0.8, 0.1, 0.1), roughness=0.3, specular=(0.5, 0.5, 0.5))
     gold = add_material(stage, "Gold", diffuse=(0.9, 0.65, 0.2), roughness=0.35, metallic=1.0)
     blue = add_material(stage, "BlueRubber", diffuse=(0.15, 0.25, 0.7), roughness=0.9)
@@ -364,44 +265,40 @@ def subsets() -> Path:
 
     # A sphere in latitude bands: rings 0-3 red, 4-7 gold, 8-11 blue; the rest keeps the mesh's own binding (white).
     segments, rings = 64, 32
-    sphere = add_mesh(stage, "/World/Sphere", uv_sphere(1.0, segments, rings, center=(-1.2, 1.0, 0.0)), white)
+    sphere = add_mesh(stage, "/World/Sphere", author.uv_sphere(1.0, segments, rings, center=(-1.2, 1.0, 0.0)), white)
     ring_of_face = np.concatenate([[0] * segments, np.repeat(np.arange(1, rings - 1), segments), [rings - 1] * segments])
-    binding = UsdShade.MaterialBindingAPI(sphere.GetPrim())
     for name, material, band in (("Red", red, (0, 4)), ("Gold", gold, (4, 8)), ("Blue", blue, (8, 12))):
         faces = np.nonzero((ring_of_face >= band[0]) & (ring_of_face < band[1]))[0]
-        subset = binding.CreateMaterialBindSubset(name, Vt.IntArray.FromNumpy(faces.astype(np.int32)), UsdGeom.Tokens.face)
-        UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material)
-    binding.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.nonOverlapping)
+        author.define_material_subset(sphere, name, faces, material)
+    author.set_material_subsets_family(sphere, UsdGeom.Tokens.nonOverlapping)
 
     # A faceted cube (no normals: the mapping gives face normals): every face in some subset.
     cube = add_mesh(stage, "/World/Cube", box(1.4, center=(1.3, 0.7, 0.0)), None)
     UsdGeom.Xformable(cube.GetPrim()).AddRotateYOp().Set(30.0)
-    cube_binding = UsdShade.MaterialBindingAPI.Apply(cube.GetPrim())
     for name, material, faces in (("Sides", blue, [0, 1, 4, 5]), ("Top", glow, [3]), ("Bottom", red, [2])):
-        subset = cube_binding.CreateMaterialBindSubset(name, Vt.IntArray(faces), UsdGeom.Tokens.face)
-        UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material)
-    cube_binding.SetMaterialBindSubsetsFamilyType(UsdGeom.Tokens.partition)
+        author.define_material_subset(cube, name, faces, material)
+    author.set_material_subsets_family(cube, UsdGeom.Tokens.partition)
 
-    add_mesh(stage, "/World/Floor", grid_plane(8.0, 8.0, 16, 16), white)
+    add_mesh(stage, "/World/Floor", author.grid_xz(8.0, 8.0, 16, 16), white)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     add_distant_light(stage, "/World/Lights/Key", towards_light=(-1.0, 2.0, 2.0), intensity=0.8)
     fill = add_distant_light(stage, "/World/Lights/Fill", towards_light=(2.0, 0.5, 1.0), color=(0.7, 0.8, 1.0), intensity=0.3)
-    set_gl_ambient(fill.GetPrim(), (0.05, 0.05, 0.05))
+    author.set_gl_ambient(fill, (0.05, 0.05, 0.05))
     add_dome_light(stage, intensity=0.1)
     add_camera(stage, eye=(0.0, 2.8, 6.0), target=(0.0, 0.8, 0.0), focal_length=35.0)
     return save(stage)
 
 
-def animated_light() -> Path:
-    stage = new_stage("animated_light", doc="A SphereLight orbiting static geometry over frames 1-24 (xformOp:translate time samples).")
+def animated_light(directory: Path) -> Path:
+    stage = new_stage(directory, "animated_light", doc="A SphereLight orbiting static geometry over frames 1-24 (xformOp:translate time samples).")
     stage.SetStartTimeCode(1)
     stage.SetEndTimeCode(24)
     stage.SetTimeCodesPerSecond(24)
     stage.SetFramesPerSecond(24)
     floor = add_material(stage, "Floor", diffuse=(0.7, 0.7, 0.7), roughness=0.8)
     plastic = add_material(stage, "Plastic", diffuse=(0.3, 0.7, 0.4), roughness=0.35, specular=(0.4, 0.4, 0.4))
-    add_mesh(stage, "/World/Floor", grid_plane(6.0, 6.0, 60, 60), floor)
-    add_mesh(stage, "/World/Sphere", uv_sphere(0.8, 64, 32, center=(0.0, 0.8, 0.0)), plastic)
+    add_mesh(stage, "/World/Floor", author.grid_xz(6.0, 6.0, 60, 60), floor)
+    add_mesh(stage, "/World/Sphere", author.uv_sphere(0.8, 64, 32, center=(0.0, 0.8, 0.0)), plastic)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     light = add_sphere_light(stage, "/World/Lights/Orbit", (0.0, 1.5, 0.0), color=(1.0, 0.9, 0.7), intensity=1.8,
                              attenuation=(1.0, 0.1, 0.1))
@@ -421,24 +318,22 @@ def animated_light() -> Path:
     return save(stage)
 
 
-def bunny() -> Path:
-    stage = new_stage("bunny", doc="Warp's bundled Stanford bunny (scenes/assets/bunny.usd, referenced) with a key, fill and rim light.")
+def bunny(directory: Path) -> Path:
+    stage = new_stage(directory, "bunny", doc="Warp's bundled Stanford bunny (scenes/assets/bunny.usd, referenced) with a key, fill and rim light.")
     ceramic = add_material(stage, "Ceramic", diffuse=(0.85, 0.8, 0.7), roughness=0.3, specular=(0.35, 0.35, 0.35))
     floor = add_material(stage, "Floor", diffuse=(0.35, 0.4, 0.45), roughness=0.9)
     bunny_prim = stage.DefinePrim("/World/Bunny")
     bunny_prim.GetReferences().AddReference("./assets/bunny.usd")  # defaultPrim /root, mesh /root/bunny
-    UsdShade.MaterialBindingAPI.Apply(bunny_prim).Bind(ceramic)  # inherited by the referenced mesh
-    add_mesh(stage, "/World/Floor", grid_plane(4.0, 4.0, 40, 40), floor)
+    author.bind_material(bunny_prim, ceramic)  # inherited by the referenced mesh
+    add_mesh(stage, "/World/Floor", author.grid_xz(4.0, 4.0, 40, 40), floor)
     UsdGeom.Xform.Define(stage, "/World/Lights")
     add_distant_light(stage, "/World/Lights/Key", towards_light=(1.0, 1.5, 1.5), intensity=0.75)
     fill = add_sphere_light(stage, "/World/Lights/Fill", (-2.0, 1.2, 1.5), color=(0.6, 0.7, 1.0), intensity=0.6,
                             attenuation=(1.0, 0.0, 0.1))
-    set_gl_ambient(fill.GetPrim(), (0.03, 0.03, 0.04))
+    author.set_gl_ambient(fill, (0.03, 0.03, 0.04))
     rim = add_sphere_light(stage, "/World/Lights/Rim", (0.5, 2.5, -2.5), color=(1.0, 0.95, 0.8), intensity=0.9,
                            target=(-0.1, 0.8, 0.0))
-    shaping = UsdLux.ShapingAPI.Apply(rim.GetPrim())
-    shaping.CreateShapingConeAngleAttr(40.0)
-    shaping.CreateShapingFocusAttr(2.0)
+    author.apply_shaping(rim, cone_angle=40.0, focus=2.0)
     add_dome_light(stage, intensity=0.12)
     add_camera(stage, eye=(0.4, 1.4, 3.8), target=(-0.1, 0.75, 0.0), focal_length=40.0)
     return save(stage)
@@ -460,25 +355,23 @@ def copy_bunny() -> None:
     shutil.copyfile(licence.locate(), assets / "LICENSE-warp.md")
 
 
-def render_images(names: list[str], size: int = 320) -> None:
-    """Shade each scene with the defaults and render it to scenes/images/NAME.png (for the README).
+def render_images(directory: Path, names: list[str], size: int = 320) -> None:
+    """Shade each scene of ``directory`` with the defaults and render it to DIRECTORY/images/NAME.png.
 
-    All scenes at once also give scenes/images/contact_sheet.png, the captioned grid.
+    All scenes at once also give images/contact_sheet.png, the captioned grid (for the README).
     """
-    import sys
     import tempfile
 
-    sys.path.insert(0, str(SCENES.parent))
     from warp_light.render import contact_sheet, render_file, save_png
     from warp_light.shading import shade_file
 
-    images = SCENES / "images"
+    images = directory / "images"
     images.mkdir(exist_ok=True)
     rendered = []
     with tempfile.TemporaryDirectory() as directory:
         for name in names:
             shaded = Path(directory) / f"{name}.lit.usda"
-            shade_file(SCENES / f"{name}.usda", shaded, warn=print)
+            shade_file(directory / f"{name}.usda", shaded, warn=print)
             image = render_file(shaded, width=size, height=size)
             rendered.append((image, name))
             print(save_png(image, images / f"{name}.png"))
@@ -490,19 +383,22 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--copy-bunny", action="store_true", help="copy bunny.usd and its licence from the warp-lang wheel")
     parser.add_argument("--images", action="store_true",
-                        help="also shade and render each scene to scenes/images/NAME.png (needs warp_light)")
+                        help="also shade and render each scene to OUT/images/NAME.png")
+    parser.add_argument("--out", type=Path, default=SCENES,
+                        help="write the .usda files into this directory (default: scenes/; bunny.usda references ./assets/bunny.usd)")
     parser.add_argument("names", nargs="*", help="scenes to write (default: all)")
     args = parser.parse_args()
     if args.copy_bunny or not (SCENES / "assets" / "bunny.usd").exists():
         copy_bunny()
+    args.out.mkdir(parents=True, exist_ok=True)
     chosen = [make for make in ALL if not args.names or make.__name__ in args.names]
     for make in chosen:
-        path = SCENES / f"{make.__name__}.usda"
+        path = args.out / f"{make.__name__}.usda"
         if path.exists():
             path.unlink()  # CreateNew refuses an existing file
-        print(make())
+        print(make(args.out))
     if args.images:
-        render_images([make.__name__ for make in chosen])
+        render_images(args.out, [make.__name__ for make in chosen])
 
 
 if __name__ == "__main__":

@@ -10,7 +10,7 @@ Tolerances are absolute, per channel, on colours in [0, 1], against the float64 
   half: 11 significant bits, 2^-11 = 4.9e-4 per rounding, a few roundings per colour).
   Cases that sum many lights state their own bound.
 
-Every stage here is ``Usd.Stage.CreateInMemory()``; ``shade_usd`` runs it through
+Every stage here is in memory, authored with warp_light.usd.author; ``shade_usd`` runs it through
 ``warp_light.shade_stage`` and returns the colours of one mesh, as RGB plus the opacity.
 """
 
@@ -20,9 +20,10 @@ import os
 from typing import Sequence
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Usd
 
 import warp_light as wl
+from warp_light.usd import author
 
 PRECISIONS = ("fp64", "fp32", "fp16")
 TOLERANCE = {"fp64": 1e-12, "fp32": 1e-5, "fp16": 2e-3}
@@ -106,32 +107,14 @@ def rgba(value: float, alpha: float = 1.0):
 
 def new_stage(*, ambient=(0.0, 0.0, 0.0), local_viewer: bool | None = None) -> Usd.Stage:
     """An in-memory stage with the light-model settings in customLayerData["warpLight"]."""
-    stage = Usd.Stage.CreateInMemory()
-    settings = {"ambient": Gf.Vec3f(*ambient)}
-    if local_viewer is not None:
-        settings["localViewer"] = bool(local_viewer)
-    layer = stage.GetRootLayer()
-    data = dict(layer.customLayerData)
-    data["warpLight"] = settings
-    layer.customLayerData = data
+    stage = author.create_stage(None)
+    author.set_light_model_settings(stage, ambient=ambient, local_viewer=local_viewer)
     return stage
 
 
-def _set_transform(xformable: UsdGeom.Xformable, translate=None, rotate_xyz=None, scale=None, matrix=None) -> None:
-    if matrix is not None:
-        xformable.AddTransformOp().Set(Gf.Matrix4d(*np.asarray(matrix, dtype=np.float64).reshape(-1).tolist()))
-        return
-    if translate is not None:
-        xformable.AddTranslateOp().Set(Gf.Vec3d(*map(float, translate)))
-    if rotate_xyz is not None:
-        xformable.AddRotateXYZOp().Set(Gf.Vec3f(*map(float, rotate_xyz)))
-    if scale is not None:
-        xformable.AddScaleOp().Set(Gf.Vec3f(*map(float, scale)))
-
-
 def add_xform(stage: Usd.Stage, path: str, **transform) -> Usd.Prim:
-    xform = UsdGeom.Xform.Define(stage, path)
-    _set_transform(xform, **transform)
+    xform = author.define_xform(stage, path)
+    author.add_transform_ops(xform, **transform)
     return xform.GetPrim()
 
 
@@ -152,28 +135,20 @@ def add_mesh(
     ``material`` binds a Material prim whose gl:* attributes give exactly that GL material
     (it has no surface shader, which the reader reports with a warning).
     """
-    mesh = UsdGeom.Mesh.Define(stage, path)
-    mesh.GetPointsAttr().Set([Gf.Vec3f(*map(float, p)) for p in np.asarray(points, dtype=np.float64)])
-    mesh.GetFaceVertexCountsAttr().Set(list(map(int, counts)))
-    mesh.GetFaceVertexIndicesAttr().Set(list(map(int, indices)))
-    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)
+    mesh = author.define_mesh(stage, path, np.asarray(points, dtype=np.float64), counts, indices, subdivision_scheme="none")
     if normals is not None:
-        mesh.GetNormalsAttr().Set([Gf.Vec3f(*map(float, n)) for n in np.asarray(normals, dtype=np.float64)])
-        mesh.SetNormalsInterpolation(interpolation)
-    _set_transform(mesh, **transform)
+        author.set_normals(mesh, np.asarray(normals, dtype=np.float64), interpolation)
+    author.add_transform_ops(mesh, **transform)
     if material is not None:
         bind_gl_material(stage, mesh.GetPrim(), material)
     return mesh.GetPrim()
 
 
 def bind_gl_material(stage: Usd.Stage, prim: Usd.Prim, material: wl.Material) -> None:
-    material_prim = UsdShade.Material.Define(stage, str(prim.GetPath()) + "_Material").GetPrim()
-    for name in ("ambient", "diffuse", "specular", "emission"):
-        material_prim.CreateAttribute(f"gl:{name}", Sdf.ValueTypeNames.Color3f, custom=True).Set(
-            Gf.Vec3f(*getattr(material, name)[:3])
-        )
-    material_prim.CreateAttribute("gl:shininess", Sdf.ValueTypeNames.Float, custom=True).Set(float(material.shininess))
-    UsdShade.MaterialBindingAPI.Apply(prim).Bind(UsdShade.Material(material_prim))
+    gl_material = author.define_gl_material(stage, str(prim.GetPath()) + "_Material", ambient=material.ambient,
+                                            diffuse=material.diffuse, specular=material.specular, emission=material.emission,
+                                            shininess=material.shininess)
+    author.bind_material(prim, gl_material)
 
 
 def add_light(
@@ -190,29 +165,20 @@ def add_light(
     **transform,
 ) -> Usd.Prim:
     """A UsdLux light: GL diffuse = specular = color x intensity; gl:ambient, gl:attenuation if given."""
-    light = getattr(UsdLux, kind).Define(stage, path)
-    api = UsdLux.LightAPI(light.GetPrim())
-    api.GetColorAttr().Set(Gf.Vec3f(*map(float, color)))
-    api.GetIntensityAttr().Set(float(intensity))
-    prim = light.GetPrim()
+    light = author.define_light(stage, path, kind, color=color, intensity=intensity)
     if ambient is not None:
-        prim.CreateAttribute("gl:ambient", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*map(float, ambient)))
+        author.set_gl_ambient(light, ambient)
     if attenuation is not None:
-        prim.CreateAttribute("gl:attenuation", Sdf.ValueTypeNames.Float3, custom=True).Set(Gf.Vec3f(*map(float, attenuation)))
+        author.set_gl_attenuation(light, attenuation)
     if cone_angle is not None or focus is not None:
-        shaping = UsdLux.ShapingAPI.Apply(prim)
-        if cone_angle is not None:
-            shaping.CreateShapingConeAngleAttr().Set(float(cone_angle))
-        if focus is not None:
-            shaping.CreateShapingFocusAttr().Set(float(focus))
-    _set_transform(UsdGeom.Xformable(prim), **transform)
-    return prim
+        author.apply_shaping(light, cone_angle=cone_angle, focus=focus)
+    author.add_transform_ops(light, **transform)
+    return light.GetPrim()
 
 
 def add_camera(stage: Usd.Stage, path: str, *, projection: str = "perspective", **transform) -> Usd.Prim:
-    camera = UsdGeom.Camera.Define(stage, path)
-    camera.GetProjectionAttr().Set(projection)
-    _set_transform(camera, **transform)
+    camera = author.define_camera(stage, path, projection=projection)
+    author.add_transform_ops(camera, **transform)
     return camera.GetPrim()
 
 
