@@ -25,6 +25,9 @@ approx = pytest.approx
 
 
 def lights_of(stage, time=Usd.TimeCode.Default(), **options) -> dict[str, SceneLight]:
+    # these cases test each mapping by itself: GL's unless a case asks for "physical" (the
+    # per-light default is tested in test_fidelity_lights.py)
+    options.setdefault("falloff", "gl")
     return {light.path: light for light in read_lights(stage, time, UsdGeom.XformCache(time), **options)}
 
 
@@ -204,7 +207,8 @@ def test_physical_falloff_is_storms_inverse_square_times_area(stage, build, kind
     build.set_custom(prim, "gl:attenuation", Sdf.ValueTypeNames.Float3, Gf.Vec3f(1.0, 1.0, 1.0))  # replaced
     light = only_light(stage, falloff="physical")
     assert light.attenuation == (0.0, 0.0, 1.0)
-    assert light.diffuse == approx((3.0 * area,) * 3 + (1.0,))
+    # Storm's Lambert term divides by pi (previewSurface.glslfx, simpleLighting.glslfx): the diffuse colour carries it
+    assert light.diffuse == approx((3.0 * area / math.pi,) * 3 + (1.0,))
     assert light.specular == approx((3.0 * area,) * 3 + (1.0,))
 
 
@@ -212,28 +216,30 @@ def test_physical_falloff_with_normalize_does_not_scale_by_area(stage, build):
     build.define_light(stage, "SphereLight", "/L", intensity=3.0, radius=2.0, normalize=True)
     light = only_light(stage, falloff="physical")
     assert light.attenuation == (0.0, 0.0, 1.0)
-    assert light.diffuse == approx((3.0, 3.0, 3.0, 1.0))
+    assert light.diffuse == approx((3.0 / math.pi,) * 3 + (1.0,))
+    assert light.specular == approx((3.0, 3.0, 3.0, 1.0))
 
 
 def test_physical_falloff_scales_distant_lights_by_their_solid_angle(stage, build):
     build.define_light(stage, "DistantLight", "/Sun", intensity=3.0, angle=120.0)
     # a cone of apex 120 degrees: 2 pi (1 - cos 60) = pi steradians
     light = only_light(stage, falloff="physical")
-    assert light.diffuse == approx((3.0 * math.pi,) * 3 + (1.0,))
+    assert light.diffuse == approx((3.0,) * 3 + (1.0,))  # x pi steradians / pi (Lambert)
+    assert light.specular == approx((3.0 * math.pi,) * 3 + (1.0,))
     assert light.is_directional and not light.has_attenuation
 
 
 def test_physical_falloff_gives_the_fallback_sun_about_storms_brightness(stage, build):
     build.define_light(stage, "DistantLight", "/Sun")  # UsdLux fallbacks: intensity 50000, angle 0.53
     solid_angle = 2.0 * math.pi * (1.0 - math.cos(math.radians(0.53) / 2.0))
-    assert only_light(stage, falloff="physical").diffuse[0] == approx(50000.0 * solid_angle, rel=1e-6)
-    assert 3.3 < 50000.0 * solid_angle < 3.4
+    assert only_light(stage, falloff="physical").diffuse[0] == approx(50000.0 * solid_angle / math.pi, rel=1e-6)
+    assert 1.06 < 50000.0 * solid_angle / math.pi < 1.08
 
 
 def test_gl_falloff_warns_about_the_fallback_sun_intensity(stage, build, warnings_seen):
     build.define_light(stage, "DistantLight", "/Sun")
     build.define_light(stage, "DistantLight", "/Authored", intensity=1.0)
-    lights = read_lights(stage, Usd.TimeCode.Default(), UsdGeom.XformCache(), warn=warnings_seen)
+    lights = read_lights(stage, Usd.TimeCode.Default(), UsdGeom.XformCache(), falloff="gl", warn=warnings_seen)
     assert {light.path: light.light.diffuse[0] for light in lights} == {"/Sun": 50000.0, "/Authored": 1.0}
     assert len(warnings_seen) == 1 and warnings_seen[0].startswith("/Sun: inputs:intensity")
 
@@ -311,7 +317,7 @@ def test_lights_inside_instances_are_found_at_their_proxy_paths(stage, build):
 def test_lights_without_gl_equivalent_are_skipped_with_a_warning(stage, build, warnings_seen):
     build.define_light(stage, "PortalLight", "/Portal")
     build.define_light(stage, "SphereLight", "/Bulb")
-    lights = read_lights(stage, Usd.TimeCode.Default(), UsdGeom.XformCache(), warn=warnings_seen)
+    lights = read_lights(stage, Usd.TimeCode.Default(), UsdGeom.XformCache(), falloff="gl", warn=warnings_seen)
     assert [light.path for light in lights] == ["/Bulb"]
     assert len(warnings_seen) == 1 and warnings_seen[0].startswith("/Portal: PortalLight")
 

@@ -11,8 +11,11 @@ UsdLux attribute name the project reads appears in this module only.
   With ShapingAPI: a spot of cutoff ``shaping:cone:angle`` (>= 180: no spot), exponent
   ``shaping:focus``, direction the light's -Z axis. DiskLight and RectLight without ShapingAPI:
   cutoff 90, exponent 1 (a Lambertian emitter into their -Z hemisphere).
-* Attenuation: ``gl:attenuation`` (k0, k1, k2), default (1, 0, 0); ``falloff="physical"``
-  uses Storm's approximation instead (see ``_physical_falloff``): 1 / d^2, colour x area.
+* Falloff, per light (``light_falloff``): a light that authors any ``gl:*`` attribute is a GL
+  light (its colour as it is, ``gl:attenuation`` (k0, k1, k2), default GL's (1, 0, 0)); every
+  other light gets Storm's approximation (``_physical_falloff``): 1 / d^2, diffuse colour x
+  area / pi (a DistantLight's x its solid angle / pi). ``falloff="gl"`` or ``"physical"``
+  forces one mode for every light.
 * DomeLight: its colour C is the scene ambient (``read_scene_ambient``).
 
 Attributes are read through the UsdLux getters; an attribute without an authored value falls
@@ -39,13 +42,19 @@ __all__ = [
     "read_scene_ambient",
     "light_reaches",
     "default_headlight",
+    "light_falloff",
+    "clamp_warning",
     "FALLOFFS",
 ]
 
 Warn = Callable[[str], None]
 
 #: The ``falloff`` modes: GL's own attenuation (gl:attenuation) or Storm's inverse square.
+#: ``None`` (the default) chooses per light (``light_falloff``).
 FALLOFFS = ("gl", "physical")
+
+#: The namespace of the custom attributes that make a light a GL light (``light_falloff``).
+GL_NAMESPACE = "gl"
 
 # Custom attributes extending UsdLux with the GL parameters it has no equivalent for.
 GL_AMBIENT = "gl:ambient"
@@ -60,6 +69,13 @@ _DOME_KINDS = ("DomeLight", "DomeLight_1")
 _NO_SPOT_CUTOFF = 180.0
 
 _TRAVERSAL = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+
+#: Storm's Lambert term is diffuseColor / pi for every direct light, in UsdPreviewSurface
+#: (usdShaders/shaders/previewSurface.glslfx, evaluateDirectDiffuse) and in the fallback
+#: surface (hdSt/shaders/simpleLighting.glslfx, integrateLightsDefault: light.diffuse / PI).
+#: GL's is d_cm d_cli (n.l), so a physical light's diffuse colour carries the 1 / pi: the
+#: materials keep their GL meaning. Storm writes PI as 3.1415; math.pi differs by 3e-5.
+_LAMBERT = 1.0 / math.pi
 
 
 @dataclass(frozen=True)
@@ -251,7 +267,8 @@ def _physical_falloff(prim: Usd.Prim, kind: str, time) -> tuple[tuple[float, flo
     Storm (pxr/imaging/hdSt/light.cpp, HdStLight::_ApproximateAreaLight) lights with a
     GL-style light: attenuation (k0, k1, k2) = (0, 0, 1), i.e. 1 / d^2 (none for distant
     lights), and, unless ``inputs:normalize`` is on, intensity multiplied by the emitter's
-    area (a DistantLight's solid angle).
+    area (a DistantLight's solid angle). The caller divides the diffuse colour by pi
+    (``_LAMBERT``).
     """
     path = str(prim.GetPath())
     name, value = _read(UsdLux.LightAPI(prim).GetNormalizeAttr(), time)
@@ -271,26 +288,89 @@ def _gl_attenuation(prim: Usd.Prim, time) -> tuple[float, float, float]:
 # Lights
 
 
+def _relies_on_sun_fallback(prim: Usd.Prim) -> bool:
+    """A DistantLight whose intensity is UsdLux's fallback (50000)."""
+    if str(prim.GetTypeName()) != _DISTANT_KIND:
+        return False
+    attr = UsdLux.LightAPI(prim).GetIntensityAttr()
+    legacy = prim.GetAttribute(attr.GetName().removeprefix("inputs:"))
+    if attr.HasAuthoredValue() or (legacy and legacy.HasAuthoredValue()):
+        return False
+    fallback = prim.GetPrimDefinition().GetAttributeFallbackValue(attr.GetName())
+    return fallback is not None and float(fallback) > 1.0
+
+
 def _warn_sun_fallback(prim: Usd.Prim, api: UsdLux.LightAPI, warn: Warn) -> None:
     """UsdLux's fallback DistantLight intensity (50000, a sun meant for Storm's solid-angle
     scaling) saturates GL lighting: say so when a file relies on it."""
     attr = api.GetIntensityAttr()
-    legacy = prim.GetAttribute(attr.GetName().removeprefix("inputs:"))
-    if not attr.HasAuthoredValue() and not (legacy and legacy.HasAuthoredValue()):
+    if _relies_on_sun_fallback(prim):
         fallback = prim.GetPrimDefinition().GetAttributeFallbackValue(attr.GetName())
-        if fallback is not None and float(fallback) > 1.0:
-            warn(
-                f"{prim.GetPath()}: {attr.GetName()} is not authored and UsdLux's fallback for a DistantLight "
-                f"is {float(fallback):g}, which saturates GL lighting (author it, or use falloff 'physical')"
-            )
+        warn(
+            f"{prim.GetPath()}: {attr.GetName()} is not authored and UsdLux's fallback for a DistantLight "
+            f"is {float(fallback):g}, which saturates GL lighting (author it, or use falloff 'physical')"
+        )
 
 
 def _is_visible(prim: Usd.Prim, time) -> bool:
     return UsdGeom.Imageable(prim).ComputeVisibility(time) != UsdGeom.Tokens.invisible
 
 
+def light_falloff(prim: Usd.Prim, falloff: str | None = None) -> str:
+    """The falloff mode of one light: ``"gl"`` or ``"physical"``.
+
+    Args:
+        prim: a UsdLux light prim.
+        falloff: ``"gl"`` or ``"physical"`` forces that mode (the ``--falloff`` option, or
+            the layer's ``customLayerData["warpLight"]["falloff"]``); ``None`` decides per
+            light: a light that authors any ``gl:*`` property (``gl:attenuation``,
+            ``gl:ambient``, ...) was written for GL, so its intensity is a GL colour; any
+            other light carries UsdLux's physical intensity and gets Storm's approximation.
+    """
+    if falloff is not None:
+        return falloff
+    return "gl" if prim.GetAuthoredPropertiesInNamespace(GL_NAMESPACE) else "physical"
+
+
+def _peak_above_one(light: Light) -> float | None:
+    """The largest colour component of a light that reaches lit vertices undiminished by
+    distance (directional, or constant attenuation), when it exceeds 1; else None."""
+    colours = (*light.ambient[:3], *light.diffuse[:3], *light.specular[:3])
+    k0, k1, k2 = light.attenuation
+    if light.position[3] != 0.0 and (k1 != 0.0 or k2 != 0.0):
+        return None  # depends on the distance: clamp_warning judges the lit colours instead
+    peak = max(colours) / (k0 if light.position[3] != 0.0 else 1.0)
+    return peak if peak > 1.0 else None
+
+
+def clamp_warning(colours, mesh_path: str, *, fraction: float = 0.5) -> str | None:
+    """The warning for a mesh whose lit colours mostly saturate, or None.
+
+    Args:
+        colours: (N, 3) or (N, 4) lit colours as the engine returns them (clamped to [0, 1]).
+        mesh_path: the mesh prim's path, for the message.
+        fraction: the share of vertices at which the warning starts (more than half).
+
+    Returns:
+        One line when more than ``fraction`` of the N elements have an RGB channel clamped
+        (>= 1), else None. The caller passes it to its ``warn``.
+    """
+    import numpy as np  # only here: the rest of the module needs no numpy
+
+    rgb = np.asarray(colours)[:, :3]
+    if rgb.shape[0] == 0:
+        return None
+    clamped = int(np.count_nonzero((rgb >= 1.0).any(axis=1)))
+    if clamped <= fraction * rgb.shape[0]:
+        return None
+    return (
+        f"{mesh_path}: {clamped} of {rgb.shape[0]} lit colours saturate (a channel clamped to 1); "
+        "the lights are too bright for GL's [0, 1] colours (try falloff 'physical', or lower the intensities)"
+    )
+
+
 def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, falloff: str, warn: Warn) -> Light:
-    """The world-space GL light of one distant or positional UsdLux light."""
+    """The world-space GL light of one distant or positional UsdLux light (falloff decided)."""
     path = str(prim.GetPath())
     api = UsdLux.LightAPI(prim)
     color = _light_color(prim, time, warn)
@@ -303,7 +383,7 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
         if falloff == "physical":
             _, solid_angle = _physical_falloff(prim, kind, time)
             what = f"{path}: the light colour x the solid angle of inputs:angle"
-            diffuse, specular = _scale(diffuse, solid_angle, what), _scale(specular, solid_angle, what)
+            diffuse, specular = _scale(diffuse, solid_angle * _LAMBERT, what), _scale(specular, solid_angle, what)
         else:
             _warn_sun_fallback(prim, api, warn)
         return Light(position=(*towards_light, 0.0), ambient=ambient, diffuse=diffuse, specular=specular)
@@ -319,7 +399,7 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
     if falloff == "physical":
         attenuation, area = _physical_falloff(prim, kind, time)
         what = f"{path}: the light colour x the emitter's area (falloff 'physical')"
-        diffuse, specular = _scale(diffuse, area, what), _scale(specular, area, what)
+        diffuse, specular = _scale(diffuse, area * _LAMBERT, what), _scale(specular, area, what)
     else:
         attenuation = _gl_attenuation(prim, time)
     return Light(
@@ -346,7 +426,7 @@ def read_lights(
     time,
     xform_cache: UsdGeom.XformCache,
     *,
-    falloff: str = "gl",
+    falloff: str | None = None,
     warn: Warn = warnings.warn,
 ) -> list[SceneLight]:
     """The stage's active, visible lights as world-space GL lights (DomeLights excluded).
@@ -355,11 +435,14 @@ def read_lights(
         stage: the composed stage.
         time: a ``Usd.TimeCode`` (or a number of one).
         xform_cache: the caller's ``UsdGeom.XformCache``, set to ``time``.
-        falloff: ``"gl"`` (``gl:attenuation``, default (1, 0, 0)) or ``"physical"``
-            (Storm's 1/d^2 with the colour scaled by the emitter's area, a DistantLight's
-            colour by its solid angle).
-        warn: called with a one-line message for each light that is skipped, and for a
-            DistantLight left at UsdLux's fallback intensity (50000) with falloff "gl".
+        falloff: ``None`` (default): per light, see ``light_falloff``; ``"gl"`` forces GL's
+            mapping (the colour as it is, ``gl:attenuation``, default (1, 0, 0)) and
+            ``"physical"`` Storm's (1/d^2, the colour scaled by the emitter's area, a
+            DistantLight's by its solid angle, the diffuse colour divided by pi) for every light.
+        warn: called with a one-line message for each light that is skipped, for a
+            DistantLight left at UsdLux's fallback intensity (50000) under GL's mapping, and
+            once per GL-mapped light whose colour exceeds 1 where distance cannot dim it
+            (directional, or constant attenuation: colour / k0 > 1).
 
     Returns:
         One ``SceneLight`` per light, in stage traversal order.
@@ -368,8 +451,8 @@ def read_lights(
         ValueError: an invalid or non-finite light value; the message names the prim path
             and the attribute (the caller adds the file name).
     """
-    if falloff not in FALLOFFS:
-        raise ValueError(f"falloff must be one of {', '.join(FALLOFFS)}, got {falloff!r}")
+    if falloff is not None and falloff not in FALLOFFS:
+        raise ValueError(f"falloff must be None or one of {', '.join(FALLOFFS)}, got {falloff!r}")
     lights = []
     for prim in _light_prims(stage):
         kind = str(prim.GetTypeName())
@@ -380,13 +463,20 @@ def read_lights(
             continue
         if not _is_visible(prim, time):
             continue
+        mode = light_falloff(prim, falloff)
         try:
-            light = _gl_light(prim, kind, time, xform_cache, falloff, warn)
+            light = _gl_light(prim, kind, time, xform_cache, mode, warn)
         except ValueError as error:
             message = str(error)
             if not message.startswith(str(prim.GetPath())):  # a check in model.Light: add the prim
                 message = f"{prim.GetPath()}: {message}"
             raise ValueError(message) from None
+        peak = _peak_above_one(light) if mode == "gl" else None
+        if peak is not None and not _relies_on_sun_fallback(prim):  # that one has its own warning
+            warn(
+                f"{prim.GetPath()}: its GL colour reaches {peak:g}, above 1: colours it lights can clamp to white "
+                "(its intensity is used as a GL colour because it authors gl:* attributes or falloff 'gl' is forced)"
+            )
         link = UsdLux.LightAPI(prim).GetLightLinkCollectionAPI().ComputeMembershipQuery()
         lights.append(SceneLight(path=str(prim.GetPath()), light=light, kind=kind, link=link))
     return lights

@@ -27,6 +27,7 @@ import numpy as np
 from pxr import Usd, UsdGeom, UsdShade
 
 from ..model import Material
+from .lights import FALLOFFS
 from .values import exact_bool, finite_number, finite_triple
 
 __all__ = [
@@ -66,7 +67,12 @@ _GL_SHININESS = "gl:shininess"
 
 # The root layer's customLayerData dictionary holding the light-model settings.
 _LAYER_SETTINGS = "warpLight"
-_LAYER_SETTINGS_KEYS = {"ambient": "ambient", "localViewer": "local_viewer", "separateSpecular": "separate_specular"}
+_LAYER_SETTINGS_KEYS = {
+    "ambient": "ambient",
+    "localViewer": "local_viewer",
+    "separateSpecular": "separate_specular",
+    "falloff": "falloff",
+}
 
 _BINDING_PURPOSES = (UsdShade.Tokens.preview, UsdShade.Tokens.full)  # preview falls back to allPurpose
 _SUBSET_FAMILY = UsdShade.Tokens.materialBind
@@ -492,12 +498,15 @@ def read_mesh_materials(mesh_prim: Usd.Prim, time, *, warn: Warn = warnings.warn
 def read_light_model_settings(stage: Usd.Stage, *, warn: Warn = warnings.warn) -> dict[str, object]:
     """The light-model settings of the root layer's customLayerData["warpLight"].
 
-    Recognized keys: ``ambient`` (float3), ``localViewer`` (bool), ``separateSpecular`` (bool).
+    Recognized keys: ``ambient`` (float3), ``localViewer`` (bool), ``separateSpecular`` (bool),
+    ``falloff`` (string, "gl" or "physical": one falloff mode for every light, see
+    ``lights.light_falloff``).
 
     Returns:
         A dict with the keys that are set among ``ambient`` (RGBA, alpha 1),
-        ``local_viewer`` and ``separate_specular`` (LightModel's field names); empty when the
-        layer has no such dictionary. Unknown keys are ignored with a warning.
+        ``local_viewer`` and ``separate_specular`` (LightModel's field names) and ``falloff``
+        (``lights.read_lights``'s argument); empty when the layer has no such dictionary.
+        Unknown keys are ignored with a warning.
 
     Raises:
         ValueError: a value of the wrong type, naming the key.
@@ -514,6 +523,10 @@ def read_light_model_settings(stage: Usd.Stage, *, warn: Warn = warnings.warn) -
             warn(f"root layer: {where} key {key!r} is not a light-model setting; ignored")
         elif key == "ambient":
             settings["ambient"] = (*finite_triple(f"root layer: {where}", key, value), 1.0)
+        elif key == "falloff":
+            if not isinstance(value, str) or value not in FALLOFFS:
+                raise ValueError(f"root layer: {where}: {key} must be one of {', '.join(map(repr, FALLOFFS))}, got {value!r}")
+            settings["falloff"] = value
         else:
             settings[_LAYER_SETTINGS_KEYS[key]] = exact_bool(f"root layer: {where}", key, value)
     return settings

@@ -1,0 +1,124 @@
+"""Production UsdLux lights come out as usdview shows them (issue 13): falloff per light, Storm's
+Lambert 1/pi, brightness warnings, ShapingAPI on one-sided emitters, DomeLight.
+
+Expected numbers are derived by hand from the authored values and from Storm's source, cited
+per case (OpenUSD: pxr/imaging/hdSt/light.cpp, pxr/imaging/hdSt/shaders/simpleLighting.glslfx,
+pxr/usdImaging/plugin/usdShaders/shaders/previewSurface.glslfx), never by running the mapping.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom
+
+from warp_light.model import LightModel
+from warp_light.reference import shade_reference
+from warp_light.usd.lights import clamp_warning, light_falloff, read_lights
+from warp_light.usd.materials import material_from_usd, read_light_model_settings
+
+approx = pytest.approx
+DEFAULT = Usd.TimeCode.Default()
+
+
+def lights_of(stage, warn=None, **options):
+    kwargs = {} if warn is None else {"warn": warn}
+    return {light.path: light.light for light in read_lights(stage, DEFAULT, UsdGeom.XformCache(), **options, **kwargs)}
+
+
+# --- A: the falloff is chosen per light ------------------------------------------------------
+
+
+def test_a_light_with_gl_attributes_keeps_gl_and_every_other_gets_storms_approximation(stage, build):
+    gl = build.define_light(stage, "RectLight", "/GL", intensity=0.5, width=2.0, height=3.0)
+    build.set_custom(gl, "gl:attenuation", Sdf.ValueTypeNames.Float3, Gf.Vec3f(1.0, 0.5, 0.0))
+    ambient_only = build.define_light(stage, "SphereLight", "/GLAmbient", intensity=0.25)
+    build.set_custom(ambient_only, "gl:ambient", Sdf.ValueTypeNames.Color3f, Gf.Vec3f(0.1, 0.1, 0.1))
+    build.define_light(stage, "RectLight", "/Physical", intensity=10.0, width=2.0, height=3.0)
+    build.define_light(stage, "DistantLight", "/Sun", intensity=3.0, angle=120.0)
+    lights = lights_of(stage)
+    assert light_falloff(gl) == "gl" and light_falloff(ambient_only) == "gl"
+    assert light_falloff(stage.GetPrimAtPath("/Physical")) == "physical"
+    # GL: the colour as authored, gl:attenuation, or GL's (1, 0, 0) where it authors another gl:*
+    assert lights["/GL"].diffuse == approx((0.5, 0.5, 0.5, 1.0)) and lights["/GL"].attenuation == (1.0, 0.5, 0.0)
+    assert lights["/GLAmbient"].diffuse == approx((0.25,) * 3 + (1.0,)) and lights["/GLAmbient"].attenuation == (1.0, 0.0, 0.0)
+    # Storm (hdSt/light.cpp _ApproximateAreaLight): intensity x width x height, attenuation (0, 0, 1);
+    # the diffuse colour / pi (Storm's Lambert term)
+    assert lights["/Physical"].diffuse == approx((60.0 / math.pi,) * 3 + (1.0,))
+    assert lights["/Physical"].specular == approx((60.0,) * 3 + (1.0,))
+    assert lights["/Physical"].attenuation == (0.0, 0.0, 1.0)
+    # a distant light x its solid angle, 2 pi (1 - cos 60) = pi sr, then / pi
+    assert lights["/Sun"].diffuse == approx((3.0,) * 3 + (1.0,)) and not lights["/Sun"].has_attenuation
+
+
+def test_the_override_forces_one_mode_for_every_light(stage, build):
+    gl = build.define_light(stage, "SphereLight", "/GL", intensity=2.0, radius=1.0)
+    build.set_custom(gl, "gl:attenuation", Sdf.ValueTypeNames.Float3, Gf.Vec3f(0.0, 1.0, 0.0))
+    build.define_light(stage, "SphereLight", "/Physical", intensity=2.0, radius=1.0)
+    forced_gl = lights_of(stage, falloff="gl", warn=lambda message: None)
+    assert forced_gl["/Physical"].diffuse == approx((2.0,) * 3 + (1.0,)) and forced_gl["/Physical"].attenuation == (1.0, 0.0, 0.0)
+    forced_physical = lights_of(stage, falloff="physical")
+    for path in ("/GL", "/Physical"):  # pi r^2 = pi, / pi for the diffuse colour
+        assert forced_physical[path].diffuse == approx((2.0,) * 3 + (1.0,))
+        assert forced_physical[path].specular == approx((2.0 * math.pi,) * 3 + (1.0,))
+        assert forced_physical[path].attenuation == (0.0, 0.0, 1.0)
+    with pytest.raises(ValueError, match="falloff"):
+        lights_of(stage, falloff="storm")
+
+
+def test_the_layer_can_force_the_falloff(stage):
+    stage.GetRootLayer().customLayerData = {"warpLight": {"falloff": "gl"}}
+    assert read_light_model_settings(stage) == {"falloff": "gl"}
+    stage.GetRootLayer().customLayerData = {"warpLight": {"falloff": "physical", "localViewer": True}}
+    assert read_light_model_settings(stage) == {"falloff": "physical", "local_viewer": True}
+    stage.GetRootLayer().customLayerData = {"warpLight": {"falloff": "inverse"}}
+    with pytest.raises(ValueError, match=r"warpLight.*falloff.*'inverse'"):
+        read_light_model_settings(stage)
+
+
+def test_a_preview_surface_under_a_physical_light_gets_storms_lambert_brightness(stage, build):
+    """previewSurface.glslfx, evaluateLight: d = diffuseColor x evaluateDirectDiffuse() = diffuseColor / PI,
+    diffuse = NdotL x d x lightDiffuseIrradiance, with the irradiance intensity x area / distance^2
+    (hdSt/light.cpp, simpleLighting.glslfx lightDistanceAttenuation). Storm also scales d by
+    (1 - F), the Fresnel reflectance (0.04 at normal incidence for ior 1.5), which GL has no term
+    for; the check is on the Lambert part. Scene ambient 0 and specular 0 leave the diffuse alone."""
+    material = material_from_usd(build.preview_material(stage, "/M", diffuseColor=(0.5, 0.25, 0.125), ior=1.0), DEFAULT)
+    build.define_light(stage, "SphereLight", "/Bulb", intensity=8.0, radius=0.5)
+    UsdGeom.Xformable(stage.GetPrimAtPath("/Bulb")).AddTranslateOp().Set((0.0, 0.0, 2.0))
+    (light,) = lights_of(stage).values()
+    points = np.array([[0.0, 0.0, 0.0], [1.0, 0.0, 0.0]])
+    lit = shade_reference(points, np.tile([0.0, 0.0, 1.0], (2, 1)), [light], material, LightModel(ambient=(0, 0, 0, 1))).color
+    area = math.pi * 0.25
+    for point, colour in zip(points, lit):
+        to_light = np.array([0.0, 0.0, 2.0]) - point
+        distance = np.linalg.norm(to_light)
+        n_dot_l = to_light[2] / distance
+        storm = np.array([0.5, 0.25, 0.125]) / math.pi * n_dot_l * 8.0 * area / distance**2
+        np.testing.assert_allclose(colour[:3], storm, rtol=1e-12)
+
+
+# --- A: brightness warnings ------------------------------------------------------------------
+
+
+def test_a_gl_light_brighter_than_one_warns_once_and_dimmed_or_physical_ones_do_not(stage, build, warnings_seen):
+    bright = build.define_light(stage, "DistantLight", "/Bright", intensity=3.0)
+    build.set_custom(bright, "gl:ambient", Sdf.ValueTypeNames.Color3f, Gf.Vec3f(0, 0, 0))
+    constant = build.define_light(stage, "SphereLight", "/Constant", intensity=3.0)
+    build.set_custom(constant, "gl:attenuation", Sdf.ValueTypeNames.Float3, Gf.Vec3f(4.0, 0.0, 0.0))  # 3 / 4 <= 1
+    far = build.define_light(stage, "SphereLight", "/Far", intensity=30.0)
+    build.set_custom(far, "gl:attenuation", Sdf.ValueTypeNames.Float3, Gf.Vec3f(0.0, 0.0, 1.0))  # depends on distance
+    build.define_light(stage, "RectLight", "/Physical", intensity=500.0)  # Storm's approximation, 1 / d^2
+    lights_of(stage, warn=warnings_seen)
+    assert len(warnings_seen) == 1
+    assert warnings_seen[0].startswith("/Bright: its GL colour reaches 3")
+
+
+def test_clamp_warning_fires_when_more_than_half_of_a_meshs_colours_clamp():
+    colours = np.array([[1.0, 0.2, 0.2, 1.0], [0.5, 1.0, 0.0, 1.0], [0.9, 0.9, 0.9, 1.0], [1.0, 1.0, 1.0, 0.5]], np.float32)
+    message = clamp_warning(colours, "/World/Mesh")
+    assert message is not None and message.startswith("/World/Mesh: 3 of 4 lit colours saturate")
+    assert clamp_warning(colours[1:3], "/World/Mesh") is None  # 1 of 2 is not more than half
+    assert clamp_warning(colours[:0], "/World/Mesh") is None
+    assert clamp_warning(np.full((3, 3), 0.999), "/M") is None
