@@ -56,9 +56,10 @@ def test_specular_workflow_uses_specular_color(stage, build):
 
 
 def test_metallic_workflow_blends_f0_towards_diffuse_by_metallic(stage, build):
-    # ior 1.5: F0 = (0.5 / 2.5)^2 = 0.04; metallic 0.5: 0.5 * 0.04 + 0.5 * diffuse
+    # Storm (previewSurface.glslfx): c = mix(1, diffuse, 0.5) = (1, 0.75, 0.5); ior 1.5: R^2 = 0.04;
+    # F0 = mix(0.04 c, c, 0.5) = 0.52 c
     material = mapped(stage, build, diffuseColor=(1.0, 0.5, 0.0), metallic=0.5, ior=1.5, specularColor=(9, 9, 9))
-    assert material.specular == approx((0.52, 0.27, 0.02, 1.0))
+    assert material.specular == approx((0.52, 0.39, 0.26, 1.0))
 
 
 def test_metallic_workflow_f0_follows_ior(stage, build):

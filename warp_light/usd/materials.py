@@ -7,8 +7,9 @@ The materials half of the "USD to GL" contract (docs/usd-to-gl.md, sections "Mat
 UsdPreviewSurface to GL:
 
 * diffuse = diffuseColor with alpha = opacity; ambient = diffuseColor; emission = emissiveColor;
-* specular = specularColor when useSpecularWorkflow = 1, else F0 blended towards diffuseColor
-  by metallic, F0 = ((1 - ior) / (1 + ior))^2 (grey);
+* metallic workflow (useSpecularWorkflow = 0): diffuse and ambient x (1 - metallic), specular
+  Storm's F0 = mix(R^2 c, c, metallic), c = mix(1, diffuseColor, metallic),
+  R = (1 - ior) / (1 + ior); specular workflow: specular = specularColor;
 * shininess = 2 / r^4 - 2 clamped to [0, 128], r = roughness (r = 0 gives 128): the Blinn-Phong
   exponent whose lobe matches a Beckmann lobe of roughness r^2 (alpha = r^2).
 * An input driven by a texture or another shader takes its own authored value, else the
@@ -36,6 +37,7 @@ __all__ = [
     "material_from_usd",
     "read_light_model_settings",
     "shininess_from_roughness",
+    "metallic_specular",
     "PREVIEW_SURFACE_FALLBACKS",
     "MAX_SHININESS",
 ]
@@ -177,16 +179,32 @@ def _preview_surface_inputs(shader: UsdShade.Shader, time) -> tuple[dict[str, ob
     return values, driven
 
 
+def metallic_specular(diffuse_color, metallic: float, ior: float) -> tuple[float, float, float]:
+    """Storm's specular colour F0 of the metallic workflow (previewSurface.glslfx, evaluateLight).
+
+    F0 = mix(R^2 c, c, metallic) with c = mix(1, diffuseColor, metallic) and
+    R = (1 - ior) / (1 + ior): R^2 = 0.04 at the default ior 1.5.
+    """
+    r2 = ((1.0 - ior) / (1.0 + ior)) ** 2
+    tint = tuple((1.0 - metallic) + metallic * c for c in diffuse_color)
+    return tuple(t * (r2 * (1.0 - metallic) + metallic) for t in tint)  # type: ignore[return-value]
+
+
 def _gl_from_preview_surface(values: dict[str, object]) -> Material:
-    """The GL material of checked UsdPreviewSurface input values."""
+    """The GL material of checked UsdPreviewSurface input values.
+
+    Metallic workflow (useSpecularWorkflow = 0), as Storm (previewSurface.glslfx): the diffuse
+    colour is diffuseColor x (1 - metallic) ("pure metals have no diffuse"), the ambient
+    follows it, the specular colour is ``metallic_specular``. Specular workflow: diffuse and
+    ambient diffuseColor, specular specularColor.
+    """
     diffuse_color = values["diffuseColor"]
     if values["useSpecularWorkflow"] == 1:
         specular = values["specularColor"]
     else:
-        ior = values["ior"]
-        f0 = ((1.0 - ior) / (1.0 + ior)) ** 2
         metallic = values["metallic"]
-        specular = tuple(f0 * (1.0 - metallic) + c * metallic for c in diffuse_color)
+        specular = metallic_specular(diffuse_color, metallic, values["ior"])
+        diffuse_color = tuple(c * (1.0 - metallic) for c in diffuse_color)
     return Material(
         ambient=(*diffuse_color, 1.0),
         diffuse=(*diffuse_color, values["opacity"]),
