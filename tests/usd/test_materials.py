@@ -110,25 +110,28 @@ def _texture(stage, path="/Materials/M/Texture") -> UsdShade.Shader:
     return texture
 
 
-def test_texture_driven_input_without_value_takes_the_fallback_and_warns(stage, build, warnings_seen):
+def test_texture_that_cannot_be_read_gives_its_fallback_and_no_textures_the_authored_or_spec_value(stage, build, warnings_seen):
     prim = build.preview_material(stage, "/Materials/M", roughness=1.0)
     surface = build.surface_shader(prim)
-    texture = _texture(stage)
+    texture = _texture(stage)  # no file: UsdUVTexture's fallback (0, 0, 0, 1)
     surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(texture.ConnectableAPI(), "rgb")
     material = material_from_usd(prim, DEFAULT, warnings_seen)
-    assert material.diffuse == approx((0.18, 0.18, 0.18, 1.0))
-    assert len(warnings_seen) == 1
-    assert warnings_seen[0].startswith("/Materials/M: inputs:diffuseColor driven by a texture")
+    assert material.diffuse == approx((0.0, 0.0, 0.0, 1.0))
+    assert len(warnings_seen) == 1 and warnings_seen[0].startswith("/Materials/M/Texture: texture '' cannot be resolved")
+    # --no-textures: the input's own value, else the spec's fallback 0.18, with a warning
+    off = material_from_usd(prim, DEFAULT, warnings_seen, use_textures=False)
+    assert off.diffuse == approx((0.18, 0.18, 0.18, 1.0))
+    assert len(warnings_seen) == 2 and warnings_seen[1] == "/Materials/M: inputs:diffuseColor: textures are off: its authored or fallback value"
 
 
-def test_texture_driven_input_with_authored_value_uses_it(stage, build, warnings_seen):
+def test_texture_driven_input_that_cannot_vary_per_vertex_warns(stage, build, warnings_seen):
     prim = build.preview_material(stage, "/Materials/M", roughness=1.0)
     surface = build.surface_shader(prim)
     texture = _texture(stage)
-    roughness = surface.GetInput("roughness")
-    roughness.ConnectToSource(texture.ConnectableAPI(), "r")
-    assert material_from_usd(prim, DEFAULT, warnings_seen).shininess == 0.0  # authored r = 1 kept
-    assert len(warnings_seen) == 1 and "inputs:roughness" in warnings_seen[0]
+    surface.GetInput("roughness").ConnectToSource(texture.ConnectableAPI(), "r")
+    assert material_from_usd(prim, DEFAULT, warnings_seen).shininess == 128.0  # the fallback's r = 0
+    assert len(warnings_seen) == 2 and "inputs:roughness from /Materials/M/Texture cannot vary per vertex" in warnings_seen[1]
+    assert material_from_usd(prim, DEFAULT, warnings_seen, use_textures=False).shininess == 0.0  # authored r = 1 kept
 
 
 def test_input_connected_to_a_material_interface_input_takes_its_value(stage, build, warnings_seen):
@@ -480,21 +483,32 @@ def test_roughness_test_spheres_get_shininess_from_their_roughness(warnings_seen
     assert shininess["Const033"] == 128.0
     assert shininess["Const066"] == approx(2.0 / np.float32(0.66) ** 4 - 2.0, rel=1e-6)
     assert shininess["Const066"] == approx(8.5403, abs=1e-4)
-    # textured roughness has no authored value: the spec fallback 0.5 gives 30, with a warning
-    assert [shininess[f"Tex0{n}"] for n in ("00", "33", "66")] == [30.0, 30.0, 30.0]
+    # textured roughness: uniform 256 x 256 TGA texels (0, 153, 211), channels r, g, b; Tex033 reads
+    # it raw, Tex000 and Tex066 as sRGB (IEC 61966-2-1); one value per mesh, with a warning each
+    srgb_211 = ((211 / 255 + 0.055) / 1.055) ** 2.4
+    assert shininess["Tex000"] == 128.0  # r = 0
+    assert shininess["Tex033"] == approx(2.0 / (153 / 255) ** 4 - 2.0, rel=1e-9)
+    assert shininess["Tex066"] == approx(2.0 / srgb_211**4 - 2.0, rel=1e-9)
     textured_warnings = [message for message in warnings_seen if "inputs:roughness" in message]
     assert len(textured_warnings) == 3 and len(warnings_seen) == 6  # once per material
 
 
-def test_alpha_blend_sort_test_keeps_authored_opacity_of_textured_inputs(warnings_seen):
+def test_alpha_blend_sort_test_takes_its_textured_opacity_from_the_texture():
+    """Colour and opacity come from one texture through a UsdTransform2d of the st primvar, scale
+    (0, 0, 0, a): black, with opacity a x the texel alpha. Over the whole mesh: the texture's mean
+    alpha (the per-vertex path samples it at each vertex, tests/usd/test_fidelity_materials.py)."""
+    from PIL import Image
+
     stage = Usd.Stage.Open(str(ASSETS / "AlphaBlendSortTest" / "AlphaBlendSortTest.usda"))
+    warnings_seen: list[str] = []
     cache: dict = {}
     for mesh in _meshes(stage):
-        result = read_mesh_materials(mesh, DEFAULT, warn=warnings_seen, cache=cache)
-        shader = UsdShade.Shader(stage.GetPrimAtPath(result.material_paths[0] + "/PreviewSurface"))
-        authored_opacity = shader.GetInput("opacity").GetAttr().Get()  # connected to a texture, yet authored
+        result = read_mesh_materials(mesh, DEFAULT, warn=warnings_seen.append, cache=cache)
+        texture = UsdShade.Shader(stage.GetPrimAtPath(result.material_paths[0] + "/Texture_6_diffuse"))
+        scale = texture.GetInput("scale").Get()
+        image = np.asarray(Image.open(texture.GetInput("file").Get().resolvedPath))
         material = result.materials[0]
-        assert material.diffuse == approx((0.18, 0.18, 0.18, authored_opacity))  # colour from the texture: fallback
+        assert material.diffuse == approx((0.0, 0.0, 0.0, image[:, :, 3].mean() / 255.0 * scale[3]), rel=1e-9)
         assert material.specular == approx((0.04, 0.04, 0.04, 1.0))  # metallic 0, ior fallback 1.5
         assert material.shininess == 0.0  # roughness 1
-    assert len(warnings_seen) == len({m.split(":")[0] for m in warnings_seen}) == 2  # two materials, once each
+    assert warnings_seen == []

@@ -23,8 +23,11 @@ silent; docs/usd-to-gl.md ("Textures") states them:
 * A file that cannot be resolved, read or decoded (e.g. EXR, which Pillow does not read) gives
   the node's ``fallback`` everywhere, and a warning naming the file once.
 * ``st`` comes from a connected ``UsdPrimvarReader_float2`` (its ``varname`` primvar on the
-  mesh, else its ``fallback``), else from the node's own ``inputs:st`` value (default (0, 0):
-  the texture is then constant over the mesh, sampled at the lower-left corner as Storm does).
+  mesh, else its ``fallback``), possibly through a ``UsdTransform2d`` (scale, rotation,
+  translation), else from the node's own ``inputs:st`` value (default (0, 0): the texture is
+  then constant over the mesh, sampled at the lower-left corner as Storm does). Inputs
+  connected to a Material's interface (e.g. varname from ``inputs:frame:stPrimvarName``) take
+  the interface's value.
 """
 
 from __future__ import annotations
@@ -32,7 +35,7 @@ from __future__ import annotations
 import functools
 import io
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
@@ -110,7 +113,9 @@ def decode_image(data: bytes, color_space: str) -> DecodedImage:
         with Image.open(io.BytesIO(data)) as image:
             image.load()
             array, bits = _channels_in_unit_range(image)
-    except (UnidentifiedImageError, OSError, SyntaxError, ValueError) as error:
+    except UnidentifiedImageError:  # its message holds the buffer's address: not the same twice
+        raise ValueError("cannot decode the image (Pillow cannot identify its format)") from None
+    except (OSError, SyntaxError, ValueError) as error:
         raise ValueError(f"cannot decode the image ({type(error).__name__}: {error})") from None
     channels = array.shape[2]
     colour_count = 1 if channels in (1, 2) else 3
@@ -201,7 +206,9 @@ class UVTexture:
         color_space: "auto", "raw" or "sRGB".
         st_primvar: the primvar a connected UsdPrimvarReader_float2 reads, or None.
         st_value: the st used where there is no primvar (the reader's fallback, else the
-            node's own inputs:st, default (0, 0)).
+            node's own inputs:st, default (0, 0)), before ``st_transform``.
+        st_transform: ((scale s, t), rotation in degrees, (translation s, t)) of a
+            UsdTransform2d between the reader and the node, applied to every st; or None.
     """
 
     node: str
@@ -215,6 +222,8 @@ class UVTexture:
     color_space: str
     st_primvar: str | None
     st_value: tuple[float, float]
+    st_transform: tuple | None = None
+    _warned: set = field(default_factory=set, compare=False, repr=False)
 
     def image(self, warn: Callable[[str], None] | None = None) -> DecodedImage | None:
         """The decoded image, or None (and one warning per file) when it cannot be read."""
@@ -227,8 +236,14 @@ class UVTexture:
             except ValueError as error:
                 problem = str(error)
         if warn is not None:
-            _warn_once(warn, f"{self.node}: texture {self.file!r} {problem}; using its fallback {list(self.fallback)}")
+            self._warn_once(warn, f"{self.node}: texture {self.file!r} {problem}; using its fallback {list(self.fallback)}")
         return None
+
+    def _warn_once(self, warn: Callable[[str], None], message: str) -> None:
+        """Each message once per node read (the caller's warn dedups across reads)."""
+        if message not in self._warned:
+            self._warned.add(message)
+            warn(message)
 
     def sample(self, st: np.ndarray | None, count: int, warn: Callable[[str], None] | None = None) -> np.ndarray:
         """RGBA values of the node at ``count`` points.
@@ -247,28 +262,44 @@ class UVTexture:
             return np.broadcast_to(np.asarray(self.fallback, dtype=np.float64), (count, 4)).copy()
         if st is None:
             st = np.broadcast_to(np.asarray(self.st_value, dtype=np.float64), (count, 2))
-        st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+        st = apply_transform2d(np.asarray(st, dtype=np.float64).reshape(-1, 2), self.st_transform)
         finite = np.isfinite(st).all(axis=1)
         texels = sample_bilinear(image.texels, np.where(finite[:, None], st, 0.0), self.wrap_s, self.wrap_t)
         values = texels * np.asarray(self.scale) + np.asarray(self.bias)
         return np.where(finite[:, None], values, np.asarray(self.fallback))  # no coordinate, no texel
 
 
-_WARNED: set[str] = set()
-
-
-def _warn_once(warn: Callable[[str], None], message: str) -> None:
-    if message not in _WARNED:
-        _WARNED.add(message)
-        warn(message)
-
-
 def _input_value(shader: UsdShade.Shader, name: str, default):
+    """An input's value: its own, or that of the Material/NodeGraph interface input it is
+    connected to (e.g. a primvar reader's varname from ``inputs:frame:stPrimvarName``)."""
     shader_input = shader.GetInput(name)
     if not shader_input:
         return default
+    if shader_input.HasConnectedSource():
+        for attr in shader_input.GetValueProducingAttributes(shaderOutputsOnly=False):
+            if UsdShade.Utils.GetType(attr.GetName()) != UsdShade.AttributeType.Output:
+                value = attr.Get()
+                if value is not None:
+                    return value
     value = shader_input.Get()
     return default if value is None else value
+
+
+def _connected_shader(shader_input) -> UsdShade.Shader | None:
+    """The shader whose output drives ``shader_input`` (through node graphs), or None."""
+    if not shader_input or not shader_input.HasConnectedSource():
+        return None
+    for attr in shader_input.GetValueProducingAttributes(shaderOutputsOnly=True):
+        return UsdShade.Shader(attr.GetPrim())
+    return None
+
+
+def _float2(value, default: tuple[float, float]) -> tuple[float, float]:
+    try:
+        numbers = tuple(float(c) for c in value)
+    except TypeError:
+        return default
+    return numbers if len(numbers) == 2 and all(math.isfinite(c) for c in numbers) else default  # type: ignore[return-value]
 
 
 def _float4(value, default, node: str, name: str, problems: list[str]) -> tuple[float, float, float, float]:
@@ -290,26 +321,52 @@ def _wrap(value, node: str, name: str, problems: list[str]) -> str:
     return "black" if mode == "useMetadata" else mode  # no format Pillow reads carries a wrap opinion
 
 
-def _st_source(shader: UsdShade.Shader, node: str, problems: list[str]) -> tuple[str | None, tuple[float, float]]:
-    """(primvar name, st where there is none) from the node's inputs:st."""
+def _st_source(
+    shader: UsdShade.Shader, node: str, problems: list[str]
+) -> tuple[str | None, tuple[float, float], tuple[tuple[float, float], float, tuple[float, float]] | None]:
+    """(primvar name, st where there is none, UsdTransform2d (scale, rotation, translation) or
+    None) from the node's inputs:st."""
     st_input = shader.GetInput("st")
     default = (0.0, 0.0)
     if not st_input:
-        return None, default
-    sources = st_input.GetConnectedSources()[0] if st_input.HasConnectedSource() else []
-    if not sources:
-        value = st_input.Get()
-        return None, (tuple(float(c) for c in value) if value is not None else default)  # type: ignore[return-value]
-    reader = UsdShade.Shader(sources[0].source.GetPrim())
-    reader_id = reader.GetIdAttr().Get() if reader else None
-    if reader_id is None or not str(reader_id).startswith("UsdPrimvarReader_float2"):
-        problems.append(f"{node}: inputs:st is driven by {reader.GetPath() if reader else '?'} "
-                        f"({reader_id}), not a UsdPrimvarReader_float2; sampling at (0, 0)")
-        return None, default
-    varname = _input_value(reader, "varname", "")
-    fallback = _input_value(reader, "fallback", default)
-    fallback = tuple(float(c) for c in fallback) if len(fallback) == 2 else default
-    return (str(varname) or None), fallback  # type: ignore[return-value]
+        return None, default, None
+    source = _connected_shader(st_input)
+    if source is None:
+        return None, _float2(_input_value(shader, "st", default), default), None
+    transform = None
+    if str(source.GetShaderId() or "") == "UsdTransform2d":
+        # UsdPreviewSurface spec: result = in x scale, rotated by rotation degrees
+        # counter-clockwise about the origin, then translated
+        transform = (
+            _float2(_input_value(source, "scale", (1.0, 1.0)), (1.0, 1.0)),
+            float(_input_value(source, "rotation", 0.0)),
+            _float2(_input_value(source, "translation", default), default),
+        )
+        if not math.isfinite(transform[1]):
+            transform = (transform[0], 0.0, transform[2])
+        inner = _connected_shader(source.GetInput("in"))
+        if inner is None:
+            return None, _float2(_input_value(source, "in", default), default), transform
+        source = inner
+    reader_id = str(source.GetShaderId() or "")
+    if not reader_id.startswith("UsdPrimvarReader_float2"):
+        problems.append(f"{node}: inputs:st is driven by {source.GetPath()} ({reader_id or 'no info:id'}), "
+                        "not a UsdPrimvarReader_float2 (or a UsdTransform2d of one); sampling at (0, 0)")
+        return None, default, None
+    varname = _input_value(source, "varname", "")
+    fallback = _float2(_input_value(source, "fallback", default), default)
+    return (str(varname) or None), fallback, transform
+
+
+def apply_transform2d(st: np.ndarray, transform) -> np.ndarray:
+    """UsdTransform2d on (N, 2) st: scale, then rotation (degrees, counter-clockwise), then translation."""
+    if transform is None:
+        return st
+    (scale_s, scale_t), rotation, (move_s, move_t) = transform
+    s, t = st[:, 0] * scale_s, st[:, 1] * scale_t
+    angle = math.radians(rotation)
+    cos, sin = math.cos(angle), math.sin(angle)
+    return np.stack([cos * s - sin * t + move_s, sin * s + cos * t + move_t], axis=1)
 
 
 def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None = None) -> UVTexture:
@@ -328,7 +385,7 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
     if color_space not in COLOR_SPACES:
         problems.append(f"{node}: inputs:sourceColorSpace = {color_space!r} is not one of {', '.join(COLOR_SPACES)}; using 'auto'")
         color_space = "auto"
-    st_primvar, st_value = _st_source(shader, node, problems)
+    st_primvar, st_value, st_transform = _st_source(shader, node, problems)
     texture = UVTexture(
         node=node,
         file=file,
@@ -341,8 +398,138 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
         color_space=color_space,
         st_primvar=st_primvar,
         st_value=st_value,
+        st_transform=st_transform,
     )
     if warn is not None:
         for problem in problems:
             warn(problem)
     return texture
+
+
+# ---------------------------------------------------------------------------------------------
+# Per mesh: primvars at the mesh's elements, textures sampled there
+
+
+def texture_mean(texture: UVTexture, warn: Callable[[str], None] | None = None) -> np.ndarray:
+    """The node's RGBA averaged over its image, ``mean(texel) * scale + bias`` (float64 (4,)).
+
+    What a texture contributes where one value must stand for the whole mesh (an input the
+    engine cannot take per vertex). The fallback when the image cannot be read.
+    """
+    image = texture.image(warn)
+    if image is None:
+        return np.asarray(texture.fallback, dtype=np.float64)
+    return image.texels.reshape(-1, 4).mean(axis=0) * np.asarray(texture.scale) + np.asarray(texture.bias)
+
+
+@dataclass(frozen=True)
+class MeshTopology:
+    """What placing per-element values on a mesh needs.
+
+    Attributes:
+        face_vertex_counts: (F,) int64.
+        face_vertex_indices: (C,) int64, the point of each face corner.
+        point_count: the number of points.
+    """
+
+    face_vertex_counts: np.ndarray
+    face_vertex_indices: np.ndarray
+    point_count: int
+
+    @classmethod
+    def of_mesh(cls, mesh_prim, time) -> MeshTopology:
+        from pxr import UsdGeom
+
+        mesh = UsdGeom.Mesh(mesh_prim)
+        counts = mesh.GetFaceVertexCountsAttr().Get(time)
+        indices = mesh.GetFaceVertexIndicesAttr().Get(time)
+        points = mesh.GetPointsAttr().Get(time)
+        return cls(
+            np.asarray(counts if counts is not None else [], dtype=np.int64),
+            np.asarray(indices if indices is not None else [], dtype=np.int64),
+            0 if points is None else len(points),
+        )
+
+    def count(self, interpolation: str) -> int:
+        """The number of values a primvar of ``interpolation`` holds on this mesh."""
+        return {
+            "constant": 1,
+            "uniform": len(self.face_vertex_counts),
+            "vertex": self.point_count,
+            "varying": self.point_count,
+            "faceVarying": len(self.face_vertex_indices),
+        }[interpolation]
+
+
+#: The element domains per-element values are computed on.
+DOMAINS = ("constant", "vertex", "faceVarying")
+
+
+def domain_of(interpolation: str) -> str:
+    """The smallest domain holding a primvar of ``interpolation``: uniform needs face corners."""
+    if interpolation == "constant":
+        return "constant"
+    return "vertex" if interpolation in ("vertex", "varying") else "faceVarying"
+
+
+def to_domain(values: np.ndarray, interpolation: str, domain: str, topology: MeshTopology) -> np.ndarray:
+    """Per-element ``values`` of ``interpolation`` at every element of ``domain`` (rows)."""
+    values = np.asarray(values)
+    if interpolation == "constant":
+        return np.repeat(values[:1], 1 if domain == "constant" else topology.count(domain), axis=0)
+    if domain == "vertex":
+        if interpolation not in ("vertex", "varying"):
+            raise ValueError(f"{interpolation} values cannot be placed per vertex")
+        return values
+    if interpolation == "uniform":
+        return np.repeat(values, topology.face_vertex_counts, axis=0)
+    if interpolation in ("vertex", "varying"):
+        return values[topology.face_vertex_indices]
+    return values
+
+
+def read_mesh_primvar(mesh_prim, name: str, time, width: int, topology: MeshTopology) -> tuple[np.ndarray, str] | None:
+    """(flattened values (n, width) float64, interpolation) of ``primvars:<name>``, or None.
+
+    None when the mesh has no such primvar with a value (the reader's fallback applies).
+
+    Raises:
+        ValueError: values of another width, non-finite values, or a count that does not
+            match the interpolation; the message names the mesh and the primvar.
+    """
+    from pxr import UsdGeom
+
+    primvar = UsdGeom.PrimvarsAPI(mesh_prim).GetPrimvar(name)
+    if not primvar or not primvar.HasValue():
+        return None
+    values = primvar.ComputeFlattened(time)
+    if values is None:
+        return None
+    where = f"{mesh_prim.GetPath()}: {primvar.GetName()}"
+    interpolation = str(primvar.GetInterpolation())
+    try:
+        array = np.asarray(values, dtype=np.float64)
+    except (TypeError, ValueError):
+        raise ValueError(f"{where} does not hold numbers") from None
+    if array.size % width or (array.ndim > 1 and array.shape[-1] != width):
+        raise ValueError(f"{where} must hold {width}-component values for its primvar reader")
+    array = array.reshape(-1, width)
+    if not np.isfinite(array).all():
+        raise ValueError(f"{where} holds non-finite values")
+    if interpolation not in ("constant", "uniform", "vertex", "varying", "faceVarying"):
+        raise ValueError(f"{where} has unknown interpolation {interpolation!r}")
+    expected = topology.count(interpolation)
+    if len(array) != expected:
+        raise ValueError(f"{where} has {len(array)} values; {interpolation} interpolation needs {expected}")
+    return array, interpolation
+
+
+def collapse_to_vertex(values: np.ndarray, topology: MeshTopology) -> np.ndarray | None:
+    """Per-corner ``values`` (C, k) as per-point values (P, k) when every corner of each point
+    holds the same value (the UVs have no seam there), else None. Unused points get 0."""
+    indices = topology.face_vertex_indices
+    per_point = np.zeros((topology.point_count, values.shape[1]), dtype=values.dtype)
+    per_point[indices] = values  # some corner's value, per point
+    if not np.array_equal(per_point[indices], values):
+        return None
+    return per_point
