@@ -12,9 +12,9 @@ import math
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
-from warp_light.model import LightModel
+from warp_light.model import LightModel, Material
 from warp_light.reference import shade_reference
 from warp_light.usd.lights import clamp_warning, light_falloff, read_lights
 from warp_light.usd.materials import material_from_usd, read_light_model_settings
@@ -122,3 +122,78 @@ def test_clamp_warning_fires_when_more_than_half_of_a_meshs_colours_clamp():
     assert clamp_warning(colours[1:3], "/World/Mesh") is None  # 1 of 2 is not more than half
     assert clamp_warning(colours[:0], "/World/Mesh") is None
     assert clamp_warning(np.full((3, 3), 0.999), "/M") is None
+
+
+# --- E: ShapingAPI on one-sided emitters -----------------------------------------------------
+
+
+@pytest.mark.parametrize("kind", ["RectLight", "DiskLight"])
+def test_an_empty_shaping_api_leaves_a_one_sided_emitter_as_it_was(stage, build, kind):
+    build.define_light(stage, kind, "/Plain")
+    build.apply_shaping(build.define_light(stage, kind, "/Shaped"))  # schema fallbacks: cone 90, focus 0
+    lights = lights_of(stage, falloff="gl")
+    assert (lights["/Plain"].spot_cutoff, lights["/Plain"].spot_exponent) == (90.0, 1.0)
+    assert lights["/Shaped"] == lights["/Plain"]
+
+
+def _spot_factor_at(light, point):
+    """GL's spot factor of ``light`` at ``point``, through the reference (the diffuse term of a
+    white material facing the light, attenuation (1, 0, 0))."""
+    position = np.asarray(light.position[:3])
+    normal = (position - point) / np.linalg.norm(position - point)
+    white = Material(diffuse=(1, 1, 1, 1), ambient=(0, 0, 0, 1))
+    lit = shade_reference(point[None, :], normal[None, :], [light], white, LightModel(ambient=(0, 0, 0, 1))).color
+    return lit[0, 0]
+
+
+@pytest.mark.parametrize("cone", [90.0, 120.0, 180.0, 250.0])
+def test_a_wide_cone_never_lights_behind_a_one_sided_emitter_and_keeps_its_focus(stage, build, cone):
+    """Focus multiplies the emitter's own cosine: cos x cos^focus. The light faces -Z; a point 60
+    degrees off the axis gets cos(60)^(1 + 2) = 1/8, a point behind it nothing, whatever the cone
+    (Storm's spot test is skipped at cone >= 180 and its cone admits points behind at > 90:
+    warp-light keeps the emitter one-sided, docs/usd-to-gl.md)."""
+    prim = build.define_light(stage, "RectLight", "/Panel", intensity=0.5)
+    build.apply_shaping(prim, cone_angle=cone, focus=2.0)
+    (light,) = lights_of(stage, falloff="gl").values()
+    assert light.spot_exponent == 3.0
+    off_axis = np.array([math.sin(math.radians(60.0)), 0.0, -math.cos(math.radians(60.0))])
+    assert _spot_factor_at(light, off_axis) == approx(0.5 * 0.125, rel=1e-12)
+    assert _spot_factor_at(light, np.array([0.0, 0.3, 0.1])) == 0.0  # behind the panel (+Z side)
+    assert _spot_factor_at(light, np.array([0.0, 1.0, -1e-9])) == approx(0.0, abs=1e-20)  # grazing
+
+
+def test_a_sphere_lights_focus_survives_a_cone_of_180(stage, build, warnings_seen):
+    """max(cos, 0)^focus is zero behind the light for focus > 0, so cutoff 90 is the same light as
+    any wider cone and the focus is kept; with focus 0 a cone >= 180 is no spot (omnidirectional)."""
+    build.apply_shaping(build.define_light(stage, "SphereLight", "/Focused"), cone_angle=180.0, focus=2.0)
+    build.apply_shaping(build.define_light(stage, "SphereLight", "/Wide"), cone_angle=180.0, focus=0.0)
+    build.apply_shaping(build.define_light(stage, "SphereLight", "/Behind"), cone_angle=135.0, focus=0.0)
+    lights = lights_of(stage, falloff="gl", warn=warnings_seen)
+    assert (lights["/Focused"].spot_cutoff, lights["/Focused"].spot_exponent) == (90.0, 2.0)
+    assert not lights["/Wide"].is_spot
+    assert (lights["/Behind"].spot_cutoff, lights["/Behind"].spot_exponent) == (135.0, 0.0)  # UsdLux's cone, behind included
+    assert warnings_seen == []
+
+
+@pytest.mark.parametrize("kind, exponent", [("RectLight", 1.0), ("SphereLight", 0.0)])
+def test_a_negative_focus_is_ignored_not_an_error(stage, build, kind, exponent):
+    # UsdLux ShapingAPI: "values < 0 are ignored"; Storm: SetSpotFalloff(GfMax(0.0f, shapingFocus))
+    build.apply_shaping(build.define_light(stage, kind, "/L"), cone_angle=45.0, focus=-3.0)
+    (light,) = lights_of(stage, falloff="gl").values()
+    assert (light.spot_cutoff, light.spot_exponent) == (45.0, exponent)
+
+
+def test_softness_focus_tint_and_ies_warn_once_per_light(stage, build, warnings_seen):
+    prim = build.define_light(stage, "DiskLight", "/Soft")
+    build.apply_shaping(prim, cone_angle=45.0, focus=1.0)
+    shaping = UsdLux.ShapingAPI(prim)
+    shaping.CreateShapingConeSoftnessAttr().Set(0.25)
+    shaping.CreateShapingFocusTintAttr().Set(Gf.Vec3f(1.0, 0.5, 0.0))
+    shaping.CreateShapingIesFileAttr().Set(Sdf.AssetPath("profile.ies"))
+    plain = build.define_light(stage, "DiskLight", "/Sharp")
+    build.apply_shaping(plain, cone_angle=45.0)
+    UsdLux.ShapingAPI(plain).CreateShapingConeSoftnessAttr().Set(0.0)  # authored, but the fallback: no effect
+    lights = lights_of(stage, falloff="gl", warn=warnings_seen)
+    assert (lights["/Soft"].spot_cutoff, lights["/Soft"].spot_exponent) == (45.0, 2.0)
+    assert len(warnings_seen) == 1
+    assert warnings_seen[0].startswith("/Soft: inputs:shaping:cone:softness, inputs:shaping:focusTint, inputs:shaping:ies:file ignored")

@@ -141,13 +141,14 @@ def test_disk_and_rect_without_shaping_are_lambertian_emitters(stage, build, kin
     assert light.spot_direction == approx((-1.0, 0.0, 0.0), abs=1e-12)
 
 
-@pytest.mark.parametrize("kind", ["SphereLight", "DiskLight", "RectLight", "CylinderLight"])
-def test_shaping_api_gives_cutoff_exponent_and_minus_z_direction(stage, build, kind):
+@pytest.mark.parametrize("kind, exponent", [("SphereLight", 5.0), ("DiskLight", 6.0), ("RectLight", 6.0), ("CylinderLight", 5.0)])
+def test_shaping_api_gives_cutoff_exponent_and_minus_z_direction(stage, build, kind, exponent):
     prim = build.define_light(stage, kind, "/Spot")
     build.apply_shaping(prim, cone_angle=30.0, focus=5.0)
     UsdGeom.Xformable(prim).AddRotateXOp().Set(-90.0)  # right-handed: -Z -> -Y
     light = only_light(stage)
-    assert (light.spot_cutoff, light.spot_exponent) == (30.0, 5.0)
+    # one-sided emitters: focus multiplies their own cosine, cos^(1 + focus)
+    assert (light.spot_cutoff, light.spot_exponent) == (30.0, exponent)
     assert light.spot_direction == approx((0.0, -1.0, 0.0), abs=1e-12)
 
 
@@ -160,8 +161,8 @@ def test_shaping_api_schema_defaults_are_cone_90_focus_0(stage, build):
 
 @pytest.mark.parametrize("angle", [180.0, 200.0])
 def test_cone_angles_of_180_and_above_are_no_spot(stage, build, angle):
-    prim = build.define_light(stage, "DiskLight", "/Wide")
-    build.apply_shaping(prim, cone_angle=angle, focus=2.0)
+    prim = build.define_light(stage, "SphereLight", "/Wide")
+    build.apply_shaping(prim, cone_angle=angle, focus=0.0)
     light = only_light(stage)
     assert light.spot_cutoff == 180.0
     assert not light.is_spot
@@ -349,7 +350,7 @@ def test_pre_21_02_names_without_inputs_prefix_are_read(stage):
     light = only_light(stage)
     assert light.diffuse == approx((4.0, 2.0, 1.0, 1.0))
     assert light.specular == approx((2.0, 1.0, 0.5, 1.0))
-    assert (light.spot_cutoff, light.spot_exponent) == (45.0, 3.0)
+    assert (light.spot_cutoff, light.spot_exponent) == (45.0, 4.0)  # a disk: cos x cos^focus
 
 
 def test_authored_inputs_win_over_pre_21_02_names(stage, build):
@@ -375,7 +376,7 @@ def _author_bad(stage, build, case):
     elif case == "shaping:cone:angle":
         build.apply_shaping(prim, cone_angle=-10.0)
     elif case == "shaping:focus":
-        build.apply_shaping(prim, cone_angle=30.0, focus=-1.0)
+        build.apply_shaping(prim, cone_angle=30.0, focus=float("nan"))  # negative is ignored, NaN is not a number
     elif case == "gl:attenuation":
         build.set_custom(prim, "gl:attenuation", Sdf.ValueTypeNames.Float3, Gf.Vec3f(1, -1, 0))
     elif case == "gl:ambient":

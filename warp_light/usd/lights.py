@@ -8,9 +8,11 @@ UsdLux attribute name the project reads appears in this module only.
   ambient = the custom attribute ``gl:ambient`` (default black).
 * DistantLight: directional (w = 0) towards the light's +Z axis in world space.
 * SphereLight, DiskLight, RectLight, CylinderLight: positional at the light's world origin.
-  With ShapingAPI: a spot of cutoff ``shaping:cone:angle`` (>= 180: no spot), exponent
-  ``shaping:focus``, direction the light's -Z axis. DiskLight and RectLight without ShapingAPI:
-  cutoff 90, exponent 1 (a Lambertian emitter into their -Z hemisphere).
+  DiskLight and RectLight: a one-sided Lambertian emitter, cutoff 90, exponent 1 + focus
+  (ShapingAPI's focus multiplies the emitter's cosine), direction the light's -Z axis.
+  SphereLight and CylinderLight with ShapingAPI: cutoff ``shaping:cone:angle`` (>= 180: no
+  spot; 90 where focus > 0 and the cone is wider: the same light), exponent ``shaping:focus``.
+  Negative focus is ignored; softness, focus tint and IES warn (``_spot_shape``).
 * Falloff, per light (``light_falloff``): a light that authors any ``gl:*`` attribute is a GL
   light (its colour as it is, ``gl:attenuation`` (k0, k1, k2), default GL's (1, 0, 0)); every
   other light gets Storm's approximation (``_physical_falloff``): 1 / d^2, diffuse colour x
@@ -215,17 +217,51 @@ def _world_origin(prim: Usd.Prim, matrix: np.ndarray) -> tuple[float, float, flo
     return point  # type: ignore[return-value]
 
 
-def _spot_shape(prim: Usd.Prim, kind: str, time) -> tuple[float, float]:
-    """(cutoff in degrees, exponent) of a positional light; cutoff 180 is no spot."""
+def _spot_shape(prim: Usd.Prim, kind: str, time, warn: Warn) -> tuple[float, float]:
+    """(cutoff in degrees, exponent) of a positional light; cutoff 180 is no spot.
+
+    DiskLight and RectLight are one-sided emitters: a cosine (exponent 1) into their -Z
+    hemisphere. ShapingAPI's focus multiplies that distribution, cos x cos^focus, so the
+    exponent is 1 + focus; an applied ShapingAPI with nothing authored (cone 90, focus 0)
+    leaves the light as it was. GL's spot factor max(cos, 0)^e vanishes behind the light
+    for e >= 1, so a cone of 90 degrees or more is the same as 90: the emitter never lights
+    what is behind it (Storm does, see docs/usd-to-gl.md), and focus survives any cone.
+    SphereLight and CylinderLight with ShapingAPI: cutoff = cone, exponent = focus; where
+    focus > 0 a cone above 90 equals 90 for the same reason (focus is kept at cone >= 180),
+    and a cone >= 180 with focus 0 is no spot. A negative focus is ignored (UsdLux: "values
+    < 0 are ignored"; Storm clamps it to 0).
+    """
     path = str(prim.GetPath())
-    if prim.HasAPI(UsdLux.ShapingAPI):
-        shaping = UsdLux.ShapingAPI(prim)
-        angle = _schema_number(path, shaping.GetShapingConeAngleAttr(), time, minimum=0.0)
-        focus = _schema_number(path, shaping.GetShapingFocusAttr(), time, minimum=0.0)
-        return (min(angle, _NO_SPOT_CUTOFF), focus)
-    if kind in _ONE_SIDED_KINDS:
-        return (90.0, 1.0)  # a Lambertian emitter into the -Z hemisphere
-    return (_NO_SPOT_CUTOFF, 0.0)
+    one_sided = kind in _ONE_SIDED_KINDS
+    if not prim.HasAPI(UsdLux.ShapingAPI):
+        return (90.0, 1.0) if one_sided else (_NO_SPOT_CUTOFF, 0.0)
+    shaping = UsdLux.ShapingAPI(prim)
+    angle = _schema_number(path, shaping.GetShapingConeAngleAttr(), time, minimum=0.0)
+    focus = max(0.0, _schema_number(path, shaping.GetShapingFocusAttr(), time))
+    _warn_ignored_shaping(prim, shaping, time, warn)
+    if one_sided:
+        return (min(angle, 90.0), 1.0 + focus)
+    if focus > 0.0:
+        return (min(angle, 90.0), focus)
+    return (min(angle, _NO_SPOT_CUTOFF), 0.0)
+
+
+def _warn_ignored_shaping(prim: Usd.Prim, shaping: UsdLux.ShapingAPI, time, warn: Warn) -> None:
+    """One warning per light naming the ShapingAPI inputs GL has no equivalent for, where they
+    are authored with an effect: cone softness > 0, a focus tint other than black... any
+    value other than the schema's fallback, and any IES profile."""
+    ignored = []
+    definition = prim.GetPrimDefinition()
+    for attr in (shaping.GetShapingConeSoftnessAttr(), shaping.GetShapingFocusTintAttr(), shaping.GetShapingIesFileAttr()):
+        name, value = _read(attr, time)
+        fallback = definition.GetAttributeFallbackValue(attr.GetName())
+        if value is None or value == fallback:
+            continue
+        if isinstance(value, Sdf.AssetPath) and not value.path:
+            continue
+        ignored.append(name)
+    if ignored:
+        warn(f"{prim.GetPath()}: {', '.join(ignored)} ignored (no GL equivalent: GL's spot has a hard cone edge and one colour)")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -388,7 +424,7 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
             _warn_sun_fallback(prim, api, warn)
         return Light(position=(*towards_light, 0.0), ambient=ambient, diffuse=diffuse, specular=specular)
 
-    cutoff, exponent = _spot_shape(prim, kind, time)
+    cutoff, exponent = _spot_shape(prim, kind, time, warn)
     if cutoff != _NO_SPOT_CUTOFF:
         spot_direction = _world_axis(prim, matrix, -1.0)
     else:  # no cone: the axis is irrelevant, and a singular transform harmless
