@@ -16,7 +16,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from warp_light.model import LightModel, Material
 from warp_light.reference import shade_reference
-from warp_light.usd.lights import clamp_warning, light_falloff, read_lights
+from warp_light.usd.lights import clamp_warning, light_falloff, read_lights, read_scene_ambient
 from warp_light.usd.materials import material_from_usd, read_light_model_settings
 
 approx = pytest.approx
@@ -197,3 +197,44 @@ def test_softness_focus_tint_and_ies_warn_once_per_light(stage, build, warnings_
     assert (lights["/Soft"].spot_cutoff, lights["/Soft"].spot_exponent) == (45.0, 2.0)
     assert len(warnings_seen) == 1
     assert warnings_seen[0].startswith("/Soft: inputs:shaping:cone:softness, inputs:shaping:focusTint, inputs:shaping:ies:file ignored")
+
+
+# --- F: DomeLight ----------------------------------------------------------------------------
+
+
+def _srgb(value: float) -> float:
+    return value / 12.92 if value <= 0.04045 else ((value + 0.055) / 1.055) ** 2.4
+
+
+def test_a_dome_lights_diffuse_multiplier_scales_the_scene_ambient(stage, build):
+    # hdSt/light.cpp _PrepareDomeLight: diffuse = inputs:diffuse x colour x intensity
+    build.define_light(stage, "DomeLight", "/Sky", color=Gf.Vec3f(1.0, 0.5, 0.25), intensity=0.5, diffuse=0.5)
+    build.define_light(stage, "DomeLight", "/Fill", intensity=0.25, specular=0.0)  # the specular multiplier does not apply
+    assert read_scene_ambient(stage, DEFAULT) == approx((0.5, 0.375, 0.3125, 1.0))
+
+
+def test_a_dome_texture_contributes_its_mean_over_the_sphere(tmp_path, build):
+    """A 4-row latlong image: rows at latitudes +-67.5 and +-22.5 degrees cover solid angles in the
+    ratio cos 67.5 : cos 22.5; an 8-bit RGB PNG is sRGB-decoded (as UsdUVTexture's auto)."""
+    from PIL import Image
+
+    rows = [(255, 0, 0), (0, 255, 0), (0, 0, 255), (128, 128, 128)]  # top (north) row first
+    Image.fromarray(np.array([[row, row] for row in rows], dtype=np.uint8)).save(tmp_path / "sky.png")
+    stage = Usd.Stage.CreateNew(str(tmp_path / "scene.usda"))
+    sky = build.define_light(stage, "DomeLight", "/Sky", intensity=2.0)
+    sky.GetAttribute("inputs:texture:file").Set(Sdf.AssetPath("sky.png"))
+    weights = np.cos(np.radians([67.5, 22.5, -22.5, -67.5]))
+    linear = np.array([[_srgb(c / 255.0) for c in row] for row in rows])
+    expected = 2.0 * (linear * weights[:, None]).sum(axis=0) / weights.sum()
+    assert read_scene_ambient(stage, DEFAULT)[:3] == approx(tuple(expected), rel=1e-12)
+
+
+def test_a_dome_texture_that_cannot_be_read_warns_and_leaves_the_colour(tmp_path, build, warnings_seen):
+    (tmp_path / "sky.exr").write_bytes(b"\x76\x2f\x31\x01 OpenEXR, which Pillow does not read")
+    stage = Usd.Stage.CreateNew(str(tmp_path / "scene.usda"))
+    build.define_light(stage, "DomeLight", "/Sky", intensity=0.5).GetAttribute("inputs:texture:file").Set(Sdf.AssetPath("sky.exr"))
+    build.define_light(stage, "DomeLight", "/Lost", intensity=0.25).GetAttribute("inputs:texture:file").Set(Sdf.AssetPath("none.hdr"))
+    assert read_scene_ambient(stage, DEFAULT, warn=warnings_seen) == approx((0.75, 0.75, 0.75, 1.0))
+    assert len(warnings_seen) == 2
+    assert warnings_seen[0].startswith("/Sky: inputs:texture:file 'sky.exr' cannot decode the image")
+    assert warnings_seen[1] == "/Lost: inputs:texture:file 'none.hdr' cannot be resolved; the dome's colour is used without its texture"

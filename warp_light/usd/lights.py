@@ -18,7 +18,8 @@ UsdLux attribute name the project reads appears in this module only.
   other light gets Storm's approximation (``_physical_falloff``): 1 / d^2, diffuse colour x
   area / pi (a DistantLight's x its solid angle / pi). ``falloff="gl"`` or ``"physical"``
   forces one mode for every light.
-* DomeLight: its colour C is the scene ambient (``read_scene_ambient``).
+* DomeLight: its colour C x ``inputs:diffuse`` x its texture's mean colour is the scene
+  ambient (``read_scene_ambient``).
 
 Attributes are read through the UsdLux getters; an attribute without an authored value falls
 back to its pre-21.02 name (without the ``inputs:`` prefix) when that one is authored.
@@ -518,19 +519,68 @@ def read_lights(
     return lights
 
 
+def _dome_texture_mean(prim: Usd.Prim, time, warn: Warn) -> tuple[float, float, float] | None:
+    """The mean radiance colour of a DomeLight's ``inputs:texture:file``, or None without one.
+
+    A latitude-longitude image (``texture:format`` latlong, or automatic, which Storm reads as
+    latlong) is averaged over the sphere: each row weighted by the solid angle it covers,
+    cos(latitude); other formats by their plain pixel mean. The image is decoded as a
+    UsdUVTexture's would be (``textures.decode_image``, colour space auto: 8-bit colour
+    images are sRGB). A file that cannot be read warns and counts as white.
+    """
+    attr = prim.GetAttribute("inputs:texture:file")
+    asset = attr.Get(time) if attr else None
+    if not isinstance(asset, Sdf.AssetPath) or not asset.path:
+        return None
+    from . import textures  # numpy and Pillow only where a dome has a texture
+
+    try:
+        if not asset.resolvedPath:
+            raise ValueError("cannot be resolved")
+        image = textures.decoded_file(asset.resolvedPath, "auto")
+    except ValueError as error:
+        warn(f"{prim.GetPath()}: inputs:texture:file {asset.path!r} {error}; the dome's colour is used without its texture")
+        return None
+    texels = image.texels[:, :, :3]
+    format_attr = prim.GetAttribute("inputs:texture:format")
+    layout = str(format_attr.Get(time)) if format_attr and format_attr.Get(time) is not None else "automatic"
+    if layout in ("latlong", "automatic"):
+        import numpy as np
+
+        height = texels.shape[0]
+        latitude = (np.arange(height) + 0.5) / height * math.pi - math.pi / 2.0
+        weights = np.cos(latitude)
+        mean = (texels.mean(axis=1) * weights[:, None]).sum(axis=0) / weights.sum()
+    else:
+        mean = texels.reshape(-1, 3).mean(axis=0)
+    return (float(mean[0]), float(mean[1]), float(mean[2]))
+
+
 def read_scene_ambient(stage: Usd.Stage, time, *, warn: Warn = warnings.warn) -> RGBA | None:
-    """The scene ambient a_cs: the sum of the colours C of the active, visible DomeLights.
+    """The scene ambient a_cs: the sum over the active, visible DomeLights of C x ``inputs:diffuse``
+    x the mean colour of ``inputs:texture:file`` (where it can be read).
+
+    Storm's dome lighting of a Lambertian surface is diffuseColor x the irradiance of the dome
+    / pi, with no further 1 / pi (previewSurface.glslfx, evaluateIndirectLighting), and
+    ``inputs:diffuse`` scales it (hdSt/light.cpp, _PrepareDomeLight); for a dome of constant
+    radiance L that is diffuseColor x L: GL's a_cm x a_cs with a_cs = L. A texture is taken
+    as its mean over the sphere (``_dome_texture_mean``).
 
     Returns:
         (r, g, b, 1), or ``None`` when the stage has no such DomeLight (the caller then uses
-        GL's (0.2, 0.2, 0.2, 1)). A DomeLight's texture, diffuse and specular multipliers and
-        light linking do not apply: the GL scene ambient has no direction and reaches everything.
+        GL's (0.2, 0.2, 0.2, 1)). The specular multiplier and light linking do not apply: the
+        GL scene ambient has no direction and reaches everything.
     """
     total = None
     for prim in _light_prims(stage):
         if str(prim.GetTypeName()) not in _DOME_KINDS or not _is_visible(prim, time):
             continue
+        path = str(prim.GetPath())
         color = _light_color(prim, time, warn)
+        color = _scale(color, _schema_number(path, UsdLux.LightAPI(prim).GetDiffuseAttr(), time, minimum=0.0))
+        texture = _dome_texture_mean(prim, time, warn)
+        if texture is not None:
+            color = (color[0] * texture[0], color[1] * texture[1], color[2] * texture[2])
         total = color if total is None else tuple(a + b for a, b in zip(total, color))
     if total is None:
         return None

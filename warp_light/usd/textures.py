@@ -48,6 +48,7 @@ __all__ = [
     "OUTPUT_CHANNELS",
     "read_uv_texture",
     "decode_image",
+    "decoded_file",
     "sample_bilinear",
     "srgb_to_linear",
 ]
@@ -127,6 +128,15 @@ def decode_image(data: bytes, color_space: str) -> DecodedImage:
     rgb = np.repeat(colours, 3, axis=2) if colour_count == 1 else colours
     texels = np.concatenate([rgb, alpha[:, :, None]], axis=2)
     return DecodedImage(np.ascontiguousarray(texels[::-1]), srgb)
+
+
+def decoded_file(resolved_path: str, color_space: str) -> DecodedImage:
+    """The decoded image of a resolved asset path (through Ar; cached).
+
+    Raises:
+        ValueError: the resolver cannot open it or Pillow cannot decode it.
+    """
+    return _decoded(resolved_path, color_space)
 
 
 @functools.lru_cache(maxsize=64)
