@@ -599,9 +599,11 @@ def light_reaches(scene_light: SceneLight, mesh_prim_path) -> bool:
 def default_headlight(viewer_direction: Sequence[float]) -> Light:
     """The light of a stage without lights: directional from the viewer, white, no ambient.
 
-    usdview's camera light (GlfSimpleLight with ambient 0, diffuse and specular 1) sits at
-    the camera; with GL's infinite viewer this is the directional light towards
-    ``viewer_direction`` (the direction from the scene towards the viewer).
+    This is GL's own default light: LIGHT0's defaults are position (0, 0, 1, 0) in eye
+    space (a directional light from the viewer's side), diffuse and specular (1, 1, 1, 1),
+    ambient (0, 0, 0, 1); here the eye's +Z is ``viewer_direction`` (the direction from the
+    scene towards the viewer). It is not usdview's camera light, which is positional, at the
+    camera (a nearby perspective camera lights a surface from different directions).
     """
     direction = tuple(float(c) for c in viewer_direction)
     if len(direction) != 3 or not all(math.isfinite(c) for c in direction):
