@@ -307,11 +307,10 @@ def test_an_undecodable_texture_warns_once_and_gives_its_fallback(stage, build, 
     log: list[str] = []
     vertex, _ = _vertex_material(mesh, log)
     np.testing.assert_allclose(vertex.color[:, :3], np.tile([0.5, 0.25, 0.125], (6, 1)), atol=1e-7)
-    # each read of the node says it once, in the same words: the run's warn (which drops repeated
-    # messages) prints it once
-    undecodable = {message for message in log if "t.png" in message}
+    undecodable = [message for message in log if "t.png" in message]
     assert len(undecodable) == 1
-    assert undecodable.pop() == "/M/Texture: texture 't.png' cannot decode the image (Pillow cannot identify its format); using its fallback [0.5, 0.25, 0.125, 1.0]"
+    assert undecodable[0] == ("/M/Texture: texture 't.png' cannot decode the image (Pillow cannot identify its format); "
+                              "using its fallback [0.5, 0.25, 0.125, 1.0]")
 
 
 def test_a_gl_diffuse_override_wins_over_the_texture(stage, build, tmp_path):

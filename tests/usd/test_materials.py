@@ -130,7 +130,9 @@ def test_texture_driven_input_that_cannot_vary_per_vertex_warns(stage, build, wa
     texture = _texture(stage)
     surface.GetInput("roughness").ConnectToSource(texture.ConnectableAPI(), "r")
     assert material_from_usd(prim, DEFAULT, warnings_seen).shininess == 128.0  # the fallback's r = 0
-    assert len(warnings_seen) == 2 and "inputs:roughness from /Materials/M/Texture cannot vary per vertex" in warnings_seen[1]
+    # one line per material: the unreadable file, then the input GL cannot vary per vertex
+    assert len(warnings_seen) == 1 and warnings_seen[0].startswith("/Materials/M/Texture: texture '' cannot be resolved")
+    assert "; /Materials/M: inputs:roughness from /Materials/M/Texture cannot vary per vertex" in warnings_seen[0]
     assert material_from_usd(prim, DEFAULT, warnings_seen, use_textures=False).shininess == 0.0  # authored r = 1 kept
 
 

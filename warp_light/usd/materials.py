@@ -12,8 +12,12 @@ UsdPreviewSurface to GL:
   R = (1 - ior) / (1 + ior); specular workflow: specular = specularColor;
 * shininess = 2 / r^4 - 2 clamped to [0, 128], r = roughness (r = 0 gives 128): the Blinn-Phong
   exponent whose lobe matches a Beckmann lobe of roughness r^2 (alpha = r^2).
-* An input driven by a texture or another shader takes its own authored value, else the
-  spec's fallback, with one warning per material.
+* An input driven by a UsdUVTexture takes the texture's value over the mesh (its sample at a
+  constant st, else its mean); one driven by a primvar reader or another shader its own
+  authored value, else the spec's fallback. ``read_vertex_material`` gives the per-vertex
+  colours (GL_COLOR_MATERIAL, and an emission to add after shading) where textures and
+  primvar readers drive diffuseColor, opacity, metallic or emissiveColor. Inputs GL cannot
+  vary per vertex warn, once per material.
 * ``gl:ambient``, ``gl:diffuse``, ``gl:specular``, ``gl:emission`` (color3f) and ``gl:shininess``
   (float) on the Material prim override the mapped values.
 """
@@ -396,9 +400,13 @@ def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn,
     if shader_id != _PREVIEW_SURFACE_ID:
         warn(f"{where}: surface shader {shader.GetPath()} is {shader_id!r}, not {_PREVIEW_SURFACE_ID}; GL's default material")
         return _apply_gl_overrides(material_prim, time, Material())
-    values, _, problems = _preview_surface_inputs(shader, time, use_textures=use_textures, warn=warn)
+    # one line per material: read_mesh_materials forwards only a material's first warning
+    messages: list[str] = []
+    values, _, problems = _preview_surface_inputs(shader, time, use_textures=use_textures, warn=messages.append)
     if problems:
-        warn(f"{where}: " + "; ".join(problems))
+        messages.append(f"{where}: " + "; ".join(problems))
+    if messages:
+        warn("; ".join(dict.fromkeys(messages)))
     return _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(values))
 
 
@@ -506,7 +514,8 @@ def _evaluate(source: InputSource, primvar, domain: str, count: int, topology, w
     """(count, k) values of a source at the elements of ``domain`` (its output's k channels)."""
     if source.kind == "texture":
         st = None if primvar is None else textures.to_domain(primvar[0], primvar[1], domain, topology)
-        return source.texture.sample(st, count, warn)[:, list(_output_channels(source))]
+        # an unreadable file was reported by material_from_usd, which mapped this material first
+        return source.texture.sample(st, count, None)[:, list(_output_channels(source))]
     if primvar is None:
         return np.tile(np.asarray(source.fallback, dtype=np.float64), (count, 1))
     return textures.to_domain(primvar[0], primvar[1], domain, topology)
