@@ -615,9 +615,10 @@ def test_physical_falloff_option_reaches_the_lights():
     light = sphere_light(stage, "/Light", (0.5, 0.5, 2.0))
     light.GetRadiusAttr().Set(0.5)
     result = only(wl.shade_stage(stage, falloff="physical"))
-    area = math.pi * 0.25  # Storm: pi r^2 scales the colour, attenuation 1 / d^2
+    area = math.pi * 0.25  # Storm: pi r^2 scales the colour, attenuation 1 / d^2, Lambert's 1 / pi on the diffuse
     expected = shade_reference(np.array(UNIT_QUAD, float), np.tile([0, 0, 1.0], (4, 1)),
-                               [Light(position=(0.5, 0.5, 2.0, 1.0), diffuse=(area,) * 3, specular=(area,) * 3, attenuation=(0, 0, 1))]).color
+                               [Light(position=(0.5, 0.5, 2.0, 1.0), diffuse=(area / math.pi,) * 3, specular=(area,) * 3,
+                                      attenuation=(0, 0, 1))]).color
     np.testing.assert_allclose(rgba(result), expected, atol=TOLERANCE)
 
 
