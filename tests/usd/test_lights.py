@@ -28,6 +28,7 @@ def lights_of(stage, time=Usd.TimeCode.Default(), **options) -> dict[str, SceneL
     # these cases test each mapping by itself: GL's unless a case asks for "physical" (the
     # per-light default is tested in test_fidelity_lights.py)
     options.setdefault("falloff", "gl")
+    options.setdefault("warn", lambda message: None)  # the warnings have their own cases
     return {light.path: light for light in read_lights(stage, time, UsdGeom.XformCache(time), **options)}
 
 
