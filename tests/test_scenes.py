@@ -211,7 +211,7 @@ def test_bunny_references_the_bundled_asset_with_its_license():
 @pytest.mark.parametrize("name", SCENE_NAMES)
 def test_scene_shades_to_sensible_colours(name, tmp_path):
     """Shaded with the defaults, every mesh gets finite colours in [0, 1], neither black nor blown out."""
-    from warp_light.shading import shade_file
+    from warp_light.pipeline import shade_file
 
     output = tmp_path / f"{name}.lit.usda"
     shade_file(SCENES / f"{name}.usda", output, warn=lambda message: None)

@@ -634,7 +634,7 @@ def test_invalid_material_value_is_an_input_error_naming_the_shader_input():
 
 
 def test_parse_frames_and_default_output_path():
-    from warp_light.shading import default_output_path, parse_frames
+    from warp_light.pipeline import default_output_path, parse_frames
 
     assert parse_frames("1:3") == [1.0, 2.0, 3.0]
     assert parse_frames("1:2:0.5") == [1.0, 1.5, 2.0]

@@ -14,7 +14,8 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 
 import warp_light as wl
-from warp_light import Light, LightModel, Material, features, shading
+from warp_light import Light, LightModel, Material, features
+from warp_light.pipeline import batching
 from warp_light.reference import shade_reference
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
@@ -174,9 +175,8 @@ def test_everything_enabled_usd_path_agrees_within_the_bound(scene):
         assert np.abs(a.colors - b.colors).max() <= BATCH_BOUND, a.path
         np.testing.assert_array_equal(a.opacity, b.opacity)
     # without batching, culling and specialized kernels change no bit
-    unbatched = shading._StageShader(stage, {"warn": quiet})
-    unbatched.batching = False
-    for a, b in zip(unbatched.shade(Usd.TimeCode.Default()), everything):
+    unbatched = wl.shade_stage(stage, warn=quiet, batch=False)
+    for a, b in zip(unbatched, everything):
         np.testing.assert_array_equal(a.colors, b.colors)
 
 
@@ -216,13 +216,13 @@ def gl_material(diffuse):
 @pytest.fixture
 def count_engine_calls(monkeypatch):
     calls = []
-    original = shading._shade_arrays
+    original = batching.EngineCall.run
 
-    def counting(positions, *args, **kwargs):
-        calls.append(np.asarray(positions).shape[0])
-        return original(positions, *args, **kwargs)
+    def counting(call):
+        calls.append(call.vertex_count)
+        return original(call)
 
-    monkeypatch.setattr(shading, "_shade_arrays", counting)
+    monkeypatch.setattr(batching.EngineCall, "run", counting)
     return calls
 
 

@@ -1,9 +1,10 @@
 """The ``warp-light`` command: argument parsing and printing only (the logic is in the API).
 
-Subcommands register themselves in ``SUBCOMMANDS``: each entry is a function that adds its
-parser to the subparsers and sets ``handler`` (a function of the parsed arguments that
-returns the exit status). To add ``render`` or ``bench``, write ``add_render_parser`` and
-append it to ``SUBCOMMANDS``; shared flags come from the ``add_*_arguments`` helpers.
+Subcommands (shade, inspect, render, bench) register themselves in ``SUBCOMMANDS``: each entry
+is a function that adds its parser to the subparsers and sets ``handler`` (a function of the
+parsed arguments that returns the exit status); shared flags come from the ``add_*_arguments``
+helpers. Building the parser imports neither Warp nor pxr: each handler imports what it runs
+(``--help`` and argument errors stay fast).
 
 Exit status: 0 on success, 2 for bad input or bad arguments (one line on stderr naming the
 file, prim and attribute; nothing written), 1 for anything unexpected.
@@ -73,21 +74,20 @@ def add_approx_argument(parser: argparse.ArgumentParser) -> None:
                             f"{name}: {summary}" for name, summary in NAMES.items() if name != "exact"))
 
 
-def _stage_options(arguments: argparse.Namespace) -> dict:
-    """The shade_stage options given on the command line."""
-    options = {
-        "camera": arguments.camera,
-        "local_viewer": arguments.local_viewer,
-        "falloff": arguments.falloff,
-        "default_light": arguments.default_light,
-        "strict": arguments.strict,
-        "warn": _print_warning,
-    }
-    if hasattr(arguments, "precision"):
-        options["precision"] = arguments.precision
-    if getattr(arguments, "approx", None) is not None:
-        options["approx"] = arguments.approx
-    return options
+def _stage_options(arguments: argparse.Namespace):
+    """The ``ShadeOptions`` given on the command line."""
+    from .pipeline import ShadeOptions
+
+    return ShadeOptions(
+        camera=arguments.camera,
+        local_viewer=arguments.local_viewer,
+        falloff=arguments.falloff,
+        default_light=arguments.default_light,
+        strict=arguments.strict,
+        warn=_print_warning,
+        precision=getattr(arguments, "precision", "fp32"),
+        approx=getattr(arguments, "approx", None),
+    )
 
 
 # --------------------------------------------------------------------------------------
@@ -113,7 +113,7 @@ def add_shade_parser(subparsers) -> None:
 
 
 def run_shade(arguments: argparse.Namespace) -> int:
-    from .shading import shade_file
+    from .pipeline import shade_file
 
     summary = shade_file(
         arguments.input,
@@ -124,7 +124,7 @@ def run_shade(arguments: argparse.Namespace) -> int:
         flatten=arguments.flatten,
         preview_material=arguments.preview_material,
         progress=True,
-        **_stage_options(arguments),
+        options=_stage_options(arguments),
     )
     print(summary.line())
     return EXIT_OK
@@ -203,7 +203,8 @@ def _format_specialization(specialization: dict | None) -> list[str]:
         on = [name for name, value in entry["terms"].items() if value is True]
         off = [name for name, value in entry["terms"].items() if value is False]
         lines.append(
-            f"    {entry['side']} kernel {entry['key']}: {entry['light_count']} light(s), material {entry['terms']['material']}; "
+            f"    {entry['side']} kernel {entry['key']}{_launched(entry)}: {entry['light_count']} light(s), "
+            f"material {entry['terms']['material']}; "
             f"on: {', '.join(on) or 'none'}; off: {', '.join(off) or 'none'}"
         )
     dropped = ", ".join(f"{light['path']} ({light['reason']})" for light in specialization["lights_dropped"])
@@ -211,15 +212,21 @@ def _format_specialization(specialization: dict | None) -> list[str]:
     return lines
 
 
+def _launched(entry: dict) -> str:
+    """The kernel a side's engine call launches, when its batch's differs from its own key."""
+    kernel = entry.get("kernel")
+    return f" (runs as {kernel})" if kernel and kernel != entry["key"] else ""
+
+
 def run_inspect(arguments: argparse.Namespace) -> int:
     from pxr import Usd
 
-    from .shading import inspect_stage
+    from .pipeline import inspect_stage
     from .usd.stage import open_stage
 
     stage = open_stage(arguments.input)
     time = Usd.TimeCode.Default() if arguments.time is None else Usd.TimeCode(arguments.time)
-    report = inspect_stage(stage, time, **_stage_options(arguments))
+    report = inspect_stage(stage, time, _stage_options(arguments))
     print(json.dumps(report, indent=2) if arguments.json else format_inspection(report))
     return EXIT_OK
 
@@ -227,14 +234,50 @@ def run_inspect(arguments: argparse.Namespace) -> int:
 # --------------------------------------------------------------------------------------
 # The command
 
-#: Each adds one subcommand's parser (with a ``handler`` default) to the subparsers.
-def add_render_parser(subparsers) -> None:
-    from .render import add_render_arguments, render_command  # imports warp: only the render command needs it here
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        width, height = (int(part) for part in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--size must be WIDTHxHEIGHT, e.g. 512x512, got {text!r}") from None
+    if width < 1 or height < 1 or width * height > 2**26:
+        raise argparse.ArgumentTypeError(f"--size must be at least 1x1 and at most 2^26 pixels, got {text!r}")
+    return width, height
 
+
+def add_render_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
+    """The arguments of ``warp-light render`` (the subcommand's parser is passed in)."""
+    parser.add_argument("inputs", nargs="*", metavar="INPUT",
+                        help="USD file(s) with per-vertex colours (or, with --shade, to shade first); "
+                             "several with --contact-sheet (default there: scenes/*.usda)")
+    parser.add_argument("-o", "--output", help="PNG to write (default: beside INPUT, its stem + .png; "
+                                               "contact_sheet.png / compare.png in the current directory)")
+    parser.add_argument("--camera", metavar="PRIM", help="UsdGeom.Camera prim path (default: the stage's first camera, "
+                                                         "else a view that frames the stage)")
+    parser.add_argument("--size", type=_parse_size, default=(512, 512), metavar="WxH", help="image size in pixels (default 512x512)")
+    parser.add_argument("--time", type=float, default=None, metavar="T",
+                        help="time code (default: the earliest time sample, else the default values)")
+    parser.add_argument("--primvar", default="displayColor", metavar="NAME",
+                        help="colour primvar to show, without the primvars: prefix (default displayColor)")
+    parser.add_argument("--shade", action="store_true", help="shade the input(s) first (warp-light shade defaults), then render")
+    parser.add_argument("--contact-sheet", action="store_true", help="render every INPUT into one captioned grid")
+    parser.add_argument("--compare", nargs=2, metavar=("A", "B"),
+                        help="two shaded USD files (or PNGs) side by side with their amplified difference")
+    parser.add_argument("--gain", type=float, default=None,
+                        help="with --compare: difference amplification (default: the largest difference shows white)")
+    return parser
+
+
+def run_render(arguments: argparse.Namespace) -> int:
+    from .render import render_command  # imports Warp and Pillow: only the render command needs them
+
+    return render_command(arguments)
+
+
+def add_render_parser(subparsers) -> None:
     parser = subparsers.add_parser("render", help="ray cast the per-vertex colours of a shaded stage to a PNG",
                                    description="Render per-vertex colours (Gouraud) to a PNG by ray casting in Warp on the CPU.")
     add_render_arguments(parser)
-    parser.set_defaults(handler=render_command)
+    parser.set_defaults(handler=run_render)
 
 
 #: ``warp-light bench NAME [ARGS...]`` runs tools/bench_NAME.py's ``main(ARGS)`` (the benchmarks

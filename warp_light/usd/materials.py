@@ -34,6 +34,7 @@ from pxr import Sdf, Usd, UsdGeom, UsdShade
 from ..model import Material
 from . import textures
 from .lights import FALLOFFS
+from .primvars import INTERPOLATIONS, MeshTopology, element_count, expand_to_corners, read_topology
 from .values import exact_bool, finite_number, finite_triple
 
 __all__ = [
@@ -92,7 +93,6 @@ _SUBSET_FAMILY = UsdShade.Tokens.materialBind
 #: ``cache`` key of the set of material paths already warned about.
 _WARNED = "warned material paths"
 
-_INTERPOLATIONS = ("constant", "uniform", "vertex", "varying", "faceVarying")
 
 
 @dataclass
@@ -677,11 +677,6 @@ def _resolve(material_prim: Usd.Prim | None, time, warn: Warn, cache: dict | Non
     return path, material
 
 
-def _face_count(mesh_prim: Usd.Prim, time) -> int:
-    counts = UsdGeom.Mesh(mesh_prim).GetFaceVertexCountsAttr().Get(time)
-    return 0 if counts is None else len(counts)
-
-
 def _subset_faces(subset: UsdGeom.Subset, time, face_count: int) -> np.ndarray:
     """The checked face indices of a materialBind subset."""
     indices = subset.GetIndicesAttr().Get(time)
@@ -692,12 +687,12 @@ def _subset_faces(subset: UsdGeom.Subset, time, face_count: int) -> np.ndarray:
     return faces
 
 
-def _face_keys(mesh_prim: Usd.Prim, time, warn: Warn) -> tuple[list[Usd.Prim | None], np.ndarray | None]:
+def _face_keys(mesh_prim: Usd.Prim, time, topology: MeshTopology, warn: Warn) -> tuple[list[Usd.Prim | None], np.ndarray | None]:
     """The materials bound per face: (bound Material prims, per-face index into them or None)."""
     _warn_dangling_bindings(mesh_prim, warn)
     own = _bound_material(mesh_prim)
     subsets = UsdShade.MaterialBindingAPI(mesh_prim).GetMaterialBindSubsets()
-    face_count = _face_count(mesh_prim, time) if subsets else 0
+    face_count = topology.face_count if subsets else 0
     if face_count == 0:  # no subsets, or no faces for them to select
         return [own], None
     face_slot = np.zeros(face_count, dtype=np.int32)  # slot 0: the mesh's own binding
@@ -732,7 +727,7 @@ def _primvar_values(mesh_prim: Usd.Prim, primvar: UsdGeom.Primvar, time, width: 
         return None
     where, name = str(mesh_prim.GetPath()), primvar.GetName()
     interpolation = str(primvar.GetInterpolation())
-    if interpolation not in _INTERPOLATIONS:
+    if interpolation not in INTERPOLATIONS:
         raise ValueError(f"{where}: {name} has unknown interpolation {interpolation!r}")
     try:
         array = np.asarray(values, dtype=np.float64).reshape(-1, width)
@@ -743,41 +738,17 @@ def _primvar_values(mesh_prim: Usd.Prim, primvar: UsdGeom.Primvar, time, width: 
     return array, interpolation
 
 
-def _topology(mesh_prim: Usd.Prim, time) -> tuple[np.ndarray, np.ndarray, int]:
-    mesh = UsdGeom.Mesh(mesh_prim)
-    counts = np.asarray(mesh.GetFaceVertexCountsAttr().Get(time) or [], dtype=np.int64)
-    indices = np.asarray(mesh.GetFaceVertexIndicesAttr().Get(time) or [], dtype=np.int64)
-    points = mesh.GetPointsAttr().Get(time)
-    return counts, indices, 0 if points is None else len(points)
-
-
-def _check_count(where: str, name: str, array: np.ndarray, interpolation: str, topology) -> None:
-    counts, indices, point_count = topology
-    expected = {
-        "constant": 1,
-        "uniform": len(counts),
-        "vertex": point_count,
-        "varying": point_count,
-        "faceVarying": len(indices),
-    }[interpolation]
+def _check_count(where: str, name: str, array: np.ndarray, interpolation: str, topology: MeshTopology) -> None:
+    expected = element_count(interpolation, topology)
     if len(array) != expected:
         raise ValueError(f"{where}: {name} has {len(array)} values; {interpolation} interpolation needs {expected}")
 
 
-def _to_face_varying(array: np.ndarray, interpolation: str, topology) -> np.ndarray:
-    counts, indices, _ = topology
-    if interpolation == "constant":
-        return np.repeat(array, len(indices), axis=0)
-    if interpolation == "uniform":
-        return np.repeat(array, counts, axis=0)
-    if interpolation in ("vertex", "varying"):
-        if indices.size and (indices.min() < 0 or indices.max() >= len(array)):
-            raise ValueError("the face-vertex indices are out of range of the points")
-        return array[indices]
-    return array
+def _to_face_varying(array: np.ndarray, interpolation: str, topology: MeshTopology) -> np.ndarray:
+    return expand_to_corners(array, interpolation, topology.face_vertex_indices, topology.corner_face)
 
 
-def _common(color, opacity, topology) -> tuple[np.ndarray, np.ndarray, str]:
+def _common(color, opacity, topology: MeshTopology) -> tuple[np.ndarray, np.ndarray, str]:
     """displayColor and displayOpacity brought to one interpolation (constant broadcasts)."""
     (rgb, rgb_interp), (alpha, alpha_interp) = color, opacity
     per_point = ("vertex", "varying")
@@ -790,7 +761,7 @@ def _common(color, opacity, topology) -> tuple[np.ndarray, np.ndarray, str]:
     return _to_face_varying(rgb, rgb_interp, topology), _to_face_varying(alpha, alpha_interp, topology), "faceVarying"
 
 
-def _display_color(mesh_prim: Usd.Prim, time) -> tuple[np.ndarray, str] | None:
+def _display_color(mesh_prim: Usd.Prim, time, topology: MeshTopology) -> tuple[np.ndarray, str] | None:
     """GL_COLOR_MATERIAL colours (n, 4) from displayColor / displayOpacity, with their interpolation.
 
     Without displayColor the RGB is GL's default diffuse (0.8); without displayOpacity alpha is 1.
@@ -801,25 +772,25 @@ def _display_color(mesh_prim: Usd.Prim, time) -> tuple[np.ndarray, str] | None:
     if color is None and opacity is None:
         return None
     where = str(mesh_prim.GetPath())
-    topology = _topology(mesh_prim, time)
     default_rgb = np.asarray([Material().diffuse[:3]])
     color = color or (default_rgb, "constant")
     opacity = opacity or (np.ones((1, 1)), "constant")
     _check_count(where, gprim.GetDisplayColorPrimvar().GetName(), color[0], color[1], topology)
     _check_count(where, gprim.GetDisplayOpacityPrimvar().GetName(), opacity[0], opacity[1], topology)
-    try:
-        rgb, alpha, interpolation = _common(color, opacity, topology)
-    except ValueError as error:
-        raise ValueError(f"{where}: {error}") from None
+    rgb, alpha, interpolation = _common(color, opacity, topology)
     return np.concatenate([rgb, alpha], axis=1), interpolation
 
 
-def read_mesh_materials(mesh_prim: Usd.Prim, time, *, warn: Warn = warnings.warn, cache: dict | None = None) -> MeshMaterials:
+def read_mesh_materials(
+    mesh_prim: Usd.Prim, time, *, topology: MeshTopology | None = None, warn: Warn = warnings.warn, cache: dict | None = None
+) -> MeshMaterials:
     """The GL materials of a mesh: bound Materials, GeomSubsets per face, or displayColor.
 
     Args:
         mesh_prim: a UsdGeom.Mesh prim (an instance proxy is fine).
         time: a ``Usd.TimeCode`` (or a number of one).
+        topology: the mesh's topology as ``usd.stage.read_mesh`` read and checked it
+            (``MeshGeometry.topology``); None reads it here (unchecked).
         warn: called with one line per material that cannot be mapped exactly (once per
             material when ``cache`` is shared).
         cache: a dict shared across meshes (and frames) of one stage: each Material prim is
@@ -829,7 +800,9 @@ def read_mesh_materials(mesh_prim: Usd.Prim, time, *, warn: Warn = warnings.warn
         ValueError: invalid material values, subset indices out of range, display primvars
             whose counts do not match the mesh; the message names the prim and attribute.
     """
-    bound, face_slot = _face_keys(mesh_prim, time, warn)
+    if topology is None:
+        topology = read_topology(mesh_prim, time)
+    bound, face_slot = _face_keys(mesh_prim, time, topology, warn)
     if face_slot is not None:  # drop slots no face uses (e.g. the mesh's own when subsets cover all)
         used = np.unique(face_slot)
         bound = [bound[slot] for slot in used]
@@ -850,7 +823,7 @@ def read_mesh_materials(mesh_prim: Usd.Prim, time, *, warn: Warn = warnings.warn
             face_slot = None
     result = MeshMaterials(materials=materials, face_material=face_slot, material_paths=paths)
     if all(prim is None for prim in bound):
-        display = _display_color(mesh_prim, time)
+        display = _display_color(mesh_prim, time, topology)
         if display is not None:
             result.vertex_color, result.vertex_color_interpolation = display
     return result

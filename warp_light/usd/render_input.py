@@ -27,7 +27,8 @@ from typing import Callable
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom
 
-from .stage import UsdInputError, expand_to_corners, iter_mesh_prims, read_mesh, stage_file
+from .primvars import MeshTopology, element_count, expand_to_corners
+from .stage import UsdInputError, iter_mesh_prims, read_mesh, stage_file
 
 __all__ = [
     "MISSING_COLOR",
@@ -146,7 +147,7 @@ def fan_triangles(face_vertex_counts: np.ndarray) -> np.ndarray:
     return np.stack([first, first + offsets, first + offsets + 1], axis=1)
 
 
-def _read_colors(stage: Usd.Stage, prim: Usd.Prim, primvar_name: str, time, sizes):
+def _read_colors(stage: Usd.Stage, prim: Usd.Prim, primvar_name: str, time, topology: MeshTopology):
     """(values (K, 3) float64, interpolation) of the colour primvar, or None when it is not authored."""
     primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar(primvar_name)
     if not primvar or not primvar.HasValue():
@@ -166,8 +167,7 @@ def _read_colors(stage: Usd.Stage, prim: Usd.Prim, primvar_name: str, time, size
         bad = int(np.argwhere(~np.isfinite(values).any(axis=1))[0, 0])
         raise UsdInputError(f"element {bad} is not finite", file=stage_file(stage), prim=str(prim.GetPath()), attribute=attribute)
     interpolation = str(primvar.GetInterpolation())
-    points, faces, corners = sizes
-    expected = {"constant": 1, "uniform": faces, "vertex": points, "varying": points, "faceVarying": corners}.get(interpolation)
+    expected = element_count(interpolation, topology)
     if expected is None:
         raise UsdInputError(f"unknown interpolation {interpolation!r}", file=stage_file(stage), prim=str(prim.GetPath()), attribute=attribute)
     if values.shape[0] != expected:
@@ -282,8 +282,7 @@ def read_render_input(
         if mesh is None:
             continue
         corners = fan_triangles(mesh.face_vertex_counts)
-        sizes = (mesh.point_count, mesh.face_count, mesh.corner_count)
-        colors = _read_colors(stage, prim, primvar, time_code, sizes)
+        colors = _read_colors(stage, prim, primvar, time_code, mesh.topology)
         if colors is None:
             uncoloured.append(mesh.path)
             corner_values = np.broadcast_to(np.asarray(MISSING_COLOR), (mesh.corner_count, 3))

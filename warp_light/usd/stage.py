@@ -30,6 +30,7 @@ from typing import Callable, Iterator
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from .primvars import MeshTopology, element_count, expand_to_corners
 from .transforms import determinant_sign, normal_matrix, overflow_reason, transform_points, transform_source, unit_axis, world_matrix
 
 __all__ = [
@@ -40,7 +41,6 @@ __all__ = [
     "iter_mesh_prims",
     "read_mesh",
     "find_viewer",
-    "expand_to_corners",
     "world_matrix",
 ]
 
@@ -224,6 +224,11 @@ class MeshGeometry:
     def corner_count(self) -> int:
         return int(self.face_vertex_indices.shape[0])
 
+    @property
+    def topology(self) -> MeshTopology:
+        """The (checked) topology, for the modules that read primvars of this mesh."""
+        return MeshTopology(self.face_vertex_counts, self.face_vertex_indices, self.point_count)
+
 
 def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
     """Unit rows; rows too short to have a direction become zero (no NaN)."""
@@ -290,28 +295,7 @@ def _read_array(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode, 
     return array
 
 
-#: How many elements a primvar of each interpolation has, as a function of (points, faces, corners).
-_ELEMENT_COUNT = {
-    UsdGeom.Tokens.constant: lambda p, f, c: 1,
-    UsdGeom.Tokens.uniform: lambda p, f, c: f,
-    UsdGeom.Tokens.vertex: lambda p, f, c: p,
-    UsdGeom.Tokens.varying: lambda p, f, c: p,
-    UsdGeom.Tokens.faceVarying: lambda p, f, c: c,
-}
-
-
-def expand_to_corners(values: np.ndarray, interpolation: str, face_vertex_indices: np.ndarray, corner_face: np.ndarray) -> np.ndarray:
-    """A primvar's values, one row per face corner (faceVarying), whatever its interpolation."""
-    if interpolation == UsdGeom.Tokens.constant:
-        return np.broadcast_to(values[:1], (face_vertex_indices.shape[0],) + values.shape[1:]).copy()
-    if interpolation == UsdGeom.Tokens.uniform:
-        return values[corner_face]
-    if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
-        return values[face_vertex_indices]
-    return values
-
-
-def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, sizes: tuple[int, int, int]) -> tuple[np.ndarray, str, str] | None:
+def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, topology: MeshTopology) -> tuple[np.ndarray, str, str] | None:
     """(values, interpolation, source) of primvars:normals, else normals, else None."""
     primvar = UsdGeom.PrimvarsAPI(mesh.GetPrim()).GetPrimvar(UsdGeom.Tokens.normals)
     if primvar and primvar.HasAuthoredValue():
@@ -332,9 +316,9 @@ def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, 
         source = attribute.GetName()
     else:
         return None
-    if interpolation not in _ELEMENT_COUNT:
+    expected = element_count(interpolation, topology)
+    if expected is None:
         raise _fail(stage, mesh.GetPrim(), attribute.GetName(), f"unknown interpolation {interpolation!r}")
-    expected = _ELEMENT_COUNT[interpolation](*sizes)
     if values.shape[0] != expected:
         raise _fail(
             stage, mesh.GetPrim(), attribute.GetName(),
@@ -399,9 +383,7 @@ def read_mesh(
     area_vectors, centroids = _face_area_vectors(points, counts, indices, corner_face)
     if left_handed:
         area_vectors = -area_vectors  # leftHanded: the front is clockwise
-    sizes = (points.shape[0], counts.shape[0], indices.shape[0])
-
-    authored = _authored_normals(stage, mesh, time, sizes)
+    authored = _authored_normals(stage, mesh, time, MeshTopology(counts, indices, points.shape[0]))
     if authored is not None:
         values, interpolation, source = authored
         if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):

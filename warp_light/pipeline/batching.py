@@ -1,0 +1,299 @@
+"""Jobs, feature keys and batches: how a frame's meshes become engine calls (docs/specialization.md).
+
+* A *job* is one side of one mesh (two-sided meshes have a front and a back job) with its
+  lights culled exactly (``culling.cull_lights``: light linking, black, outside the spot cone,
+  behind every face) when specializing; its feature key is that of the lights kept.
+* Jobs sharing a batch key (the feature key but for the material index, the same lights and
+  light model) run as one :class:`EngineCall`, their materials merged into one list selected
+  per vertex. Not in fp16 (``ShadeOptions.batching``).
+* :func:`run_calls` is the one place that calls the engine; it records every call in a
+  :class:`ShadeStatistics` when given one.
+"""
+
+from __future__ import annotations
+
+import functools
+import time as _clock
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+
+from ..culling import CullResult, MeshBounds, cull_lights, precision_epsilons
+from ..features import FeatureKey, feature_key
+from ..model import Light, LightModel, Material
+from ..usd.materials import MeshMaterials
+from ..usd.mesh_inputs import MeshInputs
+from ..usd.stage import MeshGeometry
+from .options import ShadeOptions
+
+__all__ = ["Job", "MeshPlan", "EngineCall", "EngineCallRecord", "ShadeStatistics", "JobFailed", "plan_jobs",
+           "scene_position_error", "engine_calls", "run_calls"]
+
+
+@dataclass
+class Job:
+    """One side of one mesh as one engine call would shade it."""
+
+    mesh: int  # index of the mesh in the frame's list
+    path: str  # the mesh prim's path (engine errors name it)
+    rows: np.ndarray | None  # (N,) bool: the mesh's output rows; None: all of them
+    positions: np.ndarray
+    normals: np.ndarray
+    materials: tuple[Material, ...]
+    material_index: np.ndarray | None
+    vertex_color: np.ndarray | None
+    back: bool
+    model: LightModel
+    lights: tuple[Light, ...]
+    key: FeatureKey | None = None
+
+
+@dataclass
+class MeshPlan:
+    """A mesh's inputs, its culled lights and its jobs at one time."""
+
+    geometry: MeshGeometry
+    mesh_materials: MeshMaterials
+    inputs: MeshInputs
+    light_paths: tuple[str, ...]  # the lights light linking lets reach it
+    candidates: list  # (path, Light, reaches) of every light of the scene
+    bounds: MeshBounds | None  # None when not specializing (no culling)
+    cull: CullResult | None = None
+    jobs: list[Job] = field(default_factory=list)
+
+    @property
+    def kept_paths(self) -> tuple[str, ...]:
+        if self.cull is None:
+            return self.light_paths
+        return tuple(self.candidates[i][0] for i in self.cull.kept_indices)
+
+
+def plan_jobs(plan: MeshPlan, mesh: int, model: LightModel, options: ShadeOptions, position_error: float | None) -> None:
+    """Cull the mesh's lights (when specializing) and split it into jobs, one per side."""
+    inputs = plan.inputs
+    materials = inputs.materials
+    lights = [light for _, light, _ in plan.candidates]
+    reaches = [reaches for _, _, reaches in plan.candidates]
+    precision = options.engine_precision
+    if options.specialize:
+        plan.cull = cull_lights(
+            plan.bounds, lights, materials, has_vertex_color=inputs.vertex_color is not None, reaches=reaches,
+            precision=precision, position_error=position_error, length_error=options.length_error,
+        )
+        kept = plan.cull.kept
+    else:  # everything enabled: light linking still decides (it is semantics, not culling)
+        kept = tuple(light for light, reach in zip(lights, reaches) if reach)
+    sides = [(False, None)] if inputs.back_facing is None else [(False, ~inputs.back_facing), (True, inputs.back_facing)]
+    for back, rows in sides:
+        if rows is not None and not rows.any():
+            continue
+        job = Job(
+            mesh=mesh, path=plan.geometry.path, rows=rows,
+            positions=_take(inputs.positions, rows), normals=_take(inputs.normals, rows), materials=materials,
+            material_index=_take(inputs.material_index, rows), vertex_color=_take(inputs.vertex_color, rows),
+            back=back, model=model, lights=kept,  # two-sided lighting is the back flag per call
+        )
+        job.key = _job_key(
+            kept, materials, model, back, job.material_index is not None, job.vertex_color is not None, precision,
+            options.specialize, options.approximation,
+        )
+        plan.jobs.append(job)
+
+
+def _take(array: np.ndarray | None, rows: np.ndarray | None) -> np.ndarray | None:
+    return array if array is None or rows is None else array[rows]
+
+
+@functools.lru_cache(maxsize=1024)
+def _job_key(lights, materials, model, back, has_material_index, has_vertex_color, precision, specialize, approx) -> FeatureKey:
+    """features.feature_key of a job (the key its engine call compiles), cached (many meshes share their inputs)."""
+    return feature_key(
+        lights, materials if len(materials) > 1 else materials[0], model, back=back,
+        has_material_index=has_material_index, has_vertex_color=has_vertex_color, precision=precision, specialize=specialize,
+        approx=approx,
+    )
+
+
+def _batch_key(job: Job):
+    """Jobs with equal batch keys run in one engine call: the same kernel but for the
+    material index (a batch of several materials selects them per vertex) and the same lights."""
+    return (replace(job.key, indexed_material=False), job.lights, job.model)
+
+
+def scene_position_error(plans: list[MeshPlan], options: ShadeOptions) -> float | None:
+    """The rounding of positions culling must allow for: the diagonal of everything that may
+    share an engine call (all meshes when batching; None: each mesh's own, culling's default)."""
+    if not options.batching or not plans or plans[0].bounds is None:
+        return None
+    low = np.min([plan.bounds.low for plan in plans], axis=0)
+    high = np.max([plan.bounds.high for plan in plans], axis=0)
+    scalar_epsilon, wide_epsilon = precision_epsilons(options.engine_precision)
+    with np.errstate(over="ignore", invalid="ignore"):
+        diagonal = high - low
+        length = float(np.sqrt(np.dot(diagonal, diagonal)))
+    if not np.isfinite(length):  # beyond float64: the length of the quartered diagonal, scaled back (may be Inf)
+        quarter = np.ldexp(high, -2) - np.ldexp(low, -2)
+        largest = float(np.abs(quarter).max())
+        length = 4.0 * largest * float(np.sqrt(np.dot(quarter / largest, quarter / largest)))
+    return length * 2.0 * (scalar_epsilon + wide_epsilon)
+
+
+# --------------------------------------------------------------------------------------
+# Engine calls
+
+
+@dataclass(frozen=True, eq=False)
+class EngineCall:
+    """One engine call of a frame: the arguments of ``warp_light.shade`` for one batch of jobs.
+
+    ``shade(*call.args, **call.kwargs)`` (or ``call.run()``) computes its (N, 4) colours.
+    """
+
+    positions: np.ndarray
+    normals: np.ndarray
+    lights: tuple[Light, ...]
+    material: Material | list
+    model: LightModel
+    back: bool
+    material_index: np.ndarray | None
+    vertex_color: np.ndarray | None
+    precision: str
+    specialize: bool
+    approx: object
+    key: FeatureKey
+    jobs: tuple[Job, ...] = ()
+
+    @property
+    def vertex_count(self) -> int:
+        return int(self.positions.shape[0])
+
+    @property
+    def args(self) -> tuple:
+        return (self.positions, self.normals, list(self.lights), self.material, self.model)
+
+    @property
+    def kwargs(self) -> dict:
+        return dict(back=self.back, precision=self.precision, material_index=self.material_index,
+                    vertex_color=self.vertex_color, specialize=self.specialize, approx=self.approx)
+
+    def run(self) -> np.ndarray:
+        from ..engine import shade  # imports Warp: only when a kernel runs
+
+        return shade(*self.args, **self.kwargs)
+
+
+@dataclass(frozen=True)
+class EngineCallRecord:
+    """What one engine call did: its kernel (the feature key's tag), vertices and wall time (s)."""
+
+    kernel: str
+    vertices: int
+    seconds: float
+
+
+@dataclass
+class ShadeStatistics:
+    """What a run did, filled in by ``shade_stage(statistics=...)`` / ``shade_file``.
+
+    Attributes:
+        calls: one record per engine call, in order.
+        mesh_shadings: meshes whose colours were computed (not reused).
+        meshes_reused: meshes whose colours were reused from an earlier frame.
+        mesh_reads: meshes read from the stage (static meshes are read once over frames).
+    """
+
+    calls: list[EngineCallRecord] = field(default_factory=list)
+    mesh_shadings: int = 0
+    meshes_reused: int = 0
+    mesh_reads: int = 0
+
+    @property
+    def engine_calls(self) -> int:
+        return len(self.calls)
+
+    @property
+    def engine_seconds(self) -> float:
+        return sum(call.seconds for call in self.calls)
+
+    @property
+    def engine_vertices(self) -> int:
+        return sum(call.vertices for call in self.calls)
+
+
+class JobFailed(Exception):
+    """The engine refused one job's arrays (a ValueError/TypeError naming its argument)."""
+
+    def __init__(self, job: Job, error: Exception):
+        super().__init__(str(error))
+        self.job, self.error = job, error
+
+
+def _call_of(jobs: list[Job], options: ShadeOptions) -> EngineCall:
+    """The engine call of one batch: one job as is, or several concatenated, materials merged."""
+    first = jobs[0]
+    common = dict(lights=first.lights, model=first.model, back=first.back, precision=options.engine_precision,
+                  specialize=options.specialize, approx=options.approximation, jobs=tuple(jobs))
+    if len(jobs) == 1:
+        material = list(first.materials) if first.material_index is not None else first.materials[0]
+        return EngineCall(first.positions, first.normals, material=material, material_index=first.material_index,
+                          vertex_color=first.vertex_color, key=first.key, **common)
+    slot: dict[Material, int] = {}
+    indices = []
+    for job in jobs:
+        remap = np.array([slot.setdefault(m, len(slot)) for m in job.materials], dtype=np.int64)
+        indices.append(remap[job.material_index] if job.material_index is not None else np.full(job.positions.shape[0], remap[0]))
+    merged = list(slot)
+    vertex_color = None
+    if first.vertex_color is not None:
+        vertex_color = np.concatenate([_as_rgba_rows(job.vertex_color) for job in jobs])
+    return EngineCall(
+        np.concatenate([job.positions for job in jobs]), np.concatenate([job.normals for job in jobs]),
+        material=merged if len(merged) > 1 else merged[0], material_index=np.concatenate(indices) if len(merged) > 1 else None,
+        vertex_color=vertex_color, key=replace(first.key, indexed_material=len(merged) > 1), **common,
+    )
+
+
+def _as_rgba_rows(colors: np.ndarray) -> np.ndarray:
+    if colors.shape[1] == 4:
+        return colors
+    return np.concatenate([colors, np.ones((colors.shape[0], 1), dtype=colors.dtype)], axis=1)
+
+
+def engine_calls(jobs: list[Job], options: ShadeOptions) -> list[EngineCall]:
+    """The engine calls of a frame's jobs: one per batch key when batching, else one per job."""
+    groups: dict = {}
+    for position, job in enumerate(jobs):
+        groups.setdefault(_batch_key(job) if options.batching else position, []).append(job)
+    return [_call_of(members, options) for members in groups.values()]
+
+
+def _run(call: EngineCall, statistics: ShadeStatistics | None) -> np.ndarray:
+    started = _clock.perf_counter()
+    colors = call.run()
+    if statistics is not None:
+        statistics.calls.append(EngineCallRecord(call.key.tag, call.vertex_count, _clock.perf_counter() - started))
+    return colors
+
+
+def run_calls(calls: list[EngineCall], options: ShadeOptions, statistics: ShadeStatistics | None = None) -> dict[int, np.ndarray]:
+    """(N_j, 4) colours per job (keyed by ``id(job)``) of running the calls.
+
+    When the engine refuses a batch (e.g. its extent is beyond the precision's range), each of
+    its jobs runs alone.
+
+    Raises:
+        JobFailed: the engine refused a single job.
+    """
+    colors: dict[int, np.ndarray] = {}
+    for call in calls:
+        try:
+            result = _run(call, statistics)
+        except (ValueError, TypeError) as error:
+            if len(call.jobs) == 1:
+                raise JobFailed(call.jobs[0], error) from None
+            colors.update(run_calls([_call_of([job], options) for job in call.jobs], options, statistics))
+            continue
+        ends = np.cumsum([job.positions.shape[0] for job in call.jobs])
+        for job, part in zip(call.jobs, np.split(result, ends[:-1])):
+            colors[id(job)] = part
+    return colors

@@ -1,0 +1,80 @@
+"""Frame ranges: what does not vary is read once, and colours that cannot change are reused.
+
+A mesh whose prim, GeomSubsets, ancestors and bound materials have no attribute that might vary
+(``usd.time.TimeDependence``) is *static*: it is read once. Lights and the viewer are read
+once when no light or camera (or their ancestors) varies. A static mesh is shaded again only
+when its kept lights, the light model or (for specular or two-sided meshes) the viewer
+changed; otherwise its colours are reused, and ``usd.write`` writes them once, as a default
+value. Reuse is off for one frame and without specialization.
+"""
+
+from __future__ import annotations
+
+from pxr import Usd
+
+from ..usd.time import TimeDependence
+from .batching import MeshPlan
+from .scene import MeshRead, Scene
+
+__all__ = ["FrameReuse"]
+
+
+class FrameReuse:
+    """What one run over frames keeps between them.
+
+    Args:
+        stage: the composed stage.
+        enabled: reuse at all (several frames, specializing); when False every frame reads
+            and shades everything, and the lights and viewer count as varying.
+    """
+
+    def __init__(self, stage: Usd.Stage, enabled: bool):
+        self.enabled = enabled
+        self._dependence = TimeDependence(stage) if enabled else None
+        self.lights_vary = self._dependence.lights() if enabled else True
+        self.cameras_vary = self._dependence.cameras() if enabled else True
+        self._reads: dict[str, MeshRead] = {}
+        self._static: dict[str, bool] = {}
+        self._previous: dict[str, tuple] = {}
+
+    @property
+    def scene_varies(self) -> bool:
+        """The lights or the viewer may change between frames (the scene is read every frame)."""
+        return self.lights_vary or self.cameras_vary
+
+    def read(self, path: str) -> MeshRead | None:
+        """The static mesh's read, if it was read at an earlier frame."""
+        return self._reads.get(path)
+
+    def keep_read(self, prim: Usd.Prim, entry: MeshRead) -> None:
+        """Keep a mesh's read for the next frames if nothing it depends on may vary."""
+        if not self.enabled:
+            return
+        path = entry.geometry.path
+        static = self._static.get(path)
+        if static is None:
+            static = self._static[path] = not self._dependence.mesh(prim, entry.mesh_materials.material_paths)
+        if static:
+            self._reads[path] = entry
+
+    @staticmethod
+    def _signature(plan: MeshPlan, scene: Scene):
+        """What a static mesh's colours depend on besides its geometry and materials."""
+        needs_viewer = plan.inputs.back_facing is not None or any(job.key.any_specular for job in plan.jobs)
+        model = scene.model if needs_viewer else scene.model.replace(viewer_position=(0.0, 0.0, 0.0), viewer_direction=(0.0, 0.0, 1.0))
+        return (tuple(job.lights for job in plan.jobs), model, scene.viewer if needs_viewer else None)
+
+    def previous_result(self, plan: MeshPlan, scene: Scene):
+        """The static mesh's colours from an earlier frame, if nothing they depend on changed."""
+        path = plan.geometry.path
+        if not self.enabled or path not in self._reads:
+            return None
+        previous = self._previous.get(path)
+        if previous is not None and previous[0] == self._signature(plan, scene):
+            return previous[1]
+        return None
+
+    def keep_result(self, plan: MeshPlan, scene: Scene, result) -> None:
+        """Keep a static mesh's colours for the next frames."""
+        if self.enabled and plan.geometry.path in self._reads:
+            self._previous[plan.geometry.path] = (self._signature(plan, scene), result)

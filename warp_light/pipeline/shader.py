@@ -1,0 +1,165 @@
+"""The stage shader: a stage at one or more times -> one ``MeshShading`` per mesh.
+
+Reads the scene and every mesh (``scene``), culls and splits meshes into jobs and batches them
+into engine calls (``batching``), and over frames reuses what did not change (``frames``).
+
+``specialize=False`` turns off culling, specialized kernels, batching and reuse: the same
+colours bit for bit, except that a batch's own rebasing origin rounds float32 positions
+differently, within the engine's fp32 tolerance of 1e-5 (docs/specialization.md).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Callable
+
+import numpy as np
+from pxr import Usd, UsdGeom
+
+from ..usd import stage as usd_stage
+from ..usd.mesh_inputs import ENGINE_ARGUMENT_ATTRIBUTES
+from ..usd.stage import UsdInputError
+from .batching import EngineCall, JobFailed, MeshPlan, ShadeStatistics, engine_calls, plan_jobs, run_calls, scene_position_error
+from .frames import FrameReuse
+from .options import ShadeOptions
+from .scene import Scene, light_candidates, read_mesh, read_scene
+
+__all__ = ["MeshShading", "StageShader"]
+
+
+@dataclass
+class MeshShading:
+    """The lit colours of one mesh.
+
+    Attributes:
+        path: the mesh prim's path.
+        colors: (N, 3) float32 RGB in [0, 1] (GL's colour sum).
+        opacity: (N,) float32 alpha (the diffuse alpha).
+        interpolation: "vertex" (N = points) or "faceVarying" (N = face corners).
+        point_count: the mesh's number of points.
+        lights: paths of the lights that light it.
+        two_sided: the mesh is doubleSided (GL two-sided lighting).
+        material_paths: the bound materials' paths ("" for GL's default material).
+        normals_source: "primvars:normals", "normals", "faceted" or "smooth".
+    """
+
+    path: str
+    colors: np.ndarray
+    opacity: np.ndarray
+    interpolation: str
+    point_count: int
+    lights: tuple[str, ...] = ()
+    two_sided: bool = False
+    material_paths: tuple[str, ...] = ()
+    normals_source: str = ""
+
+
+def _engine_input_error(failure: JobFailed, file: str) -> UsdInputError:
+    """An engine error as bad input naming the file, the mesh and (where one maps) the attribute."""
+    message = " ".join(str(failure.error).split())
+    argument = message.split("[", 1)[0].split(" ", 1)[0]
+    return UsdInputError(message, file=file, prim=failure.job.path, attribute=ENGINE_ARGUMENT_ATTRIBUTES.get(argument))
+
+
+class StageShader:
+    """Shades a stage at one or more times, reusing what does not change between them.
+
+    Args:
+        stage: the composed stage.
+        options: the run's options.
+        frames: the number of times that will be shaded (reuse only pays for several).
+        statistics: filled in with every engine call and mesh shaded, when given.
+    """
+
+    def __init__(self, stage: Usd.Stage, options: ShadeOptions, frames: int = 1, statistics: ShadeStatistics | None = None):
+        self.stage = stage
+        self.options = options
+        self.statistics = statistics if statistics is not None else ShadeStatistics()
+        self.warn = options.warning_sink()
+        self.material_cache: dict = {}
+        self.reuse = FrameReuse(stage, options.specialize and frames > 1)
+        self._scene: Scene | None = None
+
+    def scene(self, time: Usd.TimeCode) -> Scene:
+        """The scene inputs at ``time``; lights and viewer are read again only if they may vary."""
+        if self._scene is None or self.reuse.scene_varies:
+            self._scene = read_scene(self.stage, time, self.options, self.warn, self.material_cache)
+        else:
+            self._scene.xform_cache = UsdGeom.XformCache(time)
+        return self._scene
+
+    def plans(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> tuple[Scene, list[MeshPlan]]:
+        """Every mesh's plan at ``time`` (inputs read, lights culled, jobs made)."""
+        scene = self.scene(time)
+        plans = []
+        for prim in usd_stage.iter_mesh_prims(self.stage, time):
+            entry = self.reuse.read(str(prim.GetPath()))
+            if entry is not None:
+                entry.follow_viewer(scene, self.options.specialize)
+            else:
+                self.statistics.mesh_reads += 1
+                entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize)
+                if entry is not None:
+                    self.reuse.keep_read(prim, entry)
+            if entry is not None:
+                candidates = light_candidates(scene, entry.geometry.path)
+                light_paths = tuple(path for path, _, reaches in candidates if reaches)
+                plans.append(MeshPlan(entry.geometry, entry.mesh_materials, entry.inputs, light_paths, candidates, entry.bounds))
+            if on_mesh is not None:
+                on_mesh()
+        position_error = scene_position_error(plans, self.options)
+        for index, plan in enumerate(plans):
+            plan_jobs(plan, index, scene.model, self.options, position_error)
+        return scene, plans
+
+    def engine_calls(self, time: Usd.TimeCode) -> list[EngineCall]:
+        """The engine calls ``shade(time)`` would make (nothing reused, nothing run)."""
+        _, plans = self.plans(time)
+        return engine_calls([job for plan in plans for job in plan.jobs], self.options)
+
+    def shade(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> list[MeshShading]:
+        """Every mesh's colours at ``time``; static meshes whose inputs did not change are reused."""
+        scene, plans = self.plans(time, on_mesh)
+        results: list[MeshShading | None] = [None] * len(plans)
+        jobs = []
+        for index, plan in enumerate(plans):
+            previous = self.reuse.previous_result(plan, scene)
+            if previous is not None:
+                results[index] = previous
+                self.statistics.meshes_reused += 1
+            else:
+                jobs.extend(plan.jobs)
+        try:
+            colors_per_job = run_calls(engine_calls(jobs, self.options), self.options, self.statistics)
+        except JobFailed as failure:
+            raise _engine_input_error(failure, scene.file) from None
+        colors_per_mesh: dict[int, np.ndarray] = {}
+        for job in jobs:
+            colors = colors_per_job[id(job)]
+            if job.rows is None:
+                colors_per_mesh[job.mesh] = colors
+            else:
+                rows = plans[job.mesh].inputs.positions.shape[0]
+                colors_per_mesh.setdefault(job.mesh, np.zeros((rows, 4), dtype=np.float32))[job.rows] = colors
+        for index, colors in colors_per_mesh.items():
+            self.statistics.mesh_shadings += 1
+            results[index] = _mesh_shading(plans[index], colors)
+            self.reuse.keep_result(plans[index], scene, results[index])
+        for index, plan in enumerate(plans):
+            if results[index] is None:  # a mesh with no rows to shade
+                results[index] = _mesh_shading(plan, np.zeros((0, 4), np.float32))
+        return results  # type: ignore[return-value]
+
+
+def _mesh_shading(plan: MeshPlan, colors: np.ndarray) -> MeshShading:
+    return MeshShading(
+        path=plan.geometry.path,
+        colors=np.ascontiguousarray(colors[:, :3], dtype=np.float32),
+        opacity=np.ascontiguousarray(colors[:, 3], dtype=np.float32),
+        interpolation=plan.inputs.interpolation,
+        point_count=plan.geometry.point_count,
+        lights=plan.light_paths,
+        two_sided=plan.geometry.double_sided,
+        material_paths=tuple(plan.mesh_materials.material_paths),
+        normals_source=plan.geometry.normals_source,
+    )

@@ -1,0 +1,70 @@
+"""Which inputs of a stage can change over time (frame ranges read once what cannot).
+
+A prim's inputs may vary when one of its attributes ``ValueMightBeTimeVarying``, or one of its
+ancestors' (transforms, visibility), or, for a mesh, one of its children's (GeomSubsets) or
+something in a bound Material's network. Conservative: any varying attribute counts, whatever
+it is.
+"""
+
+from __future__ import annotations
+
+from typing import Callable, Iterable
+
+from pxr import Usd, UsdGeom, UsdLux
+
+__all__ = ["TimeDependence"]
+
+
+class TimeDependence:
+    """Answers "may this vary over time?" for the prims of one stage, with caches.
+
+    Args:
+        stage: the composed stage.
+    """
+
+    def __init__(self, stage: Usd.Stage):
+        self.stage = stage
+        self._prims: dict[str, bool] = {}
+        self._chains: dict[str, bool] = {}
+        self._subtrees: dict[str, bool] = {}
+
+    def _own(self, prim: Usd.Prim) -> bool:
+        path = str(prim.GetPath())
+        if path not in self._prims:
+            self._prims[path] = any(attribute.ValueMightBeTimeVarying() for attribute in prim.GetAttributes())
+        return self._prims[path]
+
+    def with_ancestors(self, prim: Usd.Prim) -> bool:
+        """The prim's own attributes, or an ancestor's (xformOps, visibility), may vary."""
+        path = str(prim.GetPath())
+        if path not in self._chains:
+            parent = prim.GetParent()
+            self._chains[path] = self._own(prim) or (bool(parent) and not parent.IsPseudoRoot() and self.with_ancestors(parent))
+        return self._chains[path]
+
+    def subtree(self, path: str) -> bool:
+        """Some prim at or under ``path`` (a Material network) has a varying attribute."""
+        if path not in self._subtrees:
+            prim = self.stage.GetPrimAtPath(path) if path else None
+            self._subtrees[path] = bool(prim) and any(self._own(p) for p in Usd.PrimRange(prim, Usd.TraverseInstanceProxies()))
+        return self._subtrees[path]
+
+    def mesh(self, prim: Usd.Prim, material_paths: Iterable[str]) -> bool:
+        """Points, normals, topology, primvars, GeomSubsets, transform or a bound material may vary."""
+        return (
+            self.with_ancestors(prim)
+            or any(self._own(child) for child in prim.GetChildren())
+            or any(self.subtree(path) for path in material_paths)
+        )
+
+    def _of_type(self, test: Callable[[Usd.Prim], bool]) -> bool:
+        traversal = Usd.PrimRange.Stage(self.stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
+        return any(self.with_ancestors(prim) for prim in traversal if test(prim))
+
+    def lights(self) -> bool:
+        """Some light (a prim with UsdLux's LightAPI), or one of its ancestors, may vary."""
+        return self._of_type(lambda prim: prim.HasAPI(UsdLux.LightAPI))
+
+    def cameras(self) -> bool:
+        """Some camera, or one of its ancestors, may vary."""
+        return self._of_type(lambda prim: prim.IsA(UsdGeom.Camera))
