@@ -15,7 +15,7 @@ import numpy as np
 from PIL import Image
 
 from warp_light.render import render_file
-from warp_light.shading import shade_file
+from warp_light import shade_file
 
 ROOT = Path(__file__).resolve().parent.parent
 WIDTH, HEIGHT = 40, 32

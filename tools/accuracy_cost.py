@@ -29,14 +29,8 @@ table in OUT/README.md between its accuracy_cost markers when it has them.
 """
 
 import argparse
-import datetime
 import math
-import os
-import platform
-import statistics
-import subprocess
 import sys
-import time
 from pathlib import Path
 from typing import NamedTuple
 
@@ -47,7 +41,7 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(REPO))
 
 import warp_light as wl  # noqa: E402
-from warp_light import approx as approximations  # noqa: E402
+from tools.support import bench  # noqa: E402
 
 SCENES = REPO / "scenes"
 
@@ -245,9 +239,9 @@ def _run(workload: Workload, mode: Mode) -> list[np.ndarray]:
 
 
 def _timed(workload: Workload, mode: Mode) -> tuple[float, list[np.ndarray]]:
-    start = time.perf_counter()
-    outputs = _run(workload, mode)
-    return time.perf_counter() - start, outputs
+    outputs = []
+    elapsed = bench.seconds(lambda: outputs.extend(_run(workload, mode)))
+    return elapsed, outputs
 
 
 def reference_colours(workload: Workload) -> np.ndarray:
@@ -269,19 +263,19 @@ def measure(workloads_: list[Workload], modes: list[Mode], repeats: int, progres
             first[workload.name, mode.name] = seconds
             colours[workload.name, mode.name] = np.concatenate([out[:, :3] for out in outputs])
         progress(f"# warmed up: {workload.name}")
-    samples: dict = {key: [] for key in first}
-    order = np.random.default_rng(0)  # a new mode order each round: a burst of load hits different modes
-    for round_ in range(repeats):
-        for workload in workloads_:
-            if not workload.timed and round_ > 0:
-                continue
-            for index in order.permutation(len(modes)):
-                mode = modes[index]
-                samples[workload.name, mode.name].append(_timed(workload, mode)[0])
-        progress(f"# round {round_ + 1}/{repeats}")
+    # Every round runs every mode of every timed workload, in a new shuffled order: a burst of
+    # load hits different modes. The error-only workloads run once more (their first call's
+    # extra time is still measured).
+    runs = {(workload.name, mode.name): (lambda workload=workload, mode=mode: _run(workload, mode))
+            for workload in workloads_ for mode in modes}
+    timed = {workload.name for workload in workloads_ if workload.timed}
+    once = {key: run for key, run in runs.items() if key[0] not in timed}
+    repeated = {key: run for key, run in runs.items() if key[0] in timed}
+    samples = bench.interleaved_rounds(once, 1, order="shuffle", seed=0)
+    samples |= bench.interleaved_rounds(repeated, repeats, order="shuffle", seed=0,
+                                        progress=lambda done, total, _: progress(f"# round {done}/{total}"))
     results = {}
-    for key, times in samples.items():
-        median = statistics.median(times)
+    for key, median in bench.medians(samples).items():
         results[key] = Measured(median, max(first[key] - median, 0.0), colours[key])
     return results
 
@@ -304,23 +298,6 @@ def errors(colours: np.ndarray, reference: np.ndarray) -> Errors:
 
 # --------------------------------------------------------------------------------------
 # Report
-
-
-def machine_description() -> dict:
-    """The CPU model (lscpu), core count and date the numbers belong to."""
-    model = platform.processor() or platform.machine()
-    try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True, check=False).stdout
-        fields = dict(line.split(":", 1) for line in lscpu.splitlines() if ":" in line)
-        model = fields.get("Model name", model).strip()
-    except OSError:
-        pass
-    return {
-        "cpu": model,
-        "cores": os.cpu_count() or 1,
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-        "load": " ".join(f"{value:.2f}" for value in os.getloadavg()) if hasattr(os, "getloadavg") else "n/a",
-    }
 
 
 class Row(NamedTuple):
@@ -378,7 +355,8 @@ def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: 
     lines = [
         "# What accuracy costs in time",
         "",
-        f"Machine: {machine['cpu']}, {machine['cores']} cores; {machine['date']}; load average {machine['load']}.",
+        f"Machine: {machine['cpu']}, {machine['cores']} cores; {machine['date']}; load average"
+        f" {' '.join(f'{value:.2f}' for value in machine['load_average']) or 'n/a'}.",
         f"Written by `python tools/accuracy_cost.py{' --quick' if quick else ''}` (also `warp-light bench accuracy`; do not edit by hand).",
         "",
         "Each mode is a precision (`--precision`) and approximations (`--approx`, warp_light/approx.py, which documents",
@@ -466,8 +444,8 @@ EXPLANATION = """## Reading the table
 """
 
 
-README_BEGIN = "<!-- accuracy_cost:begin (written by tools/accuracy_cost.py) -->"
-README_END = "<!-- accuracy_cost:end -->"
+#: The README's section between <!-- accuracy_cost:begin ... --> and <!-- accuracy_cost:end -->.
+README_SECTION = "accuracy_cost"
 
 
 def readme_section(rows: list[Row], machine: dict) -> str:
@@ -476,7 +454,6 @@ def readme_section(rows: list[Row], machine: dict) -> str:
     one_baseline = next((row.one_light for row in rows if row.mode.name == "fp32"), rows[0].one_light)
     front = pareto(rows)
     lines = [
-        README_BEGIN,
         f"Error against the float64 reference and time per vertex-light ({machine['cpu']}, {machine['cores']} cores, "
         f"{machine['date']}; every column and workload in [docs/accuracy.md](docs/accuracy.md); **bold**: the Pareto front):",
         "",
@@ -489,21 +466,7 @@ def readme_section(rows: list[Row], machine: dict) -> str:
             f"| {name} | {row.nanoseconds:.2f} | {row.nanoseconds / baseline:.2f}x | {row.one_light:.2f} | "
             f"{row.one_light / one_baseline:.2f}x | {_e(row.errors.worst)} | {row.errors.eight_bit:.2%} |"
         )
-    lines.append(README_END)
     return "\n".join(lines)
-
-
-def update_readme(path: Path, section: str) -> bool:
-    """Replace the README's accuracy section (between the markers); False when it has none."""
-    if not path.is_file():
-        return False
-    text = path.read_text()
-    if README_BEGIN not in text or README_END not in text:
-        return False
-    head, rest = text.split(README_BEGIN, 1)
-    _, tail = rest.split(README_END, 1)
-    path.write_text(head + section + tail)
-    return True
 
 
 def plot(rows: list[Row], machine: dict, path: Path) -> Path:
@@ -552,14 +515,14 @@ def run(out_root: Path, quick: bool, repeats: int | None = None, modes: list[Mod
     chosen = workloads(quick)
     results = measure(chosen, modes, repeats, progress)
     rows = summarize(chosen, modes, results)
-    machine = machine_description()
+    machine = bench.machine_description(("numpy", "warp"))
     table = Path(out_root) / "docs" / "accuracy.md"
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text(markdown(rows, chosen, machine, quick, repeats))
     image = plot(rows, machine, Path(out_root) / "docs" / "images" / "accuracy_cost.png")
     written = [table, image]
     readme = Path(out_root) / "README.md"
-    if update_readme(readme, readme_section(rows, machine)):
+    if bench.rewrite_marked_section(readme, README_SECTION, readme_section(rows, machine), "tools/accuracy_cost.py"):
         written.append(readme)
     return written
 

@@ -30,16 +30,12 @@ from __future__ import annotations
 
 import argparse
 import ctypes
-import datetime
 import json
 import os
-import platform
-import resource
 import statistics
 import subprocess
 import sys
 import threading
-import time
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -53,6 +49,7 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(REPO))
 
 import warp_light as wl  # noqa: E402
+from tools.support import bench  # noqa: E402
 
 #: Vertices per Mesa draw call. llvmpipe ran one 1M-vertex draw per context no faster with two
 #: contexts than with one; draws of about 10k vertices let two contexts run 1.9x faster.
@@ -720,13 +717,18 @@ def run_benchmark(workloads: list[Workload], peers: list[Peer], rounds: int, log
                 continue
             active.append((peer, result))
             results.append(result)
-        for round_index in range(rounds):
-            for peer, result in active:
-                start = time.perf_counter()
-                for _ in range(workload.calls_per_sample):
-                    peer.run(workload)
-                result.times.append(time.perf_counter() - start)
-            log(f"  round {round_index + 1}/{rounds}: " + " | ".join(f"{r.peer}: {r.times[-1]:.3g} s" for _, r in active))
+        def calls(peer):
+            for _ in range(workload.calls_per_sample):
+                peer.run(workload)
+
+        def report(round_number, rounds, samples):
+            log(f"  round {round_number}/{rounds}: " + " | ".join(f"{name}: {times[-1]:.3g} s" for name, times in samples.items()))
+
+        if active:
+            runs = {result.peer: (lambda peer=peer: calls(peer)) for peer, result in active}
+            samples = bench.interleaved_rounds(runs, rounds, order="alternate", progress=report)
+            for _, result in active:
+                result.times = samples[result.peer]
         for peer, _ in active:
             if hasattr(peer, "close"):
                 peer.close()
@@ -796,26 +798,10 @@ def measure_memory(results: list[Result], workloads: list[Workload], which: set[
 
 
 def machine_description() -> dict:
-    model, cores = platform.processor() or "?", os.cpu_count()
-    try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        fields = dict(line.split(":", 1) for line in lscpu.splitlines() if ":" in line)
-        model = fields.get("Model name", model).strip()
-        flags = fields.get("Flags", "")
-        simd = "AVX-512" if "avx512f" in flags else ("AVX2" if "avx2" in flags else "")
-    except OSError:
-        simd = ""
-    versions = {"python": platform.python_version(), "numpy": np.__version__}
-    for module in ("warp", "numba", "OpenGL"):
-        try:
-            versions[module] = __import__(module).__version__
-        except Exception:
-            pass
+    """The benchmark kit's description, with the Mesa version (or "unavailable")."""
     ok, _ = _mesa_available()
     mesa = _mesa().mesa_version() if ok else "unavailable"
-    return {"cpu": model, "cores": cores, "simd": simd, "versions": versions, "mesa": mesa,
-            "load_average": [round(load, 2) for load in os.getloadavg()],
-            "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC")}
+    return bench.machine_description(("numpy", "warp", "numba", "OpenGL")) | {"mesa": mesa}
 
 
 def _format_seconds(seconds: float) -> str:
@@ -832,7 +818,8 @@ def write_report(results: list[Result], machine: dict, rounds: int, path: Path) 
         f"- Date: {machine['date']}. Rounds: {rounds}, every implementation once per round, interleaved."
         f" Load average at the start: {machine['load_average_start'][0]}, at the end: {machine['load_average'][0]}"
         f" (other work on the {machine['cores']} cores slows every row, two-thread rows most).",
-        f"- Versions: " + ", ".join(f"{k} {v}" for k, v in machine["versions"].items()) + f"; Mesa: {machine['mesa']}.",
+        "- Versions: " + ", ".join(([f"Python {machine['python']}"] if "python" in machine else [])  # (older JSON: in versions)
+                                   + [f"{k} {v}" for k, v in machine["versions"].items()]) + f"; Mesa: {machine['mesa']}.",
         "- Throughput = vertex-lights / minimum time. `x warp-light` = this row's minimum time / warp-light's"
         " (above 1: slower than warp-light).",
         f"- Max error: max abs difference per channel from the float64 reference on the first {ERROR_SAMPLE:,} vertices.",
@@ -913,7 +900,7 @@ def main(argv: list[str] | None = None) -> int:
     if rounds < 1:
         print("bench_peers: --rounds must be >= 1", file=sys.stderr)
         return 2
-    load_average_start = [round(load, 2) for load in os.getloadavg()]
+    load_average_start = bench.load_average()
     workloads = build_workloads(arguments.quick, arguments.large)
     peers = [p for p in all_peers() if not arguments.only or any(text in p.name for text in arguments.only)]
     results = run_benchmark(workloads, peers, rounds, log=lambda message: print(message, flush=True))

@@ -27,15 +27,10 @@ from __future__ import annotations
 
 import argparse
 import contextlib
-import datetime
 import json
-import os
-import platform
-import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Callable
@@ -47,6 +42,7 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
     sys.path.insert(0, str(REPO))
 
 import warp_light as wl  # noqa: E402
+from tools.support import bench  # noqa: E402
 from warp_light.usd import author  # noqa: E402
 
 SCENES = REPO / "scenes"
@@ -312,12 +308,6 @@ class Row:
         return self.everything / self.specialized
 
 
-def _timed(function) -> float:
-    started = time.perf_counter()
-    function()
-    return time.perf_counter() - started
-
-
 def time_workloads(items: list[Workload], rounds: int) -> list[Row]:
     rows = [Row(item.name, item.description, item.vertices) for item in items]
     for item, row in zip(items, rows):  # warm up (compile) and count engine calls
@@ -328,15 +318,12 @@ def time_workloads(items: list[Workload], rounds: int) -> list[Row]:
                 row.calls_specialized = len(calls)
             else:
                 row.calls_everything = len(calls)
-    samples = {(row.name, mode): [] for row in rows for mode in (True, False)}
-    for round_index in range(rounds):
-        for item in items:
-            modes = (True, False) if round_index % 2 == 0 else (False, True)
-            for specialize in modes:
-                samples[(item.name, specialize)].append(_timed(lambda: item.run(specialize)))
+    runs = {(item.name, specialize): (lambda item=item, specialize=specialize: item.run(specialize))
+            for item in items for specialize in (True, False)}
+    times = bench.medians(bench.interleaved_rounds(runs, rounds, order="alternate"))
     for row in rows:
-        row.specialized = statistics.median(samples[(row.name, True)])
-        row.everything = statistics.median(samples[(row.name, False)])
+        row.specialized = times[(row.name, True)]
+        row.everything = times[(row.name, False)]
     return rows
 
 
@@ -359,10 +346,8 @@ def compile_child(mode: str, cache_dir: str, quick: bool) -> dict:
     """In a subprocess: first and second run of each workload with Warp's cache at ``cache_dir``."""
     import warp as wp
 
-    from warp_light import engine
-
     wp.config.kernel_cache_dir = cache_dir
-    engine._init_warp()  # Warp's own start-up is not the kernels' compile cost,
+    wp.init()  # Warp's own start-up is not the kernels' compile cost,
     _warm_up_cache()  # nor is its one-time setup of a new cache directory
     specialize = mode == "specialized"
     with tempfile.TemporaryDirectory() as directory:
@@ -371,8 +356,8 @@ def compile_child(mode: str, cache_dir: str, quick: bool) -> dict:
         for item in items:
             if quick and item.name != QUICK_COMPILE_WORKLOAD:
                 continue
-            first = _timed(lambda: item.run(specialize))
-            second = _timed(lambda: item.run(specialize))
+            first = bench.seconds(lambda: item.run(specialize))
+            second = bench.seconds(lambda: item.run(specialize))
             result[item.name] = max(first - second, 0.0)
     return result
 
@@ -393,26 +378,6 @@ def measure_compile(quick: bool) -> dict:
 
 # --------------------------------------------------------------------------------------
 # Report
-
-
-def machine_description() -> dict:
-    model = platform.processor() or "?"
-    try:
-        lscpu = subprocess.run(["lscpu"], capture_output=True, text=True).stdout
-        fields = dict(line.split(":", 1) for line in lscpu.splitlines() if ":" in line)
-        model = fields.get("Model name", model).strip()
-    except OSError:
-        pass
-    import warp
-
-    return {
-        "cpu": model,
-        "cores": os.cpu_count(),
-        "python": platform.python_version(),
-        "warp": warp.__version__,
-        "load_average": [round(load, 2) for load in os.getloadavg()],
-        "date": datetime.datetime.now(datetime.timezone.utc).strftime("%Y-%m-%d %H:%M UTC"),
-    }
 
 
 def _ms(seconds: float) -> str:
@@ -455,7 +420,8 @@ def write_report(rows: list[Row], machine: dict, rounds: int, path: Path, quick:
         "engine's fp32 tolerance against the float64 reference; tests/test_specialize.py).",
         "",
         f"- Machine: {machine['cpu']}, {machine['cores']} cores; shared and noisy, so read the ratios.",
-        f"- Date: {machine['date']}; Python {machine['python']}, Warp {machine['warp']}; load average at the end {machine['load_average'][0]}.",
+        f"- Date: {machine['date']}; Python {machine['python']}, Warp {machine['versions'].get('warp')};"
+        f" load average at the end {machine['load_average'][0]}.",
         f"- Times: medians of {rounds} interleaved rounds (both modes each round, alternating which goes first), after a warm-up run.",
         "- Compile: the first run of a workload in a fresh process minus its second run, with an empty",
         "  Warp kernel cache (cold) and with the cache the cold run filled (cached). Workloads run in the",
@@ -497,30 +463,20 @@ def write_report(rows: list[Row], machine: dict, rounds: int, path: Path, quick:
 
 
 README = REPO / "README.md"
-README_START = "<!-- bench_specialize: start (written by tools/bench_specialize.py) -->"
-README_END = "<!-- bench_specialize: end -->"
+#: The README's section between <!-- bench_specialize:begin ... --> and <!-- bench_specialize:end -->.
+README_SECTION = "bench_specialize"
 
 
-def update_readme(rows: list[Row], machine: dict, path: Path = README) -> None:
-    """Put the table (time columns only) into the README between its markers, or append it."""
-    section = [
-        README_START,
+def readme_section(rows: list[Row], machine: dict) -> str:
+    """The README's table (time columns only; the report has the rest)."""
+    return "\n".join([
         f"Specialized path against everything enabled ({machine['cpu']}, {machine['cores']} cores, {machine['date']}; "
         "details in [docs/specialization.md](docs/specialization.md)):",
         "",
         "| workload | specialized (ms) | everything enabled (ms) | speedup |",
         "|---|---:|---:|---:|",
         *[f"| {row.name} | {_ms(row.specialized)} | {_ms(row.everything)} | {row.speedup:.2f}x |" for row in rows],
-        README_END,
-    ]
-    text = path.read_text()
-    if README_START in text and README_END in text:
-        before, rest = text.split(README_START, 1)
-        after = rest.split(README_END, 1)[1]
-        text = before + "\n".join(section) + after
-    else:
-        text = text.rstrip("\n") + "\n\n## Specialization\n\n" + "\n".join(section) + "\n"
-    path.write_text(text)
+    ])
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -551,11 +507,12 @@ def main(argv: list[str] | None = None) -> int:
             for mode in ("specialized", "everything"):
                 row.compile_cold[mode] = measured[("cold", mode)].get(row.name)
                 row.compile_cached[mode] = measured[("cached", mode)].get(row.name)
-    machine = machine_description()
+    machine = bench.machine_description(("numpy", "warp"))
     write_report(rows, machine, rounds, arguments.out, arguments.quick)
     default_out = arguments.out.resolve() == (REPO / "docs" / "specialization.md").resolve()
     if arguments.readme or (arguments.readme is None and default_out and not arguments.quick):
-        update_readme(rows, machine)
+        if not bench.rewrite_marked_section(README, README_SECTION, readme_section(rows, machine), "tools/bench_specialize.py"):
+            print(f"README.md has no {README_SECTION} markers: not updated", file=sys.stderr)
     print("\n".join(table(rows)))
     print(f"written: {arguments.out}")
     return 0

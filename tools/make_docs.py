@@ -69,7 +69,7 @@ def _parse_parts(text: str) -> list[str]:
 def shade_and_render(scene: Path, directory: Path, size: tuple[int, int], **shade_options):
     """Shade ``scene`` into ``directory`` with shade_file and render it: a (H, W, 3) image."""
     from warp_light.render import render_file
-    from warp_light.shading import shade_file
+    from warp_light import shade_file
 
     suffix = "-".join(f"{key}_{value}" for key, value in sorted(shade_options.items()))
     shaded = directory / f"{scene.stem}{'.' + suffix if suffix else ''}.lit.usda"

@@ -363,7 +363,7 @@ def render_images(directory: Path, names: list[str], size: int = 320) -> None:
     import tempfile
 
     from warp_light.render import contact_sheet, render_file, save_png
-    from warp_light.shading import shade_file
+    from warp_light import shade_file
 
     images = directory / "images"
     images.mkdir(exist_ok=True)

@@ -18,9 +18,17 @@ import platform
 import re
 import sys
 from collections import defaultdict
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parents[2]
+if str(REPO) not in sys.path:  # run as a script: the benchmark kit's README-marker rewriting
+    sys.path.insert(0, str(REPO))
+
+from tools.support import bench  # noqa: E402
 
 PRECISIONS = ("fp64", "fp32", "fp16")
-BEGIN, END = "<!-- errors:begin -->", "<!-- errors:end -->"
+#: The section of docs/hard-cases.md between <!-- errors:begin --> and <!-- errors:end -->.
+SECTION = "errors"
 
 
 def _precision(test_id: str, what: str) -> str | None:
@@ -72,14 +80,8 @@ def main(argv: list[str]) -> int:
     if len(argv) < 3:
         print(text)
         return 0
-    with open(argv[2]) as document:
-        content = document.read()
-    before, begin, rest = content.partition(BEGIN)
-    _, end, after = rest.partition(END)
-    if not begin or not end:
-        raise SystemExit(f"{argv[2]}: no {BEGIN} ... {END} markers")
-    with open(argv[2], "w") as document:
-        document.write(f"{before}{BEGIN}\n{text}\n{END}{after}")
+    if not bench.rewrite_marked_section(Path(argv[2]), SECTION, text):
+        raise SystemExit(f"{argv[2]}: no {bench.begin_marker(SECTION)} ... {bench.end_marker(SECTION)} markers")
     return 0
 
 
