@@ -12,6 +12,7 @@ import sys
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from warp_light import approx as approximations
@@ -58,6 +59,7 @@ def test_every_precision_and_approximation_is_a_mode():
         approximations.parse(mode.approx)  # every mode's text is valid
 
 
+@pytest.mark.slow  # compiles and times five modes: about a minute and a half
 def test_small_run_writes_a_row_per_mode_and_the_plot(tmp_path):
     chosen = "fp64,fp32,fp16,fp32 pow-table,mesa-like"
     status = cli.main(["bench", "accuracy", "--quick", "--repeats", "1", "--out", str(tmp_path), "--modes", chosen])

@@ -20,6 +20,8 @@ os.environ.setdefault("PYOPENGL_PLATFORM", "osmesa")  # before anything imports 
 
 REPO = Path(__file__).resolve().parents[1]
 
+pytestmark = pytest.mark.slow  # every test reads one quick run of the benchmark (about a minute)
+
 
 def _load_bench():
     spec = importlib.util.spec_from_file_location("bench_peers", REPO / "tools" / "bench_peers.py")

@@ -11,12 +11,15 @@ import json
 import math
 from pathlib import Path
 
+import pytest
+
 from warp_light.cli import main
 
 REPO = Path(__file__).resolve().parents[1]
 SAMPLE_SCENES = sorted(path.name for path in (REPO / "scenes").glob("*.usda") if ".lit." not in path.name)
 
 
+@pytest.mark.slow  # a quick run of the benchmark: tens of seconds
 def test_quick_benchmark_reports_every_workload(tmp_path):
     out = tmp_path / "specialization.md"
     assert main(["bench", "specialize", "--quick", "--no-compile", "--out", str(out)]) == 0

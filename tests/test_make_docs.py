@@ -12,6 +12,7 @@ import re
 from pathlib import Path
 
 import numpy as np
+import pytest
 from PIL import Image
 
 from warp_light.render import render_file
@@ -29,6 +30,7 @@ def load_tool():
     return module
 
 
+@pytest.mark.slow  # shades and renders a scene three times (compiling kernels when the cache is cold)
 def test_contact_sheet_and_compare_are_written_where_printed(tmp_path, capsys):
     tool = load_tool()
     argv = ["--out", str(tmp_path), "--size", f"{WIDTH}x{HEIGHT}", "--only", "contact-sheet,compare", "--scenes", "distant_sphere"]

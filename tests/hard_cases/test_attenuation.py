@@ -11,7 +11,6 @@ for the shorter distance (kernels._packed_attenuation), so that far lights keep 
 
 from __future__ import annotations
 
-import numpy as np
 import pytest
 
 import warp_light as wl
@@ -19,7 +18,6 @@ from hard_case_support import (
     BLACK,
     DARK,
     PRECISIONS,
-    TOLERANCE,
     USD_TOLERANCE,
     WHITE,
     add_light,

@@ -13,7 +13,7 @@ import math
 
 import numpy as np
 import pytest
-from pxr import Gf, Sdf, Usd
+from pxr import Gf, Sdf
 
 import warp_light as wl
 from hard_case_support import PRECISIONS, TOLERANCE, add_light, add_mesh, add_xform, assert_close, bind_gl_material, engine_shade, assert_valid_colours, new_stage

@@ -26,9 +26,7 @@ import pytest
 
 import warp_light as wl
 from hard_case_support import (
-    DARK,
     PRECISIONS,
-    TOLERANCE,
     USD_TOLERANCE,
     WHITE,
     add_light,

@@ -28,7 +28,6 @@ from hard_case_support import (
     engine_shade,
     assert_valid_colours,
     check_case,
-    max_error,
     new_stage,
     record,
     rgba,
