@@ -3,8 +3,9 @@
 Used by the product (preview materials), the tests, tools/ and tools/make_scenes.py, so that a
 scene is written one way everywhere. In the style of NVIDIA's usd-exchange: one function per
 thing authored, named for it, with explicit arguments; a function authors what its arguments
-say and nothing else (an argument left ``None`` is not authored, so USD's fallback applies).
-It never imports Warp.
+say and nothing else: an argument left ``None`` is not authored (USD's fallback applies), and
+the few other defaults are stated in each function (e.g. ``define_mesh``'s subdivisionScheme
+"none", what GL draws). It never imports Warp.
 
 Geometry comes first, as numpy arrays (:class:`MeshArrays`); the stage functions follow. Faces
 wind counter-clockwise seen from the side their normals point to (USD's ``rightHanded``).
