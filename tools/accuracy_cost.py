@@ -5,8 +5,8 @@ each precision, and named combinations (COMBINATIONS). Workloads:
 
 * ``random``: a large random mesh (positions in a box, random normals) under many lights
   (positional, spot and directional, attenuated, a local viewer): the timing workload;
-* each sample scene (scenes/*.usda), read to engine arrays the way ``shade_stage`` reads it
-  (warp_light.shading's plans: culled lights, one engine call per mesh side);
+* each sample scene (scenes/*.usda), as the engine calls ``shade_stage`` makes
+  (``warp_light.pipeline.stage_engine_calls``: culled lights, batched mesh sides);
 * ``hard cases``: small inputs from the hard-case catalogue (docs/hard-cases.md): exponent 128
   near n.h = 1, grazing light, 1000 small lights, far from the origin, strong attenuation near
   the light, the spot cone's edge, intensities in the thousands, zero and tiny normals.
@@ -143,22 +143,15 @@ def random_workload(vertices: int, lights: int, seed: int = 11) -> Workload:
 
 
 def scene_workload(path: Path) -> Workload:
-    """A sample scene as the engine calls shade_stage makes (culled lights, one call per mesh side)."""
+    """A sample scene as the engine calls shade_stage makes (culled lights, batched), from
+    warp_light.pipeline.stage_engine_calls."""
     from pxr import Usd
 
-    from warp_light import shading
+    from warp_light.pipeline import stage_engine_calls
 
-    stage = Usd.Stage.Open(str(path))
-    shader = shading._StageShader(stage, {"warn": lambda message: None})
-    _, plans = shader.plans(Usd.TimeCode.Default())
-    calls = []
-    for plan in plans:
-        for job in plan.jobs:
-            if not job.lights and job.positions.shape[0] == 0:
-                continue
-            material = list(job.materials) if job.material_index is not None else job.materials[0]
-            calls.append(_call(job.positions, job.normals, job.lights, material, job.model, back=job.back,
-                               material_index=job.material_index, vertex_color=job.vertex_color))
+    calls = [_call(call.positions, call.normals, call.lights, call.material, call.model, back=call.back,
+                   material_index=call.material_index, vertex_color=call.vertex_color)
+             for call in stage_engine_calls(Usd.Stage.Open(str(path)), warn=lambda message: None) if call.vertex_count]
     return Workload(f"scene {path.stem}", calls, True)
 
 

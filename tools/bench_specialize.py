@@ -26,7 +26,6 @@ Workloads run in order in one process, so a kernel an earlier workload compiled 
 from __future__ import annotations
 
 import argparse
-import contextlib
 import json
 import subprocess
 import sys
@@ -43,6 +42,7 @@ if str(REPO) not in sys.path:  # run as a script from a checkout
 
 import warp_light as wl  # noqa: E402
 from tools.support import bench  # noqa: E402
+from warp_light.pipeline import ShadeStatistics  # noqa: E402
 from warp_light.usd import author  # noqa: E402
 
 SCENES = REPO / "scenes"
@@ -64,32 +64,26 @@ class Workload:
         name: the row's name.
         description: what it is, for the table.
         vertices: vertices shaded per run (all frames together).
-        run: run(specialize) shades it once.
+        run: run(specialize) shades it once; returns the USD path's engine calls (its
+            ShadeStatistics), or None for the array API.
     """
 
     name: str
     description: str
     vertices: int
-    run: Callable[[bool], object]
+    run: Callable[[bool], int | None]
 
 
-@contextlib.contextmanager
-def counting_engine_calls():
-    """Count the USD path's engine calls (warp_light.shading._shade_arrays) in the block."""
-    from warp_light import shading
+def _array_api(_colours) -> None:
+    """What an array-API run returns: no USD engine calls to count (the colours are dropped)."""
+    return None
 
-    calls = []
-    original = shading._shade_arrays
 
-    def counting(*args, **kwargs):
-        calls.append(1)
-        return original(*args, **kwargs)
-
-    shading._shade_arrays = counting
-    try:
-        yield calls
-    finally:
-        shading._shade_arrays = original
+def _shade_stage(stage, specialize: bool) -> int:
+    """shade_stage once; the number of engine calls it made."""
+    statistics = ShadeStatistics()
+    wl.shade_stage(stage, specialize=specialize, warn=_quiet, statistics=statistics)
+    return statistics.engine_calls
 
 
 def _grid_mesh(stage, path: str, size: int, origin=(0.0, 0.0, 0.0), spacing: float = 1.0, material=None):
@@ -128,7 +122,7 @@ def distant_on_big_mesh(quick: bool) -> Workload:
     material = wl.Material(ambient=(0.2, 0.2, 0.2), diffuse=(0.8, 0.6, 0.4))
     return Workload(
         "distant light, big mesh", f"1 distant light (diffuse only) on {count:,} vertices, array API (wl.shade)", count,
-        lambda specialize: wl.shade(positions, normals, lights, material, specialize=specialize),
+        lambda specialize: _array_api(wl.shade(positions, normals, lights, material, specialize=specialize)),
     )
 
 
@@ -148,7 +142,7 @@ def spots_that_miss(quick: bool) -> Workload:
             _spot(stage, f"/Spot{index}", (centre + index, centre, size / 4), 180.0, 40.0)
     return Workload(
         "8 spots, 7 miss", f"8 spotlights, 7 of whose cones miss a {size * size:,}-vertex grid (USD)", size * size,
-        lambda specialize: wl.shade_stage(stage, specialize=specialize, warn=_quiet),
+        lambda specialize: _shade_stage(stage, specialize),
     )
 
 
@@ -176,11 +170,11 @@ def spots_that_miss_engine(quick: bool) -> Workload:
             lights.append(spot((centre + index, centre, size / 4), up, 40.0))
     material = wl.Material(specular=(0.3, 0.3, 0.3), shininess=24.0)
 
-    def run(specialize: bool):
+    def run(specialize: bool) -> None:
         if not specialize:
-            return wl.shade(positions, normals, lights, material, specialize=False)
+            return _array_api(wl.shade(positions, normals, lights, material, specialize=False))
         kept = cull_lights(MeshBounds.from_arrays(positions, normals), lights, material).kept
-        return wl.shade(positions, normals, list(kept), material)
+        return _array_api(wl.shade(positions, normals, list(kept), material))
 
     return Workload(
         "8 spots, 7 miss (engine)", f"the same 8 spotlights on the {size * size:,}-vertex grid, array API: "
@@ -201,11 +195,11 @@ def many_small_meshes_engine(quick: bool) -> Workload:
     lights = [wl.Light(position=(0.0, 0.34, 0.94, 0.0), diffuse=(0.8,) * 3, specular=(0.8,) * 3),
               wl.Light(position=(40.0, 40.0, 30.0, 1.0), diffuse=(0.5,) * 3, specular=(0.5,) * 3)]
 
-    def run(specialize: bool):
+    def run(specialize: bool) -> None:
         if not specialize:
-            return [wl.shade(points, normals, lights, materials[i % 10], specialize=False) for i, points in enumerate(meshes)]
+            return _array_api([wl.shade(points, normals, lights, materials[i % 10], specialize=False) for i, points in enumerate(meshes)])
         index = np.repeat(np.arange(count) % 10, 64)
-        return wl.shade(np.concatenate(meshes), np.tile(normals, (count, 1)), lights, materials, material_index=index)
+        return _array_api(wl.shade(np.concatenate(meshes), np.tile(normals, (count, 1)), lights, materials, material_index=index))
 
     return Workload(
         f"{count} small meshes (engine)", f"{count} meshes of 64 vertices, 10 materials, array API: one batched call "
@@ -230,7 +224,7 @@ def many_small_meshes(quick: bool) -> Workload:
     return Workload(
         "1000 small meshes" if not quick else f"{count} small meshes",
         f"{count} meshes of 64 vertices, 10 materials, a distant and a point light (USD)", count * 64,
-        lambda specialize: wl.shade_stage(stage, specialize=specialize, warn=_quiet),
+        lambda specialize: _shade_stage(stage, specialize),
     )
 
 
@@ -258,7 +252,7 @@ def frames_one_light_moves(quick: bool, directory: Path) -> Workload:
         f"{frames} frames, one light moves",
         f"{frames} frames of {meshes} meshes ({size * size} vertices each); only a spotlight over one mesh moves (shade_file)",
         frames * meshes * size * size,
-        lambda specialize: wl.shade_file(path, output, frames=f"1:{frames}", specialize=specialize, warn=_quiet),
+        lambda specialize: wl.shade_file(path, output, frames=f"1:{frames}", specialize=specialize, warn=_quiet).engine_calls,
     )
 
 
@@ -269,7 +263,7 @@ def sample_scene(path: Path) -> Workload:
     vertices = sum(len(UsdGeom.Mesh(prim).GetPointsAttr().Get() or ()) for prim in stage.Traverse() if prim.IsA(UsdGeom.Mesh))
     return Workload(
         path.name, f"sample scene {path.name}, one time (USD)", vertices,
-        lambda specialize: wl.shade_stage(stage, specialize=specialize, warn=_quiet),
+        lambda specialize: _shade_stage(stage, specialize),
     )
 
 
@@ -312,12 +306,12 @@ def time_workloads(items: list[Workload], rounds: int) -> list[Row]:
     rows = [Row(item.name, item.description, item.vertices) for item in items]
     for item, row in zip(items, rows):  # warm up (compile) and count engine calls
         for specialize in (True, False):
-            with counting_engine_calls() as calls:
-                item.run(specialize)
+            calls = item.run(specialize)
+            calls = 0 if calls is None else calls  # None: the array API
             if specialize:
-                row.calls_specialized = len(calls)
+                row.calls_specialized = calls
             else:
-                row.calls_everything = len(calls)
+                row.calls_everything = calls
     runs = {(item.name, specialize): (lambda item=item, specialize=specialize: item.run(specialize))
             for item in items for specialize in (True, False)}
     times = bench.medians(bench.interleaved_rounds(runs, rounds, order="alternate"))
