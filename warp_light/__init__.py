@@ -1,9 +1,20 @@
-"""warp-light: OpenGL 2.1 fixed-function per-vertex lighting in NVIDIA Warp kernels, for USD."""
+"""warp-light: OpenGL 2.1 fixed-function per-vertex lighting in NVIDIA Warp kernels, for USD.
 
-from .engine import shade, shade_split
+``import warp_light`` loads neither Warp nor pxr: the names that need them are imported on
+first use (module ``__getattr__``), so that the model, the reference and the feature keys
+cost only numpy.
+"""
+
 from .features import FeatureKey, LightBits, feature_key
 from .model import Light, LightModel, Material
 from .reference import Shaded, shade_reference
+
+__version__ = "0.1.0"
+
+#: Names of the engine (Warp), imported on first use.
+_ENGINE_API = ("shade", "shade_split")
+#: The USD API (shading.py) imports pxr, which array-only users of the engine need not load.
+_USD_API = ("shade_stage", "shade_file", "inspect_stage", "MeshShading", "UsdInputError")
 
 __all__ = [
     "Light",
@@ -11,23 +22,25 @@ __all__ = [
     "LightModel",
     "Shaded",
     "shade_reference",
-    "shade",
-    "shade_split",
+    *_ENGINE_API,
     "FeatureKey",
     "LightBits",
     "feature_key",
+    *_USD_API,
 ]
-__version__ = "0.1.0"
-
-# The USD API (shading.py) imports pxr, which array-only users of the engine need not load:
-# it is imported on first use of one of these names.
-_USD_API = ("shade_stage", "shade_file", "inspect_stage", "MeshShading", "UsdInputError")
-__all__ += list(_USD_API)
 
 
 def __getattr__(name: str):
+    if name in _ENGINE_API:
+        from . import engine
+
+        return getattr(engine, name)
     if name in _USD_API:
         from . import shading
 
         return getattr(shading, name)
     raise AttributeError(f"module 'warp_light' has no attribute {name!r}")
+
+
+def __dir__():
+    return sorted(set(globals()) | set(__all__))

@@ -1,5 +1,8 @@
 """Approximations: speed bought with accuracy, each off by default and each with an error bound.
 
+Data only (names, bounds, parsing, host-side power tables): the kernels' device functions
+of each approximation live in warp_light.kernels.
+
 An :class:`Approx` says which approximations a ``shade`` call may use; it is a field of the
 FeatureKey (features.py), so that every combination compiles its own kernel and exact calls
 (``Approx()``, the default) keep theirs. Parse one from the CLI's ``--approx NAME[,NAME]``
@@ -70,8 +73,7 @@ __all__ = [
     "schlick_error_bound",
     "power_table",
     "attach_power_tables",
-    "power_function",
-    "normalize_function",
+    "SQUARING_LIMIT",
 ]
 
 #: The ways x^e is computed: the key's ``power`` field.
@@ -91,7 +93,7 @@ _TABLE_STRIDE = TABLE_SIZE + 1
 RSQRT_RELATIVE_ERROR = 5.0e-6
 
 #: Integer exponents up to this use repeated squaring; larger ones use pow.
-_SQUARING_LIMIT = 2**20
+SQUARING_LIMIT = 2**20
 
 #: NAME -> help text; the CLI lists these.
 NAMES = {
@@ -294,160 +296,3 @@ def attach_power_tables(constants: np.ndarray, exponent_slots: Iterable[int]) ->
     if not tables:
         return out
     return np.concatenate([out, np.concatenate(tables).astype(constants.dtype)])
-
-
-# --------------------------------------------------------------------------------------
-# Warp functions
-
-#: Warp, imported on first use: the names, parsing and bounds above need no Warp (the CLI
-#: lists the names without loading it). A module global, because Warp resolves the
-#: annotations of native functions in the module's globals.
-wp = None
-
-
-def _load_warp():
-    global wp
-    if wp is None:
-        import warp
-
-        wp = warp
-    return wp
-
-
-def _wide_type(precision: str):
-    from .kernels import scalar_types  # the precision's arithmetic type is the kernels' choice
-
-    return scalar_types(precision)[1]
-
-
-def _named(function, name: str):
-    _load_warp()
-    function.__name__ = function.__qualname__ = name  # Warp keys functions by name
-    return wp.func(function)
-
-
-@cache
-def power_function(power: str, precision: str):
-    """The wp.func ``power(constants, x, exponent) -> wide`` of a power mode, x in [0, 1].
-
-    For "table" the exponent argument is the offset of the exponent's table in
-    ``constants`` (attach_power_tables); the other modes ignore ``constants``.
-    """
-    _load_warp()
-    wide = _wide_type(precision)
-    limit = wide(_SQUARING_LIMIT)
-    last = TABLE_SIZE - 2
-
-    if power == "exact":
-
-        def power_exact(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
-            return wp.pow(x, exponent)
-
-        return _named(power_exact, f"approx_power_exact_{precision}")
-
-    if power == "squaring":
-
-        def power_squaring(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
-            if exponent == wp.floor(exponent) and exponent <= wp.static(limit):
-                remaining = int(exponent)
-                base = x
-                result = wide(1.0)
-                while remaining > 0:
-                    if remaining % 2 == 1:
-                        result = result * base
-                    base = base * base
-                    remaining = remaining // 2
-                return result
-            return wp.pow(x, exponent)
-
-        return _named(power_squaring, f"approx_power_squaring_{precision}")
-
-    if power == "table":
-
-        def power_table_lookup(constants: wp.array(dtype=wide), x: wide, table: wide) -> wide:
-            offset = int(table)
-            position = x * wide(255.0)
-            k = int(position)
-            if k > wp.static(last):
-                return wp.pow(x, constants[offset + wp.static(TABLE_SIZE)])
-            low = constants[offset + k]
-            return low + (position - wide(k)) * (constants[offset + k + 1] - low)
-
-        return _named(power_table_lookup, f"approx_power_table_{precision}")
-
-    if power == "schlick":
-
-        def power_schlick(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
-            if exponent == wide(0.0):
-                return wide(1.0)  # 0^0 = 1, and x / x elsewhere
-            return x / (exponent - exponent * x + x)
-
-        return _named(power_schlick, f"approx_power_schlick_{precision}")
-
-    raise ValueError(f"unknown power mode {power!r}")
-
-
-_RSQRT_SNIPPETS = {
-    "float32": """
-    float half_x = 0.5f * x;
-    int32_t bits;
-    memcpy(&bits, &x, sizeof(bits));
-    bits = 0x5f3759df - (bits >> 1);
-    float y;
-    memcpy(&y, &bits, sizeof(y));
-    y = y * (1.5f - half_x * y * y);
-    return y * (1.5f - half_x * y * y);
-""",
-    "float64": """
-    double half_x = 0.5 * x;
-    int64_t bits;
-    memcpy(&bits, &x, sizeof(bits));
-    bits = 0x5fe6eb50c7b537a9LL - (bits >> 1);
-    double y;
-    memcpy(&y, &bits, sizeof(y));
-    y = y * (1.5 - half_x * y * y);
-    return y * (1.5 - half_x * y * y);
-""",
-}
-
-
-@cache
-def _rsqrt_function(precision: str):
-    _load_warp()
-    # (Warp reads a native function's return type only under the decorator syntax)
-    if _wide_type(precision) is wp.float32:
-
-        @wp.func_native(_RSQRT_SNIPPETS["float32"])
-        def approx_rsqrt_float32(x: wp.float32) -> wp.float32: ...
-
-        return approx_rsqrt_float32
-
-    @wp.func_native(_RSQRT_SNIPPETS["float64"])
-    def approx_rsqrt_float64(x: wp.float64) -> wp.float64: ...
-
-    return approx_rsqrt_float64
-
-
-@cache
-def _normalize_rsqrt(precision: str):
-    _load_warp()
-    from .model import ZERO_LENGTH_SQUARED
-
-    wide = _wide_type(precision)
-    vec3w = wp.types.vector(3, wide)
-    tiny = wide(ZERO_LENGTH_SQUARED)
-    rsqrt = _rsqrt_function(precision)
-
-    def normalize_or_zero_rsqrt(vector: vec3w) -> vec3w:
-        # the exact helper's zero-length rule, with the approximate reciprocal square root
-        length_squared = wp.dot(vector, vector)
-        if length_squared >= wp.static(tiny):
-            return vector * wp.static(rsqrt)(length_squared)
-        return vec3w(wide(0.0))
-
-    return _named(normalize_or_zero_rsqrt, f"approx_normalize_rsqrt_{precision}")
-
-
-def normalize_function(approx: Approx, precision: str, exact):
-    """The normalization a key's kernel uses: ``exact`` unless ``approx.rsqrt``."""
-    return _normalize_rsqrt(precision) if approx.rsqrt else exact

@@ -31,7 +31,7 @@ normals being rounded to the scalar type); with approximate normalizations (``le
 warp_light.approx's rsqrt) the spot threshold is also divided by (1 + length_error)^2, while
 the facing test needs nothing more (scaling a direction keeps its sign). A light whose point is far enough to be pulled
 in by the kernel's packing (``kernels``: 1e18 for float32, 1e150 for float64) is not culled
-for geometric reasons. Within those margins nothing is dropped that the kernel would light,
+for geometric reasons (precision.point_limit). Within those margins nothing is dropped that the kernel would light,
 so colours with and without culling are bit-identical (tests/test_culling.py asserts
 equality). Threshold-based culling (dropping lights that contribute *little*) is an
 approximation and is not done here.
@@ -49,6 +49,7 @@ import numpy as np
 
 from .features import light_bits
 from .model import Light, Material
+from .precision import epsilons, point_limit, wide_dtype
 
 __all__ = [
     "REASONS",
@@ -62,20 +63,13 @@ __all__ = [
 #: The reasons a light is dropped, as reported by ``warp-light inspect``.
 REASONS = ("light-linking", "black", "outside-spot-cone", "behind-every-face")
 
-#: Kernel packing pulls positional lights farther than this from the local origin in along
-#: their ray (kernels._POINT_LIMIT, per wide type); such lights are not culled geometrically.
-_PULL_IN_LIMIT = {"fp16": 1.0e18, "fp32": 1.0e18, "fp64": 1.0e150}
-
 #: sqrt(2^-126): a vertex this close to a positional light counts as at the light (spot_i = 1).
 _AT_LIGHT_DISTANCE = 2.0**-63
 
 
 def precision_epsilons(precision: str) -> tuple[float, float]:
     """(epsilon of the scalar type, epsilon of the wide type) of a precision's kernels."""
-    table = {"fp16": (2.0**-10, 2.0**-23), "fp32": (2.0**-23, 2.0**-23), "fp64": (2.0**-52, 2.0**-52)}
-    if precision not in table:
-        raise ValueError(f"precision must be one of {', '.join(table)}, got {precision!r}")
-    return table[precision]
+    return epsilons(precision)
 
 
 def position_error(precision: str, extent: float) -> float:
@@ -262,7 +256,8 @@ class _Geometry:
         nearest = [max(lo - p, p - hi, 0.0) for lo, p, hi in zip(self.low, point, self.high)]
         farthest = [max(abs(p - lo), abs(p - hi)) for lo, p, hi in zip(self.low, point, self.high)]
         self.nearest, self.farthest = _norm(nearest), _norm(farthest)
-        self.too_far = scene_size > 0.5 * _PULL_IN_LIMIT[precision]
+        # the kernels' packing pulls points beyond point_limit in along their ray: such lights are not culled geometrically
+        self.too_far = scene_size > 0.5 * point_limit(wide_dtype(precision))
 
 
 def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, position_error: float, length_error: float = 0.0) -> bool:

@@ -29,7 +29,8 @@ import numpy as np
 
 from . import approx as _approx
 from . import features, kernels
-from .model import Light, LightModel, Material
+from . import precision as precision_tables
+from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
 from .reference import Shaded
 
 __all__ = ["shade", "shade_split", "configure", "Parallelism"]
@@ -161,7 +162,7 @@ def _check_finite_rows(name: str, array: np.ndarray) -> None:
 def _check_extent(low: np.ndarray, high: np.ndarray, origin, precision: str) -> None:
     """Rebased positions must fit the precision's kernels (see kernels.coordinate_limit)."""
     extent = float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin)))
-    limit = kernels.coordinate_limit(precision)
+    limit = precision_tables.coordinate_limit(precision)
     if extent > limit:
         wider = "fp32" if precision == "fp16" else "fp64"
         raise ValueError(
@@ -181,7 +182,7 @@ def _normalize_normals_on_host(normals: np.ndarray, precision: str) -> bool:
     if normals.dtype.kind != "f" or normals.size == 0:
         return False
     largest = max(float(normals.max()), -float(normals.min()))
-    return largest > kernels.squared_length_limit(precision)
+    return largest > precision_tables.squared_length_limit(precision)
 
 
 def _unit_rows(vectors: np.ndarray) -> np.ndarray:
@@ -193,7 +194,7 @@ def _unit_rows(vectors: np.ndarray) -> np.ndarray:
     scaled_length = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
     with np.errstate(over="ignore", under="ignore"):
         length = largest * scaled_length
-        has_direction = length * length >= kernels.ZERO_LENGTH_SQUARED
+        has_direction = length * length >= ZERO_LENGTH_SQUARED
     return np.where(has_direction[:, None], scaled / np.where(has_direction, scaled_length, 1.0)[:, None], 0.0)
 
 
@@ -330,7 +331,7 @@ class _Call:
         self.outputs = outputs
         scalar, _, np_scalar, _ = kernels.scalar_types(key.precision)
         self.np_scalar = np_scalar
-        self.width = kernels.lane_width(key.precision)
+        self.width = precision_tables.lane_width(key.precision)
         self.stored_lanes, _, self.int_lanes = kernels.lane_types(key.precision, self.width)
         self.vec4_out = wp.types.vector(4, kernels.output_type(key.precision))
 
@@ -362,7 +363,7 @@ class _Call:
         np.copyto(lanes[3:6, :count], normals.T, casting="unsafe")
         if self.key.vertex_color:
             colours = self.vertex_color[start:stop]
-            limit = kernels.colour_limit(self.key.precision)
+            limit = precision_tables.colour_limit(precision_tables.scalar_dtype(self.key.precision))
             lanes[9, :count] = 1.0
             np.copyto(lanes[6 : 6 + colours.shape[1], :count], np.clip(colours, -limit, limit).T, casting="unsafe")
         material_index = None
@@ -453,9 +454,9 @@ def _shade(
         raise TypeError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype!r}") from None
     if out_dtype not in (np.float32, np.float64):
         raise ValueError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype}")
-    kernel_dtype = kernels.output_dtype(precision)
+    kernel_dtype = precision_tables.output_dtype(precision)
     # whole lane groups are written: the rows past N are padding, returned as views of N rows
-    padded = -(-count // kernels.lane_width(precision)) * kernels.lane_width(precision)
+    padded = -(-count // precision_tables.lane_width(precision)) * precision_tables.lane_width(precision)
     primary = np.empty((padded, 4), dtype=kernel_dtype)
     secondary = np.empty((padded, 4), dtype=kernel_dtype) if split else None
     if count == 0:
@@ -470,7 +471,7 @@ def _shade(
     # halves first: low + high overflows for coordinates beyond 9e307
     origin = tuple(float(c) for c in low.astype(np.float64) * 0.5 + high.astype(np.float64) * 0.5)
     _check_extent(low, high, origin, precision)
-    scale = kernels.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
+    scale = precision_tables.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
 
     _init_warp()
     # Baked exponents (kernels.baked_exponents) pay off on large calls only; smaller ones share
@@ -495,7 +496,7 @@ def _shade(
         scale=scale,
         points64=points64,
     )
-    bounds = _chunk_bounds(count, _settings, kernels.lane_width(precision))
+    bounds = _chunk_bounds(count, _settings, precision_tables.lane_width(precision))
     if len(bounds) == 1:
         call.run(0, count)
     else:

@@ -28,6 +28,7 @@ from typing import Sequence
 
 from .approx import EXACT, Approx, as_approx, effective
 from .model import Light, LightModel, Material
+from .precision import PRECISIONS, check_precision
 
 __all__ = [
     "FeatureKey",
@@ -39,9 +40,6 @@ __all__ = [
     "light_bits",
     "plan",
 ]
-
-#: The precisions a kernel can be instantiated in (the CLI's --precision values).
-PRECISIONS = ("fp16", "fp32", "fp64")
 
 #: Up to this many lights the kernel unrolls one specialised block per light; above it the
 #: kernel loops over the light array with the union of the lights' bits.
@@ -229,8 +227,7 @@ def plan(
     """
     approx = as_approx(approx)
     model, precision = effective(model, precision, approx) if isinstance(model, LightModel) else (model, precision)
-    if precision not in PRECISIONS:
-        raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {precision!r}")
+    check_precision(precision)
     if not isinstance(model, LightModel):
         raise TypeError(f"model must be a LightModel, got {model!r}")
     if isinstance(lights, Light):

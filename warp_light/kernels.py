@@ -66,32 +66,29 @@ place that knows the layout.
 import functools
 import hashlib
 import math
-import sys
 
 import numpy as np
 import warp as wp
 
 from . import approx as _approx
+from . import precision as precision_tables
+from .approx import TABLE_SIZE
 from .features import FeatureKey, LightBits
 from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
+from .precision import HALF_MAX as _HALF_MAX
+from .precision import colour_limit, lane_width, precise_half_vector
 
 __all__ = [
     "GLOBAL_SIZE",
     "MATERIAL_SIZE",
     "LIGHT_SIZE",
     "PRODUCT_SIZE",
-    "COLOR_LIMIT",
     "ConstantLayout",
     "kernel_for",
     "pack_constants",
     "pack_points64",
-    "precise_half_vector",
     "scalar_types",
     "output_type",
-    "output_dtype",
-    "coordinate_limit",
-    "squared_length_limit",
-    "colour_limit",
 ]
 
 # Layout of the constant array (wide floats):
@@ -114,75 +111,24 @@ PRODUCT_SIZE = 9
 # Offsets inside a light's block.
 _POINT, _SPOT_AXIS, _COS_CUTOFF, _SPOT_EXPONENT, _ATTENUATION, _HALF, _IS_DIRECTIONAL = 0, 3, 6, 7, 8, 11, 14
 
-#: Packed colours are clipped to +-COLOR_LIMIT: anything this large saturates to 1 or 0
-#: after GL's clamping anyway, and it keeps products finite in float32.
-COLOR_LIMIT = 2.0**64
-
-#: Positional light and viewer points farther than this from the local origin are pulled in
-#: along their ray to this distance (per wide type), so that squared distances stay finite.
-#: Directions change by less than (scene size / limit); attenuated light is ~0 either way.
-_POINT_LIMIT = {np.float32: 1.0e18, np.float64: 1.0e150}
-
-_HALF_MAX = 65504.0
-
-
-def coordinate_limit(precision: str) -> float:
-    """The largest |coordinate| (after rebasing) a precision's kernels take.
-
-    fp32 and fp64 keep squared distances finite in their wide type. fp16 takes any: its
-    positions are scaled to about 1 before they are stored in half (see position_scale).
-    """
-    return math.inf if precision == "fp16" else squared_length_limit(precision)
-
-
-def squared_length_limit(precision: str) -> float:
-    """The largest vector component whose square the precision's arithmetic holds (with margin)."""
-    return _POINT_LIMIT[scalar_types(precision)[3]]
-
-
-def position_scale(precision: str, extent: float) -> float:
-    """The power of two rebased positions are multiplied by before narrowing (1 but for fp16).
-
-    fp16 stores positions in half, whose largest value is 65504 and whose normal range ends
-    at 6.1e-5: a scene larger overflows it, a smaller one falls into subnormals. Scaled to an
-    extent in [0.5, 1), every scene gets half's 2^-11 relative to its size. The equation is
-    invariant under the scaling once light points, the local viewer and the attenuation
-    scale with it (pack_constants), and a power of two makes the scaling exact.
-
-    Args:
-        precision: the kernel's precision.
-        extent: the largest |rebased coordinate| of the call's positions.
-    """
-    # A subnormal extent is scaled like a zero one (by 1): 2^-frexp would overflow, and the
-    # positions, 1e-308 apart at most, round to the same half values either way.
-    if precision != "fp16" or not sys.float_info.min <= extent < math.inf:
-        return 1.0
-    return math.ldexp(1.0, -math.frexp(extent)[1])
-
-
-def colour_limit(precision: str) -> float:
-    """Vertex colours are clipped to +- this before narrowing (they saturate anyway)."""
-    return _HALF_MAX if precision == "fp16" else COLOR_LIMIT
+def scalar_types(precision: str):
+    """(scalar, wide, numpy scalar, numpy wide) types of a precision (warp_light.precision's tables)."""
+    return _scalar_types(precision)
 
 
 @functools.cache
-def scalar_types(precision: str):
-    """(scalar, wide, numpy scalar, numpy wide) types of a precision."""
-    return {
-        "fp16": (wp.float16, wp.float32, np.float16, np.float32),
-        "fp32": (wp.float32, wp.float32, np.float32, np.float32),
-        "fp64": (wp.float64, wp.float64, np.float64, np.float64),
-    }[precision]
+def _scalar_types(precision: str):
+    return (
+        getattr(wp, precision_tables.scalar_type_name(precision)),
+        getattr(wp, precision_tables.wide_type_name(precision)),
+        precision_tables.scalar_dtype(precision),
+        precision_tables.wide_dtype(precision),
+    )
 
 
 def output_type(precision: str):
-    """The Warp type of the returned colours: float64 for fp64 (keeping its accuracy), else float32."""
-    return wp.float64 if precision == "fp64" else wp.float32
-
-
-def output_dtype(precision: str):
-    """The numpy dtype of the returned colours (see output_type)."""
-    return np.float64 if precision == "fp64" else np.float32
+    """The Warp type of the returned colours (precision.output_dtype)."""
+    return getattr(wp, precision_tables.output_type_name(precision))
 
 
 # --------------------------------------------------------------------------------------
@@ -262,8 +208,8 @@ def _rebased_point(point, origin, scale: float, limit: float) -> tuple[tuple[flo
     return pulled_in, (pulled_by if math.isfinite(pulled_by) else math.inf)  # type: ignore[return-value]
 
 
-def _clip_colour(values) -> list[float]:
-    return [min(max(v, -COLOR_LIMIT), COLOR_LIMIT) for v in values]
+def _clip_colour(values, limit: float) -> list[float]:
+    return [min(max(v, -limit), limit) for v in values]
 
 
 def _packed_attenuation(attenuation, pulled_by: float, scale: float, largest: float) -> list[float]:
@@ -312,7 +258,8 @@ def pack_constants(
         (constants, layout): a 1-D array of the key's wide type and its offsets.
     """
     _, _, _, np_wide = scalar_types(key.precision)
-    point_limit = _POINT_LIMIT[np_wide]
+    point_limit = precision_tables.point_limit(np_wide)
+    colour_limit_ = colour_limit(np_wide)
     wide_max = float(np.finfo(np_wide).max)
     layout = ConstantLayout(len(materials), len(lights))
     values: list[float] = []
@@ -331,8 +278,8 @@ def pack_constants(
             base = material.emission[:3]
         else:
             base = [e + a * s for e, a, s in zip(material.emission, material.ambient, scene_ambient)]
-        values += _clip_colour(base)
-        values += _clip_colour([material.diffuse[3]])
+        values += _clip_colour(base, colour_limit_)
+        values += _clip_colour([material.diffuse[3]], colour_limit_)
         values.append(min(material.shininess, wide_max))  # x^(huge) is 0 or 1 alike
 
     for light in lights:
@@ -362,9 +309,9 @@ def pack_constants(
                 ambient = [m * l for m, l in zip(material.ambient, light.ambient[:3])]
                 diffuse = [m * l for m, l in zip(material.diffuse, light.diffuse[:3])]
             specular = [m * l for m, l in zip(material.specular, light.specular[:3])]
-            values += _clip_colour(ambient)
-            values += _clip_colour(diffuse)
-            values += _clip_colour(specular)
+            values += _clip_colour(ambient, colour_limit_)
+            values += _clip_colour(diffuse, colour_limit_)
+            values += _clip_colour(specular, colour_limit_)
 
     constants = np.array(values, dtype=np_wide)
     assert constants.shape[0] == layout.size
@@ -373,11 +320,6 @@ def pack_constants(
         spot_slots = [layout.light_base + i * LIGHT_SIZE + _SPOT_EXPONENT for i in range(len(lights))]
         constants = _approx.attach_power_tables(constants, shininess_slots + spot_slots)
     return constants, layout
-
-
-def precise_half_vector(precision: str) -> bool:
-    """Whether the precision's kernels compute the half vector in float64 (fp32; see above)."""
-    return precision == "fp32"
 
 
 def pack_points64(
@@ -391,7 +333,7 @@ def pack_points64(
     """
     if not (precise_half_vector(key.precision) and key.any_specular):
         return None
-    point_limit = _POINT_LIMIT[np.float32]
+    point_limit = precision_tables.point_limit(np.float32)
     values: list[float] = []
     if model.local_viewer:
         values += _rebased_point(model.viewer_position, origin, scale, point_limit)[0]
@@ -403,6 +345,137 @@ def pack_points64(
         else:
             values += _rebased_point(light.point, origin, scale, point_limit)[0]
     return np.array(values, dtype=np.float64)
+
+
+# --------------------------------------------------------------------------------------
+# Approximations (warp_light.approx): their device functions
+
+
+def _named(function, name: str):
+    function.__name__ = function.__qualname__ = name  # Warp keys functions by name
+    return wp.func(function)
+
+
+@functools.cache
+def power_function(power: str, precision: str):
+    """The wp.func ``power(constants, x, exponent) -> wide`` of a power mode, x in [0, 1].
+
+    For "table" the exponent argument is the offset of the exponent's table in
+    ``constants`` (attach_power_tables); the other modes ignore ``constants``.
+    """
+    wide = scalar_types(precision)[1]
+    limit = wide(_approx.SQUARING_LIMIT)
+    last = TABLE_SIZE - 2
+
+    if power == "exact":
+
+        def power_exact(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
+            return wp.pow(x, exponent)
+
+        return _named(power_exact, f"approx_power_exact_{precision}")
+
+    if power == "squaring":
+
+        def power_squaring(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
+            if exponent == wp.floor(exponent) and exponent <= wp.static(limit):
+                remaining = int(exponent)
+                base = x
+                result = wide(1.0)
+                while remaining > 0:
+                    if remaining % 2 == 1:
+                        result = result * base
+                    base = base * base
+                    remaining = remaining // 2
+                return result
+            return wp.pow(x, exponent)
+
+        return _named(power_squaring, f"approx_power_squaring_{precision}")
+
+    if power == "table":
+
+        def power_table_lookup(constants: wp.array(dtype=wide), x: wide, table: wide) -> wide:
+            offset = int(table)
+            position = x * wide(255.0)
+            k = int(position)
+            if k > wp.static(last):
+                return wp.pow(x, constants[offset + wp.static(TABLE_SIZE)])
+            low = constants[offset + k]
+            return low + (position - wide(k)) * (constants[offset + k + 1] - low)
+
+        return _named(power_table_lookup, f"approx_power_table_{precision}")
+
+    if power == "schlick":
+
+        def power_schlick(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
+            if exponent == wide(0.0):
+                return wide(1.0)  # 0^0 = 1, and x / x elsewhere
+            return x / (exponent - exponent * x + x)
+
+        return _named(power_schlick, f"approx_power_schlick_{precision}")
+
+    raise ValueError(f"unknown power mode {power!r}")
+
+
+_RSQRT_SNIPPETS = {
+    "float32": """
+    float half_x = 0.5f * x;
+    int32_t bits;
+    memcpy(&bits, &x, sizeof(bits));
+    bits = 0x5f3759df - (bits >> 1);
+    float y;
+    memcpy(&y, &bits, sizeof(y));
+    y = y * (1.5f - half_x * y * y);
+    return y * (1.5f - half_x * y * y);
+""",
+    "float64": """
+    double half_x = 0.5 * x;
+    int64_t bits;
+    memcpy(&bits, &x, sizeof(bits));
+    bits = 0x5fe6eb50c7b537a9LL - (bits >> 1);
+    double y;
+    memcpy(&y, &bits, sizeof(y));
+    y = y * (1.5 - half_x * y * y);
+    return y * (1.5 - half_x * y * y);
+""",
+}
+
+
+@functools.cache
+def _rsqrt_function(precision: str):
+    # (Warp reads a native function's return type only under the decorator syntax)
+    if scalar_types(precision)[1] is wp.float32:
+
+        @wp.func_native(_RSQRT_SNIPPETS["float32"])
+        def approx_rsqrt_float32(x: wp.float32) -> wp.float32: ...
+
+        return approx_rsqrt_float32
+
+    @wp.func_native(_RSQRT_SNIPPETS["float64"])
+    def approx_rsqrt_float64(x: wp.float64) -> wp.float64: ...
+
+    return approx_rsqrt_float64
+
+
+@functools.cache
+def _normalize_rsqrt(precision: str):
+    wide = scalar_types(precision)[1]
+    vec3w = wp.types.vector(3, wide)
+    tiny = wide(ZERO_LENGTH_SQUARED)
+    rsqrt = _rsqrt_function(precision)
+
+    def normalize_or_zero_rsqrt(vector: vec3w) -> vec3w:
+        # the exact helper's zero-length rule, with the approximate reciprocal square root
+        length_squared = wp.dot(vector, vector)
+        if length_squared >= wp.static(tiny):
+            return vector * wp.static(rsqrt)(length_squared)
+        return vec3w(wide(0.0))
+
+    return _named(normalize_or_zero_rsqrt, f"approx_normalize_rsqrt_{precision}")
+
+
+def normalize_function(approx: _approx.Approx, precision: str, exact):
+    """The normalization a key's kernel uses: ``exact`` unless ``approx.rsqrt``."""
+    return _normalize_rsqrt(precision) if approx.rsqrt else exact
 
 
 # --------------------------------------------------------------------------------------
@@ -478,11 +551,6 @@ def _helpers(precision: str):
 # Lanes: W vertices per thread
 
 
-#: Lanes per thread of each precision: a thread shades W consecutive vertices held in
-#: fixed-length Warp vectors, so that clang vectorizes across vertices (AVX-512: 16 floats,
-#: 8 doubles). fp16 computes in float32, so it takes float32's width.
-LANE_WIDTH = {"fp32": 16, "fp64": 8, "fp16": 16}
-
 #: fp32's half vector is redone in float64 for the lanes where |h|^2 (before normalization,
 #: |VP_pli + VP_e|^2, in [0, 4]) is below this: there the float32 sum loses digits (see the
 #: module docstring); elsewhere float32 is as accurate as the fp64 reference needs.
@@ -494,11 +562,6 @@ MODULE_OPTIONS = {
     "cpu_compiler_flags": "-march=native -mllvm=-inline-threshold=9000 -mllvm=-inline-cold-callsite-threshold=3000",
     "optimization_level": 3,
 }
-
-
-def lane_width(precision: str) -> int:
-    """Vertices per kernel thread of a precision (the lanes kernel's W)."""
-    return LANE_WIDTH[precision]
 
 
 @functools.cache
@@ -519,11 +582,10 @@ def _lane_helpers(precision: str, width: int, approx=_approx.EXACT):
     is_half = precision == "fp16"
     half_max = wide(_HALF_MAX)
     rsqrt = approx.rsqrt
-    approx_normalize = _approx.normalize_function(approx, precision, _helpers(precision)["normalize_or_zero"])
+    approx_normalize = normalize_function(approx, precision, _helpers(precision)["normalize_or_zero"])
     suffix = f"{precision}_w{width}"
     if rsqrt:
         suffix += "_rsqrt"
-    helpers = _helpers(precision)
 
     @functools.partial(_warp_func, suffix=suffix)
     def widen(values: stored) -> lanes:
@@ -708,7 +770,7 @@ def _lane_power(precision: str, width: int, power: str, role: str):
     _, lanes, _ = lane_types(precision, width)
     squaring_limit = wide(2.0**20)
     by_squaring = power in ("exact", "squaring")
-    scalar_power = _approx.power_function("squaring" if by_squaring else power, precision)
+    scalar_power = power_function("squaring" if by_squaring else power, precision)
     suffix = f"{role}_{power}_{precision}_w{width}"
 
     def power_uniform(constants: wp.array(dtype=wide), x: lanes, exponent: wide) -> lanes:
