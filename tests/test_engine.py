@@ -526,3 +526,65 @@ def test_material_index_selects_the_material():
     other = wl.Material(ambient=(0, 0, 0), diffuse=(0, 0.5, 0, 0.25))
     colour = wl.shade(positions, normals, [wl.Light()], [plain, other], material_index=np.array([1, 0, 1]))
     np.testing.assert_allclose(colour, [[0, 0.5, 0, 0.25], [1, 0, 0, 1], [0, 0.5, 0, 0.25]], atol=1e-7)
+
+
+# --------------------------------------------------------------------------------------
+# Call plans: run_plan and merged plans
+
+
+def grid(offset: float, count: int = 40) -> tuple[np.ndarray, np.ndarray]:
+    """Positions on a grid of 1/8 (exact in every precision, and after any rebasing by a
+    multiple of 1/16) and unit normals along the axes."""
+    steps = np.arange(count)
+    positions = np.stack([steps % 8 / 8.0 + offset, steps // 8 / 8.0, np.zeros(count)], axis=1)
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])[steps % 4]
+    return positions, normals
+
+
+@pytest.mark.parametrize("precision", ["fp32", "fp64"])
+def test_merged_plans_give_the_colours_of_separate_calls_bit_for_bit(precision):
+    # Rebasing on the merged call's centre changes no position here (dyadic coordinates), so
+    # merged and separate calls compute the same numbers: the colours agree bit for bit.
+    lights = [wl.Light(position=(0.5, 0.25, 2.0, 1.0), specular=(0.5, 0.5, 0.5), attenuation=(1, 0.25, 0)), wl.Light(position=(1, 1, 1, 0))]
+    red = wl.Material(diffuse=(1, 0, 0), specular=(1, 1, 1), shininess=20)
+    green = wl.Material(diffuse=(0, 1, 0, 0.5), specular=(0.5, 1, 1), shininess=7)
+    model = wl.LightModel(local_viewer=True, viewer_position=(0.5, 0.5, 4.0))
+    meshes = [grid(0.0), grid(2.0, 24), grid(-3.0, 17)]
+    indices = [None, np.arange(24) % 2, None]
+    plans = [
+        wl.plan_call(lights, red, model, vertex_count=40, precision=precision),
+        wl.plan_call(lights, [green, red], model, vertex_count=24, has_material_index=True, precision=precision),
+        wl.plan_call(lights, green, model, vertex_count=17, precision=precision),
+    ]
+    separate = [
+        wl.run_plan(plan, positions, normals, material_index=index) for plan, (positions, normals), index in zip(plans, meshes, indices)
+    ]
+    merged, maps = wl.merge_plans(plans)
+    assert merged.key.indexed_material and merged.materials == (red, green)
+    material_index = np.concatenate(
+        [remap[index] if index is not None else np.full(len(positions), remap[0]) for remap, (positions, _), index in zip(maps, meshes, indices)]
+    )
+    together = wl.run_plan(
+        merged, np.concatenate([m[0] for m in meshes]), np.concatenate([m[1] for m in meshes]), material_index=material_index
+    )
+    np.testing.assert_array_equal(together, np.concatenate(separate))
+
+
+def test_run_plan_checks_its_arrays_against_the_plan():
+    positions, normals = np.zeros((3, 3)), np.tile([0.0, 0.0, 1.0], (3, 1))
+    plan = wl.plan_call([wl.Light()], wl.Material(), wl.LightModel(), vertex_count=3)
+    with pytest.raises(ValueError, match="plan is for vertex_count=3"):
+        wl.run_plan(plan, np.zeros((4, 3)), np.zeros((4, 3)))
+    with pytest.raises(ValueError, match="made without has_vertex_color"):
+        wl.run_plan(plan, positions, normals, vertex_color=np.ones((3, 3)))
+    coloured = wl.plan_call([wl.Light()], wl.Material(), wl.LightModel(), vertex_count=3, has_vertex_color=True)
+    with pytest.raises(ValueError, match="vertex_color .* is required"):
+        wl.run_plan(coloured, positions, normals)
+    indexed = wl.plan_call([wl.Light()], [wl.Material(), wl.Material(diffuse=(1, 0, 0))], wl.LightModel(), vertex_count=3, has_material_index=True)
+    with pytest.raises(ValueError, match="material_index .* is required"):
+        wl.run_plan(indexed, positions, normals)
+    with pytest.raises(TypeError, match="plan must be a CallPlan"):
+        wl.run_plan(plan.key, positions, normals)
+    split = wl.plan_call([wl.Light()], wl.Material(), wl.LightModel(), vertex_count=3, split=True)
+    assert isinstance(wl.run_plan(split, positions, normals), wl.Shaded)
+    np.testing.assert_array_equal(wl.run_plan(plan, positions, normals), wl.shade(positions, normals, [wl.Light()]))

@@ -9,7 +9,8 @@ import numpy as np
 import pytest
 
 import warp_light as wl
-from warp_light import kernels
+from warp_light import features, kernels
+from warp_light import plan as plan_module
 from warp_light.features import MAX_UNROLLED_LIGHTS, FeatureKey, LightBits
 
 SHINY = wl.Material(specular=(0.5, 0.5, 0.5), shininess=10.0)
@@ -128,29 +129,34 @@ def test_key_is_frozen_hashable_and_printable():
     assert key.tag == "fp32[global_ambient](D-spot-DS)"
 
 
-def test_equal_keys_share_one_kernel():
+def small_plan(lights, material=wl.Material(), model=wl.LightModel(), **options):
+    return wl.plan_call(lights, material, model, vertex_count=4, **options)
+
+
+def test_equal_keys_share_one_kernel(monkeypatch):
     # Different colours, positions and cutoffs, the same terms: one kernel.
-    first = wl.feature_key([wl.Light(position=(1, 2, 3, 1), diffuse=(0.3, 0.1, 0.2), spot_cutoff=30.0)])
-    second = wl.feature_key([wl.Light(position=(-4, 0, 1, 2), diffuse=(1, 1, 1), spot_cutoff=75.0)])
-    assert first == second
+    first = small_plan([wl.Light(position=(1, 2, 3, 1), diffuse=(0.3, 0.1, 0.2), spot_cutoff=30.0)])
+    second = small_plan([wl.Light(position=(-4, 0, 1, 2), diffuse=(1, 1, 1), spot_cutoff=75.0)])
+    assert first.key == second.key and first.kernel_name == second.kernel_name
     assert kernels.kernel_for(first) is kernels.kernel_for(second)
-    other = wl.feature_key([wl.Light(position=(1, 2, 3, 1), diffuse=(0.3, 0.1, 0.2))])
+    other = small_plan([wl.Light(position=(1, 2, 3, 1), diffuse=(0.3, 0.1, 0.2))])
+    assert other.kernel_name != first.kernel_name
     assert kernels.kernel_for(other) is not kernels.kernel_for(first)
 
-    # The engine runs the key's cached kernel: a second call with an equal key compiles nothing.
+    # The engine runs the plan's cached kernel: a second call with an equal key generates nothing.
     positions, normals = np.zeros((4, 3)), np.tile([0.0, 0.0, 1.0], (4, 1))
     wl.shade(positions, normals, [wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
-    before = kernels.kernel_for.cache_info()
+    generated = []
+    monkeypatch.setattr(kernels, "_generate", lambda *arguments: generated.append(arguments))
     wl.shade(positions + 1.0, normals, [wl.Light(position=(7, 2, 3, 1), spot_cutoff=50.0, diffuse=(0.5, 0.5, 0.5))])
-    after = kernels.kernel_for.cache_info()
-    assert after.misses == before.misses and after.hits > before.hits
+    assert generated == []
 
 
-def generated_source(key: FeatureKey) -> str:
-    """The C++ Warp generated for a key's kernel (from Warp's kernel cache)."""
+def generated_source(plan) -> str:
+    """The C++ Warp generated for a plan's kernel (from Warp's kernel cache)."""
     import warp as wp
 
-    kernel = kernels.kernel_for(key)
+    kernel = kernels.kernel_for(plan)
     wp.load_module(kernel.module, device="cpu")
     files = glob.glob(os.path.join(wp.config.kernel_cache_dir, f"wp_{kernel.module.name}_*", "*.cpp"))
     if not files:
@@ -161,10 +167,88 @@ def generated_source(key: FeatureKey) -> str:
 
 def test_switched_off_terms_are_not_compiled():
     # Powers appear only for the spot exponent and the specular term that are on.
-    plain = wl.feature_key([wl.Light(position=(1, 2, 3, 1))])
-    spot = wl.feature_key([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
-    spot_specular = wl.feature_key([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)], SHINY)
-    # (the lanes kernel calls pow once per lane of its vectors: kernels.lane_width)
-    width = kernels.lane_width("fp32")
-    counts = [generated_source(key).count("wp::pow(") / width for key in (plain, spot, spot_specular)]
+    plain = small_plan([wl.Light(position=(1, 2, 3, 1))])
+    spot = small_plan([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
+    spot_specular = small_plan([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)], SHINY)
+    # (the lanes kernel calls pow once per lane of its vectors: the plan's lane width)
+    counts = [generated_source(plan).count("wp::pow(") / plan.lane_width for plan in (plain, spot, spot_specular)]
     assert counts == [0, 1, 2]
+
+
+# --------------------------------------------------------------------------------------
+# Call plans (warp_light.plan)
+
+SPOT = wl.Light(position=(2, 3, 4, 1), spot_cutoff=60.0, spot_exponent=3.0, specular=(0.7, 0.7, 0.7))
+
+
+def test_str_of_a_key_is_its_tag():
+    key = wl.feature_key([wl.Light(spot_cutoff=20)], SHINY, approx="pow-table")
+    assert str(key) == key.tag == "fp32[global_ambient](D-spot-DS)~pow-table"
+    assert str(small_plan([wl.Light(spot_cutoff=20)], SHINY, approx="pow-table")) == key.tag
+
+
+def test_feature_key_and_features_plan_are_the_plans():
+    lights = [SPOT, wl.Light(diffuse=(0, 0, 0), specular=(0, 0, 0)), wl.Light(position=(0, 1, 0, 0))]
+    materials = [SHINY, wl.Material(emission=(0.1, 0, 0))]
+    for options in (
+        {},
+        {"back": True, "back_material": wl.Material(specular=(1, 1, 1), shininess=5)},
+        {"has_vertex_color": True, "precision": "fp64", "split": True},
+        {"specialize": False, "approx": "pow-squaring,infinite-viewer"},
+        {"approx": "half-storage"},
+    ):
+        plan = wl.plan_call(lights, materials, wl.LightModel(local_viewer=True), vertex_count=10, has_material_index=True, **options)
+        assert wl.feature_key(lights, materials, wl.LightModel(local_viewer=True), has_material_index=True, **options) == plan.key
+        assert features.plan(lights, materials, wl.LightModel(local_viewer=True), has_material_index=True, **options) == (
+            plan.key, plan.lights, plan.materials,
+        )
+    assert plan.key.precision == "fp16" and plan.lane_width == 16
+    infinite = wl.plan_call(lights, SHINY, wl.LightModel(local_viewer=True), vertex_count=1, approx="infinite-viewer")
+    assert not infinite.model.local_viewer and not infinite.key.local_viewer  # the model in effect
+    assert infinite.lights == (SPOT, lights[2])  # the black light is dropped
+
+
+def test_large_calls_bake_their_exponents():
+    small = wl.plan_call([SPOT], SHINY, wl.LightModel(), vertex_count=plan_module.BAKE_THRESHOLD - 1)
+    large = wl.plan_call([SPOT], SHINY, wl.LightModel(), vertex_count=plan_module.BAKE_THRESHOLD)
+    assert small.exponents is None and large.exponents == (10, (3,))
+    assert small.key == large.key and small.batch_key == large.batch_key
+    assert small.kernel_name != large.kernel_name
+    assert str(large) == f"{large.key.tag} exponents=(10, (3,))"
+    # nothing bakeable: the large call shares the small call's kernel
+    fraction = wl.plan_call([SPOT.replace(spot_exponent=2.5)], SHINY.replace(shininess=200.0), wl.LightModel(), vertex_count=10**6)
+    assert fraction.exponents is None
+    table = wl.plan_call([SPOT], SHINY, wl.LightModel(), vertex_count=10**6, approx="pow-table")
+    assert table.exponents is None  # a table lookup has no squaring chain
+
+
+def test_plan_call_names_bad_arguments():
+    with pytest.raises(TypeError, match="vertex_count must be an integer"):
+        wl.plan_call([SPOT], SHINY, wl.LightModel(), vertex_count=3.0)
+    with pytest.raises(ValueError, match="vertex_count must be >= 0"):
+        wl.plan_call([SPOT], SHINY, wl.LightModel(), vertex_count=-1)
+    with pytest.raises(TypeError, match="back must be a bool"):
+        wl.plan_call([SPOT], SHINY, wl.LightModel(), vertex_count=3, back="yes")
+    with pytest.raises(TypeError, match=r"lights\[1\] must be a Light"):
+        wl.plan_call([SPOT, "sun"], SHINY, wl.LightModel(), vertex_count=3)
+    with pytest.raises(TypeError, match="model must be a LightModel"):
+        wl.plan_call([SPOT], SHINY, None, vertex_count=3)
+    with pytest.raises(TypeError, match=r"back_material\[0\] must be a Material"):
+        wl.plan_call([SPOT], SHINY, wl.LightModel(), vertex_count=3, back=True, back_material=["red"])
+
+
+def test_merge_plans_merges_materials_and_decides_the_exponents_for_the_total():
+    red, green = SHINY.replace(diffuse=(1, 0, 0)), SHINY.replace(diffuse=(0, 1, 0))
+    half = plan_module.BAKE_THRESHOLD // 2
+    first = wl.plan_call([SPOT], red, wl.LightModel(), vertex_count=half)
+    second = wl.plan_call([SPOT], [green, red], wl.LightModel(), vertex_count=half, has_material_index=True)
+    assert first.batch_key == second.batch_key and first.exponents is None
+    merged, maps = wl.merge_plans([first, second])
+    assert merged.materials == (red, green) and [m.tolist() for m in maps] == [[0], [1, 0]]
+    assert merged == wl.plan_call([SPOT], [red, green], wl.LightModel(), vertex_count=2 * half, has_material_index=True)
+    assert merged.exponents == (10, (3,))  # the total reaches BAKE_THRESHOLD
+    alone, (identity,) = wl.merge_plans([first])
+    assert alone == first and identity.tolist() == [0]
+    other = wl.plan_call([SPOT.replace(spot_cutoff=180.0)], red, wl.LightModel(), vertex_count=4)
+    with pytest.raises(ValueError, match="batch keys differ"):
+        wl.merge_plans([first, other])

@@ -10,7 +10,8 @@ import numpy as np
 import pytest
 
 import warp_light as wl
-from warp_light import engine, kernels
+from warp_light import engine, kernel_cache, kernels
+from warp_light import plan as plan_module
 
 LIGHTS = [
     wl.Light(position=(2.0, 3.0, 4.0, 1.0), spot_cutoff=60.0, spot_exponent=3.0, spot_direction=(-0.4, -0.6, -0.8),
@@ -96,7 +97,7 @@ def test_indexed_materials_per_lane(shininess):
 @pytest.mark.parametrize("shininess", [300.0, 12.25], ids=["integer-at-run-time", "non-integer"])
 def test_exponents_that_are_not_baked(shininess):
     # Above BAKED_EXPONENT_LIMIT an integer exponent is squared at run time; a fraction uses pow.
-    assert kernels.bakeable_exponent(shininess) is None and kernels.bakeable_exponent(32.0) == 32
+    assert plan_module.bakeable_exponent(shininess) is None and plan_module.bakeable_exponent(32.0) == 32
     material = wl.Material(diffuse=(0.5, 0.5, 0.5), specular=(1.0, 1.0, 1.0), shininess=shininess)
     positions, normals = mesh(40, seed=9)
     out = wl.shade(positions, normals, LIGHTS, material, MODEL)
@@ -109,7 +110,50 @@ def test_baked_and_run_time_exponents_agree_bit_for_bit(monkeypatch):
     # run-time squaring give identical colours.
     positions, normals = mesh(300, seed=13)
     run_time = wl.shade(positions, normals, LIGHTS, MATERIAL, MODEL)
-    monkeypatch.setattr(engine, "BAKE_THRESHOLD", 1)
+    monkeypatch.setattr(plan_module, "BAKE_THRESHOLD", 1)
     baked = wl.shade(positions, normals, LIGHTS, MATERIAL, MODEL)
-    assert kernels.baked_exponents(wl.feature_key(LIGHTS, MATERIAL, MODEL), tuple(LIGHTS), (MATERIAL,)) == (20, (3, None))
+    assert wl.plan_call(LIGHTS, MATERIAL, MODEL, vertex_count=300).exponents == (20, (3, None))
     np.testing.assert_array_equal(baked, run_time)
+
+
+@pytest.fixture
+def launched(monkeypatch):
+    """The kernels wp.launch is called with, in order."""
+    import warp as wp
+
+    kernels_launched = []
+    launch = wp.launch
+
+    def recording(kernel, *arguments, **options):
+        kernels_launched.append(kernel)
+        return launch(kernel, *arguments, **options)
+
+    monkeypatch.setattr(wp, "launch", recording)
+    return kernels_launched
+
+
+@pytest.mark.parametrize("count", [300, plan_module.BAKE_THRESHOLD], ids=["run-time", "baked"])
+def test_the_plans_kernel_name_is_the_kernel_launched(count, launched):
+    positions, normals = mesh(count, seed=17)
+    plan = wl.plan_call(LIGHTS, MATERIAL, MODEL, vertex_count=count)
+    assert (plan.exponents is None) == (count < plan_module.BAKE_THRESHOLD)
+    out = wl.run_plan(plan, positions, normals)
+    np.testing.assert_array_equal(out, wl.shade(positions, normals, LIGHTS, MATERIAL, MODEL))
+    assert {kernel.key for kernel in launched} == {plan.kernel_name}
+    (module,) = {kernel.module for kernel in launched}
+    assert module.name.startswith(plan.kernel_name + "_")
+    # kernel_cache reports that very module (baked exponents included), now compiled
+    status = kernel_cache.kernel_status(plan)
+    assert status.kernel == plan.kernel_name and status.cached
+    assert status.module == module.get_module_identifier(block_dim=kernel_cache.CPU_BLOCK_DIM)
+
+
+def test_kernel_status_of_a_baked_plan_is_not_the_run_time_kernels():
+    small = wl.plan_call(LIGHTS, MATERIAL, MODEL, vertex_count=10)
+    baked = wl.plan_call(LIGHTS, MATERIAL, MODEL, vertex_count=plan_module.BAKE_THRESHOLD)
+    assert baked.exponents is not None
+    small_status, baked_status = kernel_cache.kernel_status(small), kernel_cache.kernel_status(baked)
+    assert small_status.key == baked_status.key == small.key.tag
+    assert baked_status.kernel == baked.kernel_name != small_status.kernel
+    assert baked_status.module != small_status.module
+    assert kernel_cache.kernel_status(small.key) == small_status  # a bare key: the run-time kernel

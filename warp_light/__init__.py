@@ -7,12 +7,13 @@ cost only numpy.
 
 from .features import FeatureKey, LightBits, feature_key
 from .model import Light, LightModel, Material
+from .plan import CallPlan, merge_plans, plan_call
 from .reference import Shaded, shade_reference
 
 __version__ = "0.1.0"
 
 #: Names of the engine (Warp), imported on first use.
-_ENGINE_API = ("shade", "shade_split")
+_ENGINE_API = ("shade", "shade_split", "run_plan")
 #: The USD API (shading.py) imports pxr, which array-only users of the engine need not load.
 _USD_API = ("shade_stage", "shade_file", "inspect_stage", "MeshShading", "UsdInputError")
 
@@ -26,6 +27,9 @@ __all__ = [
     "FeatureKey",
     "LightBits",
     "feature_key",
+    "CallPlan",
+    "plan_call",
+    "merge_plans",
     *_USD_API,
 ]
 

@@ -1,8 +1,10 @@
 """shade() / shade_split(): the GL lighting equation on arrays, in Warp kernels on the CPU.
 
-A call validates its arrays, derives the FeatureKey (features.py), packs the per-call
-constants on the host (kernels.pack_constants), rebases positions on a local origin in
-float64 before narrowing them to the kernel's precision, and launches the key's kernel.
+A call is planned once from the model objects (plan.plan_call: the feature key, the lights
+kept, the baked exponents) and run (:func:`run_plan`): the arrays are validated, the
+per-call constants packed on the host (kernels.pack_constants), positions rebased on a local
+origin in float64 before they are narrowed to the kernel's precision, and the plan's kernel
+launched.
 
 Both cores: one Warp CPU launch runs on one thread but releases the GIL, so large calls are
 split into contiguous chunks launched from a persistent thread pool (``os.cpu_count()``
@@ -27,13 +29,13 @@ from typing import Sequence
 
 import numpy as np
 
-from . import approx as _approx
-from . import features, kernels
+from . import kernels
 from . import precision as precision_tables
 from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
+from .plan import CallPlan, plan_call
 from .reference import Shaded
 
-__all__ = ["shade", "shade_split", "configure", "Parallelism"]
+__all__ = ["shade", "shade_split", "run_plan", "configure", "Parallelism"]
 
 
 @dataclass(frozen=True)
@@ -218,24 +220,7 @@ def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
 
 
 # --------------------------------------------------------------------------------------
-# Planning (cached: the key and the host-side constants depend on model objects only)
-
-
-@functools.lru_cache(maxsize=256)
-def _plan(lights, material, model, back, back_material, has_material_index, has_vertex_color, precision, split, specialize=True, approx=None):
-    return features.plan(
-        lights,
-        material,
-        model,
-        back=back,
-        back_material=back_material,
-        has_material_index=has_material_index,
-        has_vertex_color=has_vertex_color,
-        precision=precision,
-        split=split,
-        specialize=specialize,
-        approx=approx,
-    )
+# Host-side constants and kernels (cached: they depend on the plan's model objects only)
 
 
 @functools.lru_cache(maxsize=256)
@@ -250,28 +235,20 @@ def _constants(key, lights, materials, model, origin, scale=1.0):
     return wp.array(constants, dtype=wide, device="cpu"), layout, points64
 
 
-def _kernel(key, exponents=None):
+def _kernel(plan: CallPlan):
     import warp as wp
 
-    kernel = kernels.kernel_for(key, exponents)
-    if (key, exponents) not in _loaded_kernels:
+    kernel = kernels.kernel_for(plan)
+    if plan.kernel_name not in _loaded_kernels:
         # Load (compile or fetch from the cache) in this thread, before any pool thread launches.
         wp.load_module(kernel.module, device="cpu")
-        _loaded_kernels.add((key, exponents))
+        _loaded_kernels.add(plan.kernel_name)
     return kernel
-
-
-@functools.lru_cache(maxsize=256)
-def _exponents(key, lights, materials):
-    return kernels.baked_exponents(key, lights, materials)
 
 
 # --------------------------------------------------------------------------------------
 # Launching
 
-
-#: Calls with at least this many vertices run kernels with their integer exponents baked in.
-BAKE_THRESHOLD = 65_536
 
 #: Largest chunk of an evenly split call (vertices): bounds the lanes the host prepares at
 #: once (24 bytes a vertex in fp32), so that a 10M-vertex call stays within twice the size
@@ -391,62 +368,48 @@ class _Call:
         )
 
 
-def _shade(
-    positions,
-    normals,
-    lights,
-    material,
-    model,
-    back,
-    back_material,
-    precision,
-    material_index,
-    vertex_color,
-    split,
-    out_dtype,
-    specialize=True,
-    approx=None,
-):
+def run_plan(
+    plan: CallPlan,
+    positions: np.ndarray,
+    normals: np.ndarray,
+    *,
+    material_index: np.ndarray | None = None,
+    vertex_color: np.ndarray | None = None,
+    out_dtype=np.float32,
+) -> np.ndarray | Shaded:
+    """Shade the vertices of a call plan (warp_light.plan.plan_call or merge_plans).
+
+    Args:
+        plan: the call's plan; ``plan.vertex_count`` rows are shaded.
+        positions, normals: (N, 3) arrays, as for :func:`shade`.
+        material_index: (N,) integers selecting one of ``plan.materials`` per vertex
+            (required when the plan is indexed).
+        vertex_color: (N, 3|4) colours, exactly when the plan was made with has_vertex_color.
+        out_dtype: numpy.float32 (default) or numpy.float64.
+
+    Returns:
+        (N, 4) colours, or Shaded(primary, secondary) when the plan is split (``plan.key.split``).
+    """
+    if not isinstance(plan, CallPlan):
+        raise TypeError(f"plan must be a CallPlan (warp_light.plan.plan_call), got {plan!r}")
+    key = plan.key
+    precision = key.precision
+    split = key.split
     positions = _vertex_array("positions", positions, (3,), None)
     count = positions.shape[0]
+    if count != plan.vertex_count:
+        raise ValueError(f"positions has {count} rows, but the plan is for vertex_count={plan.vertex_count}")
     normals = _vertex_array("normals", normals, (3,), count)
-    has_vertex_color = vertex_color is not None
-    if has_vertex_color:
+    if vertex_color is not None:
+        if not key.vertex_color:
+            raise ValueError("vertex_color was given, but the plan was made without has_vertex_color")
         vertex_color = _vertex_array("vertex_color", vertex_color, (3, 4), count)
-    if not isinstance(back, (bool, np.bool_)):
-        raise TypeError(f"back must be a bool, got {back!r}")
-    if isinstance(lights, Light):
-        raise TypeError("lights must be a sequence of Light, got a single Light (wrap it in a list)")
-    try:
-        light_tuple = tuple(lights)
-    except TypeError:
-        raise TypeError(f"lights must be a sequence of Light, got {lights!r}") from None
-    for position, light in enumerate(light_tuple):
-        if not isinstance(light, Light):
-            raise TypeError(f"lights[{position}] must be a Light, got {light!r}")
-    material = features.as_material_list(material, "material")
-    if back_material is not None:
-        back_material = features.as_material_list(back_material, "back_material")
-    if not isinstance(model, LightModel):
-        raise TypeError(f"model must be a LightModel, got {model!r}")
-    approx = _approx.as_approx(approx)
-    model, precision = _approx.effective(model, precision, approx)  # infinite viewer, half storage
-
-    key, active_lights, materials = _plan(
-        light_tuple,
-        material,
-        model,
-        bool(back),
-        back_material,
-        material_index is not None,
-        has_vertex_color,
-        precision,
-        split,
-        specialize,
-        approx,
-    )
+    elif key.vertex_color:
+        raise ValueError("vertex_color (N, 3|4) is required: the plan was made with has_vertex_color")
     if material_index is not None:
-        material_index = _material_index_array(material_index, count, len(materials))
+        material_index = _material_index_array(material_index, count, len(plan.materials))
+    elif key.indexed_material:
+        raise ValueError(f"material_index (N,) is required to select the plan's {len(plan.materials)} materials")
 
     try:
         out_dtype = np.dtype(out_dtype)
@@ -456,7 +419,7 @@ def _shade(
         raise ValueError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype}")
     kernel_dtype = precision_tables.output_dtype(precision)
     # whole lane groups are written: the rows past N are padding, returned as views of N rows
-    padded = -(-count // precision_tables.lane_width(precision)) * precision_tables.lane_width(precision)
+    padded = -(-count // plan.lane_width) * plan.lane_width
     primary = np.empty((padded, 4), dtype=kernel_dtype)
     secondary = np.empty((padded, 4), dtype=kernel_dtype) if split else None
     if count == 0:
@@ -466,7 +429,7 @@ def _shade(
     if not (np.isfinite(low).all() and np.isfinite(high).all()):  # NaN and Inf reach the bounds
         _check_finite_rows("positions", positions)
     _check_finite_rows("normals", normals)
-    if has_vertex_color:
+    if vertex_color is not None:
         _check_finite_rows("vertex_color", vertex_color)
     # halves first: low + high overflows for coordinates beyond 9e307
     origin = tuple(float(c) for c in low.astype(np.float64) * 0.5 + high.astype(np.float64) * 0.5)
@@ -474,12 +437,8 @@ def _shade(
     scale = precision_tables.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
 
     _init_warp()
-    # Baked exponents (kernels.baked_exponents) pay off on large calls only; smaller ones share
-    # the key's kernel, so that fewer kernels compile (the run-time squaring does the same
-    # multiplications in the same order: the results are bit-identical).
-    exponents = _exponents(key, active_lights, materials) if count >= BAKE_THRESHOLD else None
-    kernel = _kernel(key, exponents)
-    constants, layout, points64 = _constants(key, active_lights, materials, model, origin, scale)
+    kernel = _kernel(plan)
+    constants, layout, points64 = _constants(key, plan.lights, plan.materials, plan.model, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
     call = _Call(
         key,
@@ -496,7 +455,7 @@ def _shade(
         scale=scale,
         points64=points64,
     )
-    bounds = _chunk_bounds(count, _settings, precision_tables.lane_width(precision))
+    bounds = _chunk_bounds(count, _settings, plan.lane_width)
     if len(bounds) == 1:
         call.run(0, count)
     else:
@@ -504,6 +463,22 @@ def _shade(
         for future in futures:
             future.result()
     return _result(primary, secondary, split, out_dtype, count)
+
+
+def _shade(positions, normals, lights, material, model, split, options: dict):
+    """shade / shade_split: plan_call, then run_plan (the arrays are checked first)."""
+    positions = _vertex_array("positions", positions, (3,), None)
+    count = positions.shape[0]
+    normals = _vertex_array("normals", normals, (3,), count)
+    material_index, vertex_color = options.pop("material_index"), options.pop("vertex_color")
+    if vertex_color is not None:
+        vertex_color = _vertex_array("vertex_color", vertex_color, (3, 4), count)
+    out_dtype = options.pop("out_dtype")
+    plan = plan_call(
+        lights, material, model, vertex_count=count, has_material_index=material_index is not None,
+        has_vertex_color=vertex_color is not None, split=split, **options,
+    )
+    return run_plan(plan, positions, normals, material_index=material_index, vertex_color=vertex_color, out_dtype=out_dtype)
 
 
 def _result(primary, secondary, split: bool, out_dtype, count: int):
@@ -564,9 +539,9 @@ def shade(
         ValueError: a wrong shape, a non-finite value (naming the first bad row), a
             material index out of range, or an unknown precision.
     """
-    return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, False, out_dtype, specialize, approx
-    )
+    options = dict(back=back, back_material=back_material, precision=precision, material_index=material_index,
+                   vertex_color=vertex_color, out_dtype=out_dtype, specialize=specialize, approx=approx)
+    return _shade(positions, normals, lights, material, model, False, options)
 
 
 def shade_split(
@@ -591,6 +566,6 @@ def shade_split(
         Shaded(primary, secondary), each (N, 4) of ``out_dtype``, clamped to [0, 1]; secondary is
         the specular part when ``model.separate_specular`` is on, else (0, 0, 0, 1).
     """
-    return _shade(
-        positions, normals, lights, material, model, back, back_material, precision, material_index, vertex_color, True, out_dtype, specialize, approx
-    )
+    options = dict(back=back, back_material=back_material, precision=precision, material_index=material_index,
+                   vertex_color=vertex_color, out_dtype=out_dtype, specialize=specialize, approx=approx)
+    return _shade(positions, normals, lights, material, model, True, options)

@@ -23,6 +23,7 @@ every light's bits, and says so with ``light_loop=True``. Any number of lights w
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass, fields, replace
 from typing import Sequence
 
@@ -36,6 +37,9 @@ __all__ = [
     "MAX_UNROLLED_LIGHTS",
     "PRECISIONS",
     "as_material_list",
+    "check_lights",
+    "check_model",
+    "derive_key",
     "feature_key",
     "light_bits",
     "plan",
@@ -149,6 +153,9 @@ class FeatureKey:
         tag = f"{self.precision}[{','.join(flags)}]({';'.join(bits.tag for bits in self.lights)})"
         return tag if self.approx.is_exact else f"{tag}~{self.approx.tag}"
 
+    def __str__(self) -> str:
+        return self.tag
+
 
 def _rgb_nonzero(product: Sequence[float]) -> bool:
     return any(component != 0.0 for component in product[:3])
@@ -200,10 +207,28 @@ def light_bits(light: Light, materials: Sequence[Material], has_vertex_color: bo
     )
 
 
-def _check_light(position: int, light) -> Light:
-    if not isinstance(light, Light):
-        raise TypeError(f"lights[{position}] must be a Light, got {light!r}")
-    return light
+def check_lights(lights) -> tuple[Light, ...]:
+    """``lights`` as a tuple of Light; TypeError naming the argument (or the bad entry) otherwise.
+
+    The one validation of a call's lights (plan_call, feature_key and the engine use it).
+    """
+    if isinstance(lights, Light):
+        raise TypeError("lights must be a sequence of Light, got a single Light (wrap it in a list)")
+    try:
+        light_tuple = tuple(lights)
+    except TypeError:
+        raise TypeError(f"lights must be a sequence of Light, got {lights!r}") from None
+    for position, light in enumerate(light_tuple):
+        if not isinstance(light, Light):
+            raise TypeError(f"lights[{position}] must be a Light, got {light!r}")
+    return light_tuple
+
+
+def check_model(model) -> LightModel:
+    """``model`` if it is a LightModel; TypeError otherwise."""
+    if not isinstance(model, LightModel):
+        raise TypeError(f"model must be a LightModel, got {model!r}")
+    return model
 
 
 def plan(
@@ -222,38 +247,60 @@ def plan(
 ) -> tuple[FeatureKey, tuple[Light, ...], tuple[Material, ...]]:
     """The feature key of a call, with the lights that contribute and the materials in effect.
 
-    The engine packs exactly the returned lights (in the key's order) and materials.
-    Arguments are those of :func:`feature_key`.
+    A thin wrapper kept for callers that predate warp_light.plan: ``plan_call(...)`` gives
+    the same key, lights and materials (``.key``, ``.lights``, ``.materials``), from the same
+    derivation (:func:`derive_key`). Arguments are those of :func:`feature_key`.
     """
-    approx = as_approx(approx)
-    model, precision = effective(model, precision, approx) if isinstance(model, LightModel) else (model, precision)
-    check_precision(precision)
-    if not isinstance(model, LightModel):
-        raise TypeError(f"model must be a LightModel, got {model!r}")
-    if isinstance(lights, Light):
-        raise TypeError("lights must be a sequence of Light, got a single Light (wrap it in a list)")
-    try:
-        light_list = tuple(_check_light(i, light) for i, light in enumerate(lights))
-    except TypeError as error:
-        if "lights[" in str(error):
-            raise
-        raise TypeError(f"lights must be a sequence of Light, got {lights!r}") from None
     materials = as_material_list(material)
-    if back and back_material is not None:
-        materials = as_material_list(back_material, "back_material")
+    back_materials = None if back_material is None else as_material_list(back_material, "back_material")
+    key, kept, in_effect, _ = derive_key(
+        check_lights(lights), materials, model, back=bool(back), back_materials=back_materials,
+        has_material_index=bool(has_material_index), has_vertex_color=bool(has_vertex_color), precision=precision,
+        split=bool(split), specialize=bool(specialize), approx=as_approx(approx),
+    )
+    return key, kept, in_effect
+
+
+@functools.lru_cache(maxsize=1024)
+def derive_key(
+    lights: tuple[Light, ...],
+    materials: tuple[Material, ...],
+    model: LightModel,
+    *,
+    back: bool,
+    back_materials: tuple[Material, ...] | None,
+    has_material_index: bool,
+    has_vertex_color: bool,
+    precision: str,
+    split: bool,
+    specialize: bool,
+    approx: Approx,
+) -> tuple[FeatureKey, tuple[Light, ...], tuple[Material, ...], LightModel]:
+    """The one derivation of a call's key (cached: it depends on the model objects only).
+
+    Takes validated arguments (``check_lights``, ``as_material_list``, ``as_approx``).
+
+    Returns:
+        (key, the lights that contribute in the key's order, the materials in effect, the
+        light model in effect: infinite viewer and half storage act on model and precision).
+    """
+    model, precision = effective(check_model(model), precision, approx)
+    check_precision(precision)
+    if back and back_materials is not None:
+        materials = back_materials
     if len(materials) > 1 and not has_material_index:
         raise ValueError(
-            f"{'back_material' if back and back_material is not None else 'material'} is a list of "
+            f"{'back_material' if back and back_materials is not None else 'material'} is a list of "
             f"{len(materials)} materials: material_index (N,) is required to select them"
         )
     indexed = has_material_index and len(materials) > 1
 
     if not specialize:
-        key, packed, materials = _everything_enabled(light_list, materials, model, back, indexed, has_vertex_color, precision, split)
-        return replace(key, approx=approx.kernel_part), packed, materials
+        key, packed, materials = _everything_enabled(lights, materials, model, back, indexed, has_vertex_color, precision, split)
+        return replace(key, approx=approx.kernel_part), packed, materials, model
 
     active: list[tuple[Light, LightBits]] = []
-    for light in light_list:
+    for light in lights:
         bits = light_bits(light, materials, has_vertex_color)
         if bits is not None:
             active.append((light, bits))
@@ -284,7 +331,7 @@ def plan(
         lights=light_key,
         approx=approx.kernel_part,
     )
-    return key, tuple(light for light, _ in active), materials
+    return key, tuple(light for light, _ in active), materials, model
 
 
 #: Every term of a light on: the "everything enabled" comparison path (``specialize=False``).
@@ -332,7 +379,9 @@ def feature_key(
     specialize: bool = True,
     approx: Approx | str | None = None,
 ) -> FeatureKey:
-    """The FeatureKey of a ``shade`` call with these parameters.
+    """The FeatureKey of a ``shade`` call with these parameters (``plan_call(...).key``).
+
+    A thin wrapper kept for callers that predate warp_light.plan; same derivation.
 
     Args:
         lights: the enabled lights.

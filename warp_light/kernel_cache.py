@@ -1,11 +1,11 @@
-"""Is a feature key's kernel already compiled in Warp's kernel cache on disk?
+"""Is a call plan's kernel already compiled in Warp's kernel cache on disk?
 
 Each kernel of ``kernels.kernel_for`` lives in its own Warp module (``module="unique"``).
 Warp stores a compiled CPU module in ``wp.config.kernel_cache_dir / <identifier>``, where the
 identifier is ``Module.get_module_identifier(block_dim)``: ``wp_<module name>_<first 7 hex
 digits of the module hash>``, the hash covering the generated code and the build options.
 CPU launches use block_dim 1 (``Module.load``'s CPU default), so that variant's identifier
-names the directory; the object file inside is ``<identifier>.cpu<target hash>.o``. A key's
+names the directory; the object file inside is ``<identifier>.cpu<target hash>.o``. A plan's
 kernel is cached when that directory holds such an object file: the next process loads it
 without compiling. Computing the hash generates the kernel's code but compiles nothing.
 """
@@ -17,8 +17,10 @@ import os
 from dataclasses import dataclass
 
 from .features import FeatureKey
+from .plan import CallPlan
+from .precision import lane_width
 
-__all__ = ["KernelStatus", "kernel_status", "CPU_BLOCK_DIM"]
+__all__ = ["CPU_BLOCK_DIM", "KernelStatus", "kernel_status"]
 
 #: The block_dim of Warp's CPU module variant (what a CPU launch loads).
 CPU_BLOCK_DIM = 1
@@ -26,32 +28,41 @@ CPU_BLOCK_DIM = 1
 
 @dataclass(frozen=True)
 class KernelStatus:
-    """Where a key's compiled kernel lives in the cache, and whether it is there.
+    """Where a plan's compiled kernel lives in the cache, and whether it is there.
 
     Attributes:
         key: the feature key's tag.
         module: Warp's module identifier (the cache directory's name).
         directory: the cache directory of the module.
         cached: the directory holds a compiled CPU object file.
+        kernel: the kernel's name (CallPlan.kernel_name), baked exponents included.
     """
 
     key: str
     module: str
     directory: str
     cached: bool
+    kernel: str = ""
 
 
-def kernel_status(key: FeatureKey) -> KernelStatus:
-    """The cache status of the kernel of ``key`` (initializes Warp, compiles nothing)."""
+def kernel_status(plan: CallPlan | FeatureKey) -> KernelStatus:
+    """The cache status of the kernel ``engine.run_plan`` launches for ``plan`` (initializes
+    Warp, compiles nothing).
+
+    A bare FeatureKey stands for the plan of a small call (exponents read at run time); it is
+    accepted for callers that predate CallPlan.
+    """
     import warp as wp
 
     from . import engine, kernels
 
+    if isinstance(plan, FeatureKey):
+        plan = CallPlan(plan, (), (), None, None, lane_width(plan.precision), 0)  # type: ignore[arg-type]
     engine._init_warp()  # sets wp.config.kernel_cache_dir
-    module = kernels.kernel_for(key).module
+    module = kernels.kernel_for(plan).module
     identifier = module.get_module_identifier(block_dim=CPU_BLOCK_DIM)
     directory = os.path.join(wp.config.kernel_cache_dir, identifier)
     cached = bool(glob.glob(os.path.join(glob.escape(directory), glob.escape(identifier) + ".cpu*.o"))) or os.path.isfile(
         os.path.join(directory, identifier + ".o")
     )
-    return KernelStatus(key=key.tag, module=identifier, directory=directory, cached=cached)
+    return KernelStatus(key=plan.key.tag, module=identifier, directory=directory, cached=cached, kernel=plan.kernel_name)

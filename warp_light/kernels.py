@@ -24,9 +24,9 @@ Exponents: integer shininess and spot exponents in [0, BAKED_EXPONENT_LIMIT] (GL
 baked into the kernel as squaring chains (exact up to rounding, at most
 approx.SQUARING_RELATIVE_ULPS ulps; 0^0 = 1): decided, because a uniform exponent read at run
 time costs a squaring loop that clang does not vectorize (62 ms against 34 ms, 1M x 8, one
-thread). The price is one kernel per distinct exponent set (``baked_exponents``, a second
-argument of kernel_for beside the key); the engine bakes them only for calls of at least
-engine.BAKE_THRESHOLD vertices, the results being bit-identical either way. Other exponents
+thread). The price is one kernel per distinct exponent set (``plan.baked_exponents``, part of
+the CallPlan beside the key); plan_call bakes them only for calls of at least
+plan.BAKE_THRESHOLD vertices, the results being bit-identical either way. Other exponents
 (fractions, above 128, per-lane shininess of indexed materials) use run-time squaring for
 integers up to 2^20, else pow.
 warp_light.approx's power modes other than squaring are applied lane by lane.
@@ -75,6 +75,7 @@ from . import precision as precision_tables
 from .approx import TABLE_SIZE
 from .features import FeatureKey, LightBits
 from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
+from .plan import CallPlan
 from .precision import HALF_MAX as _HALF_MAX
 from .precision import colour_limit, lane_width, precise_half_vector
 
@@ -804,18 +805,6 @@ def _lane_power(precision: str, width: int, power: str, role: str):
     return _warp_func(power_uniform, suffix), _warp_func(power_per_lane, suffix)
 
 
-#: Integer exponents up to this are baked into the kernel as squaring chains (GL's largest
-#: shininess and spot exponent is 128).
-BAKED_EXPONENT_LIMIT = 128
-
-
-def bakeable_exponent(exponent: float) -> int | None:
-    """``exponent`` as an int when a kernel bakes it (an integer in [0, BAKED_EXPONENT_LIMIT]), else None."""
-    if 0.0 <= exponent <= BAKED_EXPONENT_LIMIT and float(exponent).is_integer():
-        return int(exponent)
-    return None
-
-
 @functools.cache
 def _lane_power_baked(precision: str, width: int, exponent: int):
     """x^exponent on lanes by a squaring chain unrolled at code generation (x^0 = 1, 0^0 included).
@@ -1024,31 +1013,25 @@ def _lane_light_function(bits: LightBits, key_part: tuple, width: int, spot_expo
     return _warp_func(light_term, _unique_name("lanes_" + bits.tag.replace("-", "_"), text))
 
 
-def baked_exponents(key: FeatureKey, lights: tuple[Light, ...], materials: tuple[Material, ...]):
-    """The exponents a call's kernel bakes: (shininess or None, per light spot exponent or None).
+#: The kernels generated in this process, by CallPlan.kernel_name.
+_kernels: dict[str, wp.Kernel] = {}
 
-    An exponent is baked when it is an integer in [0, BAKED_EXPONENT_LIMIT] (bakeable_exponent),
-    the power mode is exact or squaring, and (shininess) one value holds for every material.
-    Returns None when nothing is baked, so that such calls share the key's plain kernel.
+
+def kernel_for(plan: CallPlan) -> wp.Kernel:
+    """The Warp kernel a plan runs (generated once per kernel name, then reused).
+
+    Its Warp name is ``plan.kernel_name``; plans of equal keys and baked exponents share it.
     """
-    if key.approx.power not in ("exact", "squaring"):
-        return None
-    shininess = None
-    if key.any_specular and len({m.shininess for m in materials}) == 1:
-        shininess = bakeable_exponent(materials[0].shininess)
-    spots = [bakeable_exponent(light.spot_exponent) if light.is_spot else None for light in lights]
-    if key.light_loop:  # one loop body: baked only when every light shares the exponent
-        spots = [spots[0]] if len(set(spots)) == 1 else [None]
-    if shininess is None and all(spot is None for spot in spots):
-        return None
-    return (shininess, tuple(spots))
+    kernel = _kernels.get(plan.kernel_name)
+    if kernel is None:
+        kernel = _kernels[plan.kernel_name] = _generate(plan.key, plan.exponents, plan.kernel_name)
+    return kernel
 
 
-@functools.cache
-def kernel_for(key: FeatureKey, exponents=None) -> wp.Kernel:
-    """The Warp kernel of a feature key (generated once per key and exponents, then cached).
+def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
+    """The Warp kernel of a feature key and baked exponents, named ``name``.
 
-    ``exponents``: from :func:`baked_exponents`, or None (every exponent read at run time).
+    ``exponents``: from plan.baked_exponents, or None (every exponent read at run time).
 
     Each thread shades ``lane_width(key.precision)`` consecutive vertices. Launch
     arguments, in order: ``lanes_in``, a (rows, N / W) 2-D array of stored-type lanes with
@@ -1217,5 +1200,5 @@ def kernel_for(key: FeatureKey, exponents=None) -> wp.Kernel:
             for j in range(wp.static(width)):
                 color_out[first + j] = vec4o(output(red[j]), output(green[j]), output(blue[j]), output(alpha[j]))
 
-    shade.__name__ = shade.__qualname__ = _unique_name("shade_lanes", f"{key.tag}/w{width}/{exponents}")
+    shade.__name__ = shade.__qualname__ = name
     return wp.kernel(shade, module="unique", enable_backward=False, module_options=MODULE_OPTIONS)
