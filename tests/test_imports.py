@@ -19,9 +19,6 @@ PACKAGE = Path(__file__).resolve().parents[1] / "warp_light"
 #: The engine's layers, each importing only layers to its left (docs/architecture.md).
 LAYERS = ("model", "precision", "approx", "features", "plan", "kernels", "engine")
 
-#: The Mesa oracle (PyOpenGL) is a test oracle on its way out of the package; until it has
-#: moved, it is the one module allowed to import OpenGL, and nothing may import it.
-ORACLE = "mesa_oracle"
 
 
 def module_name(path: Path) -> str:
@@ -138,12 +135,9 @@ def test_usd_layer_never_reaches_warp():
 
 
 def test_no_module_imports_opengl():
-    oracle = f"warp_light.{ORACLE}"
-    for name, (internal, external) in GRAPH.items():
-        if name == oracle:
-            continue  # the oracle itself, until it has moved to tests/ or tools/
+    # the Mesa oracle (PyOpenGL) is a test oracle: it lives in tools/support, not in the wheel
+    for name, (_, external) in GRAPH.items():
         assert "OpenGL" not in external, f"{name} imports OpenGL"
-        assert oracle not in internal, f"{name} imports the Mesa oracle"
 
 
 def run_python(code: str) -> str:
