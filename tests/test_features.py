@@ -10,6 +10,7 @@ import pytest
 
 import warp_light as wl
 from warp_light import features, kernels
+from warp_light.kernels import kernel as kernel_module
 from warp_light import plan as plan_module
 from warp_light.features import MAX_UNROLLED_LIGHTS, FeatureKey, LightBits
 
@@ -147,7 +148,7 @@ def test_equal_keys_share_one_kernel(monkeypatch):
     positions, normals = np.zeros((4, 3)), np.tile([0.0, 0.0, 1.0], (4, 1))
     wl.shade(positions, normals, [wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
     generated = []
-    monkeypatch.setattr(kernels, "_generate", lambda *arguments: generated.append(arguments))
+    monkeypatch.setattr(kernel_module, "_generate", lambda *arguments: generated.append(arguments))
     wl.shade(positions + 1.0, normals, [wl.Light(position=(7, 2, 3, 1), spot_cutoff=50.0, diffuse=(0.5, 0.5, 0.5))])
     assert generated == []
 
@@ -252,3 +253,15 @@ def test_merge_plans_merges_materials_and_decides_the_exponents_for_the_total():
     other = wl.plan_call([SPOT.replace(spot_cutoff=180.0)], red, wl.LightModel(), vertex_count=4)
     with pytest.raises(ValueError, match="batch keys differ"):
         wl.merge_plans([first, other])
+
+
+def test_two_side_changes_no_plan():
+    # The engine shades one side per call (back=True for the back): GL_LIGHT_MODEL_TWO_SIDE
+    # is the caller's choice of sides, so it takes no part in the plan, its kernel or batch.
+    model = wl.LightModel(local_viewer=True, viewer_direction=(1, 2, 3))
+    for back in (False, True):
+        one = wl.plan_call([SPOT], SHINY, model, vertex_count=plan_module.BAKE_THRESHOLD, back=back)
+        two = wl.plan_call([SPOT], SHINY, model.replace(two_side=True), vertex_count=plan_module.BAKE_THRESHOLD, back=back)
+        assert two == one and two.kernel_name == one.kernel_name and two.batch_key == one.batch_key
+        assert not two.model.two_side and two.model.viewer_direction == model.viewer_direction  # bit for bit
+    assert wl.LightModel(two_side=True).one_sided() == wl.LightModel()

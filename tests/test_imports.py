@@ -101,6 +101,26 @@ def test_layers_import_only_layers_to_their_left():
         assert not wrong, f"{name} (layer {own}) imports {wrong}: layers are {' <- '.join(LAYERS)}"
 
 
+#: The kernels package's modules, each importing only those to its left; layout and
+#: packing are the host side (no Warp).
+KERNEL_MODULES = ("layout", "packing", "lanes", "powers", "light_term", "kernel")
+
+
+def test_kernel_modules_import_only_modules_to_their_left():
+    for position, module in enumerate(KERNEL_MODULES):
+        internal, external = GRAPH[f"warp_light.kernels.{module}"]
+        siblings = {target.rpartition(".")[2] for target in internal if target.startswith("warp_light.kernels.")}
+        assert siblings <= set(KERNEL_MODULES[:position]), f"kernels.{module} imports {sorted(siblings)}"
+        if module in ("layout", "packing"):
+            assert "warp" not in external, f"kernels.{module} is host code: no Warp"
+    assert {name.rpartition(".")[2] for name in MODULES if name.startswith("warp_light.kernels.")} == set(KERNEL_MODULES)
+
+
+def test_no_module_of_the_package_exceeds_600_lines():
+    lengths = {name: len(path.read_text().splitlines()) for name, path in MODULES.items()}
+    assert not {name: length for name, length in lengths.items() if length > 600}
+
+
 def test_precision_is_a_leaf():
     internal, external = GRAPH["warp_light.precision"]
     assert internal == set() and "warp" not in external

@@ -33,6 +33,7 @@ __all__ = [
     "bakeable_exponent",
     "baked_exponents",
     "merge_plans",
+    "name_digest",
     "plan_call",
 ]
 
@@ -88,7 +89,7 @@ class CallPlan:
 
 @functools.lru_cache(maxsize=1024)
 def _kernel_name(key: FeatureKey, width: int, exponents) -> str:
-    return "shade_lanes_" + hashlib.sha1(f"{key.tag}/w{width}/{exponents}".encode()).hexdigest()[:16]
+    return "shade_lanes_" + name_digest((key, width, exponents))
 
 
 def bakeable_exponent(exponent: float) -> int | None:
@@ -220,3 +221,10 @@ def merge_plans(plans: Sequence[CallPlan]) -> tuple[CallPlan, tuple[np.ndarray, 
     materials = tuple(slots)
     key = replace(first.key, indexed_material=len(materials) > 1)
     return _plan(key, first.lights, materials, first.model, sum(plan.vertex_count for plan in plans)), maps
+
+
+def name_digest(cache_key) -> str:
+    """16 hex digits naming what ``cache_key`` (a tuple of plain values, keys and bits)
+    generates: Warp kernels (CallPlan.kernel_name) and their functions take their names
+    from it, stable across processes (the repr of plain values is)."""
+    return hashlib.sha1(repr(cache_key).encode()).hexdigest()[:16]
