@@ -588,3 +588,15 @@ def test_run_plan_checks_its_arrays_against_the_plan():
     split = wl.plan_call([wl.Light()], wl.Material(), wl.LightModel(), vertex_count=3, split=True)
     assert isinstance(wl.run_plan(split, positions, normals), wl.Shaded)
     np.testing.assert_array_equal(wl.run_plan(plan, positions, normals), wl.shade(positions, normals, [wl.Light()]))
+
+
+@pytest.mark.parametrize("back", [False, True])
+def test_two_side_changes_no_colour(back):
+    positions, normals = grid(0.0)
+    lights = [wl.Light(position=(0.5, 0.25, 2.0, 1.0), specular=(0.5, 0.5, 0.5))]
+    material = wl.Material(specular=(1, 1, 1), shininess=9)
+    one = wl.shade(positions, normals, lights, material, wl.LightModel(), back=back)
+    two = wl.shade(positions, normals, lights, material, wl.LightModel(two_side=True), back=back)
+    np.testing.assert_array_equal(two, one)
+    facing = one[normals[:, 2] == (-1.0 if back else 1.0)]
+    assert (facing[:, :3] > 0.1).all()  # the side shaded is lit: the comparison is not of zeros

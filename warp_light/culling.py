@@ -48,7 +48,7 @@ from typing import Sequence
 import numpy as np
 
 from .features import light_bits
-from .model import Light, Material
+from .model import Light, Material, unit_vector
 from .precision import epsilons, point_limit, wide_dtype
 
 __all__ = [
@@ -221,11 +221,6 @@ def _norm(a) -> float:
     return math.hypot(a[0], a[1], a[2])
 
 
-def _unit3(vector) -> tuple[float, float, float]:
-    length = _norm(vector)
-    return (vector[0] / length, vector[1] / length, vector[2] / length) if length > 0.0 else (0.0, 0.0, 0.0)
-
-
 def _interval_product_max(a_low, a_high, b_low, b_high) -> float:
     """Upper bound of sum_k a_k b_k over a_k in [a_low, a_high], b_k in [b_low, b_high]."""
     return sum(
@@ -267,9 +262,9 @@ def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, positio
     threshold = cos_cutoff / (1.0 + length_error) ** 2 - (32.0 * wide_epsilon + 1e-12)
     if not light.is_spot or threshold <= 0.0:
         return False  # cutoff >= 90 (or within rounding of it): max(dot, 0) >= cos(cutoff) always
-    axis = _unit3(light.spot_direction)
+    axis = unit_vector(light.spot_direction, 0.0)
     if light.is_directional:
-        return max(-_dot(_unit3(light.point), axis), 0.0) < threshold
+        return max(-_dot(unit_vector(light.point, 0.0), axis), 0.0) < threshold
     point = light.point
     geometry = _Geometry(bounds, point, precision, position_error)
     if geometry.contains_light or geometry.too_far:
@@ -292,7 +287,7 @@ def _behind_every_face(light: Light, bounds: MeshBounds, precision: str, positio
     scalar_epsilon, wide_epsilon = precision_epsilons(precision)
     threshold = -(4.0 * scalar_epsilon + 16.0 * wide_epsilon + 1e-12)
     if light.is_directional:
-        direction = _unit3(light.point)
+        direction = unit_vector(light.point, 0.0)
         if _interval_product_max(bounds.normal_low, bounds.normal_high, direction, direction) <= threshold:
             return True
         gap = _angle(bounds.normal_axis, direction) - bounds.normal_angle

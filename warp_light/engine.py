@@ -31,9 +31,9 @@ import numpy as np
 
 from . import kernels
 from . import precision as precision_tables
-from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
+from .model import Light, LightModel, Material
 from .plan import CallPlan, plan_call
-from .reference import Shaded
+from .reference import Shaded, normalize_rows
 
 __all__ = ["shade", "shade_split", "run_plan", "configure", "Parallelism"]
 
@@ -187,19 +187,6 @@ def _normalize_normals_on_host(normals: np.ndarray, precision: str) -> bool:
     return largest > precision_tables.squared_length_limit(precision)
 
 
-def _unit_rows(vectors: np.ndarray) -> np.ndarray:
-    """Rows as float64 unit vectors, scaled by their largest component first (no overflow);
-    rows shorter than the zero-length threshold (2^-126 squared) become zero, as in the reference."""
-    vectors = np.asarray(vectors, dtype=np.float64)
-    largest = np.abs(vectors).max(axis=1)
-    scaled = vectors / np.where(largest > 0.0, largest, 1.0)[:, None]
-    scaled_length = np.sqrt(np.einsum("ij,ij->i", scaled, scaled))
-    with np.errstate(over="ignore", under="ignore"):
-        length = largest * scaled_length
-        has_direction = length * length >= ZERO_LENGTH_SQUARED
-    return np.where(has_direction[:, None], scaled / np.where(has_direction, scaled_length, 1.0)[:, None], 0.0)
-
-
 def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
     try:
         index = np.asarray(value)
@@ -336,7 +323,8 @@ class _Call:
             lanes[0:3, :count] = np.subtract(self.positions[start:stop].T, origin, dtype=np.float64) * self.scale
         normals = self.normals[start:stop]
         if self.normalize_on_host:
-            normals = _unit_rows(normals)
+            with np.errstate(under="ignore"):
+                normals = normalize_rows(np.asarray(normals, dtype=np.float64))  # the reference's rule
         np.copyto(lanes[3:6, :count], normals.T, casting="unsafe")
         if self.key.vertex_color:
             colours = self.vertex_color[start:stop]

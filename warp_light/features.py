@@ -282,9 +282,10 @@ def derive_key(
 
     Returns:
         (key, the lights that contribute in the key's order, the materials in effect, the
-        light model in effect: infinite viewer and half storage act on model and precision).
+        light model in effect: one-sided (the side is ``back``: LightModel.one_sided), and
+        infinite viewer and half storage act on model and precision).
     """
-    model, precision = effective(check_model(model), precision, approx)
+    model, precision = effective(check_model(model).one_sided(), precision, approx)
     check_precision(precision)
     if back and back_materials is not None:
         materials = back_materials

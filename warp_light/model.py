@@ -17,6 +17,7 @@ Conventions:
 
 from __future__ import annotations
 
+import copy
 import math
 from dataclasses import dataclass, replace
 from typing import Sequence
@@ -37,6 +38,7 @@ __all__ = [
     "ZERO_LENGTH_SQUARED",
     "cos_degrees",
     "as_rgba",
+    "unit_vector",
 ]
 
 
@@ -70,6 +72,20 @@ def _finite_scalar(name: str, value) -> float:
     if not math.isfinite(number):
         raise ValueError(f"{name} must be finite, got {value!r}")
     return number
+
+
+def unit_vector(vector, zero_below_squared: float = ZERO_LENGTH_SQUARED) -> tuple[float, ...]:
+    """``vector`` scaled to length 1 in float64, or zero when its squared length is below
+    ``zero_below_squared`` (default: the zero-length threshold; 0: only a zero vector is zero).
+
+    The length is math.hypot's, so that no component overflows or underflows when squared:
+    a direction of 1e300 stays a direction. Host-side normalization of single vectors (the
+    kernels' packing, culling); the reference has its own, on rows.
+    """
+    length = math.hypot(*vector)
+    if length == 0.0 or length * length < zero_below_squared:
+        return (0.0,) * len(vector)
+    return tuple(c / length for c in vector)
 
 
 def cos_degrees(angle: float) -> float:
@@ -233,3 +249,14 @@ class LightModel:
 
     def replace(self, **changes) -> "LightModel":
         return replace(self, **changes)
+
+    def one_sided(self) -> "LightModel":
+        """This model with ``two_side`` off, every other value bit for bit (``replace`` would
+        normalize viewer_direction again). The engine shades one side per call (``back``), so
+        two_side changes no colour: a call plan holds the one-sided model, and calls that differ
+        in two_side alone share their plan, kernel, constants and batch."""
+        if not self.two_side:
+            return self
+        one_sided = copy.copy(self)
+        object.__setattr__(one_sided, "two_side", False)
+        return one_sided

@@ -30,7 +30,7 @@ import numpy as np
 
 from .model import ZERO_LENGTH_SQUARED, Light, LightModel, Material
 
-__all__ = ["Shaded", "shade_reference", "combine_colors"]
+__all__ = ["Shaded", "combine_colors", "normalize_rows", "shade_reference"]
 
 
 class Shaded(NamedTuple):
@@ -94,8 +94,13 @@ def _offset_lengths_and_directions(to: np.ndarray, origin: np.ndarray) -> tuple[
     return length, directions
 
 
-def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
-    """Unit vectors; rows shorter than the zero-length threshold become zero."""
+def normalize_rows(vectors: np.ndarray) -> np.ndarray:
+    """Unit vectors of the rows of (N, 3) ``vectors``; rows shorter than the zero-length
+    threshold become zero (scaled by their largest component first: no overflow).
+
+    The engine normalizes normals on the host with this (fp16, huge normals), so that "no
+    direction" means the same on both sides.
+    """
     return _lengths_and_directions(vectors)[1]
 
 
@@ -169,7 +174,7 @@ def shade_reference(
     mat = _per_vertex_material(
         count, material, material_index, None if vertex_color is None else np.asarray(vertex_color, dtype=dtype), dtype
     )
-    n = _normalize_rows(normals)
+    n = normalize_rows(normals)
     scene_ambient = np.asarray(model.ambient, dtype=dtype)
 
     primary = mat["emission"] + mat["ambient"] * scene_ambient
@@ -186,7 +191,7 @@ def shade_reference(
     for light in lights:
         point = np.asarray(light.point, dtype=dtype)
         if light.is_directional:
-            vertex_to_light = np.broadcast_to(_normalize_rows(point[None, :])[0], (count, 3))  # VP_pli
+            vertex_to_light = np.broadcast_to(normalize_rows(point[None, :])[0], (count, 3))  # VP_pli
             attenuation = np.ones(count, dtype=dtype)
             at_light = np.zeros(count, dtype=bool)
         else:
@@ -205,7 +210,7 @@ def shade_reference(
             attenuation = 1.0 / np.maximum(denominator, tiny)
 
         if light.is_spot:
-            spot_axis = _normalize_rows(np.asarray(light.spot_direction, dtype=dtype)[None, :])[0]
+            spot_axis = normalize_rows(np.asarray(light.spot_direction, dtype=dtype)[None, :])[0]
             light_to_vertex = -vertex_to_light
             spot_dot = np.maximum(light_to_vertex @ spot_axis, 0.0)
             inside = spot_dot >= dtype(light.spot_cos_cutoff)
@@ -216,7 +221,7 @@ def shade_reference(
 
         n_dot_l = np.maximum(np.einsum("ij,ij->i", n, vertex_to_light), 0.0)
         facing = n_dot_l != 0.0  # f_i
-        half = _normalize_rows(vertex_to_light + vertex_to_eye)
+        half = normalize_rows(vertex_to_light + vertex_to_eye)
         n_dot_h = np.maximum(np.einsum("ij,ij->i", n, half), 0.0)
         has_half = np.einsum("ij,ij->i", half, half) > 0.0
         specular_power = np.where(facing & has_half, _power(n_dot_h, mat["shininess"]), 0.0)
