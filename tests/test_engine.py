@@ -60,7 +60,7 @@ def random_light(rng, *, directional=None, spot=None, attenuation=None):
             spot_exponent=float(rng.choice([0.0, 1.0, 2.0, float(rng.uniform(0, 64))])),
         )
     if attenuation:
-        parameters["attenuation"] = tuple(float(k) for k in rng.uniform(0.0, [1.5, 0.5, 0.1])) 
+        parameters["attenuation"] = tuple(float(k) for k in rng.uniform(0.0, [1.5, 0.5, 0.1]))
         if parameters["attenuation"][0] == 0.0:
             parameters["attenuation"] = (1.0,) + parameters["attenuation"][1:]
     return wl.Light(**parameters)

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 
 import warp_light as wl
-from warp_light import engine, kernel_cache, kernels
+from warp_light import engine, kernel_cache
 from warp_light import plan as plan_module
 
 LIGHTS = [

@@ -30,7 +30,7 @@ threshold by ``32 * eps_wide`` (spot) or ``4 * eps_scalar + 16 * eps_wide`` (fac
 normals being rounded to the scalar type); with approximate normalizations (``length_error``,
 warp_light.approx's rsqrt) the spot threshold is also divided by (1 + length_error)^2, while
 the facing test needs nothing more (scaling a direction keeps its sign). A light whose point is far enough to be pulled
-in by the kernel's packing (``kernels``: 1e18 for float32, 1e150 for float64) is not culled
+in by the kernel's packing (precision.point_limit: 1e18 for float32, 1e150 for float64) is not culled
 for geometric reasons (precision.point_limit). Within those margins nothing is dropped that the kernel would light,
 so colours with and without culling are bit-identical (tests/test_culling.py asserts
 equality). Threshold-based culling (dropping lights that contribute *little*) is an

@@ -2,7 +2,7 @@
 
 Modelled on Mesa's fixed-function "state key" (src/mesa/main/ffvertex_prog.c): a small,
 hashable description of the GL state that decides which code the vertex program holds.
-Here it decides which Warp kernel runs (warp_light/kernels.py generates one per key), so it
+Here it decides which Warp kernel runs (warp_light.kernels generates one per key), so it
 is derived from the model objects only, never from array contents:
 
 * global bits: emission, scene ambient, local viewer, separate specular, back side,

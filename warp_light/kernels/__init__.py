@@ -3,7 +3,8 @@
 Modules, each importing only those above it: ``layout`` (the packed constants' named
 offsets, pure Python), ``packing`` (the host side: pack_constants, pack_points64; numpy),
 ``lanes`` (types, names, Warp functions on lanes), ``powers`` (x^e), ``light_term`` (one
-light's term), ``kernel`` (the kernel, cached by CallPlan.kernel_name).
+light's term), ``kernel`` (the kernel, cached by CallPlan.kernel_name). The Warp modules do
+without ``from __future__ import annotations``: Warp evaluates its functions' annotations.
 
 Lanes: each thread shades W consecutive vertices (precision.lane_width: 16 for fp32 and fp16, 8
 for fp64; a code-generation parameter), held in fixed-length Warp vectors
