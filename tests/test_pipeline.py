@@ -1,0 +1,256 @@
+"""warp_light.pipeline: options, statistics, the engine calls, inspect against what runs, laziness.
+
+The colours themselves are tested against the float64 reference in test_shading.py and
+test_specialize.py; here: that the pipeline's public hooks report what actually happens.
+"""
+
+from __future__ import annotations
+
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+
+import warp_light as wl
+from warp_light import engine, features
+from warp_light.pipeline import ShadeOptions, ShadeStatistics, inspect_stage, shade_file, shade_stage, stage_engine_calls
+from warp_light.reference import shade_reference
+
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+
+def quiet(message: str) -> None:
+    pass
+
+
+def grid(stage, path, size, *, x=0.0, z=0.0, material=None):
+    """A size x size grid of points in the plane z (quads, +Z vertex normals): size^2 vertices."""
+    xs = np.arange(size, dtype=np.float64) / max(size - 1, 1)
+    gx, gy = np.meshgrid(xs, xs)
+    points = np.column_stack([gx.ravel() + x, gy.ravel(), np.full(gx.size, z)])
+    rows = np.arange(size - 1)
+    corner = (rows[:, None] * size + rows[None, :]).ravel()
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set([tuple(p) for p in points])
+    mesh.GetFaceVertexCountsAttr().Set([4] * corner.size)
+    mesh.GetFaceVertexIndicesAttr().Set(np.column_stack([corner, corner + 1, corner + size + 1, corner + size]).ravel().tolist())
+    mesh.GetNormalsAttr().Set([(0, 0, 1)] * points.shape[0])
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    if material is not None:
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
+    return mesh, points
+
+
+def preview(stage, path, diffuse):
+    material = UsdShade.Material.Define(stage, path)
+    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
+    shader.CreateIdAttr("UsdPreviewSurface")
+    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
+    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
+    return material
+
+
+def three_grids():
+    """Three grids of 4, 9 and 16 vertices, two materials, one point light over them."""
+    stage = Usd.Stage.CreateInMemory()
+    red, blue = preview(stage, "/Red", (0.8, 0.1, 0.1)), preview(stage, "/Blue", (0.1, 0.1, 0.8))
+    grid(stage, "/A", 2, material=red)
+    grid(stage, "/B", 3, x=2.0, material=blue)
+    grid(stage, "/C", 4, x=4.0, material=red)
+    light = UsdLux.SphereLight.Define(stage, "/Light")
+    light.AddTranslateOp().Set(Gf.Vec3d(3.0, 0.5, 2.0))
+    light.GetPrim().CreateAttribute("gl:attenuation", Sdf.ValueTypeNames.Float3, custom=True).Set(Gf.Vec3f(1, 0, 0.1))
+    return stage
+
+
+# --------------------------------------------------------------------------------------
+# ShadeOptions
+
+
+def test_options_are_checked_once_and_keywords_replace_an_options_value():
+    with pytest.raises(TypeError, match="unknown option.*: colour"):
+        ShadeOptions.from_keywords(colour=1)
+    with pytest.raises(ValueError, match="precision must be one of fp16, fp32, fp64, got 'fp8'"):
+        ShadeOptions(precision="fp8")
+    with pytest.raises(ValueError, match="falloff"):
+        ShadeOptions(falloff="linear")
+    with pytest.raises(TypeError, match="warn must be callable"):
+        ShadeOptions(warn="stderr")
+    base = ShadeOptions(precision="fp64", strict=True)
+    changed = ShadeOptions.from_keywords(base, precision="fp16")
+    assert (changed.precision, changed.strict, base.precision) == ("fp16", True, "fp64")
+    with pytest.raises(AttributeError):
+        base.precision = "fp32"  # frozen
+    assert ShadeOptions(approx="half-storage").engine_precision == "fp16" and not ShadeOptions(approx="half-storage").batching
+
+
+def test_strict_makes_the_first_warning_an_error_and_the_sink_receives_the_others():
+    stage = Usd.Stage.CreateInMemory()
+    grid(stage, "/A", 2)  # no light: a default headlight, with a warning
+    seen = []
+    shade_stage(stage, options=ShadeOptions(warn=seen.append))
+    assert len(seen) == 1 and "no lights" in seen[0]
+    with pytest.raises(wl.UsdInputError, match="no lights.*an error with --strict"):
+        shade_stage(stage, strict=True)
+
+
+# --------------------------------------------------------------------------------------
+# Statistics and the engine calls
+
+
+def test_statistics_count_the_engine_calls_and_their_vertices():
+    stage = three_grids()
+    batched, separate = ShadeStatistics(), ShadeStatistics()
+    shade_stage(stage, statistics=batched)
+    shade_stage(stage, statistics=separate, batch=False)
+    # one kernel, one light: the three grids are one call of 4 + 9 + 16 vertices, or three calls
+    assert [call.vertices for call in batched.calls] == [29]
+    assert sorted(call.vertices for call in separate.calls) == [4, 9, 16]
+    assert batched.engine_calls == 1 and separate.engine_vertices == 29 and batched.mesh_shadings == 3
+    assert all(np.isfinite(call.seconds) and call.seconds >= 0.0 for call in batched.calls + separate.calls)
+    # the merged call selects two materials per vertex; each separate call has one
+    assert "indexed_material" in batched.calls[0].kernel
+    assert not any("indexed_material" in call.kernel for call in separate.calls)
+
+
+def test_shade_file_returns_the_statistics(tmp_path):
+    path = str(tmp_path / "grids.usda")
+    three_grids().Export(path)
+    summary = shade_file(path, str(tmp_path / "out.usda"), warn=quiet)
+    assert summary.engine_calls == summary.statistics.engine_calls == 1
+    assert summary.statistics.engine_vertices == 29 and summary.mesh_shadings == 3
+
+
+def test_the_engine_calls_are_the_ones_shade_stage_makes_and_give_its_colours():
+    stage = three_grids()
+    calls = stage_engine_calls(stage, batch=False)
+    assert sorted(call.vertex_count for call in calls) == [4, 9, 16]
+    results = {r.path: r for r in shade_stage(stage, batch=False)}
+    for call in calls:
+        (job,) = call.jobs
+        np.testing.assert_array_equal(call.run()[:, :3], results[job.path].colors)
+        np.testing.assert_array_equal(wl.shade(*call.args, **call.kwargs), call.run())
+    # and they are GL's: the float64 reference on hand-derived world-space arrays and GL parameters
+    # (UsdPreviewSurface: ambient = diffuse = diffuseColor, specular F0 = 0.04 at ior 1.5,
+    # shininess 2 / 0.5^4 - 2 = 30 at the fallback roughness 0.5; GL's default light model)
+    light = wl.Light(position=(3.0, 0.5, 2.0, 1.0), attenuation=(1, 0, 0.1))
+    red = wl.Material(ambient=(0.8, 0.1, 0.1, 1), diffuse=(0.8, 0.1, 0.1, 1), specular=(0.04, 0.04, 0.04, 1), shininess=30.0)
+    points = np.array([(0, 0, 0), (1, 0, 0), (0, 1, 0), (1, 1, 0)], dtype=np.float64)
+    reference = shade_reference(points, np.tile([0.0, 0.0, 1.0], (4, 1)), [light], red).color
+    np.testing.assert_allclose(results["/A"].colors, reference[:, :3], atol=2e-6)
+
+
+# --------------------------------------------------------------------------------------
+# inspect against what runs
+
+
+def _spot_missing_the_floor(stage):
+    grid(stage, "/Floor", 6)
+    spot = UsdLux.SphereLight.Define(stage, "/Miss")
+    spot.AddTranslateOp().Set(Gf.Vec3d(20, 0, 2))  # its -Z cone of 20 degrees misses the floor
+    UsdLux.ShapingAPI.Apply(spot.GetPrim()).CreateShapingConeAngleAttr(20.0)
+    spot.GetPrim().CreateAttribute("gl:attenuation", Sdf.ValueTypeNames.Float3, custom=True).Set(Gf.Vec3f(1, 0.5, 0))
+    UsdLux.DistantLight.Define(stage, "/Sun").GetIntensityAttr().Set(1.0)
+
+
+def test_effects_are_those_of_the_lights_kept_after_culling():
+    stage = Usd.Stage.CreateInMemory()
+    _spot_missing_the_floor(stage)
+    (floor,) = inspect_stage(stage, warn=quiet)["meshes"]
+    assert floor["specialization"]["lights_dropped"] == [{"path": "/Miss", "reason": "outside-spot-cone"}]
+    assert floor["lights"] == ["/Miss", "/Sun"]  # light linking lets both reach it
+    assert "spot" not in floor["effects"] and "attenuation" not in floor["effects"]
+    assert floor["effects"] == ["scene ambient", "diffuse"]
+
+
+def _record_launched_keys(monkeypatch) -> list:
+    """Wrap the engine's entry point: the feature key it compiles for each call, from its arguments."""
+    launched = []
+    original = engine.shade
+
+    def recording(positions, normals, lights, material, model, **kwargs):
+        key = features.feature_key(
+            lights, material, model, back=kwargs["back"], has_material_index=kwargs["material_index"] is not None,
+            has_vertex_color=kwargs["vertex_color"] is not None, precision=kwargs["precision"],
+            specialize=kwargs["specialize"], approx=kwargs["approx"],
+        )
+        launched.append((np.asarray(positions).shape[0], key.tag))
+        return original(positions, normals, lights, material, model, **kwargs)
+
+    monkeypatch.setattr(engine, "shade", recording)
+    return launched
+
+
+@pytest.mark.parametrize("batch", [True, False])
+def test_inspect_names_the_kernel_each_mesh_launches(monkeypatch, batch):
+    stage = three_grids()
+    _spot_missing_the_floor(stage)
+    double = grid(stage, "/Double", 5, x=-3.0)[0]
+    double.GetDoubleSidedAttr().Set(True)  # a front and a back side
+    report = inspect_stage(stage, warn=quiet, batch=batch)
+    launched = _record_launched_keys(monkeypatch)
+    shade_stage(stage, warn=quiet, batch=batch)
+    assert sorted(tag for _, tag in launched) == sorted(
+        kernel["key"] for kernel in report["kernels"]["list"] for _ in range(kernel["engine_calls"])
+    )
+    per_mesh = {mesh["path"]: {entry["kernel"] for entry in mesh["specialization"]["feature_keys"]} for mesh in report["meshes"]}
+    assert set().union(*per_mesh.values()) == {tag for _, tag in launched}
+    if not batch:  # one call per mesh side, told apart by their vertex counts (faceVarying for /Double)
+        counts = {"/A": 4, "/B": 9, "/C": 16, "/Floor": 36}
+        for path, count in counts.items():
+            assert per_mesh[path] == {tag for vertices, tag in launched if vertices == count}, path
+
+
+# --------------------------------------------------------------------------------------
+# What is read, and what is imported
+
+
+def test_materials_take_the_mesh_topology_and_the_progress_bar_reads_no_points(tmp_path, monkeypatch):
+    from warp_light.usd import materials, stage as usd_stage
+
+    stage = three_grids()
+    painted = grid(stage, "/Painted", 2, x=8.0)[0]
+    painted.GetDisplayColorPrimvar().Set([(1, 0, 0), (0, 1, 0), (0, 0, 1), (1, 1, 1)])
+    painted.GetDisplayColorPrimvar().SetInterpolation(UsdGeom.Tokens.vertex)
+    path = str(tmp_path / "scene.usda")
+    stage.Export(path)
+
+    def no_reread(*args, **kwargs):
+        raise AssertionError("usd.materials re-read a mesh's topology")
+
+    monkeypatch.setattr(materials, "read_topology", no_reread)
+    reads = []
+    original = usd_stage._read_array
+
+    def counting(stage, attribute, *args):
+        reads.append(str(attribute.GetPath()))
+        return original(stage, attribute, *args)
+
+    monkeypatch.setattr(usd_stage, "_read_array", counting)
+    shade_file(path, str(tmp_path / "out.usda"), progress=True, warn=quiet)
+    points = [read for read in reads if read.endswith(".points")]
+    assert sorted(points) == ["/A.points", "/B.points", "/C.points", "/Painted.points"]  # once each
+
+
+def test_building_the_parser_imports_neither_warp_nor_pxr_nor_the_renderer():
+    code = (
+        "import sys, warp_light\n"
+        "before = set(sys.modules)\n"
+        "from warp_light import cli\n"
+        "cli.build_parser()\n"
+        "new = set(sys.modules) - before\n"
+        "print(sorted(m for m in new if m.split('.')[0] in ('warp', 'pxr', 'PIL', 'tqdm') or m == 'warp_light.render'))\n"
+    )
+    environment = dict(os.environ, PYTHONPATH=REPO + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=environment, timeout=120, check=True)
+    assert done.stdout.strip() == "[]"
+
+
+def test_the_shading_module_is_an_alias_of_the_pipeline():
+    from warp_light import pipeline, shading
+
+    assert shading.shade_stage is pipeline.shade_stage and shading.shade_file is wl.shade_file
+    assert set(shading.__all__) == set(pipeline.__all__)
