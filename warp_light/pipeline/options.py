@@ -37,7 +37,8 @@ class ShadeOptions:
         local_viewer: GL_LIGHT_MODEL_LOCAL_VIEWER (None: from the file, else off).
         separate_specular: GL_SEPARATE_SPECULAR_COLOR (None: from the file, else off).
         ambient: the scene ambient RGB(A) (None: from the file, the DomeLights or GL's 0.2).
-        falloff: "gl" (the lights' gl:attenuation) or "physical" (see usd/lights.py).
+        falloff: "gl" (the lights' gl:attenuation), "physical" or None (each light its own;
+            see ``usd.lights.read_lights``).
         default_light: add a headlight to a stage without lights.
         strict: warnings become errors (UsdInputError).
         warn: the warning sink (None: ``warnings.warn`` with WarpLightWarning).
@@ -58,7 +59,7 @@ class ShadeOptions:
     local_viewer: bool | None = None
     separate_specular: bool | None = None
     ambient: Sequence[float] | None = None
-    falloff: str = "gl"
+    falloff: str | None = "gl"
     default_light: bool = True
     strict: bool = False
     warn: Warn | None = None
@@ -69,8 +70,8 @@ class ShadeOptions:
     def __post_init__(self) -> None:
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
-        if self.falloff not in FALLOFFS:
-            raise ValueError(f"falloff must be one of {', '.join(FALLOFFS)}, got {self.falloff!r}")
+        if self.falloff is not None and self.falloff not in FALLOFFS:
+            raise ValueError(f"falloff must be None or one of {', '.join(FALLOFFS)}, got {self.falloff!r}")
         if self.warn is not None and not callable(self.warn):
             raise TypeError(f"warn must be callable, got {self.warn!r}")
         as_approx(self.approx)  # ValueError naming a bad approximation
