@@ -15,7 +15,15 @@ from ..usd.stage import UsdInputError
 from .batching import EngineCall, EngineCallRecord, ShadeStatistics
 from .inspect import inspect_stage
 from .options import PRECISIONS, ShadeOptions, WarpLightWarning
-from .shade import MAX_FRAMES, ShadeSummary, default_output_path, parse_frames, shade_file, shade_stage, stage_engine_calls
+from .shade import (
+    MAX_FRAMES,
+    ShadeSummary,
+    default_output_path,
+    parse_frames,
+    shade_file,
+    shade_stage,
+    stage_engine_calls,
+)
 from .shader import MeshShading
 
 __all__ = [

@@ -19,7 +19,16 @@ from pxr import Usd, UsdGeom
 from ..usd import stage as usd_stage
 from ..usd.mesh_inputs import ENGINE_ARGUMENT_ATTRIBUTES
 from ..usd.stage import UsdInputError
-from .batching import EngineCall, JobFailed, MeshPlan, ShadeStatistics, engine_calls, plan_jobs, run_calls, scene_position_error
+from .batching import (
+    EngineCall,
+    JobFailed,
+    MeshPlan,
+    ShadeStatistics,
+    engine_calls,
+    plan_jobs,
+    run_calls,
+    scene_position_error,
+)
 from .frames import FrameReuse
 from .options import ShadeOptions
 from .scene import Scene, light_candidates, read_mesh, read_scene

@@ -1,7 +1,7 @@
 """UsdLux lights to GL lights (``warp_light.model.Light``), in world space.
 
 The lights half of the "USD to GL" contract (docs/usd-to-gl.md, sections "Lights"); every
-UsdLux attribute name the project reads appears in this module only.
+UsdLux attribute name the project reads appears in this module or ``usd.light_values``.
 
 * Colour C = color x intensity x 2^exposure (x the blackbody colour of colorTemperature when
   enableColorTemperature is on). GL diffuse = C x diffuse, GL specular = C x specular, GL
@@ -36,8 +36,15 @@ import numpy as np
 from pxr import Sdf, Usd, UsdGeom, UsdLux
 
 from ..model import RGBA, Light
+from .light_values import (
+    custom_triple,
+    light_color,
+    read_attribute,
+    scale,
+    schema_number,
+)
 from .transforms import overflow_reason, transform_source, unit_axis, world_matrix
-from .values import exact_bool, finite_number, finite_triple
+from .values import exact_bool
 
 __all__ = [
     "SceneLight",
@@ -97,83 +104,6 @@ class SceneLight:
     light: Light
     kind: str
     link: Usd.UsdCollectionMembershipQuery | None = field(default=None, compare=False, repr=False)
-
-
-# ---------------------------------------------------------------------------------------------
-# Reading and checking attribute values
-
-
-def _read(attr: Usd.Attribute, time) -> tuple[str, object]:
-    """(name read, value) of a schema attribute: authored, else its pre-21.02 name, else fallback."""
-    prim = attr.GetPrim()
-    if attr.HasAuthoredValue():
-        return attr.GetName(), attr.Get(time)
-    legacy_name = attr.GetName().removeprefix("inputs:")
-    legacy = prim.GetAttribute(legacy_name)
-    if legacy and legacy.HasAuthoredValue():
-        return legacy_name, legacy.Get(time)
-    value = attr.Get(time)
-    if value is None:  # a value block: the schema's fallback applies
-        value = prim.GetPrimDefinition().GetAttributeFallbackValue(attr.GetName())
-    return attr.GetName(), value
-
-
-def _schema_number(path: str, attr: Usd.Attribute, time, *, minimum: float | None = None) -> float:
-    name, value = _read(attr, time)
-    return finite_number(path, name, value, minimum=minimum)
-
-
-def _custom_triple(prim: Usd.Prim, name: str, time, default: tuple[float, float, float]) -> tuple[float, float, float]:
-    """A custom float3/color3f attribute (gl:...), or ``default`` when it has no value."""
-    attr = prim.GetAttribute(name)
-    value = attr.Get(time) if attr else None
-    if value is None:
-        return default
-    return finite_triple(str(prim.GetPath()), name, value)
-
-
-def _scale(color: Sequence[float], factor: float, what: str = "") -> tuple[float, float, float]:
-    """color x factor; ValueError "``what`` overflows" when a product is beyond float64."""
-    scaled = (color[0] * factor, color[1] * factor, color[2] * factor)
-    if not all(math.isfinite(c) for c in scaled):
-        raise ValueError(f"{what} overflows ({tuple(color)!r} x {factor!r})")
-    return scaled
-
-
-# ---------------------------------------------------------------------------------------------
-# Colour
-
-
-def _blackbody(path: str, name: str, temperature: float, warn: Warn) -> tuple[float, float, float]:
-    """UsdLux's own blackbody colour (normalized to luminance 1), as Storm applies it."""
-    blackbody = getattr(UsdLux, "BlackbodyTemperatureAsRgb", None)
-    if blackbody is None:  # usd-core without the binding: the temperature cannot be honoured
-        warn(f"{path}: {name} ignored: this usd-core lacks UsdLux.BlackbodyTemperatureAsRgb")
-        return (1.0, 1.0, 1.0)
-    return tuple(float(c) for c in blackbody(temperature))  # type: ignore[return-value]
-
-
-def _light_color(prim: Usd.Prim, time, warn: Warn) -> tuple[float, float, float]:
-    """C = color x intensity x 2^exposure (x blackbody(colorTemperature) when enabled), RGB."""
-    path = str(prim.GetPath())
-    api = UsdLux.LightAPI(prim)
-    name, value = _read(api.GetColorAttr(), time)
-    color = finite_triple(path, name, value)
-    intensity = _schema_number(path, api.GetIntensityAttr(), time, minimum=0.0)
-    exposure = _schema_number(path, api.GetExposureAttr(), time)
-    try:
-        gain = intensity * 2.0**exposure
-    except OverflowError:
-        gain = math.inf
-    if not math.isfinite(gain):
-        raise ValueError(f"{path}: inputs:intensity x 2^inputs:exposure overflows ({intensity!r} x 2^{exposure!r})")
-    name, value = _read(api.GetEnableColorTemperatureAttr(), time)
-    if exact_bool(path, name, value):
-        name, value = _read(api.GetColorTemperatureAttr(), time)
-        temperature = finite_number(path, name, value, minimum=0.0)
-        tint = _blackbody(path, name, temperature, warn)
-        color = (color[0] * tint[0], color[1] * tint[1], color[2] * tint[2])
-    return _scale(color, gain, f"{path}: inputs:color x inputs:intensity x 2^inputs:exposure")
 
 
 # ---------------------------------------------------------------------------------------------
@@ -237,8 +167,8 @@ def _spot_shape(prim: Usd.Prim, kind: str, time, warn: Warn) -> tuple[float, flo
     if not prim.HasAPI(UsdLux.ShapingAPI):
         return (90.0, 1.0) if one_sided else (_NO_SPOT_CUTOFF, 0.0)
     shaping = UsdLux.ShapingAPI(prim)
-    angle = _schema_number(path, shaping.GetShapingConeAngleAttr(), time, minimum=0.0)
-    focus = max(0.0, _schema_number(path, shaping.GetShapingFocusAttr(), time))
+    angle = schema_number(path, shaping.GetShapingConeAngleAttr(), time, minimum=0.0)
+    focus = max(0.0, schema_number(path, shaping.GetShapingFocusAttr(), time))
     _warn_ignored_shaping(prim, shaping, time, warn)
     if one_sided:
         return (min(angle, 90.0), 1.0 + focus)
@@ -254,7 +184,7 @@ def _warn_ignored_shaping(prim: Usd.Prim, shaping: UsdLux.ShapingAPI, time, warn
     ignored = []
     definition = prim.GetPrimDefinition()
     for attr in (shaping.GetShapingConeSoftnessAttr(), shaping.GetShapingFocusTintAttr(), shaping.GetShapingIesFileAttr()):
-        name, value = _read(attr, time)
+        name, value = read_attribute(attr, time)
         fallback = definition.GetAttributeFallbackValue(attr.GetName())
         if value is None or value == fallback:
             continue
@@ -279,22 +209,22 @@ def _emitter_area(prim: Usd.Prim, kind: str, time) -> float:
     """
     path = str(prim.GetPath())
     if kind == _DISTANT_KIND:
-        angle = _schema_number(path, UsdLux.DistantLight(prim).GetAngleAttr(), time, minimum=0.0)
+        angle = schema_number(path, UsdLux.DistantLight(prim).GetAngleAttr(), time, minimum=0.0)
         return 2.0 * math.pi * (1.0 - math.cos(math.radians(angle) / 2.0))
     if kind == "SphereLight":
-        radius = _schema_number(path, UsdLux.SphereLight(prim).GetRadiusAttr(), time, minimum=0.0)
+        radius = schema_number(path, UsdLux.SphereLight(prim).GetRadiusAttr(), time, minimum=0.0)
         return math.pi * radius * radius
     if kind == "DiskLight":
-        radius = _schema_number(path, UsdLux.DiskLight(prim).GetRadiusAttr(), time, minimum=0.0)
+        radius = schema_number(path, UsdLux.DiskLight(prim).GetRadiusAttr(), time, minimum=0.0)
         return math.pi * radius * radius
     if kind == "RectLight":
         rect = UsdLux.RectLight(prim)
-        width = _schema_number(path, rect.GetWidthAttr(), time, minimum=0.0)
-        height = _schema_number(path, rect.GetHeightAttr(), time, minimum=0.0)
+        width = schema_number(path, rect.GetWidthAttr(), time, minimum=0.0)
+        height = schema_number(path, rect.GetHeightAttr(), time, minimum=0.0)
         return width * height
     cylinder = UsdLux.CylinderLight(prim)
-    length = _schema_number(path, cylinder.GetLengthAttr(), time, minimum=0.0)
-    radius = _schema_number(path, cylinder.GetRadiusAttr(), time, minimum=0.0)
+    length = schema_number(path, cylinder.GetLengthAttr(), time, minimum=0.0)
+    radius = schema_number(path, cylinder.GetRadiusAttr(), time, minimum=0.0)
     return length * radius
 
 
@@ -308,14 +238,14 @@ def _physical_falloff(prim: Usd.Prim, kind: str, time) -> tuple[tuple[float, flo
     (``_LAMBERT``).
     """
     path = str(prim.GetPath())
-    name, value = _read(UsdLux.LightAPI(prim).GetNormalizeAttr(), time)
+    name, value = read_attribute(UsdLux.LightAPI(prim).GetNormalizeAttr(), time)
     normalize = exact_bool(path, name, value)
     area = 1.0 if normalize else _emitter_area(prim, kind, time)
     return ((0.0, 0.0, 1.0), area)
 
 
 def _gl_attenuation(prim: Usd.Prim, time) -> tuple[float, float, float]:
-    attenuation = _custom_triple(prim, GL_ATTENUATION, time, (1.0, 0.0, 0.0))
+    attenuation = custom_triple(prim, GL_ATTENUATION, time, (1.0, 0.0, 0.0))
     if all(k == 0.0 for k in attenuation):
         raise ValueError(f"{prim.GetPath()}: {GL_ATTENUATION} must not be all zero, got {attenuation!r}")
     return attenuation
@@ -410,17 +340,17 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
     """The world-space GL light of one distant or positional UsdLux light (falloff decided)."""
     path = str(prim.GetPath())
     api = UsdLux.LightAPI(prim)
-    color = _light_color(prim, time, warn)
-    diffuse = _scale(color, _schema_number(path, api.GetDiffuseAttr(), time, minimum=0.0), f"{path}: the light colour x inputs:diffuse")
-    specular = _scale(color, _schema_number(path, api.GetSpecularAttr(), time, minimum=0.0), f"{path}: the light colour x inputs:specular")
-    ambient = _custom_triple(prim, GL_AMBIENT, time, (0.0, 0.0, 0.0))
+    color = light_color(prim, time, warn)
+    diffuse = scale(color, schema_number(path, api.GetDiffuseAttr(), time, minimum=0.0), f"{path}: the light colour x inputs:diffuse")
+    specular = scale(color, schema_number(path, api.GetSpecularAttr(), time, minimum=0.0), f"{path}: the light colour x inputs:specular")
+    ambient = custom_triple(prim, GL_AMBIENT, time, (0.0, 0.0, 0.0))
     matrix = _world_matrix(prim, xform_cache)
     if kind == _DISTANT_KIND:
         towards_light = _world_axis(prim, matrix, 1.0)
         if falloff == "physical":
             _, solid_angle = _physical_falloff(prim, kind, time)
             what = f"{path}: the light colour x the solid angle of inputs:angle"
-            diffuse, specular = _scale(diffuse, solid_angle * _LAMBERT, what), _scale(specular, solid_angle, what)
+            diffuse, specular = scale(diffuse, solid_angle * _LAMBERT, what), scale(specular, solid_angle, what)
         else:
             _warn_sun_fallback(prim, api, warn)
         return Light(position=(*towards_light, 0.0), ambient=ambient, diffuse=diffuse, specular=specular)
@@ -436,7 +366,7 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
     if falloff == "physical":
         attenuation, area = _physical_falloff(prim, kind, time)
         what = f"{path}: the light colour x the emitter's area (falloff 'physical')"
-        diffuse, specular = _scale(diffuse, area * _LAMBERT, what), _scale(specular, area, what)
+        diffuse, specular = scale(diffuse, area * _LAMBERT, what), scale(specular, area, what)
     else:
         attenuation = _gl_attenuation(prim, time)
     return Light(
@@ -576,8 +506,8 @@ def read_scene_ambient(stage: Usd.Stage, time, *, warn: Warn = warnings.warn) ->
         if str(prim.GetTypeName()) not in _DOME_KINDS or not _is_visible(prim, time):
             continue
         path = str(prim.GetPath())
-        color = _light_color(prim, time, warn)
-        color = _scale(color, _schema_number(path, UsdLux.LightAPI(prim).GetDiffuseAttr(), time, minimum=0.0))
+        color = light_color(prim, time, warn)
+        color = scale(color, schema_number(path, UsdLux.LightAPI(prim).GetDiffuseAttr(), time, minimum=0.0))
         texture = _dome_texture_mean(prim, time, warn)
         if texture is not None:
             color = (color[0] * texture[0], color[1] * texture[1], color[2] * texture[2])

@@ -1,25 +1,11 @@
-"""UsdShade materials to GL materials (``warp_light.model.Material``), GeomSubsets, colour material.
+"""UsdShade bindings to GL materials per face, colour material, and the light-model settings.
 
-The materials half of the "USD to GL" contract (docs/usd-to-gl.md, sections "Materials" and
-"Light-model settings"); every UsdShade / UsdPreviewSurface attribute name and the
-``warpLight`` layer-metadata keys appear in this module only.
-
-UsdPreviewSurface to GL:
-
-* diffuse = diffuseColor with alpha = opacity; ambient = diffuseColor; emission = emissiveColor;
-* metallic workflow (useSpecularWorkflow = 0): diffuse and ambient x (1 - metallic), specular
-  Storm's F0 = mix(R^2 c, c, metallic), c = mix(1, diffuseColor, metallic),
-  R = (1 - ior) / (1 + ior); specular workflow: specular = specularColor;
-* shininess = 2 / r^4 - 2 clamped to [0, 128], r = roughness (r = 0 gives 128): the Blinn-Phong
-  exponent whose lobe matches a Beckmann lobe of roughness r^2 (alpha = r^2).
-* An input driven by a UsdUVTexture takes the texture's value over the mesh (its sample at a
-  constant st, else its mean); one driven by a primvar reader or another shader its own
-  authored value, else the spec's fallback. ``read_vertex_material`` gives the per-vertex
-  colours (GL_COLOR_MATERIAL, and an emission to add after shading) where textures and
-  primvar readers drive diffuseColor, opacity, metallic or emissiveColor. Inputs GL cannot
-  vary per vertex warn, once per material.
-* ``gl:ambient``, ``gl:diffuse``, ``gl:specular``, ``gl:emission`` (color3f) and ``gl:shininess``
-  (float) on the Material prim override the mapped values.
+The "Binding", "GeomSubsets", "displayColor" and "Light-model settings" sections of
+docs/usd-to-gl.md: a mesh's bound Materials (purpose preview, falling back to all-purpose,
+then full; GeomSubsets of family materialBind per face), each mapped once per time by
+``usd.preview_surface``; primvars:displayColor / displayOpacity as GL_COLOR_MATERIAL when no
+material is bound; the root layer's ``customLayerData["warpLight"]``. The UsdShade attribute
+names live in this module, ``usd.preview_surface`` and ``usd.vertex_material``.
 """
 
 from __future__ import annotations
@@ -29,13 +15,30 @@ from dataclasses import dataclass, field
 from typing import Callable
 
 import numpy as np
-from pxr import Sdf, Usd, UsdGeom, UsdShade
+from pxr import Usd, UsdGeom, UsdShade
 
 from ..model import Material
-from . import textures
 from .lights import FALLOFFS
-from .primvars import INTERPOLATIONS, MeshTopology, element_count, expand_to_corners, read_topology
-from .values import exact_bool, finite_number, finite_triple
+from .preview_surface import (
+    MAX_SHININESS,
+    PER_VERTEX_INPUTS,
+    PREVIEW_SURFACE_FALLBACKS,
+    InputSource,
+    material_from_usd,
+    materialx_warnings,
+    metallic_specular,
+    shininess_from_roughness,
+)
+from .primvars import (
+    INTERPOLATIONS,
+    MeshTopology,
+    element_count,
+    expand_to_corners,
+    read_topology,
+)
+from .time import time_key
+from .values import exact_bool, finite_triple
+from .vertex_material import VertexMaterial, read_vertex_material
 
 __all__ = [
     "MeshMaterials",
@@ -55,29 +58,6 @@ __all__ = [
 
 Warn = Callable[[str], None]
 
-#: The largest GL specular exponent (GL accepts [0, 128]).
-MAX_SHININESS = 128.0
-
-#: The UsdPreviewSurface inputs the mapping reads, with the spec's fallback values.
-PREVIEW_SURFACE_FALLBACKS: dict[str, object] = {
-    "diffuseColor": (0.18, 0.18, 0.18),
-    "emissiveColor": (0.0, 0.0, 0.0),
-    "useSpecularWorkflow": 0,
-    "specularColor": (0.0, 0.0, 0.0),
-    "metallic": 0.0,
-    "roughness": 0.5,
-    "opacity": 1.0,
-    "ior": 1.5,
-}
-_COLOR_INPUTS = ("diffuseColor", "emissiveColor", "specularColor")
-_UNIT_INPUTS = ("metallic", "roughness", "opacity")  # in [0, 1] by the spec
-
-_PREVIEW_SURFACE_ID = "UsdPreviewSurface"
-
-# Custom attributes on the Material prim overriding the mapped GL values.
-_GL_COLOR_OVERRIDES = {"ambient": "gl:ambient", "diffuse": "gl:diffuse", "specular": "gl:specular", "emission": "gl:emission"}
-_GL_SHININESS = "gl:shininess"
-
 # The root layer's customLayerData dictionary holding the light-model settings.
 _LAYER_SETTINGS = "warpLight"
 _LAYER_SETTINGS_KEYS = {
@@ -92,7 +72,6 @@ _SUBSET_FAMILY = UsdShade.Tokens.materialBind
 
 #: ``cache`` key of the set of material paths already warned about.
 _WARNED = "warned material paths"
-
 
 
 @dataclass
@@ -121,506 +100,7 @@ class MeshMaterials:
 
 
 # ---------------------------------------------------------------------------------------------
-# UsdPreviewSurface
-
-
-def shininess_from_roughness(roughness: float) -> float:
-    """The GL specular exponent 2 / r^4 - 2 of a roughness r in [0, 1], clamped to [0, 128].
-
-    r^4 <= 2 / 130 already gives an exponent >= 128, so the division never sees r = 0.
-    """
-    r4 = roughness**4
-    if r4 <= 2.0 / (MAX_SHININESS + 2.0):
-        return MAX_SHININESS
-    return max(0.0, 2.0 / r4 - 2.0)
-
-
-def _is_shader_output(attr: Usd.Attribute) -> bool:
-    return UsdShade.Utils.GetType(attr.GetName()) == UsdShade.AttributeType.Output
-
-
-@dataclass(frozen=True)
-class InputSource:
-    """What drives a UsdPreviewSurface input connected to another shader's output.
-
-    Attributes:
-        kind: "texture" (a UsdUVTexture), "primvar" (a UsdPrimvarReader_*) or "other".
-        node: the driving shader's prim path.
-        node_id: its info:id.
-        output: the output's name ("rgb", "r", "result", ...).
-        texture: the UsdUVTexture read (kind "texture").
-        varname: the primvar a reader reads (kind "primvar"), without "primvars:".
-        width: the components of the reader's output (kind "primvar").
-        fallback: the reader's fallback, ``width`` numbers (kind "primvar").
-    """
-
-    kind: str
-    node: str
-    node_id: str
-    output: str
-    texture: textures.UVTexture | None = None
-    varname: str | None = None
-    width: int = 0
-    fallback: tuple[float, ...] = ()
-
-
-#: UsdPrimvarReader ids the per-vertex path reads, with their output width (UsdPreviewSurface spec).
-_PRIMVAR_READER_WIDTHS = {
-    "UsdPrimvarReader_float": 1,
-    "UsdPrimvarReader_float2": 2,
-    "UsdPrimvarReader_float3": 3,
-    "UsdPrimvarReader_float4": 4,
-    "UsdPrimvarReader_normal": 3,
-    "UsdPrimvarReader_point": 3,
-    "UsdPrimvarReader_vector": 3,
-}
-_UV_TEXTURE_ID = "UsdUVTexture"
-
-#: The inputs the engine can take per vertex: diffuseColor x (1 - metallic) with opacity as
-#: alpha is GL_COLOR_MATERIAL's colour; emissiveColor is added after shading (``VertexMaterial``).
-PER_VERTEX_INPUTS = ("diffuseColor", "opacity", "metallic", "emissiveColor")
-
-_WIDTHS = {"diffuseColor": 3, "emissiveColor": 3, "specularColor": 3}  # the others are scalars
-
-
-def _source_of(attr: Usd.Attribute, warn: Warn) -> InputSource:
-    """The InputSource of a shader output attribute."""
-    shader = UsdShade.Shader(attr.GetPrim())
-    node = str(attr.GetPrim().GetPath())
-    node_id = str(shader.GetShaderId() or "") if shader else ""
-    output = attr.GetBaseName()
-    if node_id == _UV_TEXTURE_ID:
-        return InputSource("texture", node, node_id, output, texture=textures.read_uv_texture(shader, warn))
-    if node_id in _PRIMVAR_READER_WIDTHS:
-        width = _PRIMVAR_READER_WIDTHS[node_id]
-        varname = shader.GetInput("varname").Get() if shader.GetInput("varname") else None
-        fallback = shader.GetInput("fallback").Get() if shader.GetInput("fallback") else None
-        try:
-            numbers = tuple(float(c) for c in fallback) if width > 1 else (float(fallback),)
-        except (TypeError, ValueError):
-            numbers = ()
-        if len(numbers) != width or not all(np.isfinite(numbers)):
-            numbers = (0.0,) * width  # the spec's fallback
-        return InputSource("primvar", node, node_id, output, varname=str(varname or "") or None, width=width, fallback=numbers)
-    return InputSource("other", node, node_id, output)
-
-
-def _input_value(shader: UsdShade.Shader, name: str, time, warn: Warn = lambda message: None) -> tuple[object, InputSource | None]:
-    """(value, source) of a UsdPreviewSurface input.
-
-    An input connected to a Material or NodeGraph interface input takes that input's value
-    (source None); one connected to a shader output (through node graphs too) has that
-    shader as its source, and the value is the input's own authored value, else the spec's
-    fallback (the caller may replace it, e.g. by a texture's mean).
-    """
-    fallback = PREVIEW_SURFACE_FALLBACKS[name]
-    shader_input = shader.GetInput(name)
-    if not shader_input:
-        return fallback, None
-    own = shader_input.GetAttr().Get(time)
-    own = fallback if own is None else own
-    if not shader_input.HasConnectedSource():
-        return own, None
-    producers = shader_input.GetValueProducingAttributes(shaderOutputsOnly=False)
-    for attr in producers:
-        if _is_shader_output(attr):
-            return own, _source_of(attr, warn)
-    for attr in producers:
-        value = attr.Get(time)
-        if value is not None:
-            return value, None
-    return own, None
-
-
-def _checked_input(where: str, name: str, value) -> object:
-    """A UsdPreviewSurface input value checked against the spec's type and range."""
-    attribute = f"inputs:{name}"
-    if name in _COLOR_INPUTS:
-        return finite_triple(where, attribute, value)
-    if name == "useSpecularWorkflow":
-        if isinstance(value, bool) or value not in (0, 1):
-            raise ValueError(f"{where}: {attribute} must be 0 or 1, got {value!r}")
-        return int(value)
-    if name in _UNIT_INPUTS:
-        return finite_number(where, attribute, value, minimum=0.0, maximum=1.0)
-    return finite_number(where, attribute, value, minimum=0.0)  # ior
-
-
-def _fit(picked: np.ndarray, width: int) -> np.ndarray:
-    """(n, k) values brought to ``width`` columns (one channel is repeated, extra channels
-    dropped, missing ones 0), as a connection between mismatched types reads them."""
-    if picked.shape[1] == width:
-        return picked
-    if picked.shape[1] == 1:
-        return np.repeat(picked, width, axis=1)
-    if picked.shape[1] > width:
-        return picked[:, :width]
-    return np.concatenate([picked, np.zeros((picked.shape[0], width - picked.shape[1]))], axis=1)
-
-
-def _output_channels(source: InputSource) -> tuple[int, ...]:
-    if source.kind == "texture":
-        return textures.OUTPUT_CHANNELS.get(source.output, (0, 1, 2))
-    return tuple(range(source.width))
-
-
-def _in_range(name: str, values: np.ndarray) -> np.ndarray:
-    """Values sampled from a texture or primvar limited to the input's range (the spec's
-    ranges; a scale or bias may take a texel outside them)."""
-    if name in _UNIT_INPUTS:
-        return np.clip(values, 0.0, 1.0)
-    return np.maximum(values, 0.0)
-
-
-def _texture_constant_value(name: str, source: InputSource, warn: Warn) -> object:
-    """The one value a texture gives an input over a whole mesh: its sample at the node's
-    constant st when no primvar reader feeds st (exactly what Storm shows), else the
-    texture's mean."""
-    texture = source.texture
-    rgba = texture.sample(None, 1, warn) if texture.st_primvar is None else textures.texture_mean(texture, warn)[None, :]
-    value = _in_range(name, _fit(rgba[:, list(_output_channels(source))], _WIDTHS.get(name, 1)))[0]
-    return tuple(float(c) for c in value) if name in _WIDTHS else float(value[0])
-
-
-def _preview_surface_inputs(shader: UsdShade.Shader, time, *, use_textures: bool = True, warn: Warn = lambda message: None):
-    """(checked values, sources, problems) of the mapped inputs.
-
-    ``values`` are the constants of the GL material: an input driven by a UsdUVTexture takes
-    the texture's value over the mesh (``_texture_constant_value``; with ``use_textures``),
-    any other driven input its own authored value, else the fallback. ``sources`` maps each driven input to its InputSource. ``problems``
-    lists the inputs that the per-mesh, per-vertex path cannot honour, one phrase each.
-    """
-    where = str(shader.GetPath())
-    values, sources, problems = {}, {}, []
-    for name in PREVIEW_SURFACE_FALLBACKS:
-        value, source = _input_value(shader, name, time, warn)
-        if source is not None:
-            sources[name] = source
-            if source.kind == "texture" and use_textures:
-                value = _texture_constant_value(name, source, warn)
-        values[name] = _checked_input(where, name, value)
-    metallic_workflow = values["useSpecularWorkflow"] == 0
-    for name, source in sources.items():
-        attribute = f"inputs:{name}"
-        if source.kind == "other":
-            problems.append(f"{attribute} is driven by {source.node} ({source.node_id or 'no info:id'}), which is not "
-                            "a UsdUVTexture or primvar reader: its authored or fallback value")
-        elif source.kind == "texture" and not use_textures:
-            problems.append(f"{attribute}: textures are off: its authored or fallback value")
-        elif name not in PER_VERTEX_INPUTS:
-            if source.kind == "texture":
-                what = "the texture's mean" if source.texture.st_primvar else "the texture at its constant st"
-            else:
-                what = "its authored or fallback value"
-            problems.append(f"{attribute} from {source.node} cannot vary per vertex in GL: {what}")
-    if metallic_workflow and ("metallic" in sources or ("diffuseColor" in sources and values["metallic"] > 0.0)):
-        problems.append("the metallic workflow's specular colour depends on per-vertex values: it uses their mean")
-    return values, sources, problems
-
-
-def metallic_specular(diffuse_color, metallic: float, ior: float) -> tuple[float, float, float]:
-    """Storm's specular colour F0 of the metallic workflow (previewSurface.glslfx, evaluateLight).
-
-    F0 = mix(R^2 c, c, metallic) with c = mix(1, diffuseColor, metallic) and
-    R = (1 - ior) / (1 + ior): R^2 = 0.04 at the default ior 1.5.
-    """
-    r2 = ((1.0 - ior) / (1.0 + ior)) ** 2
-    tint = tuple((1.0 - metallic) + metallic * c for c in diffuse_color)
-    return tuple(t * (r2 * (1.0 - metallic) + metallic) for t in tint)  # type: ignore[return-value]
-
-
-def _gl_from_preview_surface(values: dict[str, object]) -> Material:
-    """The GL material of checked UsdPreviewSurface input values.
-
-    Metallic workflow (useSpecularWorkflow = 0), as Storm (previewSurface.glslfx): the diffuse
-    colour is diffuseColor x (1 - metallic) ("pure metals have no diffuse"), the ambient
-    follows it, the specular colour is ``metallic_specular``. Specular workflow: diffuse and
-    ambient diffuseColor, specular specularColor.
-    """
-    diffuse_color = values["diffuseColor"]
-    if values["useSpecularWorkflow"] == 1:
-        specular = values["specularColor"]
-    else:
-        metallic = values["metallic"]
-        specular = metallic_specular(diffuse_color, metallic, values["ior"])
-        diffuse_color = tuple(c * (1.0 - metallic) for c in diffuse_color)
-    return Material(
-        ambient=(*diffuse_color, 1.0),
-        diffuse=(*diffuse_color, values["opacity"]),
-        specular=(*specular, 1.0),
-        emission=(*values["emissiveColor"], 1.0),
-        shininess=shininess_from_roughness(values["roughness"]),
-    )
-
-
-def _surface_shader(material_prim: Usd.Prim) -> UsdShade.Shader | None:
-    shader, _, _ = UsdShade.Material(material_prim).ComputeSurfaceSource()
-    return shader if shader and shader.GetPrim().IsValid() else None
-
-
-def _apply_gl_overrides(material_prim: Usd.Prim, time, material: Material) -> Material:
-    """The gl:* custom attributes of the Material prim replace the mapped values (alpha kept)."""
-    where = str(material_prim.GetPath())
-    changes = {}
-    for field_name, attribute in _GL_COLOR_OVERRIDES.items():
-        attr = material_prim.GetAttribute(attribute)
-        value = attr.Get(time) if attr else None
-        if value is not None:
-            rgb = finite_triple(where, attribute, value)
-            changes[field_name] = (*rgb, getattr(material, field_name)[3])
-    attr = material_prim.GetAttribute(_GL_SHININESS)
-    value = attr.Get(time) if attr else None
-    if value is not None:
-        changes["shininess"] = finite_number(where, _GL_SHININESS, value, minimum=0.0)
-    return material.replace(**changes) if changes else material
-
-
-def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True) -> Material:
-    """The GL material of a UsdShade Material prim (constant over the mesh).
-
-    Args:
-        material_prim: a prim of type Material.
-        time: a ``Usd.TimeCode`` (or a number of one).
-        warn: called with one line when the surface is not a UsdPreviewSurface or when some
-            of its driven inputs cannot be honoured (see ``_preview_surface_inputs``).
-        use_textures: False (``--no-textures``) ignores UsdUVTexture nodes: their inputs
-            take the authored or fallback value. True: the texture's mean, which
-            ``read_vertex_material`` replaces per vertex where the engine can take it.
-
-    Raises:
-        ValueError: an input or gl:* attribute of the wrong type, non-finite or out of range;
-            the message names the prim path and the attribute.
-    """
-    where = str(material_prim.GetPath())
-    shader = _surface_shader(material_prim)
-    if shader is None:
-        warn(f"{where}: no universal surface shader; GL's default material (with any gl:* overrides)")
-        return _apply_gl_overrides(material_prim, time, Material())
-    shader_id = shader.GetShaderId()
-    if shader_id != _PREVIEW_SURFACE_ID:
-        warn(f"{where}: surface shader {shader.GetPath()} is {shader_id!r}, not {_PREVIEW_SURFACE_ID}; GL's default material")
-        return _apply_gl_overrides(material_prim, time, Material())
-    # one line per material: read_mesh_materials forwards only a material's first warning
-    messages: list[str] = []
-    values, _, problems = _preview_surface_inputs(shader, time, use_textures=use_textures, warn=messages.append)
-    if problems:
-        messages.append(f"{where}: " + "; ".join(problems))
-    if messages:
-        warn("; ".join(dict.fromkeys(messages)))
-    return _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(values))
-
-
-def materialx_warnings(stage: Usd.Stage) -> list[str]:
-    """One line per MaterialX document (.mtlx) the stage references that usd-core cannot load.
-
-    usd-core has no MaterialX file format, so a look referenced from a .mtlx file composes to
-    nothing: the Material prims it defines are missing and the meshes bound to them get GL's
-    default material. usd-core's own message is a composition error; this names the file and
-    the prim that references it, once per file.
-    """
-    import re
-
-    readable = Sdf.FileFormat.FindByExtension("mtlx") is not None
-    messages, seen = [], set()
-    for error in stage.GetCompositionErrors():
-        text = str(error)
-        match = re.search(r"@([^@]*\.mtlx)@", text, flags=re.IGNORECASE)
-        if match is None or match.group(1) in seen:
-            continue
-        seen.add(match.group(1))
-        site = getattr(error, "rootSite", None)
-        where = f" (referenced by {site.path})" if site is not None and hasattr(site, "path") else ""
-        reason = "it cannot be opened" if readable else "this usd-core has no MaterialX file format"
-        messages.append(
-            f"{match.group(1)}: a MaterialX look that cannot be loaded{where}: {reason}; the materials it defines are "
-            "missing, so meshes bound to them get GL's default material"
-        )
-    return messages
-
-
-# ---------------------------------------------------------------------------------------------
-# Per-vertex material colours: textures and primvar readers
-
-
-@dataclass
-class VertexMaterial:
-    """The per-element material of a mesh whose inputs come from textures or primvar readers.
-
-    Attributes:
-        color: (n, 4) float64 RGBA, GL_COLOR_MATERIAL with AMBIENT_AND_DIFFUSE (the engine's
-            ``vertex_color``): diffuseColor x (1 - metallic) in the metallic workflow, alpha
-            the opacity; a face whose material has no per-vertex input holds that material's
-            diffuse RGBA.
-        emission: (n, 3) float64 emission, >= 0, to add to the shaded colour after shading
-            with ``materials`` (whose emission is then zero), clamping the sum to 1; None when
-            no emission varies.
-        interpolation: "constant", "vertex" (per point) or "faceVarying" (per face corner).
-        materials: the mesh's materials (``MeshMaterials.materials``), with emission (0, 0, 0, 1)
-            when ``emission`` carries it.
-    """
-
-    color: np.ndarray
-    emission: np.ndarray | None
-    interpolation: str
-    materials: list[Material]
-
-
-_DOMAIN_ORDER = {domain: rank for rank, domain in enumerate(textures.DOMAINS)}
-
-
-def _material_sources(material_prim: Usd.Prim, time, use_textures: bool, cache: dict | None):
-    """(values, per-vertex sources) of a Material's UsdPreviewSurface, or None; once per time via ``cache``."""
-    key = ("per-vertex sources", str(material_prim.GetPath()), use_textures, _time_key(time))
-    if cache is not None and key in cache:
-        return cache[key]
-    result = None
-    shader = _surface_shader(material_prim)
-    if shader is not None and shader.GetShaderId() == _PREVIEW_SURFACE_ID:
-        values, sources, _ = _preview_surface_inputs(shader, time, use_textures=use_textures)
-        usable = {
-            name: source for name, source in sources.items()
-            if name in PER_VERTEX_INPUTS and (source.kind == "primvar" or (source.kind == "texture" and use_textures))
-        }
-        if values["useSpecularWorkflow"] == 1:
-            usable.pop("metallic", None)
-        if _has_gl_value(material_prim, "gl:diffuse", time):  # the override replaces the mapped colour
-            usable.pop("diffuseColor", None)
-            usable.pop("metallic", None)
-        if _has_gl_value(material_prim, "gl:emission", time):
-            usable.pop("emissiveColor", None)
-        if usable:
-            result = (values, usable)
-    if cache is not None:
-        cache[key] = result
-    return result
-
-
-def _has_gl_value(prim: Usd.Prim, name: str, time) -> bool:
-    attr = prim.GetAttribute(name)
-    return bool(attr) and attr.Get(time) is not None
-
-
-def _source_domain(mesh_prim: Usd.Prim, source: InputSource, time, topology) -> tuple[str, tuple | None]:
-    """(domain, (values, interpolation) of the primvar read, or None) of one source on the mesh."""
-    if source.kind == "texture":
-        name, width = source.texture.st_primvar, 2
-    else:
-        name, width = source.varname, source.width
-    primvar = textures.read_mesh_primvar(mesh_prim, name, time, width, topology) if name else None
-    return ("constant", None) if primvar is None else (textures.domain_of(primvar[1]), primvar)
-
-
-def _evaluate(source: InputSource, primvar, domain: str, count: int, topology, warn: Warn) -> np.ndarray:
-    """(count, k) values of a source at the elements of ``domain`` (its output's k channels)."""
-    if source.kind == "texture":
-        st = None if primvar is None else textures.to_domain(primvar[0], primvar[1], domain, topology)
-        # an unreadable file was reported by material_from_usd, which mapped this material first
-        return source.texture.sample(st, count, None)[:, list(_output_channels(source))]
-    if primvar is None:
-        return np.tile(np.asarray(source.fallback, dtype=np.float64), (count, 1))
-    return textures.to_domain(primvar[0], primvar[1], domain, topology)
-
-
-def read_vertex_material(
-    mesh_prim: Usd.Prim,
-    time,
-    mesh_materials: MeshMaterials,
-    *,
-    use_textures: bool = True,
-    warn: Warn = warnings.warn,
-    cache: dict | None = None,
-) -> VertexMaterial | None:
-    """The per-element material colours of a mesh, where a bound UsdPreviewSurface takes
-    diffuseColor, opacity, metallic or emissiveColor from a UsdUVTexture (sampled at the
-    mesh's st primvar, ``textures.UVTexture.sample``) or a UsdPrimvarReader (the mesh's
-    primvar, e.g. displayColor).
-
-    Args:
-        mesh_prim: the UsdGeom.Mesh prim.
-        time: a ``Usd.TimeCode`` (or a number of one).
-        mesh_materials: ``read_mesh_materials`` of the mesh (materials, per-face index, paths).
-        use_textures: False (``--no-textures``) samples no texture (primvar readers still apply).
-        warn: where unreadable textures and repaired texture inputs are reported (once each).
-        cache: the dict shared with ``read_mesh_materials``: each Material's sources are
-            read once per time code.
-
-    Returns:
-        None when no material of the mesh has such an input, or the mesh already has
-        displayColor as its colour material (no bound material). Otherwise the colours on
-        the smallest domain that holds them: constant, per point, or per face corner (a
-        texture at faceVarying st with a seam, or per-face materials).
-
-    Raises:
-        ValueError: a primvar whose width, values or count do not fit; the message names the
-            mesh and the primvar.
-    """
-    if mesh_materials.vertex_color is not None:
-        return None
-    stage = mesh_prim.GetStage()
-    paths = mesh_materials.material_paths or [""] * len(mesh_materials.materials)
-    found = [_material_sources(stage.GetPrimAtPath(path), time, use_textures, cache) if path else None for path in paths]
-    if all(entry is None for entry in found):
-        return None
-    topology = textures.MeshTopology.of_mesh(mesh_prim, time)
-    per_face = mesh_materials.face_material is not None and len(mesh_materials.materials) > 1
-    domain = "faceVarying" if per_face else "constant"
-    read = []
-    for entry in found:
-        placed = {}
-        if entry is not None:
-            for name, source in entry[1].items():
-                source_domain, primvar = _source_domain(mesh_prim, source, time, topology)
-                placed[name] = (source, primvar)
-                if _DOMAIN_ORDER[source_domain] > _DOMAIN_ORDER[domain]:
-                    domain = source_domain
-        read.append(placed)
-    count = topology.count(domain)
-    emission_varies = any("emissiveColor" in placed for placed in read)
-
-    colors, emissions = [], []
-    for material, entry, placed in zip(mesh_materials.materials, found, read):
-        color = np.tile(np.asarray(material.diffuse, dtype=np.float64), (count, 1))
-        emission = np.tile(np.asarray(material.emission[:3], dtype=np.float64), (count, 1))
-        values = {name: _in_range(name, _fit(_evaluate(source, primvar, domain, count, topology, warn), _WIDTHS.get(name, 1)))
-                  for name, (source, primvar) in placed.items()}
-        if "diffuseColor" in values or "metallic" in values:
-            rgb = values.get("diffuseColor", np.tile(np.asarray(entry[0]["diffuseColor"], dtype=np.float64), (count, 1)))
-            if entry[0]["useSpecularWorkflow"] == 0:
-                metallic = values.get("metallic", np.full((count, 1), entry[0]["metallic"]))
-                rgb = rgb * (1.0 - metallic)
-            color[:, :3] = rgb
-        if "opacity" in values:
-            color[:, 3] = values["opacity"][:, 0]
-        if "emissiveColor" in values:
-            emission = values["emissiveColor"]
-        colors.append(color)
-        emissions.append(emission)
-
-    if per_face:
-        corner_face = np.repeat(np.arange(len(topology.face_vertex_counts)), topology.face_vertex_counts)
-        slot = np.asarray(mesh_materials.face_material)[corner_face]
-        rows = np.arange(count)
-        color = np.stack(colors)[slot, rows]
-        emission = np.stack(emissions)[slot, rows]
-    else:
-        color, emission = colors[0], emissions[0]
-    if domain == "faceVarying":
-        per_point = textures.collapse_to_vertex(np.concatenate([color, emission], axis=1), topology)
-        if per_point is not None:
-            domain, color, emission = "vertex", per_point[:, :4], per_point[:, 4:]
-    materials = list(mesh_materials.materials)
-    if emission_varies:
-        materials = [material.replace(emission=(0.0, 0.0, 0.0, material.emission[3])) for material in materials]
-    return VertexMaterial(color=color, emission=emission if emission_varies else None, interpolation=domain, materials=materials)
-
-
-# ---------------------------------------------------------------------------------------------
 # Binding, subsets, cache
-
-
-def _time_key(time) -> float | None:
-    code = time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(time)
-    return None if code.IsDefault() else code.GetValue()
 
 
 def _bound_material(prim: Usd.Prim) -> Usd.Prim | None:
@@ -668,7 +148,7 @@ def _resolve(material_prim: Usd.Prim | None, time, warn: Warn, cache: dict | Non
     if material_prim is None:
         return "", Material()
     path = str(material_prim.GetPath())
-    key = (path, _time_key(time))
+    key = (path, time_key(time))
     if cache is not None and key in cache:
         return path, cache[key]
     material = material_from_usd(material_prim, time, _Quiet(warn, cache, path))

@@ -44,6 +44,22 @@ class MeshTopology(NamedTuple):
         """(C,) the face of each corner."""
         return np.repeat(np.arange(self.face_count), self.face_vertex_counts)
 
+    def count(self, interpolation: str) -> int:
+        """The number of values a primvar of ``interpolation`` holds on this mesh.
+
+        Raises:
+            KeyError: an interpolation UsdGeom does not have.
+        """
+        count = element_count(interpolation, self)
+        if count is None:
+            raise KeyError(interpolation)
+        return count
+
+    @classmethod
+    def of_mesh(cls, mesh_prim: Usd.Prim, time) -> MeshTopology:
+        """``read_topology``: the topology of a mesh prim, unchecked."""
+        return read_topology(mesh_prim, time)
+
 
 def element_count(interpolation: str, topology: MeshTopology) -> int | None:
     """The number of values a primvar of ``interpolation`` holds on the mesh (None: unknown interpolation)."""

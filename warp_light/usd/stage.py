@@ -31,7 +31,15 @@ import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
 from .primvars import MeshTopology, element_count, expand_to_corners
-from .transforms import determinant_sign, normal_matrix, overflow_reason, transform_points, transform_source, unit_axis, world_matrix
+from .transforms import (
+    determinant_sign,
+    normal_matrix,
+    overflow_reason,
+    transform_points,
+    transform_source,
+    unit_axis,
+    world_matrix,
+)
 
 __all__ = [
     "UsdInputError",

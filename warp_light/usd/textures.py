@@ -41,6 +41,8 @@ from typing import Callable
 import numpy as np
 from pxr import Ar, Sdf, UsdShade
 
+from .primvars import MeshTopology
+
 __all__ = [
     "UVTexture",
     "WRAP_MODES",
@@ -430,45 +432,6 @@ def texture_mean(texture: UVTexture, warn: Callable[[str], None] | None = None) 
     if image is None:
         return np.asarray(texture.fallback, dtype=np.float64)
     return image.texels.reshape(-1, 4).mean(axis=0) * np.asarray(texture.scale) + np.asarray(texture.bias)
-
-
-@dataclass(frozen=True)
-class MeshTopology:
-    """What placing per-element values on a mesh needs.
-
-    Attributes:
-        face_vertex_counts: (F,) int64.
-        face_vertex_indices: (C,) int64, the point of each face corner.
-        point_count: the number of points.
-    """
-
-    face_vertex_counts: np.ndarray
-    face_vertex_indices: np.ndarray
-    point_count: int
-
-    @classmethod
-    def of_mesh(cls, mesh_prim, time) -> MeshTopology:
-        from pxr import UsdGeom
-
-        mesh = UsdGeom.Mesh(mesh_prim)
-        counts = mesh.GetFaceVertexCountsAttr().Get(time)
-        indices = mesh.GetFaceVertexIndicesAttr().Get(time)
-        points = mesh.GetPointsAttr().Get(time)
-        return cls(
-            np.asarray(counts if counts is not None else [], dtype=np.int64),
-            np.asarray(indices if indices is not None else [], dtype=np.int64),
-            0 if points is None else len(points),
-        )
-
-    def count(self, interpolation: str) -> int:
-        """The number of values a primvar of ``interpolation`` holds on this mesh."""
-        return {
-            "constant": 1,
-            "uniform": len(self.face_vertex_counts),
-            "vertex": self.point_count,
-            "varying": self.point_count,
-            "faceVarying": len(self.face_vertex_indices),
-        }[interpolation]
 
 
 #: The element domains per-element values are computed on.

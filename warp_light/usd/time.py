@@ -12,7 +12,7 @@ from typing import Callable, Iterable
 
 from pxr import Usd, UsdGeom, UsdLux
 
-__all__ = ["TimeDependence"]
+__all__ = ["TimeDependence", "time_key"]
 
 
 class TimeDependence:
@@ -68,3 +68,9 @@ class TimeDependence:
     def cameras(self) -> bool:
         """Some camera, or one of its ancestors, may vary."""
         return self._of_type(lambda prim: prim.IsA(UsdGeom.Camera))
+
+
+def time_key(time) -> float | None:
+    """A time as a cache key: None for the default time, else the time code's value."""
+    code = time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(time)
+    return None if code.IsDefault() else code.GetValue()

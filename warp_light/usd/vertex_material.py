@@ -1,0 +1,215 @@
+"""Per-vertex material colours: UsdPreviewSurface inputs driven by textures and primvar readers.
+
+Where a bound UsdPreviewSurface takes diffuseColor, opacity, metallic or emissiveColor from a
+UsdUVTexture or a UsdPrimvarReader, ``read_vertex_material`` evaluates them per element of
+the mesh: GL_COLOR_MATERIAL colours (the engine's ``vertex_color``) and an emission to add
+after shading (docs/usd-to-gl.md, "Textures and primvar readers").
+"""
+
+from __future__ import annotations
+
+import warnings
+from dataclasses import dataclass
+from typing import TYPE_CHECKING, Callable
+
+import numpy as np
+from pxr import Usd
+
+from ..model import Material
+from . import textures
+from .preview_surface import (
+    _PREVIEW_SURFACE_ID,
+    _WIDTHS,
+    PER_VERTEX_INPUTS,
+    InputSource,
+    _fit,
+    _in_range,
+    _output_channels,
+    _preview_surface_inputs,
+    _surface_shader,
+)
+from .primvars import MeshTopology
+from .time import time_key
+
+if TYPE_CHECKING:
+    from .materials import MeshMaterials
+
+__all__ = ["VertexMaterial", "read_vertex_material"]
+
+Warn = Callable[[str], None]
+
+
+@dataclass
+class VertexMaterial:
+    """The per-element material of a mesh whose inputs come from textures or primvar readers.
+
+    Attributes:
+        color: (n, 4) float64 RGBA, GL_COLOR_MATERIAL with AMBIENT_AND_DIFFUSE (the engine's
+            ``vertex_color``): diffuseColor x (1 - metallic) in the metallic workflow, alpha
+            the opacity; a face whose material has no per-vertex input holds that material's
+            diffuse RGBA.
+        emission: (n, 3) float64 emission, >= 0, to add to the shaded colour after shading
+            with ``materials`` (whose emission is then zero), clamping the sum to 1; None when
+            no emission varies.
+        interpolation: "constant", "vertex" (per point) or "faceVarying" (per face corner).
+        materials: the mesh's materials (``MeshMaterials.materials``), with emission (0, 0, 0, 1)
+            when ``emission`` carries it.
+    """
+
+    color: np.ndarray
+    emission: np.ndarray | None
+    interpolation: str
+    materials: list[Material]
+
+
+_DOMAIN_ORDER = {domain: rank for rank, domain in enumerate(textures.DOMAINS)}
+
+
+def _material_sources(material_prim: Usd.Prim, time, use_textures: bool, cache: dict | None):
+    """(values, per-vertex sources) of a Material's UsdPreviewSurface, or None; once per time via ``cache``."""
+    key = ("per-vertex sources", str(material_prim.GetPath()), use_textures, time_key(time))
+    if cache is not None and key in cache:
+        return cache[key]
+    result = None
+    shader = _surface_shader(material_prim)
+    if shader is not None and shader.GetShaderId() == _PREVIEW_SURFACE_ID:
+        values, sources, _ = _preview_surface_inputs(shader, time, use_textures=use_textures)
+        usable = {
+            name: source for name, source in sources.items()
+            if name in PER_VERTEX_INPUTS and (source.kind == "primvar" or (source.kind == "texture" and use_textures))
+        }
+        if values["useSpecularWorkflow"] == 1:
+            usable.pop("metallic", None)
+        if _has_gl_value(material_prim, "gl:diffuse", time):  # the override replaces the mapped colour
+            usable.pop("diffuseColor", None)
+            usable.pop("metallic", None)
+        if _has_gl_value(material_prim, "gl:emission", time):
+            usable.pop("emissiveColor", None)
+        if usable:
+            result = (values, usable)
+    if cache is not None:
+        cache[key] = result
+    return result
+
+
+def _has_gl_value(prim: Usd.Prim, name: str, time) -> bool:
+    attr = prim.GetAttribute(name)
+    return bool(attr) and attr.Get(time) is not None
+
+
+def _source_domain(mesh_prim: Usd.Prim, source: InputSource, time, topology) -> tuple[str, tuple | None]:
+    """(domain, (values, interpolation) of the primvar read, or None) of one source on the mesh."""
+    if source.kind == "texture":
+        name, width = source.texture.st_primvar, 2
+    else:
+        name, width = source.varname, source.width
+    primvar = textures.read_mesh_primvar(mesh_prim, name, time, width, topology) if name else None
+    return ("constant", None) if primvar is None else (textures.domain_of(primvar[1]), primvar)
+
+
+def _evaluate(source: InputSource, primvar, domain: str, count: int, topology, warn: Warn) -> np.ndarray:
+    """(count, k) values of a source at the elements of ``domain`` (its output's k channels)."""
+    if source.kind == "texture":
+        st = None if primvar is None else textures.to_domain(primvar[0], primvar[1], domain, topology)
+        # an unreadable file was reported by material_from_usd, which mapped this material first
+        return source.texture.sample(st, count, None)[:, list(_output_channels(source))]
+    if primvar is None:
+        return np.tile(np.asarray(source.fallback, dtype=np.float64), (count, 1))
+    return textures.to_domain(primvar[0], primvar[1], domain, topology)
+
+
+def read_vertex_material(
+    mesh_prim: Usd.Prim,
+    time,
+    mesh_materials: MeshMaterials,
+    *,
+    topology: MeshTopology | None = None,
+    use_textures: bool = True,
+    warn: Warn = warnings.warn,
+    cache: dict | None = None,
+) -> VertexMaterial | None:
+    """The per-element material colours of a mesh, where a bound UsdPreviewSurface takes
+    diffuseColor, opacity, metallic or emissiveColor from a UsdUVTexture (sampled at the
+    mesh's st primvar, ``textures.UVTexture.sample``) or a UsdPrimvarReader (the mesh's
+    primvar, e.g. displayColor).
+
+    Args:
+        mesh_prim: the UsdGeom.Mesh prim.
+        time: a ``Usd.TimeCode`` (or a number of one).
+        mesh_materials: ``read_mesh_materials`` of the mesh (materials, per-face index, paths).
+        topology: the mesh's topology as ``usd.stage.read_mesh`` read it
+            (``MeshGeometry.topology``); None reads it here.
+        use_textures: False (``--no-textures``) samples no texture (primvar readers still apply).
+        warn: where unreadable textures and repaired texture inputs are reported (once each).
+        cache: the dict shared with ``read_mesh_materials``: each Material's sources are
+            read once per time code.
+
+    Returns:
+        None when no material of the mesh has such an input, or the mesh already has
+        displayColor as its colour material (no bound material). Otherwise the colours on
+        the smallest domain that holds them: constant, per point, or per face corner (a
+        texture at faceVarying st with a seam, or per-face materials).
+
+    Raises:
+        ValueError: a primvar whose width, values or count do not fit; the message names the
+            mesh and the primvar.
+    """
+    if mesh_materials.vertex_color is not None:
+        return None
+    stage = mesh_prim.GetStage()
+    paths = mesh_materials.material_paths or [""] * len(mesh_materials.materials)
+    found = [_material_sources(stage.GetPrimAtPath(path), time, use_textures, cache) if path else None for path in paths]
+    if all(entry is None for entry in found):
+        return None
+    if topology is None:
+        topology = MeshTopology.of_mesh(mesh_prim, time)
+    per_face = mesh_materials.face_material is not None and len(mesh_materials.materials) > 1
+    domain = "faceVarying" if per_face else "constant"
+    read = []
+    for entry in found:
+        placed = {}
+        if entry is not None:
+            for name, source in entry[1].items():
+                source_domain, primvar = _source_domain(mesh_prim, source, time, topology)
+                placed[name] = (source, primvar)
+                if _DOMAIN_ORDER[source_domain] > _DOMAIN_ORDER[domain]:
+                    domain = source_domain
+        read.append(placed)
+    count = topology.count(domain)
+    emission_varies = any("emissiveColor" in placed for placed in read)
+
+    colors, emissions = [], []
+    for material, entry, placed in zip(mesh_materials.materials, found, read):
+        color = np.tile(np.asarray(material.diffuse, dtype=np.float64), (count, 1))
+        emission = np.tile(np.asarray(material.emission[:3], dtype=np.float64), (count, 1))
+        values = {name: _in_range(name, _fit(_evaluate(source, primvar, domain, count, topology, warn), _WIDTHS.get(name, 1)))
+                  for name, (source, primvar) in placed.items()}
+        if "diffuseColor" in values or "metallic" in values:
+            rgb = values.get("diffuseColor", np.tile(np.asarray(entry[0]["diffuseColor"], dtype=np.float64), (count, 1)))
+            if entry[0]["useSpecularWorkflow"] == 0:
+                metallic = values.get("metallic", np.full((count, 1), entry[0]["metallic"]))
+                rgb = rgb * (1.0 - metallic)
+            color[:, :3] = rgb
+        if "opacity" in values:
+            color[:, 3] = values["opacity"][:, 0]
+        if "emissiveColor" in values:
+            emission = values["emissiveColor"]
+        colors.append(color)
+        emissions.append(emission)
+
+    if per_face:
+        corner_face = np.repeat(np.arange(len(topology.face_vertex_counts)), topology.face_vertex_counts)
+        slot = np.asarray(mesh_materials.face_material)[corner_face]
+        rows = np.arange(count)
+        color = np.stack(colors)[slot, rows]
+        emission = np.stack(emissions)[slot, rows]
+    else:
+        color, emission = colors[0], emissions[0]
+    if domain == "faceVarying":
+        per_point = textures.collapse_to_vertex(np.concatenate([color, emission], axis=1), topology)
+        if per_point is not None:
+            domain, color, emission = "vertex", per_point[:, :4], per_point[:, 4:]
+    materials = list(mesh_materials.materials)
+    if emission_varies:
+        materials = [material.replace(emission=(0.0, 0.0, 0.0, material.emission[3])) for material in materials]
+    return VertexMaterial(color=color, emission=emission if emission_varies else None, interpolation=domain, materials=materials)
