@@ -254,3 +254,31 @@ def test_the_shading_module_is_an_alias_of_the_pipeline():
 
     assert shading.shade_stage is pipeline.shade_stage and shading.shade_file is wl.shade_file
     assert set(shading.__all__) == set(pipeline.__all__)
+
+
+def test_inspect_looks_up_the_kernel_cache_only_when_asked(capsys):
+    """``warp-light inspect`` imports no Warp (beyond what ``import warp_light`` loads): the
+    kernels it reports come from the call plans; ``--kernel-cache`` adds their cache status."""
+    scene = os.path.join(REPO, "scenes", "subsets.usda")
+    code = (
+        "import sys, warp_light\n"
+        "before = set(sys.modules)\n"
+        "from warp_light.cli import main\n"
+        f"main(['inspect', {scene!r}, '--json'])\n"
+        "new = set(sys.modules) - before\n"
+        "print(sorted(m for m in new if m.split('.')[0] == 'warp' or m in ('warp_light.kernel_cache', 'warp_light.render')))\n"
+    )
+    environment = dict(os.environ, PYTHONPATH=REPO + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    done = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env=environment, timeout=120, check=True)
+    report_text, imported = done.stdout.strip().rsplit("\n", 1)
+    assert imported == "[]"
+    import json
+
+    kernels = json.loads(report_text)["kernels"]
+    assert kernels["count"] == 2 and kernels["cached"] is None and all(k["cached"] is None for k in kernels["list"])
+    from warp_light.cli import main
+
+    assert main(["inspect", scene, "--json", "--kernel-cache"]) == 0
+    looked_up = json.loads(capsys.readouterr().out)["kernels"]
+    assert isinstance(looked_up["cached"], int) and all(isinstance(k["cached"], bool) for k in looked_up["list"])
+    assert [k["key"] for k in looked_up["list"]] == [k["key"] for k in kernels["list"]]

@@ -143,6 +143,8 @@ def add_inspect_parser(subparsers) -> None:
     add_viewer_arguments(parser)
     add_light_arguments(parser)
     add_precision_argument(parser)  # the precision of the kernels reported (feature keys, cache)
+    parser.add_argument("--kernel-cache", action="store_true",
+                        help="also say whether each kernel is compiled in Warp's kernel cache already (imports Warp)")
     parser.set_defaults(handler=run_inspect)
 
 
@@ -182,15 +184,16 @@ def format_inspection(report: dict) -> str:
         lines.extend(_format_specialization(mesh.get("specialization")))
     kernels = report.get("kernels")
     if kernels is not None:
+        cache = (" (Warp's kernel cache not looked up: --kernel-cache)" if kernels["cached"] is None else
+                 f", {kernels['cached']} already in Warp's kernel cache ({kernels['cache_dir']})")
         lines.append(
-            f"kernels ({report.get('precision', 'fp32')}): {kernels['count']} distinct, {kernels['cached']} already in "
-            f"Warp's kernel cache ({kernels['cache_dir']}), {kernels['engine_calls']} engine call(s) per frame"
+            f"kernels ({report.get('precision', 'fp32')}): {kernels['count']} distinct{cache}, "
+            f"{kernels['engine_calls']} engine call(s) per frame"
         )
         for kernel in kernels["list"]:
-            lines.append(
-                f"  {kernel['key']}: {'cached' if kernel['cached'] else 'not cached (compiles on first use)'}, "
-                f"module {kernel['module']}, {kernel['meshes']} mesh(es)"
-            )
+            status = "" if kernel["cached"] is None else (
+                ("cached" if kernel["cached"] else "not cached (compiles on first use)") + f", module {kernel['module']}, ")
+            lines.append(f"  {kernel['key']}: {status}{kernel['meshes']} mesh(es)")
     return "\n".join(lines)
 
 
@@ -226,7 +229,7 @@ def run_inspect(arguments: argparse.Namespace) -> int:
 
     stage = open_stage(arguments.input)
     time = Usd.TimeCode.Default() if arguments.time is None else Usd.TimeCode(arguments.time)
-    report = inspect_stage(stage, time, _stage_options(arguments))
+    report = inspect_stage(stage, time, _stage_options(arguments), kernel_cache=arguments.kernel_cache)
     print(json.dumps(report, indent=2) if arguments.json else format_inspection(report))
     return EXIT_OK
 

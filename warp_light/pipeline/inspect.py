@@ -11,6 +11,7 @@ makes, after culling.
 from __future__ import annotations
 
 import os
+from dataclasses import dataclass
 
 from pxr import Usd
 
@@ -23,6 +24,15 @@ from .shade import as_time_code
 from .shader import StageShader
 
 __all__ = ["inspect_stage"]
+
+
+@dataclass(frozen=True)
+class _NotLookedUp:
+    """The cache status of a kernel when the cache is not looked up (``kernel_cache=False``)."""
+
+    module: None = None
+    directory: None = None
+    cached: None = None
 
 
 def _light_json(path: str, light: Light) -> dict:
@@ -140,16 +150,19 @@ def _kernels_json(calls, statuses: dict) -> dict:
         kernels.append(
             {"key": key.tag, "module": status.module, "cached": status.cached, "meshes": len(entry["meshes"]), "engine_calls": entry["calls"]}
         )
+    looked_up = all(kernel["cached"] is not None for kernel in kernels)
     return {
         "count": len(kernels),
-        "cached": sum(1 for kernel in kernels if kernel["cached"]),
+        "cached": sum(1 for kernel in kernels if kernel["cached"]) if looked_up else None,
         "engine_calls": sum(kernel["engine_calls"] for kernel in kernels),
-        "cache_dir": os.path.dirname(statuses[next(iter(needed))].directory) if needed else None,
+        "cache_dir": os.path.dirname(statuses[next(iter(needed))].directory) if needed and looked_up else None,
         "list": kernels,
     }
 
 
-def inspect_stage(stage: Usd.Stage, time=None, options: ShadeOptions | None = None, **keywords) -> dict:
+def inspect_stage(
+    stage: Usd.Stage, time=None, options: ShadeOptions | None = None, *, kernel_cache: bool = True, **keywords
+) -> dict:
     """The stage as GL sees it, in world space: viewer, light model, lights and meshes.
 
     Takes the options of ``shade_stage``. The result is the stable JSON of ``warp-light
@@ -158,7 +171,9 @@ def inspect_stage(stage: Usd.Stage, time=None, options: ShadeOptions | None = No
     (docs/specialization.md) is in extra keys: per mesh "specialization" (its feature key per
     side shaded with the terms on and off, the kernel its engine call launches and whether it
     is cached, the lights kept and each dropped light's reason), and at the top "kernels" (the
-    distinct kernels the scene runs, in ``precision``). The cache status imports Warp.
+    distinct kernels the scene runs, in ``precision``). The cache status imports Warp;
+    ``kernel_cache=False`` leaves it out ("cached", "module" and "cache_dir" are None) and
+    imports no Warp.
     """
     options = ShadeOptions.from_keywords(options, **keywords)
     time_code = Usd.TimeCode.Default() if time is None else as_time_code(time)
@@ -166,7 +181,7 @@ def inspect_stage(stage: Usd.Stage, time=None, options: ShadeOptions | None = No
     scene, plans = shader.plans(time_code)
     calls = engine_calls([job for plan in plans for job in plan.jobs], options)
     launched = {id(job): call.key for call in calls for job in call.jobs}
-    statuses = _kernel_statuses({call.key for call in calls})
+    statuses = _kernel_statuses({call.key for call in calls}, kernel_cache)
     lights = [_light_json(light.path, light.light) for light in scene.scene_lights]
     if scene.default_light is not None:
         lights.append(_light_json(DEFAULT_LIGHT_PATH, scene.default_light))
@@ -203,8 +218,10 @@ def inspect_stage(stage: Usd.Stage, time=None, options: ShadeOptions | None = No
     }
 
 
-def _kernel_statuses(keys) -> dict:
-    """The kernel cache status of each key (imports Warp: only when there are kernels)."""
+def _kernel_statuses(keys, look_up: bool) -> dict:
+    """The kernel cache status of each key (imports Warp when looking up, and there are kernels)."""
+    if not look_up:
+        return {key: _NotLookedUp() for key in keys}
     if not keys:
         return {}
     from ..kernel_cache import kernel_status
