@@ -217,8 +217,11 @@ def framing_camera(points: np.ndarray, up_axis: str = "Y", vertical_fov_degrees:
         low, high = np.full(3, -1.0), np.full(3, 1.0)
     else:
         low, high = points.min(axis=0), points.max(axis=0)
-    center = (low + high) / 2
-    radius = max(float(np.linalg.norm(high - low)) / 2, 1e-6)
+    center = low / 2 + high / 2  # halves first: no overflow near float64's limit
+    half_extent = high / 2 - low / 2
+    largest = float(np.abs(half_extent).max())
+    # the length of the half diagonal, scaled by its largest component (no overflow)
+    radius = max(largest * float(np.linalg.norm(half_extent / largest)) if largest > 0.0 else 0.0, 1e-6)
     half_angle = math.radians(vertical_fov_degrees) / 2
     distance = radius / math.sin(half_angle)
     if up_axis == "Z":
