@@ -12,6 +12,7 @@ that nothing overflows or underflows and numpy never warns.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -35,26 +36,45 @@ def world_matrix(xform_cache: UsdGeom.XformCache, prim: Usd.Prim) -> np.ndarray:
     return np.array(xform_cache.GetLocalToWorldTransform(prim), dtype=np.float64).reshape(4, 4)
 
 
-def _cofactor(rows: np.ndarray) -> np.ndarray:
-    return np.array([np.cross(rows[1], rows[2]), np.cross(rows[2], rows[0]), np.cross(rows[0], rows[1])])
+@functools.lru_cache(maxsize=4096)
+def _linear_part(rows: tuple[float, ...]) -> tuple[bool, np.ndarray, float]:
+    """(cofactors and determinant finite as written, the scaled normal matrix, sign of det) of
+    the row-major 3x3 ``rows``; cached, since most meshes share a few transforms.
+
+    Plain Python floats: a product that overflows is Inf (then NaN), never a warning.
+    """
+    largest = max(abs(v) for v in rows)
+    in_range = _cofactor_and_determinant(rows)[1]
+    exponent = math.frexp(largest)[1] if largest > 0.0 else 0
+    scaled = tuple(math.ldexp(v, -exponent) for v in rows)  # largest entry in [0.5, 1): exact, no overflow
+    cofactor, _, determinant = _cofactor_and_determinant(scaled)
+    # cofactor / det = inverse(M3)^T, and inverse(M3)^T is what carries a row normal n as n @ it.
+    matrix = np.array(cofactor if determinant >= 0.0 else [[-v for v in row] for row in cofactor], dtype=np.float64)
+    matrix.flags.writeable = False
+    return in_range, matrix, float(np.sign(determinant))
 
 
-def _scaled_linear_part(matrix: np.ndarray) -> np.ndarray:
-    """M3 times the power of two taking its largest entry into [0.5, 1) (exact; M3 if zero)."""
-    rows = matrix[:3, :3]
-    largest = float(np.abs(rows).max())
-    return np.ldexp(rows, -math.frexp(largest)[1]) if largest > 0.0 else rows
+def _cofactor_and_determinant(rows: tuple[float, ...]):
+    """(cofactor rows, all finite, determinant) of a row-major 3x3: the cofactor rows are
+    row1 x row2, row2 x row0 and row0 x row1."""
+    a, b, c, d, e, f, g, h, i = rows
+    cofactor = ((e * i - f * h, f * g - d * i, d * h - e * g),
+                (h * c - i * b, i * a - g * c, g * b - h * a),
+                (b * f - c * e, c * d - a * f, a * e - b * d))
+    determinant = a * cofactor[0][0] + b * cofactor[0][1] + c * cofactor[0][2]
+    finite = all(math.isfinite(v) for row in cofactor for v in row) and math.isfinite(determinant)
+    return cofactor, finite, determinant
+
+
+def _rows(matrix: np.ndarray) -> tuple[float, ...]:
+    return tuple(float(v) for v in matrix[:3, :3].ravel())
 
 
 def overflow_reason(matrix: np.ndarray) -> str | None:
     """Why a (4, 4) world matrix is outside the accepted range (module docstring), or None."""
     if not np.isfinite(matrix).all():
         return "the world transform is not finite"
-    rows = matrix[:3, :3]
-    with np.errstate(over="ignore", invalid="ignore"):
-        cofactor = _cofactor(rows)
-        determinant = np.dot(rows[0], cofactor[0])
-    if not (np.isfinite(cofactor).all() and np.isfinite(determinant)):
+    if not _linear_part(_rows(matrix))[0]:
         return "the world transform overflows float64 (its normal transform's cofactors or determinant are not finite)"
     return None
 
@@ -65,18 +85,14 @@ def normal_matrix(matrix: np.ndarray) -> np.ndarray:
     ``inverse(M3)^T`` up to a positive factor, computed as ``sign(det) * cofactor(M3)`` so that
     a singular M3 still gives a finite matrix (normals it cannot carry come out zero). M3 is
     scaled by a power of two first (a positive factor of the result): the entries returned are
-    at most 2 in magnitude whatever the scale of M.
+    at most 2 in magnitude whatever the scale of M. Read-only (shared between meshes).
     """
-    rows = _scaled_linear_part(matrix)
-    cofactor = _cofactor(rows)
-    # cofactor / det = inverse(M3)^T, and inverse(M3)^T is what carries a row normal n as n @ it.
-    return cofactor if float(np.dot(rows[0], cofactor[0])) >= 0.0 else -cofactor
+    return _linear_part(_rows(matrix))[1]
 
 
 def determinant_sign(matrix: np.ndarray) -> float:
     """The sign (-1, 0 or 1) of det(M3): negative for a mirroring transform."""
-    rows = _scaled_linear_part(matrix)
-    return float(np.sign(np.dot(rows[0], np.cross(rows[1], rows[2]))))
+    return _linear_part(_rows(matrix))[2]
 
 
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
