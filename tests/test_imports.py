@@ -117,8 +117,8 @@ def test_kernel_modules_import_only_modules_to_their_left():
 
 
 #: Modules still over the limit, to be split by the work on their layer (this test fails
-#: once one of them is under it, so that the list only shrinks).
-OVER_600_LINES = {"warp_light.usd.lights", "warp_light.usd.materials"}
+#: once one of them is under it, so that the list only shrinks). None left.
+OVER_600_LINES: set[str] = set()
 
 
 def test_no_module_of_the_package_exceeds_600_lines():

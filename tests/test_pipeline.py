@@ -15,7 +15,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
 
 import warp_light as wl
-from warp_light import engine, features
+from warp_light import engine
 from warp_light.pipeline import ShadeOptions, ShadeStatistics, inspect_stage, shade_file, shade_stage, stage_engine_calls
 from warp_light.reference import shade_reference
 
@@ -112,8 +112,8 @@ def test_statistics_count_the_engine_calls_and_their_vertices():
     assert batched.engine_calls == 1 and separate.engine_vertices == 29 and batched.mesh_shadings == 3
     assert all(np.isfinite(call.seconds) and call.seconds >= 0.0 for call in batched.calls + separate.calls)
     # the merged call selects two materials per vertex; each separate call has one
-    assert "indexed_material" in batched.calls[0].kernel
-    assert not any("indexed_material" in call.kernel for call in separate.calls)
+    assert "indexed_material" in batched.calls[0].plan
+    assert not any("indexed_material" in call.plan for call in separate.calls)
 
 
 def test_shade_file_returns_the_statistics(tmp_path):
@@ -166,21 +166,16 @@ def test_effects_are_those_of_the_lights_kept_after_culling():
     assert floor["effects"] == ["scene ambient", "diffuse"]
 
 
-def _record_launched_keys(monkeypatch) -> list:
-    """Wrap the engine's entry point: the feature key it compiles for each call, from its arguments."""
+def _record_launched_kernels(monkeypatch) -> list:
+    """Wrap the engine's entry point: the kernel it launches for each call (and the call's vertices)."""
     launched = []
-    original = engine.shade
+    original = engine.run_plan
 
-    def recording(positions, normals, lights, material, model, **kwargs):
-        key = features.feature_key(
-            lights, material, model, back=kwargs["back"], has_material_index=kwargs["material_index"] is not None,
-            has_vertex_color=kwargs["vertex_color"] is not None, precision=kwargs["precision"],
-            specialize=kwargs["specialize"], approx=kwargs["approx"],
-        )
-        launched.append((np.asarray(positions).shape[0], key.tag))
-        return original(positions, normals, lights, material, model, **kwargs)
+    def recording(plan, positions, normals, **kwargs):
+        launched.append((np.asarray(positions).shape[0], plan.kernel_name))
+        return original(plan, positions, normals, **kwargs)
 
-    monkeypatch.setattr(engine, "shade", recording)
+    monkeypatch.setattr(engine, "run_plan", recording)
     return launched
 
 
@@ -191,10 +186,10 @@ def test_inspect_names_the_kernel_each_mesh_launches(monkeypatch, batch):
     double = grid(stage, "/Double", 5, x=-3.0)[0]
     double.GetDoubleSidedAttr().Set(True)  # a front and a back side
     report = inspect_stage(stage, warn=quiet, batch=batch)
-    launched = _record_launched_keys(monkeypatch)
+    launched = _record_launched_kernels(monkeypatch)
     shade_stage(stage, warn=quiet, batch=batch)
     assert sorted(tag for _, tag in launched) == sorted(
-        kernel["key"] for kernel in report["kernels"]["list"] for _ in range(kernel["engine_calls"])
+        kernel["kernel"] for kernel in report["kernels"]["list"] for _ in range(kernel["engine_calls"])
     )
     per_mesh = {mesh["path"]: {entry["kernel"] for entry in mesh["specialization"]["feature_keys"]} for mesh in report["meshes"]}
     assert set().union(*per_mesh.values()) == {tag for _, tag in launched}
@@ -282,3 +277,20 @@ def test_inspect_looks_up_the_kernel_cache_only_when_asked(capsys):
     looked_up = json.loads(capsys.readouterr().out)["kernels"]
     assert isinstance(looked_up["cached"], int) and all(isinstance(k["cached"], bool) for k in looked_up["list"])
     assert [k["key"] for k in looked_up["list"]] == [k["key"] for k in kernels["list"]]
+
+
+def test_inspect_reports_the_baked_kernel_of_a_large_call(monkeypatch):
+    """A call of 65,536 vertices or more runs a kernel with its exponents baked in: inspect names
+    that kernel (and its cache status), not the small calls' one."""
+    stage = Usd.Stage.CreateInMemory()
+    grid(stage, "/Big", 256, material=preview(stage, "/Shiny", (0.5, 0.5, 0.5)))  # 65,536 vertices, shininess 30
+    UsdLux.DistantLight.Define(stage, "/Sun").GetIntensityAttr().Set(1.0)
+    report = inspect_stage(stage, warn=quiet)
+    ((entry,),) = [mesh["specialization"]["feature_keys"] for mesh in report["meshes"]]
+    assert entry["key"].endswith("exponents=(30, (None,))"), entry["key"]
+    launched = _record_launched_kernels(monkeypatch)
+    shade_stage(stage, warn=quiet)
+    assert launched == [(65536, entry["kernel"])]
+    assert [kernel["kernel"] for kernel in report["kernels"]["list"]] == [entry["kernel"]]
+    # compiled by that run: now in the cache, looked up as the baked kernel it is
+    assert inspect_stage(stage, warn=quiet)["meshes"][0]["specialization"]["feature_keys"][0]["cached"] is True

@@ -18,6 +18,7 @@ import sys
 from typing import Callable, Sequence
 
 from . import __version__
+from .render_arguments import add_render_arguments
 
 __all__ = ["main", "build_parser", "SUBCOMMANDS", "EXIT_OK", "EXIT_BAD_INPUT"]
 
@@ -193,7 +194,7 @@ def format_inspection(report: dict) -> str:
         for kernel in kernels["list"]:
             status = "" if kernel["cached"] is None else (
                 ("cached" if kernel["cached"] else "not cached (compiles on first use)") + f", module {kernel['module']}, ")
-            lines.append(f"  {kernel['key']}: {status}{kernel['meshes']} mesh(es)")
+            lines.append(f"  {kernel['key']} ({kernel['kernel']}): {status}{kernel['meshes']} mesh(es)")
     return "\n".join(lines)
 
 
@@ -216,9 +217,9 @@ def _format_specialization(specialization: dict | None) -> list[str]:
 
 
 def _launched(entry: dict) -> str:
-    """The kernel a side's engine call launches, when its batch's differs from its own key."""
-    kernel = entry.get("kernel")
-    return f" (runs as {kernel})" if kernel and kernel != entry["key"] else ""
+    """The plan a side's engine call runs, when its batch's differs from its own."""
+    runs_as = entry.get("runs_as")
+    return f" (runs as {runs_as})" if runs_as and runs_as != entry["key"] else ""
 
 
 def run_inspect(arguments: argparse.Namespace) -> int:
@@ -236,39 +237,6 @@ def run_inspect(arguments: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------------------------
 # The command
-
-def _parse_size(text: str) -> tuple[int, int]:
-    try:
-        width, height = (int(part) for part in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"--size must be WIDTHxHEIGHT, e.g. 512x512, got {text!r}") from None
-    if width < 1 or height < 1 or width * height > 2**26:
-        raise argparse.ArgumentTypeError(f"--size must be at least 1x1 and at most 2^26 pixels, got {text!r}")
-    return width, height
-
-
-def add_render_arguments(parser: argparse.ArgumentParser) -> argparse.ArgumentParser:
-    """The arguments of ``warp-light render`` (the subcommand's parser is passed in)."""
-    parser.add_argument("inputs", nargs="*", metavar="INPUT",
-                        help="USD file(s) with per-vertex colours (or, with --shade, to shade first); "
-                             "several with --contact-sheet (default there: scenes/*.usda)")
-    parser.add_argument("-o", "--output", help="PNG to write (default: beside INPUT, its stem + .png; "
-                                               "contact_sheet.png / compare.png in the current directory)")
-    parser.add_argument("--camera", metavar="PRIM", help="UsdGeom.Camera prim path (default: the stage's first camera, "
-                                                         "else a view that frames the stage)")
-    parser.add_argument("--size", type=_parse_size, default=(512, 512), metavar="WxH", help="image size in pixels (default 512x512)")
-    parser.add_argument("--time", type=float, default=None, metavar="T",
-                        help="time code (default: the earliest time sample, else the default values)")
-    parser.add_argument("--primvar", default="displayColor", metavar="NAME",
-                        help="colour primvar to show, without the primvars: prefix (default displayColor)")
-    parser.add_argument("--shade", action="store_true", help="shade the input(s) first (warp-light shade defaults), then render")
-    parser.add_argument("--contact-sheet", action="store_true", help="render every INPUT into one captioned grid")
-    parser.add_argument("--compare", nargs=2, metavar=("A", "B"),
-                        help="two shaded USD files (or PNGs) side by side with their amplified difference")
-    parser.add_argument("--gain", type=float, default=None,
-                        help="with --compare: difference amplification (default: the largest difference shows white)")
-    return parser
-
 
 def run_render(arguments: argparse.Namespace) -> int:
     from .render import render_command  # imports Warp and Pillow: only the render command needs them

@@ -33,7 +33,7 @@ import numpy as np
 import warp as wp
 from PIL import Image, ImageDraw, ImageFont
 
-from .cli import add_render_arguments  # the parser lives with the command's (no Warp for --help)
+from .render_arguments import add_render_arguments  # (no Warp there: the command's --help stays light)
 
 if TYPE_CHECKING:  # the USD reader, for type hints only
     from .usd.render_input import RenderInput

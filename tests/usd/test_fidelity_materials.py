@@ -17,7 +17,8 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
 
 from warp_light.model import Light, LightModel, Material
 from warp_light.reference import shade_reference
-from warp_light.usd.materials import material_from_usd, materialx_warnings, read_mesh_materials, read_vertex_material
+from warp_light.usd.materials import material_from_usd, materialx_warnings, read_mesh_materials
+from warp_light.usd.vertex_material import read_vertex_material
 
 approx = pytest.approx
 DEFAULT = Usd.TimeCode.Default()

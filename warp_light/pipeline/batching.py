@@ -3,24 +3,26 @@
 * A *job* is one side of one mesh (two-sided meshes have a front and a back job) with its
   lights culled exactly (``culling.cull_lights``: light linking, black, outside the spot cone,
   behind every face) when specializing; its feature key is that of the lights kept.
-* Jobs sharing a batch key (the feature key but for the material index, the same lights and
-  light model) run as one :class:`EngineCall`, their materials merged into one list selected
-  per vertex. Not in fp16 (``ShadeOptions.batching``).
-* :func:`run_calls` is the one place that calls the engine; it records every call in a
-  :class:`ShadeStatistics` when given one.
+* Each job has the engine's call plan (``warp_light.plan.plan_call``: the feature key, the lights
+  kept, the materials, the baked exponents). Jobs whose plans share a ``batch_key`` run as one
+  :class:`EngineCall` of their merged plan (``merge_plans``: materials merged into one list
+  selected per vertex, exponents decided for the whole call). Not in fp16
+  (``ShadeOptions.batching``).
+* :func:`run_calls` is the one place that calls the engine (``engine.run_plan``); it records
+  every call (its ``kernel_name``) in a :class:`ShadeStatistics` when given one.
 """
 
 from __future__ import annotations
 
-import functools
 import time as _clock
-from dataclasses import dataclass, field, replace
+from dataclasses import dataclass, field
 
 import numpy as np
 
 from ..culling import CullResult, MeshBounds, cull_lights, precision_epsilons
-from ..features import FeatureKey, feature_key
+from ..features import FeatureKey
 from ..model import Light, LightModel, Material
+from ..plan import CallPlan, merge_plans, plan_call
 from ..usd.materials import MeshMaterials
 from ..usd.mesh_inputs import MeshInputs
 from ..usd.stage import MeshGeometry
@@ -45,7 +47,12 @@ class Job:
     back: bool
     model: LightModel
     lights: tuple[Light, ...]
-    key: FeatureKey | None = None
+    plan: CallPlan | None = None
+
+    @property
+    def key(self) -> FeatureKey:
+        """The feature key of the job's own plan."""
+        return self.plan.key
 
 
 @dataclass
@@ -93,31 +100,19 @@ def plan_jobs(plan: MeshPlan, mesh: int, model: LightModel, options: ShadeOption
             material_index=_take(inputs.material_index, rows), vertex_color=_take(inputs.vertex_color, rows),
             back=back, model=model, lights=kept,  # two-sided lighting is the back flag per call
         )
-        job.key = _job_key(
-            kept, materials, model, back, job.material_index is not None, job.vertex_color is not None, precision,
-            options.specialize, options.approximation,
-        )
+        try:
+            job.plan = plan_call(
+                kept, list(materials) if len(materials) > 1 else materials[0], model, vertex_count=job.positions.shape[0],
+                back=back, has_material_index=job.material_index is not None, has_vertex_color=job.vertex_color is not None,
+                precision=precision, specialize=options.specialize, approx=options.approximation,
+            )
+        except (ValueError, TypeError) as error:
+            raise JobFailed(job, error) from None
         plan.jobs.append(job)
 
 
 def _take(array: np.ndarray | None, rows: np.ndarray | None) -> np.ndarray | None:
     return array if array is None or rows is None else array[rows]
-
-
-@functools.lru_cache(maxsize=1024)
-def _job_key(lights, materials, model, back, has_material_index, has_vertex_color, precision, specialize, approx) -> FeatureKey:
-    """features.feature_key of a job (the key its engine call compiles), cached (many meshes share their inputs)."""
-    return feature_key(
-        lights, materials if len(materials) > 1 else materials[0], model, back=back,
-        has_material_index=has_material_index, has_vertex_color=has_vertex_color, precision=precision, specialize=specialize,
-        approx=approx,
-    )
-
-
-def _batch_key(job: Job):
-    """Jobs with equal batch keys run in one engine call: the same kernel but for the
-    material index (a batch of several materials selects them per vertex) and the same lights."""
-    return (replace(job.key, indexed_material=False), job.lights, job.model)
 
 
 def scene_position_error(plans: list[MeshPlan], options: ShadeOptions) -> float | None:
@@ -144,24 +139,31 @@ def scene_position_error(plans: list[MeshPlan], options: ShadeOptions) -> float 
 
 @dataclass(frozen=True, eq=False)
 class EngineCall:
-    """One engine call of a frame: the arguments of ``warp_light.shade`` for one batch of jobs.
+    """One engine call of a frame: a call plan and its arrays, for one batch of jobs.
 
-    ``shade(*call.args, **call.kwargs)`` (or ``call.run()``) computes its (N, 4) colours.
+    ``call.run()`` (``engine.run_plan``) computes its (N, 4) colours. ``lights``, ``material``,
+    ``model``, ``back``, ``precision``, ``specialize`` and ``approx`` are the arguments the plan
+    was made from: ``warp_light.shade(*call.args, **call.kwargs)`` gives the same colours, and
+    other precisions or approximations of the same call are ``kwargs`` replaced.
     """
 
+    plan: CallPlan
     positions: np.ndarray
     normals: np.ndarray
+    material_index: np.ndarray | None
+    vertex_color: np.ndarray | None
     lights: tuple[Light, ...]
     material: Material | list
     model: LightModel
     back: bool
-    material_index: np.ndarray | None
-    vertex_color: np.ndarray | None
     precision: str
     specialize: bool
     approx: object
-    key: FeatureKey
     jobs: tuple[Job, ...] = ()
+
+    @property
+    def key(self) -> FeatureKey:
+        return self.plan.key
 
     @property
     def vertex_count(self) -> int:
@@ -177,16 +179,19 @@ class EngineCall:
                     vertex_color=self.vertex_color, specialize=self.specialize, approx=self.approx)
 
     def run(self) -> np.ndarray:
-        from ..engine import shade  # imports Warp: only when a kernel runs
+        from .. import engine  # imports Warp: only when a kernel runs
 
-        return shade(*self.args, **self.kwargs)
+        return engine.run_plan(self.plan, self.positions, self.normals, material_index=self.material_index,
+                               vertex_color=self.vertex_color)
 
 
 @dataclass(frozen=True)
 class EngineCallRecord:
-    """What one engine call did: its kernel (the feature key's tag), vertices and wall time (s)."""
+    """What one engine call did: the Warp kernel launched (``CallPlan.kernel_name``), the plan
+    (its key's tag, with the baked exponents), vertices and wall time (s)."""
 
     kernel: str
+    plan: str
     vertices: int
     seconds: float
 
@@ -229,27 +234,28 @@ class JobFailed(Exception):
 
 
 def _call_of(jobs: list[Job], options: ShadeOptions) -> EngineCall:
-    """The engine call of one batch: one job as is, or several concatenated, materials merged."""
+    """The engine call of one batch: one job's plan as is, or several merged (``merge_plans``)."""
     first = jobs[0]
     common = dict(lights=first.lights, model=first.model, back=first.back, precision=options.engine_precision,
                   specialize=options.specialize, approx=options.approximation, jobs=tuple(jobs))
     if len(jobs) == 1:
         material = list(first.materials) if first.material_index is not None else first.materials[0]
-        return EngineCall(first.positions, first.normals, material=material, material_index=first.material_index,
-                          vertex_color=first.vertex_color, key=first.key, **common)
-    slot: dict[Material, int] = {}
-    indices = []
-    for job in jobs:
-        remap = np.array([slot.setdefault(m, len(slot)) for m in job.materials], dtype=np.int64)
-        indices.append(remap[job.material_index] if job.material_index is not None else np.full(job.positions.shape[0], remap[0]))
-    merged = list(slot)
+        return EngineCall(first.plan, first.positions, first.normals, first.material_index, first.vertex_color,
+                          material=material, **common)
+    merged, maps = merge_plans([job.plan for job in jobs])
+    indexed = len(merged.materials) > 1
+    material_index = None
+    if indexed:
+        material_index = np.concatenate([
+            remap[job.material_index] if job.material_index is not None else np.full(job.positions.shape[0], remap[0])
+            for job, remap in zip(jobs, maps)
+        ])
     vertex_color = None
     if first.vertex_color is not None:
         vertex_color = np.concatenate([_as_rgba_rows(job.vertex_color) for job in jobs])
     return EngineCall(
-        np.concatenate([job.positions for job in jobs]), np.concatenate([job.normals for job in jobs]),
-        material=merged if len(merged) > 1 else merged[0], material_index=np.concatenate(indices) if len(merged) > 1 else None,
-        vertex_color=vertex_color, key=replace(first.key, indexed_material=len(merged) > 1), **common,
+        merged, np.concatenate([job.positions for job in jobs]), np.concatenate([job.normals for job in jobs]),
+        material_index, vertex_color, material=list(merged.materials) if indexed else merged.materials[0], **common,
     )
 
 
@@ -263,7 +269,7 @@ def engine_calls(jobs: list[Job], options: ShadeOptions) -> list[EngineCall]:
     """The engine calls of a frame's jobs: one per batch key when batching, else one per job."""
     groups: dict = {}
     for position, job in enumerate(jobs):
-        groups.setdefault(_batch_key(job) if options.batching else position, []).append(job)
+        groups.setdefault(job.plan.batch_key if options.batching else position, []).append(job)
     return [_call_of(members, options) for members in groups.values()]
 
 
@@ -271,7 +277,7 @@ def _run(call: EngineCall, statistics: ShadeStatistics | None) -> np.ndarray:
     started = _clock.perf_counter()
     colors = call.run()
     if statistics is not None:
-        statistics.calls.append(EngineCallRecord(call.key.tag, call.vertex_count, _clock.perf_counter() - started))
+        statistics.calls.append(EngineCallRecord(call.plan.kernel_name, str(call.plan), call.vertex_count, _clock.perf_counter() - started))
     return colors
 
 

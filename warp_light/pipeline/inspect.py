@@ -15,7 +15,7 @@ from dataclasses import dataclass
 
 from pxr import Usd
 
-from ..features import FeatureKey, feature_key
+from ..features import FeatureKey
 from ..model import Light, Material
 from .batching import MeshPlan, engine_calls
 from .options import ShadeOptions
@@ -60,33 +60,23 @@ def _material_json(material: Material, path: str) -> dict:
     }
 
 
-def _kept_lights(plan: MeshPlan) -> tuple[Light, ...]:
-    if plan.cull is not None:
-        return plan.cull.kept
-    return tuple(light for _, light, reaches in plan.candidates if reaches)
-
-
-def _effects(plan: MeshPlan, shader: StageShader, scene) -> list[str]:
-    """Which optional terms of the equation a mesh calls for, after culling: the feature key of
-    its kept lights, in words (a term listed is a term its kernel computes)."""
-    inputs = plan.inputs
-    key = feature_key(
-        _kept_lights(plan), inputs.material, scene.model, has_material_index=inputs.material_index is not None,
-        has_vertex_color=inputs.vertex_color is not None,
-    )
-    effects = ["two-sided"] if inputs.back_facing is not None else []
+def _effects(plan: MeshPlan) -> list[str]:
+    """Which optional terms of the equation a mesh calls for, after culling: the terms of its
+    sides' call plans, in words (a term listed is a term a kernel it launches computes)."""
+    keys = [job.key for job in plan.jobs]
+    effects = ["two-sided"] if plan.inputs.back_facing is not None else []
     named = {
-        "emission": key.emission,
-        "scene ambient": key.global_ambient,
-        "per-face materials": key.indexed_material,
-        "vertex colour": key.vertex_color,
-        "light ambient": any(bits.ambient for bits in key.lights),
-        "diffuse": any(bits.diffuse for bits in key.lights),
-        "specular": key.any_specular,
-        "spot": any(bits.spot for bits in key.lights),
-        "attenuation": any(bits.attenuation for bits in key.lights),
-        "local viewer": key.local_viewer,
-        "separate specular": key.separate_specular,
+        "emission": any(key.emission for key in keys),
+        "scene ambient": any(key.global_ambient for key in keys),
+        "per-face materials": any(key.indexed_material for key in keys),
+        "vertex colour": any(key.vertex_color for key in keys),
+        "light ambient": any(bits.ambient for key in keys for bits in key.lights),
+        "diffuse": any(bits.diffuse for key in keys for bits in key.lights),
+        "specular": any(key.any_specular for key in keys),
+        "spot": any(bits.spot for key in keys for bits in key.lights),
+        "attenuation": any(bits.attenuation for key in keys for bits in key.lights),
+        "local viewer": any(key.local_viewer for key in keys),
+        "separate specular": any(key.separate_specular for key in keys),
     }
     return effects + [name for name, wanted in named.items() if wanted]
 
@@ -125,31 +115,33 @@ def _specialization_json(plan: MeshPlan, launched: dict, statuses: dict) -> dict
     ]
     entries = []
     for job in plan.jobs:
-        kernel = launched[id(job)]
+        call_plan = launched[id(job)]
         entries.append({
             "side": "back" if job.back else "front",
-            "key": job.key.tag,
-            "kernel": kernel.tag,
-            "cached": statuses[kernel].cached,
-            "light_count": len(job.lights),
+            "key": str(job.plan),
+            "kernel": call_plan.kernel_name,
+            "runs_as": str(call_plan),
+            "cached": statuses[call_plan.kernel_name].cached,
+            "light_count": len(job.plan.lights),
             "terms": _key_terms(job.key, plan.inputs.back_facing is not None),
         })
     return {"feature_keys": entries, "lights_kept": list(plan.kept_paths), "lights_dropped": dropped}
 
 
 def _kernels_json(calls, statuses: dict) -> dict:
-    """The distinct kernels the scene runs (one per engine call's key) and their cache status."""
+    """The distinct kernels the scene runs (one per engine call's kernel) and their cache status."""
     needed: dict = {}
     for call in calls:
-        entry = needed.setdefault(call.key, {"meshes": set(), "calls": 0})
+        entry = needed.setdefault(call.plan.kernel_name, {"plan": call.plan, "meshes": set(), "calls": 0})
         entry["meshes"].update(job.path for job in call.jobs)
         entry["calls"] += 1
     kernels = []
-    for key, entry in needed.items():
-        status = statuses[key]
-        kernels.append(
-            {"key": key.tag, "module": status.module, "cached": status.cached, "meshes": len(entry["meshes"]), "engine_calls": entry["calls"]}
-        )
+    for name, entry in needed.items():
+        status = statuses[name]
+        kernels.append({
+            "key": str(entry["plan"]), "kernel": name, "module": status.module, "cached": status.cached,
+            "meshes": len(entry["meshes"]), "engine_calls": entry["calls"],
+        })
     looked_up = all(kernel["cached"] is not None for kernel in kernels)
     return {
         "count": len(kernels),
@@ -169,7 +161,8 @@ def inspect_stage(
     inspect --json`` (docs/usd-to-gl.md): a mesh's "material" is one material, or a list of
     one per GeomSubset material when GeomSubsets bind several. The specialization
     (docs/specialization.md) is in extra keys: per mesh "specialization" (its feature key per
-    side shaded with the terms on and off, the kernel its engine call launches and whether it
+    side shaded (its own call plan, with the terms on and off), the kernel its engine call
+    launches (``CallPlan.kernel_name``, its batch's, baked exponents included) and whether it
     is cached, the lights kept and each dropped light's reason), and at the top "kernels" (the
     distinct kernels the scene runs, in ``precision``). The cache status imports Warp;
     ``kernel_cache=False`` leaves it out ("cached", "module" and "cache_dir" are None) and
@@ -180,8 +173,8 @@ def inspect_stage(
     shader = StageShader(stage, options)
     scene, plans = shader.plans(time_code)
     calls = engine_calls([job for plan in plans for job in plan.jobs], options)
-    launched = {id(job): call.key for call in calls for job in call.jobs}
-    statuses = _kernel_statuses({call.key for call in calls}, kernel_cache)
+    launched = {id(job): call.plan for call in calls for job in call.jobs}
+    statuses = _kernel_statuses({call.plan.kernel_name: call.plan for call in calls}, kernel_cache)
     lights = [_light_json(light.path, light.light) for light in scene.scene_lights]
     if scene.default_light is not None:
         lights.append(_light_json(DEFAULT_LIGHT_PATH, scene.default_light))
@@ -199,7 +192,7 @@ def inspect_stage(
                 "material": described if len(described) > 1 else described[0],
                 "lights": list(plan.light_paths),
                 "normals": geometry.normals_source,
-                "effects": _effects(plan, shader, scene),
+                "effects": _effects(plan),
                 "specialization": _specialization_json(plan, launched, statuses),
             }
         )
@@ -218,12 +211,12 @@ def inspect_stage(
     }
 
 
-def _kernel_statuses(keys, look_up: bool) -> dict:
-    """The kernel cache status of each key (imports Warp when looking up, and there are kernels)."""
+def _kernel_statuses(plans: dict, look_up: bool) -> dict:
+    """The kernel cache status per kernel name (imports Warp when looking up, and there are kernels)."""
     if not look_up:
-        return {key: _NotLookedUp() for key in keys}
-    if not keys:
+        return {name: _NotLookedUp() for name in plans}
+    if not plans:
         return {}
     from ..kernel_cache import kernel_status
 
-    return {key: kernel_status(key) for key in keys}
+    return {name: kernel_status(plan) for name, plan in plans.items()}

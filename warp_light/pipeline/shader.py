@@ -1,7 +1,8 @@
 """The stage shader: a stage at one or more times -> one ``MeshShading`` per mesh.
 
-Reads the scene and every mesh (``scene``), culls and splits meshes into jobs and batches them
-into engine calls (``batching``), and over frames reuses what did not change (``frames``).
+Reads the scene and every mesh (``scene``), culls and splits meshes into jobs with their call
+plans and batches them into engine calls (``batching``), and over frames reuses what did not
+change (``frames``).
 
 ``specialize=False`` turns off culling, specialized kernels, batching and reuse: the same
 colours bit for bit, except that a batch's own rebasing origin rounds float32 positions
@@ -117,8 +118,11 @@ class StageShader:
             if on_mesh is not None:
                 on_mesh()
         position_error = scene_position_error(plans, self.options)
-        for index, plan in enumerate(plans):
-            plan_jobs(plan, index, scene.model, self.options, position_error)
+        try:
+            for index, plan in enumerate(plans):
+                plan_jobs(plan, index, scene.model, self.options, position_error)
+        except JobFailed as failure:
+            raise _engine_input_error(failure, scene.file) from None
         return scene, plans
 
     def engine_calls(self, time: Usd.TimeCode) -> list[EngineCall]:

@@ -38,16 +38,13 @@ from .primvars import (
 )
 from .time import time_key
 from .values import exact_bool, finite_triple
-from .vertex_material import VertexMaterial, read_vertex_material
 
 __all__ = [
     "MeshMaterials",
     "read_mesh_materials",
     "material_from_usd",
     "read_light_model_settings",
-    "read_vertex_material",
     "materialx_warnings",
-    "VertexMaterial",
     "InputSource",
     "PER_VERTEX_INPUTS",
     "shininess_from_roughness",
