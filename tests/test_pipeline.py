@@ -249,6 +249,10 @@ def test_the_shading_module_is_an_alias_of_the_pipeline():
 
     assert shading.shade_stage is pipeline.shade_stage and shading.shade_file is wl.shade_file
     assert set(shading.__all__) == set(pipeline.__all__)
+    # the USD API at the top level, loaded on first use
+    for name in ("shade_stage", "shade_file", "inspect_stage", "parse_frames", "default_output_path", "MeshShading",
+                 "ShadeSummary", "WarpLightWarning", "ShadeOptions", "ShadeStatistics", "stage_engine_calls", "UsdInputError"):
+        assert getattr(wl, name) is getattr(pipeline, name), name
 
 
 def test_inspect_looks_up_the_kernel_cache_only_when_asked(capsys):

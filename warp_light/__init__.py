@@ -14,8 +14,11 @@ __version__ = "0.1.0"
 
 #: Names of the engine (Warp), imported on first use.
 _ENGINE_API = ("shade", "shade_split", "run_plan")
-#: The USD API (shading.py) imports pxr, which array-only users of the engine need not load.
-_USD_API = ("shade_stage", "shade_file", "inspect_stage", "MeshShading", "UsdInputError")
+#: The USD API (warp_light.pipeline) imports pxr, which array-only users of the engine need not load.
+_USD_API = (
+    "shade_stage", "shade_file", "inspect_stage", "stage_engine_calls", "parse_frames", "default_output_path",
+    "MeshShading", "ShadeSummary", "ShadeOptions", "ShadeStatistics", "WarpLightWarning", "UsdInputError",
+)
 
 __all__ = [
     "Light",
@@ -40,9 +43,9 @@ def __getattr__(name: str):
 
         return getattr(engine, name)
     if name in _USD_API:
-        from . import shading
+        from . import pipeline
 
-        return getattr(shading, name)
+        return getattr(pipeline, name)
     raise AttributeError(f"module 'warp_light' has no attribute {name!r}")
 
 
