@@ -91,6 +91,7 @@ def test_singular_transform_gives_the_limit_normal_or_zero_never_nan():
 def test_indexed_normals_with_an_index_out_of_range_name_the_indices_attribute():
     stage = Usd.Stage.CreateInMemory()
     mesh = triangle(stage)
+    mesh.GetSubdivisionSchemeAttr().Set("none")  # authored normals are read only then
     primvar = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("normals", Sdf.ValueTypeNames.Normal3fArray, UsdGeom.Tokens.vertex)
     primvar.Set([(0, 0, 1)])
     primvar.SetIndices([0, 0, 3])
@@ -105,8 +106,10 @@ def test_indexed_normals_with_an_index_out_of_range_name_the_indices_attribute()
         (lambda m: m.GetFaceVertexIndicesAttr().Set([0, 1, 7]), r"/T\.faceVertexIndices: entry 2 is 7, out of range \[0, 3\)"),
         (lambda m: m.GetFaceVertexIndicesAttr().Set([0, -1, 2]), r"/T\.faceVertexIndices: entry 1 is -1"),
         (lambda m: m.GetPointsAttr().Set([(0, 0, 0), (float("nan"), 0, 0), (0, 1, 0)]), r"/T\.points: element 1 is not finite"),
-        (lambda m: m.GetNormalsAttr().Set([(0, 0, float("inf"))] * 3), r"/T\.normals: element 0 is not finite"),
-        (lambda m: m.GetNormalsAttr().Set([(0, 0, 1)] * 2), r"/T\.normals: 2 normals for interpolation 'vertex', which needs 3"),
+        (lambda m: (m.GetSubdivisionSchemeAttr().Set("none"), m.GetNormalsAttr().Set([(0, 0, float("inf"))] * 3)),
+         r"/T\.normals: element 0 is not finite"),
+        (lambda m: (m.GetSubdivisionSchemeAttr().Set("none"), m.GetNormalsAttr().Set([(0, 0, 1)] * 2)),
+         r"/T\.normals: 2 normals for interpolation 'vertex', which needs 3"),
     ],
 )
 def test_bad_topology_and_values_name_file_prim_and_attribute(edit, pattern):
@@ -190,3 +193,109 @@ def test_open_stage_missing_file_and_not_usd(tmp_path):
     text.write_text("#usda 1.0\n")
     with pytest.raises(UsdInputError, match="notes.txt: not a USD file"):
         open_stage(text)
+
+
+# --------------------------------------------------------------------------------------
+# Subdivision schemes and holes (issue 13, item 4 and holeIndices), as usdview draws them:
+# usdImaging/meshAdapter.cpp reads authored normals only for subdivisionScheme "none";
+# hdSt/mesh.cpp's _UseSmoothNormals is false for "none" and "bilinear" (flat normals), and
+# the other schemes get Hd_SmoothNormals of the cage: per point, the sum over its corners of
+# (next - p) x (prev - p).
+
+# Two triangles folded along the x axis: A in z = 0 (area 1, normal +Z), B in y = 0 (area 0.5,
+# normal +Y). Storm's corner crosses are twice each triangle's area vector: (0, 0, 2) at A's
+# corners and (0, 1, 0) at B's; points 0 and 1 are on both: (0, 1, 2) / sqrt(5).
+FOLD_POINTS = [(0, 0, 0), (2, 0, 0), (0, 1, 0), (0, 0, 0.5)]
+FOLD_INDICES = [0, 1, 2, 0, 3, 1]
+FOLD_SMOOTH = np.array([(0, 1, 2), (0, 1, 2), (0, 0, 1), (0, 1, 0)]) / np.array([[np.sqrt(5)], [np.sqrt(5)], [1], [1]])
+FOLD_FACETED = np.array([(0, 0, 1)] * 3 + [(0, 1, 0)] * 3, dtype=float)
+
+
+def fold(stage, path, scheme=None, holes=None, normals=None):
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set(FOLD_POINTS)
+    mesh.GetFaceVertexCountsAttr().Set([3, 3])
+    mesh.GetFaceVertexIndicesAttr().Set(FOLD_INDICES)
+    if scheme is not None:
+        mesh.GetSubdivisionSchemeAttr().Set(scheme)
+    if holes is not None:
+        mesh.GetHoleIndicesAttr().Set(holes)
+    if normals is not None:
+        mesh.GetNormalsAttr().Set(normals)
+        mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex if len(normals) == 4 else UsdGeom.Tokens.faceVarying)
+    return mesh
+
+
+WRONG_NORMALS = [(1, 0, 0)] * 4  # authored, pointing sideways: used only for "none"
+
+
+@pytest.mark.parametrize("scheme, source, interpolation, expected", [
+    ("none", "normals", "vertex", np.tile([1.0, 0.0, 0.0], (4, 1))),
+    (None, "smooth", "vertex", FOLD_SMOOTH),  # unauthored: the schema's fallback catmullClark
+    ("catmullClark", "smooth", "vertex", FOLD_SMOOTH),
+    ("loop", "smooth", "vertex", FOLD_SMOOTH),
+    ("bilinear", "faceted", "faceVarying", FOLD_FACETED),
+])
+def test_authored_normals_are_used_only_without_subdivision(scheme, source, interpolation, expected):
+    stage = Usd.Stage.CreateInMemory()
+    fold(stage, "/M", scheme, normals=WRONG_NORMALS)
+    geometry = read(stage, "/M")
+    assert (geometry.normals_source, geometry.normals_interpolation) == (source, interpolation)
+    np.testing.assert_allclose(geometry.normals, expected, rtol=0, atol=1e-7)
+
+
+def test_smooth_normals_are_storms_corner_crosses_not_face_areas():
+    """A trapezoid (0,0) (3,0) (2,1) (1,1) in z = 0 and a triangle folded down from its long
+    edge: Storm weighs each face at a point by that corner's cross product, not by the face's
+    area. At point 0 the trapezoid's corner cross is (3,0,0) x (1,1,0) = (0,0,3) (its area is 2)
+    and the triangle (0,0,0) (0,0,-1) (3,0,0)'s is (0,0,-1) x (3,0,0) = (0,-3,0): (0,-3,3)."""
+    stage = Usd.Stage.CreateInMemory()
+    mesh = UsdGeom.Mesh.Define(stage, "/M")
+    mesh.GetPointsAttr().Set([(0, 0, 0), (3, 0, 0), (2, 1, 0), (1, 1, 0), (0, 0, -1)])
+    mesh.GetFaceVertexCountsAttr().Set([4, 3])
+    mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2, 3, 0, 4, 1])
+    geometry = read(stage, "/M")
+    np.testing.assert_allclose(geometry.normals[0], np.array([0, -3, 3]) / np.sqrt(18), atol=1e-7)
+    # point 1: trapezoid (2,1,0)-(3,0,0) x (0,0,0)-(3,0,0) = (-1,1,0) x (-3,0,0) = (0,0,3);
+    # triangle: (0,0,0)-(3,0,0) x (0,0,-1)-(3,0,0) = (-3,0,0) x (-3,0,-1) = (0,-3,0)
+    np.testing.assert_allclose(geometry.normals[1], np.array([0, -3, 3]) / np.sqrt(18), atol=1e-7)
+    np.testing.assert_allclose(geometry.normals[4], [0, -1, 0], atol=1e-7)
+
+
+def test_hole_faces_count_in_no_smooth_normal():
+    stage = Usd.Stage.CreateInMemory()
+    fold(stage, "/M", holes=[1])
+    geometry = read(stage, "/M")
+    np.testing.assert_allclose(geometry.normals, [(0, 0, 1), (0, 0, 1), (0, 0, 1), (0, 0, 0)], atol=1e-7)
+    np.testing.assert_array_equal(geometry.hole_faces, [False, True])
+
+
+@pytest.mark.parametrize("normals", [None, [(0, 0.6, 0.8)] * 6])
+def test_hole_faces_corners_get_zero_faceted_or_face_varying_normals(normals):
+    stage = Usd.Stage.CreateInMemory()
+    fold(stage, "/M", "none", holes=[0], normals=normals)
+    geometry = read(stage, "/M")
+    assert geometry.normals_interpolation == "faceVarying"
+    kept = FOLD_FACETED[3:] if normals is None else np.array(normals[3:], dtype=float)
+    np.testing.assert_allclose(geometry.normals, np.vstack([np.zeros((3, 3)), kept]), atol=1e-7)
+
+
+def test_a_hole_index_out_of_range_names_the_attribute():
+    stage = Usd.Stage.CreateInMemory("holes.usda")
+    fold(stage, "/M", holes=[0, 2])
+    with pytest.raises(UsdInputError, match=r"holes\.usda: /M\.holeIndices: entry 1 is 2, out of range \[0, 2\) of faces"):
+        read(stage, "/M")
+
+
+def test_face_normals_only_where_needed_and_normals_not_read_when_no_light_reaches():
+    stage = Usd.Stage.CreateInMemory()
+    fold(stage, "/Single", "none", normals=WRONG_NORMALS)
+    fold(stage, "/Double", "none", normals=WRONG_NORMALS).GetDoubleSidedAttr().Set(True)
+    assert read(stage, "/Single").face_normals is None
+    np.testing.assert_allclose(read(stage, "/Double").face_normals, [(0, 0, 1), (0, 1, 0)], atol=1e-7)
+    prim = stage.GetPrimAtPath("/Double")
+    unlit = read_mesh(stage, prim, DEFAULT, UsdGeom.XformCache(DEFAULT), warn=print, normals=False)
+    assert (unlit.normals_source, unlit.normals_interpolation) == ("unused", "vertex")
+    np.testing.assert_array_equal(unlit.normals, np.zeros((4, 3)))
+    np.testing.assert_array_equal(unlit.face_normals, np.zeros((2, 3)))
+    np.testing.assert_allclose(unlit.points, FOLD_POINTS)

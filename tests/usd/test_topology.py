@@ -81,3 +81,28 @@ def test_face_starts_and_corner_faces():
     assert topology.uniform_face_size(np.array([4, 4])) == 4
     assert topology.uniform_face_size(np.array([4, 3])) == 0
     assert topology.uniform_face_size(np.array([], dtype=np.int64)) == 0
+
+
+def _storm_smooth_by_loops(points, counts, indices, excluded=None):
+    """Hd_SmoothNormals written out: per corner (next - p) x (prev - p), added to its point."""
+    sums, start = np.zeros((points.shape[0], 3)), 0
+    for face, count in enumerate(counts):
+        if count >= 3 and not (excluded is not None and excluded[face]):
+            for k in range(count):
+                here = points[indices[start + k]]
+                following = points[indices[start + (k + 1) % count]]
+                preceding = points[indices[start + (k - 1) % count]]
+                sums[indices[start + k]] += np.cross(following - here, preceding - here)
+        start += count
+    return sums
+
+
+@pytest.mark.parametrize("counts", [[3] * 30, [4] * 30, [5] * 12, [3, 4, 5, 6, 3, 8, 4], [3, 0, 4, 2, 1, 5], [2] * 5])
+@pytest.mark.parametrize("with_holes", [False, True])
+def test_smooth_point_normals_match_storms_corner_crosses_point_by_point(counts, with_holes):
+    points, counts, indices = _mesh(counts, seed=4)
+    excluded = (np.arange(counts.shape[0]) % 3 == 1) if with_holes else None
+    np.testing.assert_allclose(
+        topology.smooth_point_normals(points, counts, indices, excluded), _storm_smooth_by_loops(points, counts, indices, excluded),
+        rtol=0, atol=1e-12,
+    )

@@ -4,11 +4,14 @@ This module is the "Meshes" and "Viewer" part of the USD-to-GL contract (docs/us
 
 * Meshes: every ``UsdGeom.Mesh`` that is active and not invisible in the composed stage,
   instance proxies included (``Usd.TraverseInstanceProxies``). Points go to world space
-  through ``UsdGeom.XformCache`` in float64. Normals are ``primvars:normals`` if authored,
-  else ``normals``, with their interpolation (indexed primvars flattened); without authored
-  normals, ``subdivisionScheme = "none"`` gives faceted face normals (faceVarying) and a
-  subdivided mesh gets smooth area-weighted vertex normals (vertex). Normals are computed in
-  the mesh's local space (as usdview does) honouring ``orientation``, then carried to world
+  through ``UsdGeom.XformCache`` in float64. Normals follow usdview: with
+  ``subdivisionScheme = "none"``, ``primvars:normals`` if authored, else ``normals``, with
+  their interpolation (indexed primvars flattened), else faceted face normals (faceVarying);
+  ``bilinear`` meshes get faceted normals and ``catmullClark`` (the schema's fallback) and
+  ``loop`` meshes smooth vertex normals of the cage (Storm's, ``usd.topology``), whatever is
+  authored (``read_mesh`` cites the OpenUSD sources). Hole faces (``holeIndices``) count in
+  no smooth normal and their corners' normals are zero. Normals are computed in the mesh's
+  local space (as usdview does) honouring ``orientation``, then carried to world
   space by the inverse transpose (here ``sign(det) * cofactor(M)``, which equals
   ``|det| * inverse(M)^T`` and stays defined for a singular M), then normalized. A zero-area
   face or a singular transform gives a zero normal, never NaN.
@@ -23,6 +26,7 @@ attribute.
 
 from __future__ import annotations
 
+import functools
 import os
 from dataclasses import dataclass
 from typing import Callable, Iterator
@@ -30,6 +34,7 @@ from typing import Callable, Iterator
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from . import topology
 from .primvars import MeshTopology, element_count, expand_to_corners
 from .transforms import (
     determinant_sign,
@@ -193,32 +198,36 @@ class MeshGeometry:
     Attributes:
         path: the prim path (an instance proxy's path for instanced meshes).
         points: (P, 3) float64 world positions.
-        face_vertex_counts: (F,) vertices per face.
-        face_vertex_indices: (C,) point index of each face corner ("face-vertex").
-        corner_face: (C,) the face of each corner.
+        face_vertex_counts: (F,) int64 vertices per face.
+        face_vertex_indices: (C,) int64 point index of each face corner ("face-vertex").
         normals: unit world normals, (P, 3) for "vertex" or (C, 3) for "faceVarying"
-            (zero where undefined: zero-area face, singular transform).
+            (zero where undefined: zero-area face, singular transform, hole face; all zero
+            when read with ``normals=False``).
         normals_interpolation: "vertex" or "faceVarying".
-        normals_source: "primvars:normals", "normals", "faceted" or "smooth".
+        normals_source: "primvars:normals", "normals", "faceted", "smooth", or "unused"
+            (``read_mesh(normals=False)``: no light reaches the mesh).
         face_normals: (F, 3) unit world geometric normals from the winding and orientation
-            (what GL's facing test sees); zero for zero-area faces.
-        face_centroids: (F, 3) world face centroids (mean of the face's points).
+            (what GL's facing test sees; zero for zero-area faces), computed only where
+            something needs them: for doubleSided meshes (always) and faceted ones; else None.
         double_sided: the mesh's doubleSided.
         handedness_flipped: True when orientation is leftHanded xor the transform mirrors.
+        hole_faces: (F,) bool, the faces of ``holeIndices`` (not drawn by usdview), or None.
+        subdivision_scheme: the mesh's subdivisionScheme (the schema's fallback catmullClark
+            when unauthored).
     """
 
     path: str
     points: np.ndarray
     face_vertex_counts: np.ndarray
     face_vertex_indices: np.ndarray
-    corner_face: np.ndarray
     normals: np.ndarray
     normals_interpolation: str
     normals_source: str
-    face_normals: np.ndarray
-    face_centroids: np.ndarray
+    face_normals: np.ndarray | None
     double_sided: bool
     handedness_flipped: bool = False
+    hole_faces: np.ndarray | None = None
+    subdivision_scheme: str = "catmullClark"
 
     @property
     def point_count(self) -> int:
@@ -232,6 +241,16 @@ class MeshGeometry:
     def corner_count(self) -> int:
         return int(self.face_vertex_indices.shape[0])
 
+    @functools.cached_property
+    def corner_face(self) -> np.ndarray:
+        """(C,) the face of each corner (made on first use: a vertex-interpolated mesh needs none)."""
+        return topology.corner_faces(self.face_vertex_counts)
+
+    @functools.cached_property
+    def face_centroids(self) -> np.ndarray:
+        """(F, 3) world face centroids (mean of the face's world points; an affine map keeps means)."""
+        return topology.face_centroids(self.points, self.face_vertex_counts, self.face_vertex_indices)
+
     @property
     def topology(self) -> MeshTopology:
         """The (checked) topology, for the modules that read primvars of this mesh."""
@@ -239,44 +258,26 @@ class MeshGeometry:
 
 
 def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
-    """Unit rows; rows too short to have a direction become zero (no NaN)."""
+    """Unit rows, in place; rows too short to have a direction become zero (no NaN)."""
     length_squared = np.einsum("ij,ij->i", vectors, vectors)
     has_direction = length_squared >= _ZERO_LENGTH_SQUARED
-    inverse = np.where(has_direction, 1.0 / np.sqrt(np.where(has_direction, length_squared, 1.0)), 0.0)
-    return vectors * inverse[:, None]
+    np.sqrt(length_squared, out=length_squared)
+    np.divide(1.0, length_squared, out=length_squared, where=has_direction)
+    length_squared[~has_direction] = 0.0
+    vectors *= length_squared[:, None]
+    return vectors
 
 
-def _next_corner(counts: np.ndarray) -> np.ndarray:
-    """For each corner, the index of the next corner around its face."""
-    corner_count = int(counts.sum())
-    starts = np.repeat(np.cumsum(counts) - counts, counts)
-    position_in_face = np.arange(corner_count) - starts
-    return starts + (position_in_face + 1) % np.repeat(counts, counts)
+def _to_world_normals(local: np.ndarray, to_world_normal: np.ndarray) -> np.ndarray:
+    """Unit world normals of (N, 3) local ones (a new float64 array; ``local`` is not changed)."""
+    if _is_positive_scalar(to_world_normal):  # translations, rotations-free uniform scales: no product needed
+        return _normalize_rows(np.array(local, dtype=np.float64))
+    return _normalize_rows(np.asarray(local, dtype=np.float64) @ to_world_normal)
 
 
-def _sum_rows_by(index: np.ndarray, rows: np.ndarray, count: int) -> np.ndarray:
-    """(count, 3): the sum of ``rows`` grouped by ``index`` (np.bincount, much faster than np.add.at)."""
-    return np.column_stack([np.bincount(index, weights=rows[:, k], minlength=count) for k in range(rows.shape[1])])
-
-
-def _cross_rows(a: np.ndarray, b: np.ndarray) -> np.ndarray:
-    """Row-wise a x b (several times faster than np.cross on large (N, 3) arrays)."""
-    out = np.empty_like(a)
-    out[:, 0] = a[:, 1] * b[:, 2] - a[:, 2] * b[:, 1]
-    out[:, 1] = a[:, 2] * b[:, 0] - a[:, 0] * b[:, 2]
-    out[:, 2] = a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]
-    return out
-
-
-def _face_area_vectors(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, corner_face: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Newell area vectors (length = face area, right-hand rule on the winding) and centroids."""
-    face_count = counts.shape[0]
-    safe_counts = np.maximum(counts, 1)[:, None]
-    corner_points = points[indices]
-    centroids = _sum_rows_by(corner_face, corner_points, face_count) / safe_counts
-    relative = corner_points - centroids[corner_face]  # centred: precise far from the origin
-    crosses = 0.5 * _cross_rows(relative, relative[_next_corner(counts)])
-    return _sum_rows_by(corner_face, crosses, face_count), centroids
+def _is_positive_scalar(matrix3: np.ndarray) -> bool:
+    diagonal = matrix3[0, 0]
+    return bool(diagonal > 0.0 and (matrix3 == np.diag(np.full(3, diagonal))).all())
 
 
 def _fail(stage: Usd.Stage, prim: Usd.Prim, attribute: str | None, message: str) -> UsdInputError:
@@ -291,16 +292,18 @@ def _fail_transform(stage: Usd.Stage, prim: Usd.Prim, message: str) -> UsdInputE
 
 
 def _read_array(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode, dtype, width: int | None) -> np.ndarray:
+    """The attribute's array at ``time`` (empty if unset), finite-checked; ``dtype`` None keeps
+    the stored type (a view of the Vt array: float32 points are not copied)."""
     value = attribute.Get(time)
     if value is None:
-        return np.zeros((0, width) if width else (0,), dtype=dtype)
-    array = np.asarray(value, dtype=dtype)
+        return np.zeros((0, width) if width else (0,), dtype=dtype or np.float64)
+    array = np.asarray(value)
     if width is not None:
         array = array.reshape(-1, width)
-    if array.dtype.kind == "f" and not np.isfinite(array).all():
+    if array.dtype.kind == "f" and not np.isfinite(array).all():  # checked before widening: half the bytes
         bad = int(np.argwhere((~np.isfinite(array.reshape(array.shape[0], -1))).any(axis=1))[0, 0])
         raise _fail(stage, attribute.GetPrim(), attribute.GetName(), f"element {bad} is not finite ({array[bad].tolist()})")
-    return array
+    return array if dtype is None else array.astype(dtype, copy=False)
 
 
 def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, topology: MeshTopology) -> tuple[np.ndarray, str, str] | None:
@@ -335,6 +338,29 @@ def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, 
     return values, str(interpolation), source
 
 
+#: subdivisionScheme values whose authored normals usdview uses (the others' are ignored).
+_POLYGONAL_SCHEMES = (UsdGeom.Tokens.none,)
+#: subdivisionScheme values that usdview draws with flat normals when it uses no authored ones.
+_FLAT_SCHEMES = (UsdGeom.Tokens.none, UsdGeom.Tokens.bilinear)
+
+
+def _hole_faces(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, face_count: int) -> np.ndarray | None:
+    """(F,) bool of holeIndices, or None when the mesh has no hole."""
+    attribute = mesh.GetHoleIndicesAttr()
+    if not attribute.HasAuthoredValue():
+        return None
+    holes = _read_array(stage, attribute, time, np.int64, None)
+    if holes.shape[0] == 0:
+        return None
+    out_of_range = (holes < 0) | (holes >= face_count)
+    if out_of_range.any():
+        bad = int(np.argwhere(out_of_range)[0, 0])
+        raise _fail(stage, mesh.GetPrim(), attribute.GetName(), f"entry {bad} is {int(holes[bad])}, out of range [0, {face_count}) of faces")
+    mask = np.zeros(face_count, dtype=bool)
+    mask[holes] = True
+    return mask
+
+
 def read_mesh(
     stage: Usd.Stage,
     prim: Usd.Prim,
@@ -342,8 +368,26 @@ def read_mesh(
     xform_cache: UsdGeom.XformCache,
     *,
     warn: Warn,
+    normals: bool = True,
 ) -> MeshGeometry | None:
     """One mesh in world space, or None (with a warning) when it has no points or no faces.
+
+    Normals follow usdview (``usdImaging/meshAdapter.cpp`` ``UpdateForTime`` reads authored
+    normals only when ``subdivisionScheme == none``; ``hdSt/mesh.cpp`` ``_UseSmoothNormals`` is
+    false for ``none`` and ``bilinear``):
+
+    * ``none``: the authored normals, else flat face normals ("faceted", faceVarying);
+    * ``bilinear``: flat face normals, authored ones ignored;
+    * ``catmullClark`` (also the schema's fallback when unauthored) and ``loop``: smooth normals
+      of the cage (``topology.smooth_point_normals``, Storm's), authored ones ignored.
+
+    ``holeIndices``: hole faces count in no smooth normal, and their corners of faceVarying
+    normals are zero (no light then reaches them: emission and ambient only; usdview does not
+    draw them at all). Each array is read once and every step is a whole-array operation.
+
+    Args:
+        normals: False when no light reaches the mesh (its colours cannot depend on normals):
+            nothing is read or computed for normals, and they are all zero ("unused").
 
     Raises:
         UsdInputError: counts that do not add up, indices out of range, non-finite points or
@@ -353,13 +397,13 @@ def read_mesh(
     points_attribute = mesh.GetPointsAttr()
     counts_attribute = mesh.GetFaceVertexCountsAttr()
     indices_attribute = mesh.GetFaceVertexIndicesAttr()
-    points = _read_array(stage, points_attribute, time, np.float64, 3)
+    points = _read_array(stage, points_attribute, time, None, 3)  # float32 as stored: widened where used
     counts = _read_array(stage, counts_attribute, time, np.int64, None)
     indices = _read_array(stage, indices_attribute, time, np.int64, None)
     if points.shape[0] == 0 or counts.shape[0] == 0:
         warn(f"{stage_file(stage)}: {prim.GetPath()}: skipped, the mesh has no {'points' if points.shape[0] == 0 else 'faces'}")
         return None
-    if (counts < 0).any():
+    if counts.min() < 0:
         bad = int(np.argwhere(counts < 0)[0, 0])
         raise _fail(stage, prim, counts_attribute.GetName(), f"face {bad} has a negative vertex count {int(counts[bad])}")
     if int(counts.sum()) != indices.shape[0]:
@@ -367,8 +411,8 @@ def read_mesh(
             stage, prim, counts_attribute.GetName(),
             f"the counts add up to {int(counts.sum())} but faceVertexIndices has {indices.shape[0]} entries",
         )
-    out_of_range = (indices < 0) | (indices >= points.shape[0])
-    if out_of_range.any():
+    if indices.shape[0] and (indices.min() < 0 or indices.max() >= points.shape[0]):
+        out_of_range = (indices < 0) | (indices >= points.shape[0])
         bad = int(np.argwhere(out_of_range)[0, 0])
         raise _fail(
             stage, prim, indices_attribute.GetName(),
@@ -383,46 +427,56 @@ def read_mesh(
     if not np.isfinite(world_points).all():
         bad = int(np.argmin(np.isfinite(world_points).all(axis=1)))
         raise _fail_transform(stage, prim, f"the world transform carries points[{bad}] {points[bad].tolist()} beyond float64's range")
-    to_world_normal = normal_matrix(matrix)
     mirrored = determinant_sign(matrix) < 0.0
     left_handed = mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
+    double_sided = bool(mesh.GetDoubleSidedAttr().Get(time))
+    scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time) or UsdGeom.Tokens.catmullClark)
+    holes = _hole_faces(stage, mesh, time, counts.shape[0])
 
-    corner_face = np.repeat(np.arange(counts.shape[0]), counts)
-    area_vectors, centroids = _face_area_vectors(points, counts, indices, corner_face)
-    if left_handed:
-        area_vectors = -area_vectors  # leftHanded: the front is clockwise
-    authored = _authored_normals(stage, mesh, time, MeshTopology(counts, indices, points.shape[0]))
+    def geometry(normal_values, interpolation, source, face_normals):
+        return MeshGeometry(
+            path=str(prim.GetPath()), points=world_points, face_vertex_counts=counts, face_vertex_indices=indices,
+            normals=normal_values, normals_interpolation=interpolation, normals_source=source, face_normals=face_normals,
+            double_sided=double_sided, handedness_flipped=bool(left_handed != mirrored), hole_faces=holes,
+            subdivision_scheme=scheme,
+        )
+
+    if not normals:  # no light reaches the mesh: same colours whatever the normals (and facing)
+        face_normals = np.zeros((counts.shape[0], 3)) if double_sided else None
+        return geometry(np.zeros((points.shape[0], 3)), "vertex", "unused", face_normals)
+
+    to_world_normal = normal_matrix(matrix)
+    authored = None
+    if scheme in _POLYGONAL_SCHEMES:
+        authored = _authored_normals(stage, mesh, time, MeshTopology(counts, indices, points.shape[0]))
+    local_points = None
+    face_normals = None
+    if double_sided or (authored is None and scheme in _FLAT_SCHEMES):  # facing, or faceted normals
+        local_points = np.asarray(points, dtype=np.float64)
+        area_vectors = topology.face_area_vectors(local_points, counts, indices)
+        if left_handed:
+            area_vectors = np.negative(area_vectors, out=area_vectors)  # leftHanded: the front is clockwise
+        face_normals = _to_world_normals(area_vectors, to_world_normal)
+        if holes is not None:
+            face_normals[holes] = 0.0
+
     if authored is not None:
         values, interpolation, source = authored
         if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
-            local_normals, normals_interpolation = values, "vertex"
-        elif interpolation == UsdGeom.Tokens.constant:
-            local_normals, normals_interpolation = np.repeat(values, points.shape[0], axis=0), "vertex"
-        else:
-            local_normals = expand_to_corners(values, interpolation, indices, corner_face)
-            normals_interpolation = "faceVarying"
-    elif mesh.GetSubdivisionSchemeAttr().Get(time) == UsdGeom.Tokens.none:
-        local_normals, normals_interpolation, source = None, "faceVarying", "faceted"
-    else:
-        local_normals = _sum_rows_by(indices, area_vectors[corner_face], points.shape[0])  # area-weighted per point
-        normals_interpolation, source = "vertex", "smooth"
-
-    face_normals = _normalize_rows(area_vectors @ to_world_normal)
-    if local_normals is None:  # faceted: each corner takes its face's normal
-        normals = face_normals[corner_face]
-    else:
-        normals = _normalize_rows(local_normals @ to_world_normal)
-    return MeshGeometry(
-        path=str(prim.GetPath()),
-        points=world_points,
-        face_vertex_counts=counts,
-        face_vertex_indices=indices,
-        corner_face=corner_face,
-        normals=normals,
-        normals_interpolation=normals_interpolation,
-        normals_source=source,
-        face_normals=face_normals,
-        face_centroids=transform_points(centroids, matrix),
-        double_sided=bool(mesh.GetDoubleSidedAttr().Get(time)),
-        handedness_flipped=bool(left_handed != mirrored),
-    )
+            return geometry(_to_world_normals(values, to_world_normal), "vertex", source, face_normals)
+        if interpolation == UsdGeom.Tokens.constant:
+            unit = _to_world_normals(values, to_world_normal)
+            return geometry(np.repeat(unit, points.shape[0], axis=0), "vertex", source, face_normals)
+        corner_face = topology.corner_faces(counts)
+        corner_normals = _to_world_normals(expand_to_corners(values, interpolation, indices, corner_face), to_world_normal)
+        if holes is not None:
+            corner_normals[holes[corner_face]] = 0.0
+        return geometry(corner_normals, "faceVarying", source, face_normals)
+    if scheme in _FLAT_SCHEMES:  # each corner takes its face's normal
+        return geometry(np.repeat(face_normals, counts, axis=0), "faceVarying", "faceted", face_normals)
+    if local_points is None:
+        local_points = np.asarray(points, dtype=np.float64)
+    sums = topology.smooth_point_normals(local_points, counts, indices, holes)
+    if left_handed:
+        sums = np.negative(sums, out=sums)
+    return geometry(_to_world_normals(sums, to_world_normal), "vertex", "smooth", face_normals)

@@ -6,6 +6,10 @@ triangles, all quads: nearly every production mesh) reshape to ``(F, k, 3)`` and
 grouping at all. Every function here is a whole-array operation: no Python loop runs per
 face or per point.
 
+Smooth normals are Storm's (``pxr/imaging/hd/smoothNormals.cpp``, ``Hd_SmoothNormals``, what
+usdview draws for a subdivided mesh's cage): per point, the sum over the corners that use it of
+``(next - p) x (prev - p)``, ``next`` and ``prev`` the corner's neighbours around its face.
+
 Area vectors are Newell's: half the sum over a face's edges of ``p_i x p_{i+1}``, whose length
 is the face's area and whose direction is the right-hand normal of its winding. They are
 computed on the corners *relative to the face's first corner* (translation-invariant, and
@@ -24,6 +28,7 @@ __all__ = [
     "face_area_vectors",
     "face_centroids",
     "point_sums",
+    "smooth_point_normals",
     "uniform_face_size",
 ]
 
@@ -125,3 +130,44 @@ def point_sums(values: np.ndarray, indices: np.ndarray, point_count: int) -> np.
     One ``np.bincount`` per column (several times faster than ``np.add.at``).
     """
     return np.column_stack([np.bincount(indices, weights=values[:, k], minlength=point_count) for k in range(values.shape[1])])
+
+
+def _following_and_preceding(counts: np.ndarray, starts: np.ndarray, corner_count: int) -> tuple[np.ndarray, np.ndarray]:
+    """(C,) the next and the previous corner around each corner's face (wrapping at its ends)."""
+    following = np.arange(1, corner_count + 1, dtype=np.int64)
+    preceding = np.arange(-1, corner_count - 1, dtype=np.int64)
+    has_corners = counts > 0
+    first, last = starts[has_corners], (starts + counts - 1)[has_corners]
+    following[last] = first
+    preceding[first] = last
+    return following, preceding
+
+
+def smooth_point_normals(points: np.ndarray, counts: np.ndarray, indices: np.ndarray, excluded_faces: np.ndarray | None = None) -> np.ndarray:
+    """(P, 3) Storm's smooth normals, unnormalized: per point the sum of ``(next - p) x (prev - p)``
+    over its corners (module docstring). Zero for a point that no counted face uses.
+
+    Faces of fewer than three corners add nothing (their corner crosses are zero or cancel).
+
+    Args:
+        points: (P, 3) float64 points.
+        counts: (F,) faceVertexCounts (validated).
+        indices: (C,) faceVertexIndices (validated).
+        excluded_faces: (F,) bool, faces that count in no normal (holes), or None.
+    """
+    point_count, face_count = points.shape[0], counts.shape[0]
+    size = uniform_face_size(counts)
+    if size >= 3:
+        corners = points[indices].reshape(face_count, size, 3)
+        crosses = _cross(np.roll(corners, -1, axis=1) - corners, np.roll(corners, 1, axis=1) - corners)
+        if excluded_faces is not None:
+            crosses[excluded_faces] = 0.0
+        crosses = crosses.reshape(-1, 3)
+    else:
+        corner_points = points[indices]
+        following, preceding = _following_and_preceding(counts, face_starts(counts), indices.shape[0])
+        crosses = _cross(corner_points[following] - corner_points, corner_points[preceding] - corner_points)
+        dropped = counts < 3 if excluded_faces is None else (counts < 3) | excluded_faces
+        if dropped.any():
+            crosses[np.repeat(dropped, counts)] = 0.0
+    return point_sums(crosses, indices, point_count)
