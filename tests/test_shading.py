@@ -174,6 +174,7 @@ def test_world_transform_and_inverse_transpose_normals():
     mesh.GetPointsAttr().Set([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
     mesh.GetFaceVertexCountsAttr().Set([3])
     mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2])
+    mesh.GetSubdivisionSchemeAttr().Set("none")  # authored normals are used only then (as usdview)
     mesh.GetNormalsAttr().Set([(1, 1, 1)] * 3)
     mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     sphere_light(stage, "/Light", (0, 0, 4))
@@ -211,7 +212,7 @@ def test_negative_determinant_and_left_handed_orientation_keep_the_front_face():
 
 def test_primvars_normals_win_over_normals_and_indexed_primvars_are_flattened():
     stage = Usd.Stage.CreateInMemory()
-    mesh = quad(stage, "/Q", UNIT_QUAD, scheme="catmullClark")
+    mesh = quad(stage, "/Q", UNIT_QUAD, scheme="none")  # authored normals are used only for none (as usdview)
     mesh.GetNormalsAttr().Set([(0, 0, 1)] * 4)  # loses
     primvar = UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("normals", Sdf.ValueTypeNames.Normal3fArray, UsdGeom.Tokens.faceVarying)
     primvar.Set([(1, 0, 0), (0, 1, 0)])
@@ -240,6 +241,7 @@ def test_normals_interpolations(interpolation, values, corner_normals):
     mesh.GetPointsAttr().Set(points)
     mesh.GetFaceVertexCountsAttr().Set([3, 3])
     mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2, 0, 2, 3])
+    mesh.GetSubdivisionSchemeAttr().Set("none")  # authored normals are used only then (as usdview)
     UsdGeom.PrimvarsAPI(mesh).CreatePrimvar("normals", Sdf.ValueTypeNames.Normal3fArray, interpolation).Set(values)
     distant_light(stage, "/L", rotate_xyz=(-30, 0, 0))
     result = only(wl.shade_stage(stage))

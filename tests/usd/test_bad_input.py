@@ -48,6 +48,7 @@ def write_valid_stage(path: str, mutate: Callable[[Usd.Stage], None] | None = No
     quad.GetPointsAttr().Set([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
     quad.GetFaceVertexCountsAttr().Set([4])
     quad.GetFaceVertexIndicesAttr().Set([0, 1, 2, 3])
+    quad.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)  # its authored normals are read (usdview: only for none)
     quad.GetNormalsAttr().Set([(0, 0, 1)] * 4)
     quad.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     quad.AddTransformOp().Set(Gf.Matrix4d(1.0))
