@@ -156,3 +156,80 @@ def test_binary_output_by_extension(tmp_path):
     assert output.read_bytes().startswith(b"PXR-USDC")
     lit = Usd.Stage.Open(str(output))
     assert lit.GetPrimAtPath("/World/Mesh").GetAttribute("primvars:displayColor").HasValue()
+
+
+# --------------------------------------------------------------------------------------
+# Issue 13's write items: stale primvar indices (1), opaque meshes (11), provenance (12);
+# the default output format.
+
+
+def test_the_inputs_primvar_indices_are_blocked_under_the_written_values(tmp_path):
+    """An indexed displayColor/displayOpacity in the input: its :indices would index our values
+    (every vertex showing the first lit colour); the output blocks them."""
+    stage = make_input(tmp_path / "in.usda")
+    gprim = UsdGeom.Gprim(stage.GetPrimAtPath("/World/Mesh"))
+    color = gprim.CreateDisplayColorPrimvar(UsdGeom.Tokens.vertex)
+    color.Set([(1, 0, 0), (0, 1, 0)])
+    color.SetIndices([0, 0, 0])
+    opacity = gprim.CreateDisplayOpacityPrimvar(UsdGeom.Tokens.vertex)
+    opacity.Set([0.25])
+    opacity.SetIndices([0, 0, 0])
+    stage.GetRootLayer().Save()
+    lit = (np.array([(0.1, 0.2, 0.3), (0.4, 0.5, 0.6), (0.7, 0.8, 0.9)], dtype=np.float32), np.array([0.5, 0.6, 0.7], dtype=np.float32))
+    write_output(stage, [MeshColors("/World/Mesh", "vertex", {None: lit})], str(tmp_path / "out.usda"))
+    output = Usd.Stage.Open(str(tmp_path / "out.usda"))  # kept: a prim does not keep its stage alive
+    composed = UsdGeom.Gprim(output.GetPrimAtPath("/World/Mesh"))
+    for primvar, expected in ((composed.GetDisplayColorPrimvar(), lit[0]), (composed.GetDisplayOpacityPrimvar(), lit[1])):
+        assert not primvar.IsIndexed()
+        np.testing.assert_array_equal(np.array(primvar.ComputeFlattened()), expected)
+
+
+def test_an_opaque_mesh_gets_no_opacity_or_one_constant_over_an_authored_one(tmp_path):
+    stage = make_input(tmp_path / "in.usda")
+    UsdGeom.Mesh.Define(stage, "/World/Painted").GetPointsAttr().Set([(0, 0, 0)] * 3)
+    painted = UsdGeom.Gprim(stage.GetPrimAtPath("/World/Painted"))
+    painted.CreateDisplayOpacityPrimvar(UsdGeom.Tokens.vertex).Set([0.5, 0.5, 0.5])
+    stage.GetRootLayer().Save()
+    opaque = (np.full((3, 3), 0.5, dtype=np.float32), np.ones(3, dtype=np.float32))
+    meshes = [MeshColors("/World/Mesh", "vertex", {0.0: opaque, 1.0: opaque}), MeshColors("/World/Painted", "vertex", {None: opaque})]
+    write_output(stage, meshes, str(tmp_path / "out.usda"))
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "out.usda"))
+    assert layer.GetAttributeAtPath("/World/Mesh.primvars:displayOpacity") is None
+    constant = layer.GetAttributeAtPath("/World/Painted.primvars:displayOpacity")
+    assert constant.GetInfo("interpolation") == "constant" and list(constant.default) == [1.0]
+    output = Usd.Stage.Open(str(tmp_path / "out.usda"))
+    composed = UsdGeom.Gprim(output.GetPrimAtPath("/World/Painted"))
+    assert list(composed.GetDisplayOpacityPrimvar().ComputeFlattened()) == [1.0]
+
+
+def test_provenance_and_the_inputs_settings_in_custom_layer_data(tmp_path):
+    stage = make_input(tmp_path / "in.usda")
+    stage.GetRootLayer().customLayerData = {"warpLight": {"localViewer": True, "falloff": "physical"}}
+    stage.GetRootLayer().Save()
+    provenance = {"tool": "warp-light", "version": "0.1.0", "input": "in.usda",
+                  "settings": {"camera": None, "precision": "fp32", "time": 2.0, "viewer": "GL's default eye"}}
+    write_output(stage, [MeshColors("/World/Mesh", "vertex", {None: colors(0.25)})], str(tmp_path / "out.usdc"),
+                 layer_settings={"separateSpecular": True, "falloff": None}, provenance=provenance)
+    data = Sdf.Layer.FindOrOpen(str(tmp_path / "out.usdc")).customLayerData["warpLight"]
+    assert data["localViewer"] is True and data["falloff"] == "physical" and data["separateSpecular"] is True
+    assert data["provenance"] == {"tool": "warp-light", "version": "0.1.0", "input": "in.usda",
+                                  "settings": {"precision": "fp32", "time": 2.0, "viewer": "GL's default eye"}}
+
+
+@pytest.mark.parametrize("name, content, expected", [
+    ("small.usda", "#usda 1.0\n", ".usda"),
+    ("large.usda", "#usda 1.0\n" + "#" * write.TEXT_OUTPUT_LIMIT, ".usdc"),
+    ("text.usd", "#usda 1.0\n", ".usda"),
+    ("crate.usd", None, ".usdc"),
+    ("crate.usdc", None, ".usdc"),
+    ("package.usdz", None, ".usdc"),
+])
+def test_default_output_format_text_only_for_small_text_inputs(tmp_path, name, content, expected):
+    path = tmp_path / name
+    if content is not None:
+        path.write_text(content)
+    elif name.endswith(".usdz"):
+        path.write_bytes(b"PK\x03\x04")
+    else:
+        Sdf.Layer.CreateNew(str(path), args={"format": "usdc"} if name.endswith(".usd") else {}).Save()
+    assert write.default_output_extension(str(path)) == expected

@@ -54,6 +54,10 @@ __all__ = [
     "save_atomically",
     "sublayer_path",
     "check_output_path",
+    "write_settings",
+    "default_output_extension",
+    "SETTINGS_KEY",
+    "PROVENANCE_KEY",
 ]
 
 #: The colour space tagged on the written colours (see the module docstring).
@@ -128,6 +132,43 @@ def _copy_layer_metadata(source: Sdf.Layer, target: Sdf.Layer) -> None:
             target.pseudoRoot.SetInfo(key, source_root.GetInfo(key))
 
 
+#: warp-light's dictionary in a layer's customLayerData: light-model settings (read by
+#: ``usd.materials.read_light_model_settings``) and, in an output, the run's provenance.
+SETTINGS_KEY = "warpLight"
+#: The provenance's key in that dictionary.
+PROVENANCE_KEY = "provenance"
+
+
+def _plain(value):
+    """A provenance value as customLayerData can hold it: None dropped (by the caller), tuples as lists of floats."""
+    if isinstance(value, dict):
+        return {str(key): _plain(item) for key, item in value.items() if item is not None}
+    if isinstance(value, (tuple, list)):
+        return Vt.DoubleArray([float(item) for item in value])
+    return value
+
+
+def write_settings(source: Sdf.Layer, target: Sdf.Layer, layer_settings: dict | None, provenance: dict | None) -> None:
+    """The output's ``customLayerData["warpLight"]``.
+
+    It holds the input root layer's light-model settings with the run's explicit ones over
+    them (``layer_settings``: the keys of ``read_light_model_settings``, e.g. ``localViewer``),
+    so that shading the output again gives the same colours, and under ``"provenance"`` what
+    made the output (tool, version, input, settings). A provenance the input carried (it was an
+    output itself) is replaced; its input is then the earlier output.
+    """
+    inherited = source.customLayerData.get(SETTINGS_KEY)
+    settings = dict(inherited) if isinstance(inherited, dict) else {}
+    settings.pop(PROVENANCE_KEY, None)
+    settings.update({key: value for key, value in (layer_settings or {}).items() if value is not None})
+    if provenance:
+        settings[PROVENANCE_KEY] = _plain(provenance)
+    if settings:
+        data = dict(target.customLayerData)
+        data[SETTINGS_KEY] = settings
+        target.customLayerData = data
+
+
 def _deinstance_ancestors(stage: Usd.Stage, layer: Sdf.Layer, path: Sdf.Path) -> None:
     """Author instanceable = false over every instance above ``path`` (so its overs apply)."""
     for ancestor in reversed(path.GetParentPath().GetPrefixes()):
@@ -136,8 +177,19 @@ def _deinstance_ancestors(stage: Usd.Stage, layer: Sdf.Layer, path: Sdf.Path) ->
             Sdf.CreatePrimInLayer(layer, ancestor).instanceable = False
 
 
+def _block_stale_indices(prim: Usd.Prim | None, prim_spec: Sdf.PrimSpec, name: str) -> None:
+    """Block the input's ``NAME:indices`` under the written values (they index the input's
+    values, not ours: every element would show the value the first index picks)."""
+    if prim is None:
+        return
+    indices = prim.GetAttribute(f"{name}:indices")
+    if indices and indices.HasAuthoredValue():
+        Sdf.AttributeSpec(prim_spec, f"{name}:indices", Sdf.ValueTypeNames.IntArray, Sdf.VariabilityVarying).default = Sdf.ValueBlock()
+
+
 def _author_primvar(
-    layer: Sdf.Layer, prim_spec: Sdf.PrimSpec, name: str, value_type, mesh: MeshColors, part: int, convert
+    layer: Sdf.Layer, prim_spec: Sdf.PrimSpec, name: str, value_type, mesh: MeshColors, part: int, convert,
+    input_prim: Usd.Prim | None = None,
 ) -> None:
     """One primvar: a default value when it does not change over the samples, else time samples."""
     interpolation, samples = mesh.interpolation, mesh.samples
@@ -146,11 +198,31 @@ def _author_primvar(
     attribute.SetInfo(UsdGeom.Tokens.interpolation, interpolation)
     if value_type == Sdf.ValueTypeNames.Color3fArray:
         attribute.SetInfo("colorSpace", COLOR_SPACE)
+    _block_stale_indices(input_prim, prim_spec, name)
     if constant:
         attribute.default = convert(next(iter(samples.values())))
         return
     for time, value in samples.items():
         layer.SetTimeSample(attribute.path, float(time), convert(value))
+
+
+def _is_opaque(mesh: MeshColors) -> bool:
+    """Every opacity of every sample is 1 (GL's alpha, exactly)."""
+    return all(bool((sample[1] == 1.0).all()) for sample in mesh.samples.values())
+
+
+def _author_opaque(prim_spec: Sdf.PrimSpec, name: str, input_prim: Usd.Prim | None) -> None:
+    """An opaque mesh's opacity: nothing when the input has none (a per-vertex 1 flips Storm's
+    draw to the masked material tag and doubles the file), else one constant 1 over the input's."""
+    if input_prim is None:
+        return
+    existing = input_prim.GetAttribute(name)
+    if not (existing and existing.HasAuthoredValue()):
+        return
+    attribute = Sdf.AttributeSpec(prim_spec, name, Sdf.ValueTypeNames.FloatArray, Sdf.VariabilityVarying)
+    attribute.SetInfo(UsdGeom.Tokens.interpolation, UsdGeom.Tokens.constant)
+    attribute.default = Vt.FloatArray([1.0])
+    _block_stale_indices(input_prim, prim_spec, name)
 
 
 def build_layer(
@@ -162,6 +234,8 @@ def build_layer(
     frames: tuple[float, float] | None = None,
     preview_material: bool = False,
     warn=None,
+    layer_settings: dict | None = None,
+    provenance: dict | None = None,
 ) -> Sdf.Layer:
     """An anonymous layer that sublayers ``sublayer`` and holds the colours as overs.
 
@@ -174,6 +248,7 @@ def build_layer(
         preview_material: also bind the unlit preview material (``usd.preview_material``).
         warn: receives a message per prim where another binding still wins (default:
             ``warnings.warn``).
+        layer_settings, provenance: see ``write_settings`` (customLayerData["warpLight"]).
     """
     if not Sdf.Path.IsValidNamespacedIdentifier(primvar):
         raise ValueError(f"primvar: {primvar!r} is not a valid USD attribute name")
@@ -189,20 +264,26 @@ def build_layer(
         f"colour space {COLOR_SPACE}."
     )
     layer.subLayerPaths.append(sublayer)
-    for mesh in meshes:
-        if not mesh.samples:
-            continue
-        path = Sdf.Path(mesh.path)
-        _deinstance_ancestors(stage, layer, path)
-        prim_spec = Sdf.CreatePrimInLayer(layer, path)
-        _author_primvar(
-            layer, prim_spec, color_name, Sdf.ValueTypeNames.Color3fArray, mesh, 0,
-            lambda value: Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(value[0], dtype=np.float32)),
-        )
-        _author_primvar(
-            layer, prim_spec, opacity_name, Sdf.ValueTypeNames.FloatArray, mesh, 1,
-            lambda value: Vt.FloatArray.FromNumpy(np.ascontiguousarray(value[1], dtype=np.float32)),
-        )
+    write_settings(stage.GetRootLayer(), layer, layer_settings, provenance)
+    with Sdf.ChangeBlock():  # one change notification for the whole layer, not one per spec
+        for mesh in meshes:
+            if not mesh.samples:
+                continue
+            path = Sdf.Path(mesh.path)
+            _deinstance_ancestors(stage, layer, path)
+            prim_spec = Sdf.CreatePrimInLayer(layer, path)
+            input_prim = stage.GetPrimAtPath(path) or None
+            _author_primvar(
+                layer, prim_spec, color_name, Sdf.ValueTypeNames.Color3fArray, mesh, 0,
+                lambda value: Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(value[0], dtype=np.float32)), input_prim,
+            )
+            if _is_opaque(mesh):
+                _author_opaque(prim_spec, opacity_name, input_prim)
+            else:
+                _author_primvar(
+                    layer, prim_spec, opacity_name, Sdf.ValueTypeNames.FloatArray, mesh, 1,
+                    lambda value: Vt.FloatArray.FromNumpy(np.ascontiguousarray(value[1], dtype=np.float32)), input_prim,
+                )
     if preview_material:
         _add_preview_material(stage, layer, meshes, primvar, warn)
     return layer
@@ -264,6 +345,32 @@ def save_atomically(layer: Sdf.Layer, output_path: str) -> None:
         raise
 
 
+#: A text input at most this large gets a text output by default (``default_output_extension``).
+TEXT_OUTPUT_LIMIT = 4 * 1024 * 1024
+
+
+def default_output_extension(input_path: str) -> str:
+    """The output format when none is asked for: ".usda" for a text input of at most
+    ``TEXT_OUTPUT_LIMIT`` bytes (a small scene stays readable and diffable), ".usdc" otherwise
+    (a binary input, a .usdz package, or a large text one: crate writes several times faster
+    than text and is several times smaller; docs/pipeline.md measures it)."""
+    extension = os.path.splitext(input_path)[1].lower()
+    if extension == ".usda" or (extension == ".usd" and not _is_crate(input_path)):
+        try:
+            return ".usda" if os.path.getsize(input_path) <= TEXT_OUTPUT_LIMIT else ".usdc"
+        except OSError:
+            return ".usda"
+    return ".usdc"
+
+
+def _is_crate(path: str) -> bool:
+    try:
+        with open(path, "rb") as handle:
+            return handle.read(8) == b"PXR-USDC"
+    except OSError:
+        return False
+
+
 def check_output_path(input_path: str | None, output_path: str) -> None:
     """Refuse an output that cannot be written, before any work is done.
 
@@ -288,6 +395,8 @@ def write_output(
     frames: tuple[float, float] | None = None,
     preview_material: bool = False,
     warn=None,
+    layer_settings: dict | None = None,
+    provenance: dict | None = None,
 ) -> None:
     """Write the colours as a new layer over the stage's root layer file (or flattened).
 
@@ -300,6 +409,7 @@ def write_output(
         frames: (first, last) time written, for start/endTimeCode.
         preview_material: also bind an unlit material that shows the colours as computed.
         warn: receives the preview material's warnings (default: ``warnings.warn``).
+        layer_settings, provenance: customLayerData["warpLight"] (``write_settings``).
     """
     root = stage.GetRootLayer()
     input_path = root.realPath
@@ -309,11 +419,12 @@ def write_output(
     if flatten:
         # Compose input + overs (the input by its identifier: anchoring does not matter here).
         overs = build_layer(stage, meshes, sublayer=root.identifier, primvar=primvar, frames=frames,
-                            preview_material=preview_material, warn=warn)
+                            preview_material=preview_material, warn=warn, layer_settings=layer_settings, provenance=provenance)
         composed = Usd.Stage.Open(overs, Usd.Stage.LoadAll)
         layer = composed.Flatten()
         layer.documentation = overs.documentation
+        write_settings(overs, layer, None, None)  # the flattened root keeps warp-light's dictionary
     else:
         layer = build_layer(stage, meshes, sublayer=sublayer_path(input_path, output_path), primvar=primvar, frames=frames,
-                            preview_material=preview_material, warn=warn)
+                            preview_material=preview_material, warn=warn, layer_settings=layer_settings, provenance=provenance)
     save_atomically(layer, output_path)
