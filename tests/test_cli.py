@@ -29,6 +29,7 @@ def make_scene(path, *, bad=None, with_light=True, empty_mesh=False):
     mesh.GetPointsAttr().Set([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
     mesh.GetFaceVertexCountsAttr().Set([4])
     mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2, 3])
+    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)  # authored normals are used only then (as usdview)
     mesh.GetNormalsAttr().Set([(0, 0, 1)] * 4)
     mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     if with_light:
@@ -79,7 +80,7 @@ def test_shade_options_reach_the_api(tmp_path, capsys):
     assert not layer.subLayerPaths  # flattened
     attribute = layer.GetAttributeAtPath("/World/Quad.primvars:lit")
     assert attribute.default is not None and layer.GetNumTimeSamplesForPath(attribute.path) == 0  # nothing moves
-    assert layer.GetAttributeAtPath("/World/Quad.primvars:litOpacity")
+    assert layer.GetAttributeAtPath("/World/Quad.primvars:litOpacity") is None  # opaque: no opacity is written
     np.testing.assert_allclose(np.array(attribute.default), expected_quad_colors()[:, :3], atol=1e-12)
 
 

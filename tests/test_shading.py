@@ -493,7 +493,7 @@ def test_round_trip_reads_the_primvar_back(tmp_path):
     expected = shade_reference(np.array(UNIT_QUAD, float), np.tile([0, 0, 1.0], (4, 1)), [light]).color
     assert primvar.GetInterpolation() == "faceVarying"  # faceted: no normals, subdivisionScheme none
     np.testing.assert_allclose(values, expected[:, :3], atol=TOLERANCE)
-    np.testing.assert_allclose(UsdGeom.Gprim(stage.GetPrimAtPath("/World/Still")).GetDisplayOpacityPrimvar().Get(), 1.0)
+    assert not UsdGeom.Gprim(stage.GetPrimAtPath("/World/Still")).GetDisplayOpacityPrimvar().HasAuthoredValue()  # opaque: none written
 
 
 def test_frames_write_time_samples_and_static_meshes_a_default_value(tmp_path):
@@ -645,5 +645,5 @@ def test_parse_frames_and_default_output_path():
     for bad in ("3:1", "1:2:0", "1", "a:b", "1:2:3:4", "1:inf"):
         with pytest.raises(ValueError, match="--frames"):
             parse_frames(bad)
-    assert default_output_path("/data/scene.usdz") == "/data/scene.lit.usda"
+    assert default_output_path("/data/scene.usdz") == "/data/scene.lit.usdc"  # binary in, binary out
     assert default_output_path("shot.v2.usd") == "shot.v2.lit.usda"

@@ -239,7 +239,7 @@ def test_the_valid_stage_is_shaded_without_any_warning(tmp_path, capsys):
         assert main(["shade", source, "-o", output]) == EXIT_OK
     assert not recorded and capsys.readouterr().err == ""
     colours = _lit_colours(output)
-    assert len(colours) == 4  # two meshes, colour and opacity
+    assert len(colours) == 2  # two meshes' colours (both are opaque: no opacity is written)
     # the quad is lit (the spot reaches it): not every colour is the ambient-only one
     assert any(float(np.ptp(c)) > 0.0 for c in colours)
 

@@ -118,10 +118,39 @@ def parse_frames(text: str) -> list[float]:
 
 
 def default_output_path(input_path: str | os.PathLike) -> str:
-    """Beside the input, its stem + ".lit.usda" (scene.usdz -> scene.lit.usda)."""
+    """Beside the input, its stem + ".lit" + ``usd.write.default_output_extension`` (a small
+    text input stays text: scene.usda -> scene.lit.usda; scene.usdc or .usdz -> scene.lit.usdc)."""
     input_path = os.fspath(input_path)
     stem = os.path.splitext(os.path.basename(input_path))[0]
-    return os.path.join(os.path.dirname(input_path), stem + ".lit.usda")
+    return os.path.join(os.path.dirname(input_path), stem + ".lit" + usd_write.default_output_extension(input_path))
+
+
+def _provenance(input_path: str, options: ShadeOptions, time, frames, viewer) -> tuple[dict, dict]:
+    """(layer settings, provenance) for the output's customLayerData["warpLight"]
+    (``usd.write.write_settings``): the explicit light-model options, and what made it."""
+    from .. import __version__
+
+    layer_settings = {
+        "ambient": None if options.ambient is None else tuple(float(c) for c in options.ambient)[:3],
+        "localViewer": options.local_viewer,
+        "separateSpecular": options.separate_specular,
+        "falloff": options.falloff,
+    }
+    if layer_settings["ambient"] is not None:
+        from pxr import Gf
+
+        layer_settings["ambient"] = Gf.Vec3f(*layer_settings["ambient"])
+    settings = {
+        "camera": options.camera,
+        "viewer": None if viewer is None else (viewer.camera or "GL's default eye"),
+        "falloff": options.falloff,
+        "time": None if time is None else float(time),
+        "frames": None if frames is None else (frames if isinstance(frames, str) else f"{len(frames)} time codes"),
+        "precision": options.precision,
+        "approx": None if options.approx is None else str(options.approx),
+        "specialize": options.specialize,
+    }
+    return layer_settings, {"tool": "warp-light", "version": __version__, "input": os.path.abspath(input_path), "settings": settings}
 
 
 def _progress_bar(total: int, unit: str, enabled: bool, delay: float = 0.0):
@@ -216,8 +245,10 @@ def shade_file(
                 light_paths.update(result.lights)
                 vertices += result.point_count
     frame_range = None if frames is None else (times[0].GetValue(), times[-1].GetValue())
+    layer_settings, provenance = _provenance(input_path, options, time, frames, shader.viewer)
     usd_write.write_output(stage, list(by_path.values()), output_path, primvar=primvar, flatten=flatten, frames=frame_range,
-                           preview_material=preview_material, warn=options.warn)
+                           preview_material=preview_material, warn=options.warn, layer_settings=layer_settings,
+                           provenance=provenance)
     return ShadeSummary(
         output=output_path,
         meshes=len(by_path),

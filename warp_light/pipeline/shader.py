@@ -90,6 +90,11 @@ class StageShader:
         self.reuse = FrameReuse(stage, options.specialize and frames > 1)
         self._scene: Scene | None = None
 
+    @property
+    def viewer(self):
+        """The viewer of the last scene read (None before any)."""
+        return None if self._scene is None else self._scene.viewer
+
     def scene(self, time: Usd.TimeCode) -> Scene:
         """The scene inputs at ``time``; lights and viewer are read again only if they may vary."""
         if self._scene is None or self.reuse.scene_varies:

@@ -334,6 +334,8 @@ def read_light_model_settings(stage: Usd.Stage, *, warn: Warn = warnings.warn) -
         raise ValueError(f"root layer: {where} must be a dictionary, got {data!r}")
     settings: dict[str, object] = {}
     for key, value in data.items():
+        if key == "provenance":  # what made an output (usd.write.write_settings): not a setting
+            continue
         if key not in _LAYER_SETTINGS_KEYS:
             warn(f"root layer: {where} key {key!r} is not a light-model setting; ignored")
         elif key == "ambient":
