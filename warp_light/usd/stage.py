@@ -38,6 +38,7 @@ from . import topology
 from .primvars import MeshTopology, element_count, expand_to_corners
 from .transforms import (
     determinant_sign,
+    may_overflow,
     normal_matrix,
     overflow_reason,
     transform_points,
@@ -424,7 +425,7 @@ def read_mesh(
     if reason is not None:
         raise _fail_transform(stage, prim, reason)
     world_points = transform_points(points, matrix)
-    if not np.isfinite(world_points).all():
+    if may_overflow(points, matrix) and not np.isfinite(world_points).all():
         bad = int(np.argmin(np.isfinite(world_points).all(axis=1)))
         raise _fail_transform(stage, prim, f"the world transform carries points[{bad}] {points[bad].tolist()} beyond float64's range")
     mirrored = determinant_sign(matrix) < 0.0

@@ -26,6 +26,7 @@ __all__ = [
     "normal_matrix",
     "determinant_sign",
     "transform_points",
+    "may_overflow",
     "unit_axis",
     "transform_source",
 ]
@@ -96,9 +97,29 @@ def determinant_sign(matrix: np.ndarray) -> float:
 
 
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
-    """(N, 3) row points in world space; rows beyond float64's range come out Inf (no warning)."""
+    """(N, 3) float64 row points in world space; rows beyond float64's range come out Inf (no warning).
+
+    A translation alone (the common case) is one widening add, without the product."""
     with np.errstate(over="ignore", invalid="ignore"):
-        return points @ matrix[:3, :3] + matrix[3, :3]
+        if (matrix[:3, :3] == _IDENTITY3).all():
+            out = np.empty(points.shape, dtype=np.float64)
+            return np.add(points, matrix[3, :3], out=out)
+        out = np.matmul(points, matrix[:3, :3])
+        out += matrix[3, :3]
+        return out
+
+
+_IDENTITY3 = np.eye(3)
+
+
+def may_overflow(points: np.ndarray, matrix: np.ndarray) -> bool:
+    """False when no transformed point can leave float64's range (so nothing need be checked):
+    |p @ M3 + t| <= max|p| * max column sum of |M3| + max|t| per coordinate."""
+    if points.shape[0] == 0:
+        return False
+    largest = float(max(abs(float(points.max())), abs(float(points.min()))))
+    bound = largest * float(np.abs(matrix[:3, :3]).sum(axis=0).max()) + float(np.abs(matrix[3, :3]).max())
+    return not bound < 1e300
 
 
 def unit_axis(matrix: np.ndarray, axis: int, sign: float = 1.0) -> tuple[float, float, float] | None:
