@@ -62,3 +62,22 @@ def test_default_output_keeps_a_small_text_input_text_and_a_binary_one_binary(tm
     assert summary.output.endswith("binary.lit.usdc")
     assert open(summary.output, "rb").read(8) == b"PXR-USDC"
     assert write.default_output_extension(binary) == ".usdc"
+
+
+def test_a_mesh_no_light_reaches_reads_no_normals_and_gets_the_same_colours(tmp_path):
+    """Only a DomeLight (ambient): the colours are emission + ambient, whatever the normals; the
+    mesh's normals are not read (normals source "unused"), and the colours equal GL's ambient term."""
+    stage = Usd.Stage.CreateInMemory()
+    mesh = UsdGeom.Mesh.Define(stage, "/Quad")
+    mesh.GetPointsAttr().Set([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)])
+    mesh.GetFaceVertexCountsAttr().Set([4])
+    mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2, 3])
+    UsdLux.DomeLight.Define(stage, "/Dome").CreateIntensityAttr(0.5)
+    (result,) = wl.shade_stage(stage, warn=lambda message: None)
+    assert result.normals_source == "unused"
+    # GL with no light: emission (0) + scene ambient x the default material's ambient (0.2)
+    from warp_light.usd.lights import read_scene_ambient
+
+    scene_ambient = np.array(read_scene_ambient(stage, Usd.TimeCode.Default(), warn=lambda message: None)[:3])
+    assert scene_ambient.max() > 0.0
+    np.testing.assert_allclose(result.colors, np.tile(0.2 * scene_ambient, (4, 1)), rtol=0, atol=1e-6)

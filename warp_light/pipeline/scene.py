@@ -132,13 +132,16 @@ def _bounds(inputs: MeshInputs) -> MeshBounds:
     return MeshBounds.from_arrays(inputs.positions, inputs.normals, inputs.back_facing)
 
 
-def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool) -> MeshRead | None:
+def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool,
+              normals: bool = True) -> MeshRead | None:
     """One mesh's geometry, materials and engine inputs, or None for a skipped mesh (warned).
+
+    ``normals=False`` (no light reaches the mesh) reads no normals (``usd.stage.read_mesh``).
 
     Raises:
         UsdInputError: bad geometry or materials, naming the file, the prim and the attribute.
     """
-    geometry = usd_stage.read_mesh(stage, prim, time, scene.xform_cache, warn=warn)
+    geometry = usd_stage.read_mesh(stage, prim, time, scene.xform_cache, warn=warn, normals=normals)
     if geometry is None:
         return None
     try:

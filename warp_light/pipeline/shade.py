@@ -38,6 +38,8 @@ class ShadeSummary:
     frames: int
     seconds: float
     statistics: ShadeStatistics = field(default_factory=ShadeStatistics)
+    #: wall seconds per stage: "open", then ``StageShader.timings``' stages, then "write"
+    timings: dict = field(default_factory=dict)
 
     @property
     def engine_calls(self) -> int:
@@ -215,6 +217,7 @@ def shade_file(
     options = ShadeOptions.from_keywords(options, **keywords)
     usd_write.check_output_path(input_path, output_path)
     stage = usd_stage.open_stage(input_path)
+    opened = _clock.perf_counter()
     options = options.replace(warn=once_each(options.warn))  # a frame range repeats the same warnings
 
     by_path: dict[str, usd_write.MeshColors] = {}
@@ -244,11 +247,13 @@ def shade_file(
                 entry.samples[key] = (result.colors, result.opacity)
                 light_paths.update(result.lights)
                 vertices += result.point_count
+    written = _clock.perf_counter()
     frame_range = None if frames is None else (times[0].GetValue(), times[-1].GetValue())
     layer_settings, provenance = _provenance(input_path, options, time, frames, shader.viewer)
     usd_write.write_output(stage, list(by_path.values()), output_path, primvar=primvar, flatten=flatten, frames=frame_range,
                            preview_material=preview_material, warn=options.warn, layer_settings=layer_settings,
                            provenance=provenance)
+    timings = {"open": opened - started, **shader.timings, "write": _clock.perf_counter() - written}
     return ShadeSummary(
         output=output_path,
         meshes=len(by_path),
@@ -257,4 +262,5 @@ def shade_file(
         frames=len(times),
         seconds=_clock.perf_counter() - started,
         statistics=statistics,
+        timings=timings,
     )

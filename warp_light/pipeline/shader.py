@@ -11,6 +11,7 @@ differently, within the engine's fp32 tolerance of 1e-5 (docs/specialization.md)
 
 from __future__ import annotations
 
+import time as _clock
 from dataclasses import dataclass
 from typing import Callable
 
@@ -89,6 +90,15 @@ class StageShader:
         self.material_cache: dict = {}
         self.reuse = FrameReuse(stage, options.specialize and frames > 1)
         self._scene: Scene | None = None
+        #: wall seconds per stage over every time shaded: "scene" (viewer, lights), "read" (meshes:
+        #: geometry, materials, engine inputs), "plan" (culling, jobs), "batch" (engine calls
+        #: made), "shade" (the engine), "assemble" (colours per mesh)
+        self.timings: dict[str, float] = {}
+
+    def _timed(self, stage: str, started: float) -> float:
+        now = _clock.perf_counter()
+        self.timings[stage] = self.timings.get(stage, 0.0) + (now - started)
+        return now
 
     @property
     def viewer(self):
@@ -103,9 +113,18 @@ class StageShader:
             self._scene.xform_cache = UsdGeom.XformCache(time)
         return self._scene
 
+    def _needs_normals(self, scene: Scene, prim: Usd.Prim) -> bool:
+        """False when no light reaches the mesh (its colours are emission and ambient only), unless
+        its read is kept over frames while the lights may change (a light may appear later)."""
+        if self.reuse.enabled and self.reuse.lights_vary:
+            return True
+        return any(reaches for _, _, reaches in light_candidates(scene, str(prim.GetPath())))
+
     def plans(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> tuple[Scene, list[MeshPlan]]:
         """Every mesh's plan at ``time`` (inputs read, lights culled, jobs made)."""
+        started = _clock.perf_counter()
         scene = self.scene(time)
+        started = self._timed("scene", started)
         plans = []
         for prim in usd_stage.iter_mesh_prims(self.stage, time):
             entry = self.reuse.read(str(prim.GetPath()))
@@ -113,7 +132,7 @@ class StageShader:
                 entry.follow_viewer(scene, self.options.specialize)
             else:
                 self.statistics.mesh_reads += 1
-                entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize)
+                entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize, self._needs_normals(scene, prim))
                 if entry is not None:
                     self.reuse.keep_read(prim, entry)
             if entry is not None:
@@ -122,12 +141,14 @@ class StageShader:
                 plans.append(MeshPlan(entry.geometry, entry.mesh_materials, entry.inputs, light_paths, candidates, entry.bounds))
             if on_mesh is not None:
                 on_mesh()
+        started = self._timed("read", started)
         position_error = scene_position_error(plans, self.options)
         try:
             for index, plan in enumerate(plans):
                 plan_jobs(plan, index, scene.model, self.options, position_error)
         except JobFailed as failure:
             raise _engine_input_error(failure, scene.file) from None
+        self._timed("plan", started)
         return scene, plans
 
     def engine_calls(self, time: Usd.TimeCode) -> list[EngineCall]:
@@ -147,10 +168,14 @@ class StageShader:
                 self.statistics.meshes_reused += 1
             else:
                 jobs.extend(plan.jobs)
+        started = _clock.perf_counter()
+        calls = engine_calls(jobs, self.options)
+        started = self._timed("batch", started)
         try:
-            colors_per_job = run_calls(engine_calls(jobs, self.options), self.options, self.statistics)
+            colors_per_job = run_calls(calls, self.options, self.statistics)
         except JobFailed as failure:
             raise _engine_input_error(failure, scene.file) from None
+        started = self._timed("shade", started)
         colors_per_mesh: dict[int, np.ndarray] = {}
         for job in jobs:
             colors = colors_per_job[id(job)]
@@ -166,6 +191,7 @@ class StageShader:
         for index, plan in enumerate(plans):
             if results[index] is None:  # a mesh with no rows to shade
                 results[index] = _mesh_shading(plan, np.zeros((0, 4), np.float32))
+        self._timed("assemble", started)
         return results  # type: ignore[return-value]
 
 
