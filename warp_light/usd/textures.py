@@ -83,6 +83,12 @@ class DecodedImage:
     texels: np.ndarray
     srgb: bool
 
+    @functools.cached_property
+    def mean(self) -> np.ndarray:
+        """(4,) float64 mean texel, computed once per decoded image (decoded images are cached:
+        a texture several materials share, or a warm second run, costs nothing more)."""
+        return self.texels.reshape(-1, 4).mean(axis=0)
+
 
 def _channels_in_unit_range(image) -> tuple[np.ndarray, int]:
     """(array (H, W, C) float64 in [0, 1], bits per channel) of a Pillow image."""
@@ -431,7 +437,7 @@ def texture_mean(texture: UVTexture, warn: Callable[[str], None] | None = None) 
     image = texture.image(warn)
     if image is None:
         return np.asarray(texture.fallback, dtype=np.float64)
-    return image.texels.reshape(-1, 4).mean(axis=0) * np.asarray(texture.scale) + np.asarray(texture.bias)
+    return image.mean * np.asarray(texture.scale) + np.asarray(texture.bias)
 
 
 #: The element domains per-element values are computed on.
