@@ -199,8 +199,8 @@ class MeshGeometry:
     Attributes:
         path: the prim path (an instance proxy's path for instanced meshes).
         points: (P, 3) float64 world positions.
-        face_vertex_counts: (F,) int64 vertices per face.
-        face_vertex_indices: (C,) int64 point index of each face corner ("face-vertex").
+        face_vertex_counts: (F,) int32 vertices per face (as USD stores them).
+        face_vertex_indices: (C,) int32 point index of each face corner ("face-vertex").
         normals: unit world normals, (P, 3) for "vertex" or (C, 3) for "faceVarying"
             (zero where undefined: zero-area face, singular transform, hole face; all zero
             when read with ``normals=False``).
@@ -273,7 +273,7 @@ def _to_world_normals(local: np.ndarray, to_world_normal: np.ndarray) -> np.ndar
     """Unit world normals of (N, 3) local ones (a new float64 array; ``local`` is not changed)."""
     if _is_positive_scalar(to_world_normal):  # translations, rotations-free uniform scales: no product needed
         return _normalize_rows(np.array(local, dtype=np.float64))
-    return _normalize_rows(np.asarray(local, dtype=np.float64) @ to_world_normal)
+    return _normalize_rows(np.matmul(local, to_world_normal))  # float32 rows widen inside the product
 
 
 def _is_positive_scalar(matrix3: np.ndarray) -> bool:
@@ -313,7 +313,7 @@ def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, 
     if primvar and primvar.HasAuthoredValue():
         attribute = primvar.GetAttr()
         interpolation = primvar.GetInterpolation()
-        values = _read_array(stage, attribute, time, np.float64, 3)
+        values = _read_array(stage, attribute, time, None, 3)  # as stored: widened once, by _to_world_normals
         if primvar.IsIndexed():
             indices = np.asarray(primvar.GetIndices(time), dtype=np.int64)
             if indices.size and (indices.min() < 0 or indices.max() >= values.shape[0]):
@@ -324,7 +324,7 @@ def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, 
     elif mesh.GetNormalsAttr().HasAuthoredValue():
         attribute = mesh.GetNormalsAttr()
         interpolation = mesh.GetNormalsInterpolation()
-        values = _read_array(stage, attribute, time, np.float64, 3)
+        values = _read_array(stage, attribute, time, None, 3)  # as stored: widened once, by _to_world_normals
         source = attribute.GetName()
     else:
         return None
@@ -399,8 +399,9 @@ def read_mesh(
     counts_attribute = mesh.GetFaceVertexCountsAttr()
     indices_attribute = mesh.GetFaceVertexIndicesAttr()
     points = _read_array(stage, points_attribute, time, None, 3)  # float32 as stored: widened where used
-    counts = _read_array(stage, counts_attribute, time, np.int64, None)
-    indices = _read_array(stage, indices_attribute, time, np.int64, None)
+    # int32 as stored (USD's int[]): no copies, half the memory of int64 on a 10M-vertex scene
+    counts = _read_array(stage, counts_attribute, time, np.int32, None)
+    indices = _read_array(stage, indices_attribute, time, np.int32, None)
     if points.shape[0] == 0 or counts.shape[0] == 0:
         warn(f"{stage_file(stage)}: {prim.GetPath()}: skipped, the mesh has no {'points' if points.shape[0] == 0 else 'faces'}")
         return None
