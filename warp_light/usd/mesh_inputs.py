@@ -120,7 +120,7 @@ def mesh_inputs(geometry: MeshGeometry, mesh_materials: MeshMaterials, viewer: V
         vertex_color = vertex_color.reshape(vertex_color.shape[0], -1)
         _check_count(file, geometry.path, "the vertex colour", vertex_color.shape[0], mesh_materials.vertex_color_interpolation, geometry)
 
-    indices, corner_face = geometry.face_vertex_indices, geometry.corner_face
+    indices = geometry.face_vertex_indices
     if interpolation == "vertex":
         positions = geometry.points
         normals = geometry.normals
@@ -131,6 +131,7 @@ def mesh_inputs(geometry: MeshGeometry, mesh_materials: MeshMaterials, viewer: V
             vertex_color = np.repeat(vertex_color, geometry.point_count, axis=0)
         back_facing = None
     else:
+        corner_face = geometry.corner_face  # made on first use: a vertex-interpolated mesh needs none
         positions = geometry.points[indices]
         normals = geometry.normals[indices] if geometry.normals_interpolation == "vertex" else geometry.normals
         material_index = face_material[corner_face] if face_material is not None and len(materials) > 1 else None
