@@ -1,0 +1,43 @@
+"""tools/bench_pipeline.py at small sizes: the report's tables are written, the floor writes what it
+claims (one colour primvar per mesh, in the input's format), and the numbers are consistent."""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom
+
+from tools import bench_pipeline
+
+
+def test_the_floor_writes_one_colour_per_point_of_every_mesh_in_the_same_format(tmp_path):
+    source = bench_pipeline.make_grid_scene(tmp_path / "grid.usdc", 3, 5)
+    bench_pipeline.floor(str(source), str(tmp_path / "floor.usdc"))
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "floor.usdc"))
+    assert open(tmp_path / "floor.usdc", "rb").read(8) == b"PXR-USDC"
+    for number, side in enumerate(bench_pipeline.mesh_sides(3, 5)):
+        values = layer.GetAttributeAtPath(f"/World/Mesh{number}.primvars:displayColor").default
+        assert len(values) == side * side
+    stage = Usd.Stage.Open(str(source))
+    assert sum(1 for prim in stage.Traverse() if prim.IsA(UsdGeom.Mesh)) == 3
+
+
+def test_animated_scenes_vary_what_they_say(tmp_path):
+    points = Usd.Stage.Open(str(bench_pipeline.make_grid_scene(tmp_path / "p.usdc", 1, 4, frames=3, animate="points")))
+    attribute = UsdGeom.Mesh(points.GetPrimAtPath("/World/Mesh0")).GetPointsAttr()
+    assert attribute.GetTimeSamples() == [1.0, 2.0, 3.0]
+    assert not np.array_equal(np.array(attribute.Get(1.0)), np.array(attribute.Get(3.0)))
+    light = Usd.Stage.Open(str(bench_pipeline.make_grid_scene(tmp_path / "l.usdc", 1, 4, frames=3, animate="light")))
+    assert light.GetPrimAtPath("/World/Light0").GetAttribute("xformOp:translate").GetTimeSamples() == [1.0, 2.0, 3.0]
+
+
+def test_quick_run_writes_the_report(tmp_path):
+    out = tmp_path / "pipeline.md"
+    assert bench_pipeline.main(["--quick", "--out", str(out), "--no-readme"]) == 0
+    text = out.read_text()
+    for heading in ("## One time", "### Per stage", "## Frames", "## Peak memory", "Quick run"):
+        assert heading in text
+    rows = [line for line in text.splitlines() if line.startswith("| 16 meshes, ")]
+    assert len(rows) == 2  # the ratio table and the stage table
+    cells = [cell.strip() for cell in rows[0].strip("|").split("|")]
+    shade, floor, engine, ratio = (float(cells[k].replace(",", "").strip("*")) for k in (6, 7, 8, 9))
+    assert shade > 0 and floor > 0 and abs(ratio - shade / (floor + engine)) < 0.01 * ratio + 0.01

@@ -1,0 +1,490 @@
+"""Benchmark: the USD path against usd-core's own read and write (issue 14) -> docs/pipeline.md.
+
+``shade_file`` (kernels warm, the same format in and out) is timed against the *usd-core floor*
+measured in the same run: open the stage, read each mesh's points, topology and normals into
+numpy, compute world transforms, write one colour primvar per mesh as overs into a new layer
+of the same format. The engine's own time (``ShadeStatistics.engine_seconds`` of the same
+runs) is counted apart, because shading is the work itself: the figure of merit is
+
+    ratio = shade_file / (floor + engine)        (issue 14's goal: at most 1.5)
+
+Per stage (``ShadeSummary.timings``): open, scene (viewer, lights), read (geometry, materials,
+engine inputs; "normals" is the part of it that normals take, measured by reading every mesh
+with and without them), plan (culling and jobs), batch (engine calls made), shade (the engine),
+assemble, write.
+
+Workloads: a synthetic 16-mesh 1M-vertex .usdc scene (authored normals, 4 sphere lights), the
+sample scenes (scenes/*.usda), the assets in ../shared/assets (their root files), 100-frame
+animations (one light moving; points animated: the floor then reads what varies only), and a
+10M-vertex .usdc scene whose peak memory (ru_maxrss, in a child process) is set against its
+input and output sizes.
+
+Timing: ``shade_file`` and the floor alternate within each round (``tools/support/bench``'s
+interleaved rounds), medians of the rounds; the machine line says how loaded it was.
+
+    python tools/bench_pipeline.py                          # full run (a few minutes), writes docs/pipeline.md
+    python tools/bench_pipeline.py --quick --out /tmp/p.md  # small sizes, seconds
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import resource
+import subprocess
+import sys
+import tempfile
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+REPO = Path(__file__).resolve().parents[1]
+if str(REPO) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(REPO))
+
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, Vt  # noqa: E402
+
+import warp_light as wl  # noqa: E402
+from tools.support import bench  # noqa: E402
+from warp_light.usd import stage as usd_stage  # noqa: E402
+
+SCENES = REPO / "scenes"
+ASSETS = REPO.parent / "shared" / "assets"
+#: The assets' root files (the others are referenced, payloaded or variant files of these).
+ASSET_ROOTS = (
+    "usd-wg/RoughnessTest/RoughnessTest.usdz",
+    "usd-wg/AlphaBlendSortTest/AlphaBlendSortTest.usda",
+    "usd-wg/Teapot/Teapot.usd",
+    "usd-wg/Vehicles/USD_Mini_Car_Kit/assets/vehicles/vehicleVariants.usda",
+    "usd-wg/Vehicles/USD_Mini_Car_Kit/assets/wheels/wheelVariants.usda",
+)
+README = REPO / "README.md"
+README_SECTION = "bench_pipeline"
+GOAL = 1.5
+
+
+def _quiet(_message: str) -> None:
+    pass
+
+
+# --------------------------------------------------------------------------------------
+# Synthetic scenes
+
+
+def _grid(side: int, wave: float = 0.0):
+    xs = np.linspace(-1.0, 1.0, side)
+    x, y = np.meshgrid(xs, xs)
+    z = 0.1 * np.sin(3.0 * x + wave) * np.cos(3.0 * y)
+    points = np.stack([x.ravel(), y.ravel(), z.ravel()], axis=1).astype(np.float32)
+    index = np.arange(side * side, dtype=np.int32).reshape(side, side)
+    corners = np.stack([index[:-1, :-1], index[:-1, 1:], index[1:, 1:], index[1:, :-1]], axis=-1).reshape(-1)
+    return points, np.full((side - 1) ** 2, 4, dtype=np.int32), corners
+
+
+def mesh_sides(meshes: int, side: int) -> list[int]:
+    """Each grid's side: ``side`` - meshes/2 + its number, so that no two meshes share an array
+    (.usdc stores equal arrays once: equal meshes would make the input unrealistically small)."""
+    return [max(2, side - meshes // 2 + number) for number in range(meshes)]
+
+
+def make_grid_scene(path: Path, meshes: int, side: int, *, frames: int = 0, animate: str | None = None) -> Path:
+    """``meshes`` grids of about ``side`` x ``side`` points (``mesh_sides``; quads, authored
+    +Z-ish vertex normals, subdivisionScheme none) in a 4-wide array, 4 sphere lights and a
+    camera; ``animate`` "light" moves the first light over ``frames`` time codes, "points"
+    animates the points."""
+    stage = Usd.Stage.CreateNew(str(path))
+    UsdGeom.SetStageUpAxis(stage, UsdGeom.Tokens.y)
+    if animate:
+        stage.SetStartTimeCode(1)
+        stage.SetEndTimeCode(frames)
+    for number, mesh_side in enumerate(mesh_sides(meshes, side)):
+        points, counts, indices = _grid(mesh_side)
+        normals = np.tile(np.array([0.001 * number, 0.0, 1.0], dtype=np.float32), (mesh_side * mesh_side, 1))
+        mesh = UsdGeom.Mesh.Define(stage, f"/World/Mesh{number}")
+        if animate == "points":
+            attribute = mesh.CreatePointsAttr()
+            for frame in range(1, frames + 1):
+                attribute.Set(Vt.Vec3fArray.FromNumpy(_grid(mesh_side, wave=0.1 * frame)[0]), frame)
+        else:
+            mesh.CreatePointsAttr(Vt.Vec3fArray.FromNumpy(points))
+        mesh.CreateFaceVertexCountsAttr(Vt.IntArray.FromNumpy(counts))
+        mesh.CreateFaceVertexIndicesAttr(Vt.IntArray.FromNumpy(indices))
+        mesh.CreateNormalsAttr(Vt.Vec3fArray.FromNumpy(normals))
+        mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+        mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+        mesh.AddTranslateOp().Set(Gf.Vec3d(3.0 * (number % 4), 3.0 * (number // 4), 0.0))
+    for number in range(4):
+        light = UsdLux.SphereLight.Define(stage, f"/World/Light{number}")
+        light.CreateIntensityAttr(1.0)
+        translate = light.AddTranslateOp()
+        if animate == "light" and number == 0:
+            for frame in range(1, frames + 1):
+                translate.Set(Gf.Vec3d(0.1 * frame, 3.0, 3.0), frame)
+        else:
+            translate.Set(Gf.Vec3d(3.0 * number, 3.0 * number, 3.0))
+    camera = UsdGeom.Camera.Define(stage, "/World/Camera")
+    camera.AddTranslateOp().Set(Gf.Vec3d(5.0, 5.0, 20.0))
+    stage.GetRootLayer().Save()
+    return path
+
+
+# --------------------------------------------------------------------------------------
+# The usd-core floor
+
+
+def _mesh_prims(stage: Usd.Stage):
+    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
+    return [prim for prim in Usd.PrimRange(stage.GetPseudoRoot(), predicate) if prim.IsA(UsdGeom.Mesh)]
+
+
+def floor(input_path: str, output_path: str, times=None, varying: str | None = None) -> None:
+    """What usd-core alone needs (module docstring); over ``times``, only what varies is read
+    again per time (``varying`` "points": the points; "light": the lights' transforms)."""
+    stage = Usd.Stage.Open(input_path, Usd.Stage.LoadAll)
+    layer = Sdf.Layer.CreateNew(output_path)
+    meshes = []
+    default = Usd.TimeCode.Default() if not times else Usd.TimeCode(times[0])
+    cache = UsdGeom.XformCache(default)
+    for prim in _mesh_prims(stage):
+        mesh = UsdGeom.Mesh(prim)
+        points = mesh.GetPointsAttr().Get(default)
+        np.asarray(mesh.GetFaceVertexCountsAttr().Get(default))
+        np.asarray(mesh.GetFaceVertexIndicesAttr().Get(default))
+        normals = mesh.GetNormalsAttr().Get(default)
+        if normals is not None:
+            np.asarray(normals)
+        np.asarray(cache.GetLocalToWorldTransform(prim))
+        meshes.append((prim.GetPath(), mesh, 0 if points is None else len(points)))
+    colours = {count: Vt.Vec3fArray.FromNumpy(np.random.default_rng(count).random((count, 3), dtype=np.float32))
+               for count in {count for _, _, count in meshes}}  # values made outside the timed writes would be fairer; kept simple
+    with Sdf.ChangeBlock():
+        specs = []
+        for path, _, count in meshes:
+            spec = Sdf.CreatePrimInLayer(layer, path)
+            spec.specifier = Sdf.SpecifierOver
+            specs.append(Sdf.AttributeSpec(spec, "primvars:displayColor", Sdf.ValueTypeNames.Color3fArray))
+        if not times:
+            for attribute, (_, _, count) in zip(specs, meshes):
+                attribute.default = colours[count]
+        else:
+            lights = [prim for prim in stage.Traverse() if prim.HasAPI(UsdLux.LightAPI)]
+            for time_code in times:
+                if varying == "points":
+                    for _, mesh, _ in meshes:
+                        np.asarray(mesh.GetPointsAttr().Get(time_code))
+                elif varying == "light":
+                    frame_cache = UsdGeom.XformCache(time_code)
+                    for light in lights:
+                        np.asarray(frame_cache.GetLocalToWorldTransform(light))
+                for attribute, (_, _, count) in zip(specs, meshes):
+                    layer.SetTimeSample(attribute.path, float(time_code), colours[count])
+    layer.Save()
+
+
+# --------------------------------------------------------------------------------------
+# Measurements
+
+
+@dataclass
+class Row:
+    name: str
+    kind: str  # "scene", "sample", "asset", "frames"
+    input_format: str
+    meshes: int = 0
+    vertices: int = 0
+    lights: int = 0
+    frames: int = 1
+    shade_file: float = 0.0
+    floor: float = 0.0
+    engine: float = 0.0
+    normals: float = 0.0
+    timings: dict = field(default_factory=dict)
+    input_bytes: int = 0
+    output_bytes: int = 0
+    error: str | None = None
+
+    @property
+    def ratio(self) -> float:
+        return self.shade_file / (self.floor + self.engine) if self.floor + self.engine > 0 else float("nan")
+
+
+def _output_extension(path: Path) -> str:
+    """The same format out as in: .usda for text, .usdc for binary (a .usdz package writes .usdc)."""
+    extension = path.suffix.lower()
+    if extension in (".usda", ".usdc"):
+        return extension
+    if extension == ".usd":
+        with open(path, "rb") as handle:
+            return ".usd" if handle.read(8) == b"PXR-USDC" else ".usda"
+    return ".usdc"
+
+
+def normals_seconds(path: str, time=None) -> float:
+    """Seconds that normals add to reading every mesh: read_mesh with them minus without."""
+    stage = usd_stage.open_stage(path)
+    time_code = Usd.TimeCode.Default() if time is None else Usd.TimeCode(time)
+    cache = UsdGeom.XformCache(time_code)
+    prims = list(usd_stage.iter_mesh_prims(stage, time_code))
+    totals = []
+    for with_normals in (True, False, True, False):
+        started = time_module()
+        for prim in prims:
+            usd_stage.read_mesh(stage, prim, time_code, cache, warn=_quiet, normals=with_normals)
+        totals.append(time_module() - started)
+    return max(0.0, min(totals[0], totals[2]) - min(totals[1], totals[3]))
+
+
+time_module = time.perf_counter
+
+
+def measure(name: str, kind: str, path: Path, work: Path, rounds: int, frames=None, varying=None) -> Row:
+    """shade_file and the floor on one input, interleaved rounds; medians."""
+    extension = _output_extension(path)
+    row = Row(name, kind, path.suffix.lstrip("."), input_bytes=_layer_stack_bytes(path))
+    output, floor_output = work / f"{name}.lit{extension}", work / f"{name}.floor{extension}"
+    times = None if frames is None else [float(t) for t in range(1, frames + 1)]
+    summaries = []
+
+    def shade():
+        summaries.append(wl.shade_file(str(path), str(output), frames=times, warn=_quiet))
+
+    try:
+        shade()  # warm: kernels compiled, files cached
+        samples = bench.interleaved_rounds(
+            {"shade_file": shade, "floor": lambda: floor(str(path), str(floor_output), times, varying)}, rounds)
+    except Exception as error:  # an asset warp-light refuses is reported, not fatal
+        row.error = " ".join(str(error).split())[:160]
+        return row
+    medians = bench.medians(samples)
+    row.shade_file, row.floor = medians["shade_file"], medians["floor"]
+    timed = summaries[1:]
+    row.engine = float(np.median([summary.statistics.engine_seconds for summary in timed]))
+    row.timings = {stage: float(np.median([summary.timings.get(stage, 0.0) for summary in timed])) for stage in timed[0].timings}
+    row.meshes, row.vertices, row.lights, row.frames = timed[0].meshes, timed[0].vertices, timed[0].lights, timed[0].frames
+    row.output_bytes = output.stat().st_size
+    if frames is None:
+        row.normals = normals_seconds(str(path))
+    return row
+
+
+def _layer_stack_bytes(path: Path) -> int:
+    """The size of every layer file the stage opens (sublayers, references, payloads), or the file's."""
+    try:
+        stage = Usd.Stage.Open(str(path), Usd.Stage.LoadAll)
+        files = {layer.realPath for layer in stage.GetUsedLayers() if layer.realPath}
+        return sum(os.path.getsize(file) for file in files if os.path.isfile(file)) or path.stat().st_size
+    except Exception:
+        return path.stat().st_size
+
+
+# --------------------------------------------------------------------------------------
+# Peak memory (a child process per measurement: ru_maxrss is a process's peak)
+
+
+def memory_child(mode: str, input_path: str, output_path: str) -> dict:
+    """Peak RSS of one shade_file (or floor) after a warm-up, and the peak before it (bytes)."""
+    options = {"batch": False} if mode == "shade_file, batch=False" else {}
+    with tempfile.TemporaryDirectory() as directory:
+        small = make_grid_scene(Path(directory) / "warm.usdc", 2, 8)
+        if mode.startswith("shade_file"):
+            wl.shade_file(str(small), str(Path(directory) / "warm.lit.usdc"), warn=_quiet, **options)
+        else:
+            floor(str(small), str(Path(directory) / "warm.floor.usdc"))
+    baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    started = time.perf_counter()
+    if mode.startswith("shade_file"):
+        wl.shade_file(input_path, output_path, warn=_quiet, **options)
+    else:
+        floor(input_path, output_path)
+    seconds = time.perf_counter() - started
+    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    return {"baseline": baseline, "peak": peak, "seconds": seconds, "output_bytes": os.path.getsize(output_path)}
+
+
+#: The memory runs: the floor, shade_file, and shade_file without batching (no concatenated batch arrays).
+MEMORY_MODES = ("floor", "shade_file", "shade_file, batch=False")
+
+
+def measure_memory(path: Path, work: Path) -> dict:
+    results = {}
+    for number, mode in enumerate(MEMORY_MODES):
+        output = work / f"memory.{number}.usdc"
+        command = [sys.executable, str(Path(__file__).resolve()), "--memory-child", mode, str(path), str(output)]
+        completed = subprocess.run(command, capture_output=True, text=True, check=True, env={**os.environ, "PYTHONPATH": str(REPO)})
+        results[mode] = json.loads(completed.stdout.strip().splitlines()[-1])
+    results["input_bytes"] = path.stat().st_size
+    return results
+
+
+# --------------------------------------------------------------------------------------
+# The report
+
+STAGES = ("open", "scene", "read", "plan", "batch", "shade", "assemble", "write")
+
+
+def _ms(seconds: float) -> str:
+    return f"{seconds * 1e3:,.1f}"
+
+
+def _size(count: int) -> str:
+    return f"{count / 2**20:,.1f} MiB"
+
+
+def table(rows: list[Row]) -> list[str]:
+    lines = [
+        "| workload | in | meshes | vertices | lights | frames | shade_file ms | floor ms | engine ms | ratio |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for row in rows:
+        if row.error:
+            lines.append(f"| {row.name} | .{row.input_format} | | | | | refused: {row.error} | | | |")
+            continue
+        lines.append(
+            f"| {row.name} | .{row.input_format} | {row.meshes} | {row.vertices:,} | {row.lights} | {row.frames} | "
+            f"{_ms(row.shade_file)} | {_ms(row.floor)} | {_ms(row.engine)} | **{row.ratio:.2f}** |"
+        )
+    return lines
+
+
+def stage_table(rows: list[Row]) -> list[str]:
+    lines = ["| workload | " + " | ".join(STAGES) + " | of read: normals |", "|---|" + "---:|" * (len(STAGES) + 1)]
+    for row in rows:
+        if row.error or not row.timings:
+            continue
+        lines.append(f"| {row.name} | " + " | ".join(_ms(row.timings.get(stage, 0.0)) for stage in STAGES)
+                     + f" | {_ms(row.normals) if row.frames == 1 else '—'} |")
+    return lines
+
+
+def memory_lines(memory: dict, vertices: int) -> list[str]:
+    inputs = memory["input_bytes"]
+    lines = ["| run | seconds | peak RSS | peak above the warm process | output | (peak above warm) / (input + output) |",
+             "|---|---:|---:|---:|---:|---:|"]
+    for mode in MEMORY_MODES:
+        result = memory[mode]
+        above = result["peak"] - result["baseline"]
+        lines.append(f"| {mode} | {result['seconds']:.2f} | {_size(result['peak'])} | {_size(above)} | "
+                     f"{_size(result['output_bytes'])} | {above / (inputs + result['output_bytes']):.2f} |")
+    lines.append("")
+    lines.append(f"{vertices:,} vertices; input {_size(inputs)} (.usdc). Peak RSS is the child process's `ru_maxrss`; "
+                 "the warm process has imported everything and shaded a small scene first (kernels compiled).")
+    return lines
+
+
+def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, machine: dict, rounds: int, out: Path, quick: bool) -> None:
+    scenes = [row for row in rows if row.kind != "frames"]
+    frames = [row for row in rows if row.kind == "frames"]
+    lines = [
+        "# The USD path against usd-core's own read and write",
+        "",
+        "Written by `tools/bench_pipeline.py` (`warp-light bench pipeline`); do not edit by hand."
+        + (" **Quick run (small sizes): not for publication.**" if quick else ""),
+        "",
+        f"Machine: {bench.machine_line(machine)}. Medians of {rounds} interleaved rounds, kernels warm. The machine "
+        "may be shared: the load average above says how much; the ratios are measured side by side, in the same rounds.",
+        "",
+        "**ratio = shade_file / (usd-core floor + engine)**, issue 14's figure (goal: at most "
+        f"{GOAL}). The floor opens the stage, reads each mesh's points, topology and normals into numpy, computes "
+        "world transforms and writes one colour primvar per mesh as overs into a new layer of the same format; the "
+        "engine's time is the `ShadeStatistics.engine_seconds` of the same shade_file runs. Same format in and out "
+        "(a .usdz package writes .usdc).",
+        "",
+        "## One time",
+        "",
+        *table(scenes),
+        "",
+        "### Per stage (ms; `ShadeSummary.timings`)",
+        "",
+        "open: the stage; scene: viewer and lights; read: every mesh's geometry, materials and engine inputs "
+        "(normals: the part of read that normals take); plan: culling and jobs; batch: engine calls made; shade: "
+        "the engine; assemble: colours per mesh; write: the output layer.",
+        "",
+        *stage_table(scenes),
+        "",
+        "## Frames",
+        "",
+        "Over the frame range, the floor reads what varies only (points, or the lights' transforms) and writes "
+        "one colour time sample per mesh and frame; shade_file reuses what does not vary (pipeline/frames.py).",
+        "",
+        *table(frames),
+        "",
+        *stage_table(frames),
+        "",
+    ]
+    if memory is not None:
+        lines += ["## Peak memory", "", *memory_lines(memory, memory_vertices), ""]
+    out.parent.mkdir(parents=True, exist_ok=True)
+    out.write_text("\n".join(lines))
+
+
+def readme_section(rows: list[Row], machine: dict) -> str:
+    headline = next((row for row in rows if row.kind == "scene" and not row.error), None)
+    if headline is None:
+        return ""
+    return (f"`shade_file` on {headline.vertices:,} vertices in {headline.meshes} meshes (.usdc, {headline.lights} lights): "
+            f"{_ms(headline.shade_file)} ms against usd-core's own read and write {_ms(headline.floor)} ms plus the engine's "
+            f"{_ms(headline.engine)} ms: **{headline.ratio:.2f}x** (goal {GOAL}x; {machine['date']}, docs/pipeline.md).")
+
+
+# --------------------------------------------------------------------------------------
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="bench_pipeline", description=__doc__.split("\n\n")[0])
+    parser.add_argument("--quick", action="store_true", help="small sizes (seconds): for checking the tool, not for numbers")
+    parser.add_argument("--rounds", type=int, default=None, help="timing rounds (default 5, quick 1)")
+    parser.add_argument("--out", type=Path, default=REPO / "docs" / "pipeline.md", help="the report (default docs/pipeline.md)")
+    parser.add_argument("--no-memory", action="store_true", help="skip the 10M-vertex peak-memory run")
+    parser.add_argument("--readme", action=argparse.BooleanOptionalAction, default=None,
+                        help="put the headline into README.md (default: on for a full run to docs/pipeline.md)")
+    parser.add_argument("--memory-child", nargs=3, metavar=("MODE", "INPUT", "OUTPUT"), help=argparse.SUPPRESS)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    arguments = build_parser().parse_args(argv)
+    if arguments.memory_child:
+        print(json.dumps(memory_child(*arguments.memory_child)))
+        return 0
+    quick = arguments.quick
+    rounds = arguments.rounds or (1 if quick else 5)
+    rows: list[Row] = []
+    memory, memory_vertices = None, 0
+    with tempfile.TemporaryDirectory() as directory:
+        work = Path(directory)
+        side = 20 if quick else 250  # 16 meshes of 242^2 ... 257^2: 996,344 vertices
+        big = make_grid_scene(work / "grid16.usdc", 16, side)
+        rows.append(measure(f"16 meshes, {sum(s * s for s in mesh_sides(16, side)):,} vertices", "scene", big, work, rounds))
+        for scene in sorted(SCENES.glob("*.usda")) if not quick else sorted(SCENES.glob("*.usda"))[:1]:
+            if not scene.name.endswith(".lit.usda"):
+                rows.append(measure(scene.stem, "sample", scene, work, rounds))
+        for asset in ASSET_ROOTS[: 1 if quick else None]:
+            if (ASSETS / asset).is_file():
+                rows.append(measure(Path(asset).stem, "asset", ASSETS / asset, work, rounds))
+        frame_count, frame_side = (4, 8) if quick else (100, 64)
+        for varying in ("light", "points"):
+            scene = make_grid_scene(work / f"frames_{varying}.usdc", 16, frame_side, frames=frame_count, animate=varying)
+            label = "one light moves" if varying == "light" else "points animated"
+            rows.append(measure(f"{label}, {sum(s * s for s in mesh_sides(16, frame_side)):,} vertices", "frames", scene, work, max(1, rounds // 2),
+                                frames=frame_count, varying=varying))
+        if not arguments.no_memory:
+            memory_side = 30 if quick else 791  # 16 meshes of 783^2 ... 798^2: 10,003,000 vertices
+            memory_vertices = sum(s * s for s in mesh_sides(16, memory_side))
+            large = make_grid_scene(work / "grid16_large.usdc", 16, memory_side)
+            memory = measure_memory(large, work)
+    machine = bench.machine_description(("numpy", "warp", "pxr"))
+    write_report(rows, memory, memory_vertices, machine, rounds, arguments.out, quick)
+    default_out = arguments.out.resolve() == (REPO / "docs" / "pipeline.md").resolve()
+    if arguments.readme or (arguments.readme is None and default_out and not quick):
+        if not bench.rewrite_marked_section(README, README_SECTION, readme_section(rows, machine), "tools/bench_pipeline.py"):
+            print(f"README.md has no {README_SECTION} markers: not updated", file=sys.stderr)
+    print("\n".join(table(rows)))
+    print(f"written: {arguments.out}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
