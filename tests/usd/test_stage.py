@@ -299,3 +299,55 @@ def test_face_normals_only_where_needed_and_normals_not_read_when_no_light_reach
     np.testing.assert_array_equal(unlit.normals, np.zeros((4, 3)))
     np.testing.assert_array_equal(unlit.face_normals, np.zeros((2, 3)))
     np.testing.assert_allclose(unlit.points, FOLD_POINTS)
+
+
+# --------------------------------------------------------------------------------------
+# Reading again at another time: only what varies
+
+
+def _animated(stage, path="/M", topology_varies=False, normals_vary=False):
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetSubdivisionSchemeAttr().Set("none")
+    for time, z in ((1.0, 0.0), (2.0, 5.0)):
+        mesh.GetPointsAttr().Set([(0, 0, z), (1, 0, z), (1, 1, z), (0, 1, z)], time)
+    counts, indices = mesh.GetFaceVertexCountsAttr(), mesh.GetFaceVertexIndicesAttr()
+    if topology_varies:
+        counts.Set([4], 1.0), counts.Set([3, 3], 2.0)
+        indices.Set([0, 1, 2, 3], 1.0), indices.Set([0, 1, 2, 0, 2, 3], 2.0)
+    else:
+        counts.Set([4]), indices.Set([0, 1, 2, 3])
+    if normals_vary:
+        mesh.GetNormalsAttr().Set([(0, 0, 1)] * 4, 1.0), mesh.GetNormalsAttr().Set([(0, 1, 0)] * 4, 2.0)
+    else:
+        mesh.GetNormalsAttr().Set([(0, 0.6, 0.8)] * 4)
+    return mesh
+
+
+def _at(stage, path, time, previous=None):
+    code = Usd.TimeCode(time)
+    return read_mesh(stage, stage.GetPrimAtPath(path), code, UsdGeom.XformCache(code), warn=print, previous=previous)
+
+
+@pytest.mark.parametrize("topology_varies, normals_vary", [(False, False), (True, False), (False, True)])
+def test_a_read_at_another_time_equals_a_fresh_read(topology_varies, normals_vary):
+    stage = Usd.Stage.CreateInMemory()
+    _animated(stage, topology_varies=topology_varies, normals_vary=normals_vary)
+    first = _at(stage, "/M", 1.0)
+    again, fresh = _at(stage, "/M", 2.0, previous=first), _at(stage, "/M", 2.0)
+    np.testing.assert_array_equal(again.points[:, 2], [5.0] * 4)
+    for name in ("points", "face_vertex_counts", "face_vertex_indices", "normals"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(fresh, name))
+    reused = not (topology_varies or normals_vary)
+    assert (again.face_vertex_indices is first.face_vertex_indices) == reused  # taken, not read again
+    assert (again.normals is first.normals) == reused
+
+
+def test_a_moved_transform_carries_reused_normals_again():
+    stage = Usd.Stage.CreateInMemory()
+    parent = UsdGeom.Xform.Define(stage, "/P")
+    rotate = parent.AddRotateXOp()
+    rotate.Set(0.0, 1.0), rotate.Set(90.0, 2.0)
+    _animated(stage, "/P/M")
+    first = _at(stage, "/P/M", 1.0)
+    again = _at(stage, "/P/M", 2.0, previous=first)
+    np.testing.assert_allclose(again.normals, np.tile([0.0, -0.8, 0.6], (4, 1)), atol=1e-7)  # (0, .6, .8) about X by 90

@@ -229,6 +229,9 @@ class MeshGeometry:
     handedness_flipped: bool = False
     hole_faces: np.ndarray | None = None
     subdivision_scheme: str = "catmullClark"
+    #: what another time may reuse (``read_mesh(previous=...)``): None, or the world transform
+    #: and which of topology and normals cannot vary over time
+    reusable: "_Reusable | None" = None
 
     @property
     def point_count(self) -> int:
@@ -256,6 +259,24 @@ class MeshGeometry:
     def topology(self) -> MeshTopology:
         """The (checked) topology, for the modules that read primvars of this mesh."""
         return MeshTopology(self.face_vertex_counts, self.face_vertex_indices, self.point_count)
+
+
+@dataclass(frozen=True)
+class _Reusable:
+    """What of a mesh's read another time can take as is."""
+
+    matrix: np.ndarray  # the (4, 4) world transform it was read with
+    topology: bool  # faceVertexCounts, faceVertexIndices, holeIndices cannot vary
+    normals: bool  # the normals used are authored and cannot vary (they do not depend on the points)
+
+
+def _might_vary(attribute: Usd.Attribute) -> bool:
+    return bool(attribute) and attribute.ValueMightBeTimeVarying()
+
+
+def _normals_might_vary(mesh: UsdGeom.Mesh) -> bool:
+    prim = mesh.GetPrim()
+    return any(_might_vary(prim.GetAttribute(name)) for name in ("primvars:normals", "primvars:normals:indices", "normals"))
 
 
 def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
@@ -370,6 +391,7 @@ def read_mesh(
     *,
     warn: Warn,
     normals: bool = True,
+    previous: MeshGeometry | None = None,
 ) -> MeshGeometry | None:
     """One mesh in world space, or None (with a warning) when it has no points or no faces.
 
@@ -389,6 +411,9 @@ def read_mesh(
     Args:
         normals: False when no light reaches the mesh (its colours cannot depend on normals):
             nothing is read or computed for normals, and they are all zero ("unused").
+        previous: the same prim's read at another time (a frame range): what cannot vary
+            (topology; authored normals under an unchanged transform) is taken from it, checked
+            already, and only the rest is read ("read only what varies").
 
     Raises:
         UsdInputError: counts that do not add up, indices out of range, non-finite points or
@@ -399,6 +424,13 @@ def read_mesh(
     counts_attribute = mesh.GetFaceVertexCountsAttr()
     indices_attribute = mesh.GetFaceVertexIndicesAttr()
     points = _read_array(stage, points_attribute, time, None, 3)  # float32 as stored: widened where used
+    reusable = None
+    if previous is not None and previous.reusable is not None and previous.path == str(prim.GetPath()):
+        reusable = previous.reusable
+        if not (reusable.topology and previous.normals_source != "unused" and points.shape[0] == previous.point_count):
+            reusable = None
+    if reusable is not None:
+        return _read_again(stage, prim, mesh, time, xform_cache, points, previous, normals)
     # int32 as stored (USD's int[]): no copies, half the memory of int64 on a 10M-vertex scene
     counts = _read_array(stage, counts_attribute, time, np.int32, None)
     indices = _read_array(stage, indices_attribute, time, np.int32, None)
@@ -436,11 +468,16 @@ def read_mesh(
     holes = _hole_faces(stage, mesh, time, counts.shape[0])
 
     def geometry(normal_values, interpolation, source, face_normals):
+        reusable = None
+        if previous is not None or _might_vary(points_attribute):  # a frame range: say what another time may take
+            topology_static = not any(_might_vary(a) for a in (counts_attribute, indices_attribute, mesh.GetHoleIndicesAttr()))
+            normals_static = source in ("normals", "primvars:normals") and not _normals_might_vary(mesh)
+            reusable = _Reusable(matrix, topology_static, normals_static)
         return MeshGeometry(
             path=str(prim.GetPath()), points=world_points, face_vertex_counts=counts, face_vertex_indices=indices,
             normals=normal_values, normals_interpolation=interpolation, normals_source=source, face_normals=face_normals,
             double_sided=double_sided, handedness_flipped=bool(left_handed != mirrored), hole_faces=holes,
-            subdivision_scheme=scheme,
+            subdivision_scheme=scheme, reusable=reusable,
         )
 
     if not normals:  # no light reaches the mesh: same colours whatever the normals (and facing)
@@ -482,3 +519,41 @@ def read_mesh(
     if left_handed:
         sums = np.negative(sums, out=sums)
     return geometry(_to_world_normals(sums, to_world_normal), "vertex", "smooth", face_normals)
+
+
+def _read_again(stage, prim, mesh, time, xform_cache, points, previous: MeshGeometry, normals: bool) -> MeshGeometry:
+    """``read_mesh`` at another time of a mesh whose topology cannot vary: the topology (checked
+    at the first read) and, under the same transform, authored normals that cannot vary are the
+    previous read's; the points, and whatever depends on them, are new."""
+    reusable = previous.reusable
+    matrix = world_matrix(xform_cache, prim)
+    same_transform = bool(np.array_equal(matrix, reusable.matrix))
+    if not same_transform:
+        reason = overflow_reason(matrix)
+        if reason is not None:
+            raise _fail_transform(stage, prim, reason)
+    world_points = transform_points(points, matrix)
+    if may_overflow(points, matrix) and not np.isfinite(world_points).all():
+        bad = int(np.argmin(np.isfinite(world_points).all(axis=1)))
+        raise _fail_transform(stage, prim, f"the world transform carries points[{bad}] {points[bad].tolist()} beyond float64's range")
+    if not (normals and reusable.normals and same_transform and not previous.double_sided):
+        # normals (or facing) that depend on the points or the transform: the full computation,
+        # with the previous read's topology (what it would read again is what it read)
+        return _with_topology(stage, prim, time, xform_cache, normals, previous)
+    return MeshGeometry(
+        path=previous.path, points=world_points, face_vertex_counts=previous.face_vertex_counts,
+        face_vertex_indices=previous.face_vertex_indices, normals=previous.normals,
+        normals_interpolation=previous.normals_interpolation, normals_source=previous.normals_source,
+        face_normals=previous.face_normals, double_sided=previous.double_sided,
+        handedness_flipped=previous.handedness_flipped, hole_faces=previous.hole_faces,
+        subdivision_scheme=previous.subdivision_scheme, reusable=reusable,
+    )
+
+
+def _with_topology(stage, prim, time, xform_cache, normals, previous):
+    """A full read (no reuse): the simple, always-right path for what depends on the points."""
+    return read_mesh(stage, prim, time, xform_cache, warn=_no_warning, normals=normals, previous=None)
+
+
+def _no_warning(_message: str) -> None:
+    pass
