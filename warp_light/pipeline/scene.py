@@ -133,15 +133,16 @@ def _bounds(inputs: MeshInputs) -> MeshBounds:
 
 
 def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool,
-              normals: bool = True) -> MeshRead | None:
+              normals: bool = True, previous: usd_stage.MeshGeometry | None = None) -> MeshRead | None:
     """One mesh's geometry, materials and engine inputs, or None for a skipped mesh (warned).
 
-    ``normals=False`` (no light reaches the mesh) reads no normals (``usd.stage.read_mesh``).
+    ``normals=False`` (no light reaches the mesh) reads no normals; ``previous`` (the mesh's read
+    at an earlier frame) lets ``usd.stage.read_mesh`` read only what varies.
 
     Raises:
         UsdInputError: bad geometry or materials, naming the file, the prim and the attribute.
     """
-    geometry = usd_stage.read_mesh(stage, prim, time, scene.xform_cache, warn=warn, normals=normals)
+    geometry = usd_stage.read_mesh(stage, prim, time, scene.xform_cache, warn=warn, normals=normals, previous=previous)
     if geometry is None:
         return None
     try:

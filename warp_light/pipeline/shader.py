@@ -90,6 +90,7 @@ class StageShader:
         self.material_cache: dict = {}
         self.reuse = FrameReuse(stage, options.specialize and frames > 1)
         self._scene: Scene | None = None
+        self._previous_geometry: dict = {}
         #: wall seconds per stage over every time shaded: "scene" (viewer, lights), "read" (meshes:
         #: geometry, materials, engine inputs), "plan" (culling, jobs), "batch" (engine calls
         #: made), "shade" (the engine), "assemble" (colours per mesh)
@@ -132,7 +133,11 @@ class StageShader:
                 entry.follow_viewer(scene, self.options.specialize)
             else:
                 self.statistics.mesh_reads += 1
-                entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize, self._needs_normals(scene, prim))
+                path = str(prim.GetPath())
+                entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize, self._needs_normals(scene, prim),
+                                  previous=self._previous_geometry.get(path))
+                if self.reuse.enabled and entry is not None:  # a varying mesh: its next read reuses what does not vary
+                    self._previous_geometry[path] = entry.geometry
                 if entry is not None:
                     self.reuse.keep_read(prim, entry)
             if entry is not None:
