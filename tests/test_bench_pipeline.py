@@ -34,7 +34,7 @@ def test_quick_run_writes_the_report(tmp_path):
     out = tmp_path / "pipeline.md"
     assert bench_pipeline.main(["--quick", "--out", str(out), "--no-readme"]) == 0
     text = out.read_text()
-    for heading in ("## One time", "### Per stage", "## Frames", "## Peak memory", "Quick run"):
+    for heading in ("## One time", "### Per stage", "## Frames", "## Output format", "## Peak memory", "Quick run"):
         assert heading in text
     rows = [line for line in text.splitlines() if line.startswith("| 16 meshes, ")]
     assert len(rows) == 2  # the ratio table and the stage table

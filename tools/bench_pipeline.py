@@ -320,6 +320,40 @@ def measure_memory(path: Path, work: Path) -> dict:
 
 
 # --------------------------------------------------------------------------------------
+# Output format: what the default-format rule (usd.write.default_output_extension) weighs
+
+
+def format_costs(vertex_counts: list[int], work: Path, rounds: int) -> list[tuple[int, str, float, int]]:
+    """(vertices, extension, seconds, bytes) of exporting one colour primvar per mesh (16 meshes)
+    as overs, in text and in crate."""
+    results = []
+    for vertices in vertex_counts:
+        layer = Sdf.Layer.CreateAnonymous(".usda")
+        colours = Vt.Vec3fArray.FromNumpy(np.random.default_rng(0).random((max(1, vertices // 16), 3), dtype=np.float32))
+        with Sdf.ChangeBlock():
+            for number in range(16):
+                spec = Sdf.CreatePrimInLayer(layer, f"/World/Mesh{number}")
+                spec.specifier = Sdf.SpecifierOver
+                Sdf.AttributeSpec(spec, "primvars:displayColor", Sdf.ValueTypeNames.Color3fArray).default = colours
+        for extension in (".usda", ".usdc"):
+            target = work / f"format{vertices}{extension}"
+            seconds = bench.median_seconds(lambda target=target: layer.Export(str(target)), rounds)
+            results.append((vertices, extension, seconds, target.stat().st_size))
+    return results
+
+
+def format_lines(costs) -> list[str]:
+    lines = ["| vertices | .usda ms | .usda size | .usdc ms | .usdc size | text / crate time |", "|---:|---:|---:|---:|---:|---:|"]
+    by_count: dict = {}
+    for vertices, extension, seconds, size in costs:
+        by_count.setdefault(vertices, {})[extension] = (seconds, size)
+    for vertices, entry in by_count.items():
+        (text_s, text_b), (crate_s, crate_b) = entry[".usda"], entry[".usdc"]
+        lines.append(f"| {vertices:,} | {_ms(text_s)} | {_size(text_b)} | {_ms(crate_s)} | {_size(crate_b)} | {text_s / crate_s:.1f}x |")
+    return lines
+
+
+# --------------------------------------------------------------------------------------
 # The report
 
 STAGES = ("open", "scene", "read", "plan", "batch", "shade", "assemble", "write")
@@ -374,7 +408,8 @@ def memory_lines(memory: dict, vertices: int) -> list[str]:
     return lines
 
 
-def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, machine: dict, rounds: int, out: Path, quick: bool) -> None:
+def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, machine: dict, rounds: int, out: Path, quick: bool,
+                 formats=None) -> None:
     scenes = [row for row in rows if row.kind != "frames"]
     frames = [row for row in rows if row.kind == "frames"]
     lines = [
@@ -414,6 +449,11 @@ def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, mac
         *stage_table(frames),
         "",
     ]
+    if formats:
+        lines += ["## Output format", "",
+                  "The default output (`usd.write.default_output_extension`) is text only for a text input of at most "
+                  "4 MiB (about 50,000 vertices of mesh data), binary otherwise: the cost of exporting one colour "
+                  "primvar per mesh (16 meshes) as overs in each format:", "", *format_lines(formats), ""]
     if memory is not None:
         lines += ["## Peak memory", "", *memory_lines(memory, memory_vertices), ""]
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -475,8 +515,9 @@ def main(argv: list[str] | None = None) -> int:
             memory_vertices = sum(s * s for s in mesh_sides(16, memory_side))
             large = make_grid_scene(work / "grid16_large.usdc", 16, memory_side)
             memory = measure_memory(large, work)
+        formats = format_costs([1_000, 10_000] if quick else [10_000, 100_000, 1_000_000], work, rounds)
     machine = bench.machine_description(("numpy", "warp", "pxr"))
-    write_report(rows, memory, memory_vertices, machine, rounds, arguments.out, quick)
+    write_report(rows, memory, memory_vertices, machine, rounds, arguments.out, quick, formats)
     default_out = arguments.out.resolve() == (REPO / "docs" / "pipeline.md").resolve()
     if arguments.readme or (arguments.readme is None and default_out and not quick):
         if not bench.rewrite_marked_section(README, README_SECTION, readme_section(rows, machine), "tools/bench_pipeline.py"):
