@@ -284,8 +284,30 @@ def _layer_stack_bytes(path: Path) -> int:
 # Peak memory (a child process per measurement: ru_maxrss is a process's peak)
 
 
+def _status_bytes(field_name: str) -> int:
+    """A /proc/self/status memory field (VmRSS, VmHWM) in bytes."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith(field_name + ":"):
+                return int(line.split()[1]) * 1024
+    raise KeyError(field_name)
+
+
+def _reset_peak() -> bool:
+    """Reset the process's peak RSS (VmHWM) to its current RSS (Linux: clear_refs 5)."""
+    try:
+        with open("/proc/self/clear_refs", "w") as clear_refs:
+            clear_refs.write("5")
+        return True
+    except OSError:
+        return False
+
+
 def memory_child(mode: str, input_path: str, output_path: str) -> dict:
-    """Peak RSS of one shade_file (or floor) after a warm-up, and the peak before it (bytes)."""
+    """Peak RSS of one shade_file (or floor) after a warm-up, and the RSS it started from (bytes).
+
+    The peak is reset after the warm-up (its kernel compilation's own peak is not the run's);
+    where the OS cannot reset it, ``ru_maxrss`` of the whole process is reported."""
     options = {"batch": False} if mode == "shade_file, batch=False" else {}
     with tempfile.TemporaryDirectory() as directory:
         small = make_grid_scene(Path(directory) / "warm.usdc", 2, 8)
@@ -293,14 +315,15 @@ def memory_child(mode: str, input_path: str, output_path: str) -> dict:
             wl.shade_file(str(small), str(Path(directory) / "warm.lit.usdc"), warn=_quiet, **options)
         else:
             floor(str(small), str(Path(directory) / "warm.floor.usdc"))
-    baseline = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    resettable = _reset_peak()
+    baseline = _status_bytes("VmRSS") if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     started = time.perf_counter()
     if mode.startswith("shade_file"):
         wl.shade_file(input_path, output_path, warn=_quiet, **options)
     else:
         floor(input_path, output_path)
     seconds = time.perf_counter() - started
-    peak = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = _status_bytes("VmHWM") if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     return {"baseline": baseline, "peak": peak, "seconds": seconds, "output_bytes": os.path.getsize(output_path)}
 
 
@@ -329,11 +352,12 @@ def format_costs(vertex_counts: list[int], work: Path, rounds: int) -> list[tupl
     results = []
     for vertices in vertex_counts:
         layer = Sdf.Layer.CreateAnonymous(".usda")
-        colours = Vt.Vec3fArray.FromNumpy(np.random.default_rng(0).random((max(1, vertices // 16), 3), dtype=np.float32))
+        generator = np.random.default_rng(0)
         with Sdf.ChangeBlock():
-            for number in range(16):
+            for number in range(16):  # an array per mesh: crate stores equal arrays once
                 spec = Sdf.CreatePrimInLayer(layer, f"/World/Mesh{number}")
                 spec.specifier = Sdf.SpecifierOver
+                colours = Vt.Vec3fArray.FromNumpy(generator.random((max(1, vertices // 16), 3), dtype=np.float32))
                 Sdf.AttributeSpec(spec, "primvars:displayColor", Sdf.ValueTypeNames.Color3fArray).default = colours
         for extension in (".usda", ".usdc"):
             target = work / f"format{vertices}{extension}"
@@ -395,7 +419,7 @@ def stage_table(rows: list[Row]) -> list[str]:
 
 def memory_lines(memory: dict, vertices: int) -> list[str]:
     inputs = memory["input_bytes"]
-    lines = ["| run | seconds | peak RSS | peak above the warm process | output | (peak above warm) / (input + output) |",
+    lines = ["| run | seconds | peak RSS | peak above the run's start | output | (peak above start) / (input + output) |",
              "|---|---:|---:|---:|---:|---:|"]
     for mode in MEMORY_MODES:
         result = memory[mode]
@@ -403,8 +427,9 @@ def memory_lines(memory: dict, vertices: int) -> list[str]:
         lines.append(f"| {mode} | {result['seconds']:.2f} | {_size(result['peak'])} | {_size(above)} | "
                      f"{_size(result['output_bytes'])} | {above / (inputs + result['output_bytes']):.2f} |")
     lines.append("")
-    lines.append(f"{vertices:,} vertices; input {_size(inputs)} (.usdc). Peak RSS is the child process's `ru_maxrss`; "
-                 "the warm process has imported everything and shaded a small scene first (kernels compiled).")
+    lines.append(f"{vertices:,} vertices; input {_size(inputs)} (.usdc). Each run is a child process that has imported "
+                 "everything and shaded a small scene first (kernels compiled); its peak RSS (VmHWM) is reset then, and "
+                 "the run's start is its RSS at that moment. Peak RSS counts the input file's pages usd-core maps and touches.")
     return lines
 
 
