@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 
 import warp_light as wl
-from warp_light import features, kernels
+from warp_light import kernels
 from warp_light.kernels import kernel as kernel_module
 from warp_light import plan as plan_module
 from warp_light.features import MAX_UNROLLED_LIGHTS, FeatureKey, LightBits
@@ -188,7 +188,7 @@ def test_str_of_a_key_is_its_tag():
     assert str(small_plan([wl.Light(spot_cutoff=20)], SHINY, approx="pow-table")) == key.tag
 
 
-def test_feature_key_and_features_plan_are_the_plans():
+def test_feature_key_is_the_plans_key():
     lights = [SPOT, wl.Light(diffuse=(0, 0, 0), specular=(0, 0, 0)), wl.Light(position=(0, 1, 0, 0))]
     materials = [SHINY, wl.Material(emission=(0.1, 0, 0))]
     for options in (
@@ -200,9 +200,6 @@ def test_feature_key_and_features_plan_are_the_plans():
     ):
         plan = wl.plan_call(lights, materials, wl.LightModel(local_viewer=True), vertex_count=10, has_material_index=True, **options)
         assert wl.feature_key(lights, materials, wl.LightModel(local_viewer=True), has_material_index=True, **options) == plan.key
-        assert features.plan(lights, materials, wl.LightModel(local_viewer=True), has_material_index=True, **options) == (
-            plan.key, plan.lights, plan.materials,
-        )
     assert plan.key.precision == "fp16" and plan.lane_width == 16
     infinite = wl.plan_call(lights, SHINY, wl.LightModel(local_viewer=True), vertex_count=1, approx="infinite-viewer")
     assert not infinite.model.local_viewer and not infinite.key.local_viewer  # the model in effect

@@ -156,4 +156,5 @@ def test_kernel_status_of_a_baked_plan_is_not_the_run_time_kernels():
     assert small_status.key == baked_status.key == small.key.tag
     assert baked_status.kernel == baked.kernel_name != small_status.kernel
     assert baked_status.module != small_status.module
-    assert kernel_cache.kernel_status(small.key) == small_status  # a bare key: the run-time kernel
+    with pytest.raises(TypeError, match="plan must be a CallPlan"):
+        kernel_cache.kernel_status(small.key)  # a key does not say which kernel: the exponents are the plan's

@@ -511,7 +511,7 @@ def shade(
         vertex_color: (N, 3|4) colours replacing ambient and diffuse (GL_COLOR_MATERIAL
             with AMBIENT_AND_DIFFUSE; alpha 1 when 3 components).
         specialize: True (default) compiles only the terms this call needs; False runs the
-            "everything enabled" kernel (every term, every light; features.plan), for comparisons.
+            "everything enabled" kernel (every term, every light; plan.plan_call), for comparisons.
         approx: approximations trading accuracy for speed, "NAME[,NAME]" or a
             warp_light.approx.Approx (names and error bounds there); None (default) is exact.
 

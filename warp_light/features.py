@@ -38,11 +38,11 @@ __all__ = [
     "PRECISIONS",
     "as_material_list",
     "check_lights",
+    "check_materials",
     "check_model",
     "derive_key",
     "feature_key",
     "light_bits",
-    "plan",
 ]
 
 #: Up to this many lights the kernel unrolls one specialised block per light; above it the
@@ -231,34 +231,9 @@ def check_model(model) -> LightModel:
     return model
 
 
-def plan(
-    lights: Sequence[Light],
-    material: Material | Sequence[Material],
-    model: LightModel,
-    *,
-    back: bool = False,
-    back_material: Material | Sequence[Material] | None = None,
-    has_material_index: bool = False,
-    has_vertex_color: bool = False,
-    precision: str = "fp32",
-    split: bool = False,
-    specialize: bool = True,
-    approx: Approx | str | None = None,
-) -> tuple[FeatureKey, tuple[Light, ...], tuple[Material, ...]]:
-    """The feature key of a call, with the lights that contribute and the materials in effect.
-
-    A thin wrapper kept for callers that predate warp_light.plan: ``plan_call(...)`` gives
-    the same key, lights and materials (``.key``, ``.lights``, ``.materials``), from the same
-    derivation (:func:`derive_key`). Arguments are those of :func:`feature_key`.
-    """
-    materials = as_material_list(material)
-    back_materials = None if back_material is None else as_material_list(back_material, "back_material")
-    key, kept, in_effect, _ = derive_key(
-        check_lights(lights), materials, model, back=bool(back), back_materials=back_materials,
-        has_material_index=bool(has_material_index), has_vertex_color=bool(has_vertex_color), precision=precision,
-        split=bool(split), specialize=bool(specialize), approx=as_approx(approx),
-    )
-    return key, kept, in_effect
+def check_materials(material, back_material) -> tuple[tuple[Material, ...], tuple[Material, ...] | None]:
+    """(front materials, back materials or None) of a call, validated (as_material_list)."""
+    return as_material_list(material, "material"), None if back_material is None else as_material_list(back_material, "back_material")
 
 
 @functools.lru_cache(maxsize=1024)
@@ -278,7 +253,7 @@ def derive_key(
 ) -> tuple[FeatureKey, tuple[Light, ...], tuple[Material, ...], LightModel]:
     """The one derivation of a call's key (cached: it depends on the model objects only).
 
-    Takes validated arguments (``check_lights``, ``as_material_list``, ``as_approx``).
+    Takes validated arguments (``check_lights``, ``check_materials``, ``as_approx``).
 
     Returns:
         (key, the lights that contribute in the key's order, the materials in effect, the
@@ -380,9 +355,8 @@ def feature_key(
     specialize: bool = True,
     approx: Approx | str | None = None,
 ) -> FeatureKey:
-    """The FeatureKey of a ``shade`` call with these parameters (``plan_call(...).key``).
-
-    A thin wrapper kept for callers that predate warp_light.plan; same derivation.
+    """The FeatureKey of a ``shade`` call with these parameters: ``plan_call(...).key``, from
+    the same derivation (:func:`derive_key`), without a vertex count.
 
     Args:
         lights: the enabled lights.
@@ -402,17 +376,10 @@ def feature_key(
     Returns:
         The key; print it or use ``key.tag`` to see which terms are compiled.
     """
-    key, _, _ = plan(
-        lights,
-        material,
-        model,
-        back=back,
-        back_material=back_material,
-        has_material_index=has_material_index,
-        has_vertex_color=has_vertex_color,
-        precision=precision,
-        split=split,
-        specialize=specialize,
-        approx=approx,
+    materials, back_materials = check_materials(material, back_material)
+    key, _, _, _ = derive_key(
+        check_lights(lights), materials, model, back=bool(back), back_materials=back_materials,
+        has_material_index=bool(has_material_index), has_vertex_color=bool(has_vertex_color), precision=precision,
+        split=bool(split), specialize=bool(specialize), approx=as_approx(approx),
     )
     return key

@@ -16,9 +16,7 @@ import glob
 import os
 from dataclasses import dataclass
 
-from .features import FeatureKey
 from .plan import CallPlan
-from .precision import lane_width
 
 __all__ = ["CPU_BLOCK_DIM", "KernelStatus", "kernel_status"]
 
@@ -45,19 +43,15 @@ class KernelStatus:
     kernel: str = ""
 
 
-def kernel_status(plan: CallPlan | FeatureKey) -> KernelStatus:
+def kernel_status(plan: CallPlan) -> KernelStatus:
     """The cache status of the kernel ``engine.run_plan`` launches for ``plan`` (initializes
-    Warp, compiles nothing).
-
-    A bare FeatureKey stands for the plan of a small call (exponents read at run time); it is
-    accepted for callers that predate CallPlan.
-    """
+    Warp, compiles nothing)."""
     import warp as wp
 
     from . import engine, kernels
 
-    if isinstance(plan, FeatureKey):
-        plan = CallPlan(plan, (), (), None, None, lane_width(plan.precision), 0)  # type: ignore[arg-type]
+    if not isinstance(plan, CallPlan):
+        raise TypeError(f"plan must be a CallPlan (warp_light.plan.plan_call), got {plan!r}")
     engine._init_warp()  # sets wp.config.kernel_cache_dir
     module = kernels.kernel_for(plan).module
     identifier = module.get_module_identifier(block_dim=CPU_BLOCK_DIM)

@@ -22,7 +22,7 @@ from dataclasses import dataclass, replace
 import numpy as np
 
 from .approx import Approx, as_approx
-from .features import FeatureKey, as_material_list, check_lights, derive_key
+from .features import FeatureKey, check_lights, check_materials, derive_key
 from .model import Light, LightModel, Material
 from .precision import lane_width
 
@@ -182,8 +182,7 @@ def plan_call(
     count = _vertex_count(vertex_count)
     back = _flag("back", back)
     light_tuple = check_lights(lights)
-    materials = as_material_list(material, "material")
-    back_materials = None if back_material is None else as_material_list(back_material, "back_material")
+    materials, back_materials = check_materials(material, back_material)
     key, kept, in_effect, effective_model = derive_key(
         light_tuple, materials, model, back=back, back_materials=back_materials,
         has_material_index=bool(has_material_index), has_vertex_color=bool(has_vertex_color), precision=precision,
