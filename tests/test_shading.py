@@ -40,19 +40,26 @@ def quad(stage, path, points, *, scheme="none", double_sided=False):
 UNIT_QUAD = [(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)]  # counter-clockwise seen from +Z: normal +Z
 
 
-def distant_light(stage, path, rotate_xyz=(0, 0, 0), intensity=1.0):
-    light = UsdLux.DistantLight.Define(stage, path)
-    light.GetIntensityAttr().Set(intensity)
-    UsdGeom.Xformable(light).AddRotateXYZOp().Set(Gf.Vec3f(*rotate_xyz))
+def mark_gl_light(light):
+    """A GL-authored light (any gl:* attribute, here GL's default black gl:ambient): its
+    intensity is a GL colour (usd/lights.py light_falloff)."""
+    light.GetPrim().CreateAttribute("gl:ambient", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(0, 0, 0))
     return light
 
 
-def sphere_light(stage, path, position, attenuation=None):
+def distant_light(stage, path, rotate_xyz=(0, 0, 0), intensity=1.0, gl=True):
+    light = UsdLux.DistantLight.Define(stage, path)
+    light.GetIntensityAttr().Set(intensity)
+    UsdGeom.Xformable(light).AddRotateXYZOp().Set(Gf.Vec3f(*rotate_xyz))
+    return mark_gl_light(light) if gl else light
+
+
+def sphere_light(stage, path, position, attenuation=None, gl=True):
     light = UsdLux.SphereLight.Define(stage, path)
     UsdGeom.Xformable(light).AddTranslateOp().Set(Gf.Vec3d(*position))
     if attenuation is not None:
         light.GetPrim().CreateAttribute("gl:attenuation", Sdf.ValueTypeNames.Float3, custom=True).Set(Gf.Vec3f(*attenuation))
-    return light
+    return mark_gl_light(light) if gl else light
 
 
 def specular_material(stage, path, diffuse=(0.5, 0.25, 0.75), specular=(0.5, 0.5, 0.5), shininess=16.0):

@@ -113,7 +113,7 @@ def test_inspect_reports_dropped_lights_and_kernel_cache(tmp_path):
     black.GetIntensityAttr().Set(0.0)
     linked = UsdLux.SphereLight.Define(stage, "/Elsewhere")
     UsdLux.LightAPI(linked).GetLightLinkCollectionAPI().GetExcludesRel().AddTarget("/Floor")
-    report = wl.inspect_stage(stage)
+    report = wl.inspect_stage(stage, falloff="gl")  # the lights' intensities as GL colours (no gl:* authored)
     specialization = report["meshes"][0]["specialization"]
     assert specialization["lights_kept"] == ["/Hit"]
     assert {entry["path"]: entry["reason"] for entry in specialization["lights_dropped"]} == {
@@ -122,8 +122,8 @@ def test_inspect_reports_dropped_lights_and_kernel_cache(tmp_path):
     assert report["meshes"][0]["lights"] == ["/Miss", "/Hit", "/Below", "/Black"]  # the existing key: linking only
     kernels = report["kernels"]
     assert kernels["count"] == 1 and kernels["list"][0]["key"] == "fp32[global_ambient](P-D)"
-    wl.shade_stage(stage)  # compiles (or loads) the kernel: now it is in the cache
-    assert wl.inspect_stage(stage)["kernels"]["cached"] == 1
+    wl.shade_stage(stage, falloff="gl")  # compiles (or loads) the kernel: now it is in the cache
+    assert wl.inspect_stage(stage, falloff="gl")["kernels"]["cached"] == 1
 
 
 # --------------------------------------------------------------------------------------
@@ -233,10 +233,10 @@ def test_meshes_sharing_a_kernel_and_lights_are_shaded_in_one_engine_call(count_
     for index in range(6):
         quad(stage, f"/Q{index}", -0.1 * index, x=2.0 * index, material=materials[index % 3])
     UsdLux.SphereLight.Define(stage, "/Light").AddTranslateOp().Set(Gf.Vec3d(5, 0.5, 3))
-    batched = wl.shade_stage(stage)
+    batched = wl.shade_stage(stage, falloff="gl")  # intensity 1 as GL's white (no gl:* authored)
     assert count_engine_calls == [24]  # six quads of four corners in one call
     count_engine_calls.clear()
-    separate = wl.shade_stage(stage, specialize=False)
+    separate = wl.shade_stage(stage, specialize=False, falloff="gl")
     assert count_engine_calls == [4] * 6
     light = Light(position=(5, 0.5, 3, 1), ambient=(0, 0, 0))
     for index, (a, b) in enumerate(zip(batched, separate)):
@@ -313,7 +313,7 @@ def sampled(layer, path):
 def test_static_meshes_are_shaded_once_and_written_as_a_default_value(tmp_path, count_engine_calls):
     source = animated_scene(tmp_path / "anim.usda")
     output = tmp_path / "out.usda"
-    summary = wl.shade_file(source, output, frames="1:5", warn=quiet)
+    summary = wl.shade_file(source, output, frames="1:5", warn=quiet, falloff="gl")
     layer = Sdf.Layer.FindOrOpen(str(output))
     for still in ("/A", "/S"):  # A's moving spot never reaches it; S has specular but the camera is still
         samples, default = sampled(layer, still)
@@ -337,10 +337,10 @@ def test_static_meshes_are_shaded_once_and_written_as_a_default_value(tmp_path, 
 def test_everything_enabled_recomputes_every_frame_with_the_same_output(tmp_path, count_engine_calls):
     source = animated_scene(tmp_path / "anim.usda")
     fast, slow = tmp_path / "fast.usda", tmp_path / "slow.usda"
-    wl.shade_file(source, fast, frames="1:5", warn=quiet)
+    wl.shade_file(source, fast, frames="1:5", warn=quiet, falloff="gl")
     specialized_calls = len(count_engine_calls)
     count_engine_calls.clear()
-    summary = wl.shade_file(source, slow, frames="1:5", specialize=False, warn=quiet)
+    summary = wl.shade_file(source, slow, frames="1:5", specialize=False, warn=quiet, falloff="gl")
     assert summary.engine_calls == len(count_engine_calls) == 4 * 5 > specialized_calls
     fast_stage, slow_stage = Usd.Stage.Open(str(fast)), Usd.Stage.Open(str(slow))
     for path in ("/A", "/B", "/S", "/W"):
@@ -353,7 +353,7 @@ def test_everything_enabled_recomputes_every_frame_with_the_same_output(tmp_path
 def test_a_moving_camera_recomputes_only_meshes_with_specular(tmp_path, count_engine_calls):
     source = animated_scene(tmp_path / "anim.usda", camera_moves=True)
     output = tmp_path / "out.usda"
-    summary = wl.shade_file(source, output, frames="1:5", warn=quiet)
+    summary = wl.shade_file(source, output, frames="1:5", warn=quiet, falloff="gl")
     layer = Sdf.Layer.FindOrOpen(str(output))
     assert sampled(layer, "/A")[0] == []  # diffuse only: the viewer does not matter
     assert sampled(layer, "/S")[0] == [1.0, 2.0, 3.0, 4.0, 5.0]  # specular follows the camera
@@ -377,7 +377,7 @@ def test_a_time_varying_material_or_ancestor_transform_makes_a_mesh_vary(tmp_pat
     UsdLux.SphereLight.Define(stage, "/Light").AddTranslateOp().Set(Gf.Vec3d(4.5, 0.5, 2))
     stage.GetRootLayer().Save()
     output = tmp_path / "out.usda"
-    summary = wl.shade_file(path, output, frames="1:3", warn=quiet)
+    summary = wl.shade_file(path, output, frames="1:3", warn=quiet, falloff="gl")
     layer = Sdf.Layer.FindOrOpen(str(output))
     assert sampled(layer, "/Painted")[0] == [1.0, 2.0, 3.0]
     assert sampled(layer, "/Moving/Child")[0] == [1.0, 2.0, 3.0]

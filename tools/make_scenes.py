@@ -155,6 +155,7 @@ def add_distant_light(stage, path: str, towards_light, color=(1.0, 1.0, 1.0), in
     matrix.SetRow(3, Gf.Vec4d(0.0, 0.0, 0.0, 1.0))
     author.add_transform_ops(light, matrix=matrix)
     light.CreateAngleAttr(1.0)
+    author.set_gl_ambient(light, (0.0, 0.0, 0.0))  # a GL light (gl:*): its intensity is a GL colour (docs/usd-to-gl.md)
     return light
 
 
@@ -168,8 +169,8 @@ def add_sphere_light(stage, path: str, position, color=(1.0, 1.0, 1.0), intensit
         up = (0.0, 0.0, -1.0) if abs(direction[1]) > 0.99 * np.linalg.norm(direction) else (0.0, 1.0, 0.0)
         author.add_transform_ops(light, matrix=author.look_at(position, target, up))
     light.CreateRadiusAttr(radius)
-    if attenuation is not None:
-        author.set_gl_attenuation(light, attenuation)
+    # a GL light (gl:*): its intensity is a GL colour; GL's own attenuation (1, 0, 0) unless given
+    author.set_gl_attenuation(light, attenuation if attenuation is not None else (1.0, 0.0, 0.0))
     return light
 
 

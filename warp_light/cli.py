@@ -55,9 +55,15 @@ def add_viewer_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def add_light_arguments(parser: argparse.ArgumentParser) -> None:
-    """--falloff, --no-default-light, --strict."""
-    parser.add_argument("--falloff", choices=("gl", "physical"), default="gl",
-                        help="gl: the lights' gl:attenuation (default); physical: inverse-square falloff scaled by the light's area")
+    """--falloff, --purposes, --no-textures, --no-default-light, --strict."""
+    parser.add_argument("--falloff", choices=("gl", "physical"), default=None,
+                        help="force one falloff for every light: gl (the intensity as a GL colour, gl:attenuation) or physical "
+                        "(Storm's inverse square times the emitter's area); default: per light, gl for lights with gl:* "
+                        "attributes, physical for the others (docs/usd-to-gl.md)")
+    parser.add_argument("--purposes", metavar="P[,P]", default=None,
+                        help="the UsdGeom purposes to shade, of default, render, proxy, guide (default: usdview's, default,proxy)")
+    parser.add_argument("--no-textures", dest="textures", action="store_false",
+                        help="do not sample UsdUVTexture nodes per vertex (their inputs take the authored or fallback value)")
     parser.add_argument("--no-default-light", dest="default_light", action="store_false",
                         help="do not add a headlight to a stage without lights")
     parser.add_argument("--strict", action="store_true", help="treat warnings (skipped meshes, default light...) as errors")
@@ -83,6 +89,8 @@ def _stage_options(arguments: argparse.Namespace):
         camera=arguments.camera,
         local_viewer=arguments.local_viewer,
         falloff=arguments.falloff,
+        textures=getattr(arguments, "textures", True),
+        purposes=getattr(arguments, "purposes", None),  # None: usdview's defaults
         default_light=arguments.default_light,
         strict=arguments.strict,
         warn=_print_warning,

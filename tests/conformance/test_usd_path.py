@@ -73,6 +73,8 @@ def write_stage(path) -> None:
     shaping = UsdLux.ShapingAPI.Apply(spot.GetPrim())
     shaping.CreateShapingConeAngleAttr().Set(25.0)
     shaping.CreateShapingFocusAttr().Set(4.0)
+    for light in (key, spot):  # GL-authored lights (any gl:* attribute): the intensity is a GL colour
+        light.GetPrim().CreateAttribute("gl:ambient", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(0, 0, 0))
     stage.GetRootLayer().Save()
 
 

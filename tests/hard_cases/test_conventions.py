@@ -196,7 +196,7 @@ def test_usd_zero_half_vector_local_viewer_and_mirrored_distant_light(precision)
         points = [[0.0, 0.0, 1.0], [1.0, 0.0, 1.0], [0.0, 1.0, 1.0]]
         add_mesh(stage, "/Triangle", points, [3], [0, 1, 2], normals=[normal] * 3, material=material)
         add_light(stage, "/Light", light_kind, **light_transform)
-        colours, _, _ = shade_usd(stage, "/Triangle", precision)
+        colours, _, _ = shade_usd(stage, "/Triangle", precision, falloff="gl")  # intensity 1 as GL's white
         assert_close(colours[0], (0.5, 0.5, 0.5), USD_TOLERANCE[precision], f"USD {light_kind} {precision}")
         if light_kind == "DistantLight":  # the other corners have the same h = 0: diffuse only
             assert_close(colours, 0.5, USD_TOLERANCE[precision], f"USD {light_kind} {precision}")

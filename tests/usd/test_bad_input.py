@@ -52,6 +52,8 @@ def write_valid_stage(path: str, mutate: Callable[[Usd.Stage], None] | None = No
     quad.GetNormalsAttr().Set([(0, 0, 1)] * 4)
     quad.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     quad.AddTransformOp().Set(Gf.Matrix4d(1.0))
+    # a camera in front (+Z, looking down -Z): the local viewer has a place (no default-eye note)
+    UsdGeom.Camera.Define(stage, "/World/Camera").AddTranslateOp().Set(Gf.Vec3d(0.5, 0.5, 5.0))
 
     painted = UsdGeom.Mesh.Define(stage, PAINTED)
     painted.GetPointsAttr().Set([(2, 0, 0), (3, 0, 0), (2, 1, 0)])
@@ -193,7 +195,8 @@ CASES: dict[str, Case] = {
     "exposure Inf": Case(_set(LIGHT, "inputs:exposure", INF), 2, (LIGHT, "inputs:exposure", "finite")),
     "exposure negative": Case(_set(LIGHT, "inputs:exposure", -3.0), 0),
     "exposure 2000": Case(_set(LIGHT, "inputs:exposure", 2000.0), 2, (LIGHT, "inputs:exposure", "overflows")),
-    "colour temperature 0": Case(_set(LIGHT, "inputs:colorTemperature", 0.0), 0),
+    # 0 K: UsdLux's blackbody colour is far above 1 in red, so the lit quad saturates (warned)
+    "colour temperature 0": Case(_set(LIGHT, "inputs:colorTemperature", 0.0), 0, ("/World/Quad", "saturate")),
     "cone angle -10": Case(_set(LIGHT, SHAPING_ANGLE, -10.0), 2, (LIGHT, SHAPING_ANGLE, ">= 0")),
     "cone angle 720": Case(_set(LIGHT, SHAPING_ANGLE, 720.0), 0),
     "attenuation negative": Case(_set(LIGHT, "gl:attenuation", Gf.Vec3f(1, -1, 0)), 2, (LIGHT, "gl:attenuation", ">= 0")),

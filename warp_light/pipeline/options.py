@@ -15,6 +15,7 @@ from typing import Callable, Sequence
 from ..approx import RSQRT_RELATIVE_ERROR, Approx, as_approx
 from ..usd.lights import FALLOFFS
 from ..usd.stage import UsdInputError
+from ..usd.traversal import DEFAULT_PURPOSES, parse_purposes
 
 __all__ = ["PRECISIONS", "ShadeOptions", "WarpLightWarning", "Warn", "once_each"]
 
@@ -37,8 +38,13 @@ class ShadeOptions:
         local_viewer: GL_LIGHT_MODEL_LOCAL_VIEWER (None: from the file, else off).
         separate_specular: GL_SEPARATE_SPECULAR_COLOR (None: from the file, else off).
         ambient: the scene ambient RGB(A) (None: from the file, the DomeLights or GL's 0.2).
-        falloff: "gl" (the lights' gl:attenuation), "physical" or None (each light its own;
-            see ``usd.lights.read_lights``).
+        falloff: None (default: per light, a light with gl:* attributes is a GL light, any
+            other gets Storm's physical approximation; ``customLayerData["warpLight"]["falloff"]``
+            may force one), "gl" or "physical" (forced for every light; ``usd.lights.read_lights``).
+        textures: sample UsdUVTexture nodes per vertex (False: ``--no-textures``, their
+            inputs take the authored or fallback value).
+        purposes: the UsdGeom purposes shaded, a tuple or "default,proxy" (default: usdview's,
+            "default" and "proxy"; ``usd.traversal``).
         default_light: add a headlight to a stage without lights.
         strict: warnings become errors (UsdInputError).
         warn: the warning sink (None: ``warnings.warn`` with WarpLightWarning).
@@ -50,7 +56,7 @@ class ShadeOptions:
         approx: approximations "NAME[,NAME]" (warp_light.approx), or None for exact.
 
     Raises:
-        ValueError: an unknown precision, falloff or approximation.
+        ValueError: an unknown precision, falloff, purpose or approximation.
         TypeError: ``warn`` is not callable.
     """
 
@@ -59,15 +65,18 @@ class ShadeOptions:
     local_viewer: bool | None = None
     separate_specular: bool | None = None
     ambient: Sequence[float] | None = None
-    falloff: str | None = "gl"
+    falloff: str | None = None
     default_light: bool = True
     strict: bool = False
     warn: Warn | None = None
     specialize: bool = True
     batch: bool = True
     approx: str | Approx | None = None
+    textures: bool = True
+    purposes: tuple[str, ...] | str | None = DEFAULT_PURPOSES
 
     def __post_init__(self) -> None:
+        object.__setattr__(self, "purposes", parse_purposes(self.purposes))  # ValueError naming a bad purpose
         if self.precision not in PRECISIONS:
             raise ValueError(f"precision must be one of {', '.join(PRECISIONS)}, got {self.precision!r}")
         if self.falloff is not None and self.falloff not in FALLOFFS:
@@ -129,6 +138,18 @@ class ShadeOptions:
             _emit(sink, message)
 
         return warn
+
+
+    def note_sink(self) -> Warn:
+        """The callable for notes: what warp-light chose where the input leaves a choice (the
+        first of several cameras, GL's default eye, de-instancing); never an error, even
+        with ``strict``."""
+        sink = self.warn
+
+        def note(message: str) -> None:
+            _emit(sink, message)
+
+        return note
 
 
 def _emit(sink: Warn | None, message: str) -> None:

@@ -24,6 +24,7 @@ from ..usd import materials as usd_materials
 from ..usd import stage as usd_stage
 from ..usd.mesh_inputs import MeshInputs, mesh_inputs
 from ..usd.stage import UsdInputError
+from ..usd.vertex_material import with_vertex_material
 from .options import ShadeOptions, Warn
 
 __all__ = ["DEFAULT_LIGHT_PATH", "Scene", "MeshRead", "read_scene", "read_mesh", "light_candidates", "as_input_error"]
@@ -100,10 +101,11 @@ def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn
     """
     file = usd_stage.stage_file(stage)
     xform_cache = UsdGeom.XformCache(time)
-    viewer = usd_stage.find_viewer(stage, time, xform_cache, options.camera)
+    viewer = usd_stage.find_viewer(stage, time, xform_cache, options.camera, warn=options.note_sink())
     try:
         settings = dict(usd_materials.read_light_model_settings(stage, warn=warn) or {})
-        scene_lights = usd_lights.read_lights(stage, time, xform_cache, falloff=options.falloff, warn=warn)
+        falloff = options.falloff or settings.get("falloff")  # the option, else the layer's, else per light
+        scene_lights = usd_lights.read_lights(stage, time, xform_cache, falloff=falloff, warn=warn)
         dome_ambient = usd_lights.read_scene_ambient(stage, time, warn=warn)
     except (ValueError, TypeError) as error:
         raise as_input_error(error, file) from None
@@ -133,11 +135,13 @@ def _bounds(inputs: MeshInputs) -> MeshBounds:
 
 
 def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool,
-              normals: bool = True, previous: usd_stage.MeshGeometry | None = None) -> MeshRead | None:
+              normals: bool = True, previous: usd_stage.MeshGeometry | None = None, use_textures: bool = True) -> MeshRead | None:
     """One mesh's geometry, materials and engine inputs, or None for a skipped mesh (warned).
 
     ``normals=False`` (no light reaches the mesh) reads no normals; ``previous`` (the mesh's read
-    at an earlier frame) lets ``usd.stage.read_mesh`` read only what varies.
+    at an earlier frame) lets ``usd.stage.read_mesh`` read only what varies. The materials
+    include the per-vertex colours of textures and primvar readers (``usd.vertex_material``;
+    textures only with ``use_textures``).
 
     Raises:
         UsdInputError: bad geometry or materials, naming the file, the prim and the attribute.
@@ -146,8 +150,12 @@ def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene
     if geometry is None:
         return None
     try:
+        topology = geometry.topology
         mesh_materials = usd_materials.read_mesh_materials(
-            prim, time, topology=geometry.topology, warn=warn, cache=scene.material_cache
+            prim, time, topology=topology, warn=warn, cache=scene.material_cache, use_textures=use_textures
+        )
+        mesh_materials = with_vertex_material(
+            prim, time, mesh_materials, use_textures=use_textures, warn=warn, cache=scene.material_cache, topology=topology
         )
     except (ValueError, TypeError) as error:
         raise as_input_error(error, scene.file, geometry.path) from None

@@ -13,6 +13,9 @@ from pxr import Usd
 
 from ..usd import stage as usd_stage
 from ..usd import write as usd_write
+from ..usd.skinning import skinned_pose
+from ..usd.time import opening_time
+from ..usd.traversal import instances_above
 from ..usd.stage import UsdInputError
 from .batching import EngineCall, ShadeStatistics
 from .options import ShadeOptions, once_each
@@ -40,6 +43,7 @@ class ShadeSummary:
     statistics: ShadeStatistics = field(default_factory=ShadeStatistics)
     #: wall seconds per stage: "open", then ``StageShader.timings``' stages, then "write"
     timings: dict = field(default_factory=dict)
+    opening_time: float | None = None  # set when neither time nor frames was given and the stage is time-sampled
 
     @property
     def engine_calls(self) -> int:
@@ -50,9 +54,13 @@ class ShadeSummary:
         return self.statistics.mesh_shadings
 
     def line(self) -> str:
+        opened = "" if self.opening_time is None else (
+            f", at time {self.opening_time:g} (the stage is time-sampled: its start time code, where usdview opens; "
+            "--time or --frames chooses)"
+        )
         return (
             f"{self.output}: {self.meshes} meshes, {self.vertices} vertices, {self.lights} lights, "
-            f"{self.frames} frame{'s' if self.frames != 1 else ''}, {self.seconds:.2f} s"
+            f"{self.frames} frame{'s' if self.frames != 1 else ''}{opened}, {self.seconds:.2f} s"
         )
 
 
@@ -67,7 +75,9 @@ def shade_stage(
 
     Args:
         stage: the composed stage (``Usd.Stage``).
-        time: a ``Usd.TimeCode`` or a time code number (None: the default time).
+        time: a ``Usd.TimeCode`` or a time code number (None: where usdview opens the stage,
+            ``usd.time.opening_time``: its start time code when anything is time-sampled,
+            else the Default time code).
         options: a ``ShadeOptions``; keyword options (its field names: ``camera``,
             ``precision``, ``local_viewer``, ``separate_specular``, ``ambient``, ``falloff``,
             ``default_light``, ``strict``, ``warn``, ``specialize``, ``approx``) replace its values.
@@ -81,8 +91,9 @@ def shade_stage(
         TypeError, ValueError: unknown or bad options.
     """
     options = ShadeOptions.from_keywords(options, **keywords)
-    time_code = Usd.TimeCode.Default() if time is None else as_time_code(time)
-    return StageShader(stage, options, statistics=statistics).shade(time_code)
+    time_code = opening_time(stage) if time is None else as_time_code(time)
+    with skinned_pose(stage, warn=options.warning_sink()):  # the stage is restored on return
+        return StageShader(stage, options, statistics=statistics).shade(time_code)
 
 
 def stage_engine_calls(stage: Usd.Stage, time=None, options: ShadeOptions | None = None, **keywords) -> list[EngineCall]:
@@ -92,8 +103,9 @@ def stage_engine_calls(stage: Usd.Stage, time=None, options: ShadeOptions | None
     benchmarks and accuracy measurements of the USD path's own calls.
     """
     options = ShadeOptions.from_keywords(options, **keywords)
-    time_code = Usd.TimeCode.Default() if time is None else as_time_code(time)
-    return StageShader(stage, options).engine_calls(time_code)
+    time_code = opening_time(stage) if time is None else as_time_code(time)
+    with skinned_pose(stage, warn=options.warning_sink()):
+        return StageShader(stage, options).engine_calls(time_code)
 
 
 def parse_frames(text: str) -> list[float]:
@@ -151,6 +163,8 @@ def _provenance(input_path: str, options: ShadeOptions, time, frames, viewer) ->
         "precision": options.precision,
         "approx": None if options.approx is None else str(options.approx),
         "specialize": options.specialize,
+        "textures": options.textures,
+        "purposes": ",".join(options.purposes),
     }
     return layer_settings, {"tool": "warp-light", "version": __version__, "input": os.path.abspath(input_path), "settings": settings}
 
@@ -191,7 +205,8 @@ def shade_file(
     Args:
         input: the USD file.
         output: where to write (default: ``default_output_path(input)``).
-        time: one time code (default: the default time), or
+        time: one time code (default: the stage's start time code when anything is
+            time-sampled, as usdview opens it, reported in the summary; else the default time), or
         frames: a list of time codes or "START:END[:STEP]"; the values become time samples
             (a mesh whose colours do not change is written once, as a default value).
         primvar: the colour primvar written (primvars:NAME; its alpha goes to the matching
@@ -219,37 +234,51 @@ def shade_file(
     stage = usd_stage.open_stage(input_path)
     opened = _clock.perf_counter()
     options = options.replace(warn=once_each(options.warn))  # a frame range repeats the same warnings
+    opened_at = None
+    if time is None and frames is None:
+        times = [opening_time(stage)]
+        opened_at = None if times[0].IsDefault() else times[0].GetValue()
 
     by_path: dict[str, usd_write.MeshColors] = {}
     light_paths: set[str] = set()
     vertices = 0
     statistics = ShadeStatistics()
-    # one shader over the frames: its material cache maps each material once per time (warned
-    # about once), and what does not vary over the frames is read and shaded once
-    shader = StageShader(stage, options, frames=len(times), statistics=statistics)
-    per_mesh = len(times) == 1
-    # one frame: a bar over meshes (its total counts them; nothing is read), shown after a delay
-    total = sum(1 for _ in usd_stage.iter_mesh_prims(stage, times[0])) if per_mesh and progress else len(times)
-    bar = _progress_bar(total, "mesh" if per_mesh else "frame", progress, delay=_PROGRESS_DELAY if per_mesh else 0.0)
-    with bar:
-        for time_code in times:
-            results = shader.shade(time_code, bar.update if per_mesh else None)
-            if not per_mesh:
-                bar.update()
-            for result in results:
-                entry = by_path.setdefault(result.path, usd_write.MeshColors(result.path, result.interpolation))
-                if entry.interpolation != result.interpolation:
-                    raise UsdInputError(
-                        f"the lit values change interpolation over the frames ({entry.interpolation} -> {result.interpolation})",
-                        file=input_path, prim=result.path,
-                    )
-                key = None if time_code.IsDefault() else time_code.GetValue()
-                entry.samples[key] = (result.colors, result.opacity)
-                light_paths.update(result.lights)
-                vertices += result.point_count
+    # skinned meshes in their skinned pose while shading (a temporary layer, gone before writing)
+    with skinned_pose(stage, warn=options.warning_sink()):
+        # one shader over the frames: its material cache maps each material once per time (warned
+        # about once), and what does not vary over the frames is read and shaded once
+        shader = StageShader(stage, options, frames=len(times), statistics=statistics)
+        per_mesh = len(times) == 1
+        # one frame: a bar over meshes (its total counts them; nothing is read), shown after a delay
+        total = sum(1 for _ in usd_stage.iter_mesh_prims(stage, times[0], purposes=options.purposes)) if per_mesh and progress else len(times)
+        bar = _progress_bar(total, "mesh" if per_mesh else "frame", progress, delay=_PROGRESS_DELAY if per_mesh else 0.0)
+        with bar:
+            for time_code in times:
+                results = shader.shade(time_code, bar.update if per_mesh else None)
+                if not per_mesh:
+                    bar.update()
+                for result in results:
+                    entry = by_path.setdefault(result.path, usd_write.MeshColors(result.path, result.interpolation))
+                    if entry.interpolation != result.interpolation:
+                        raise UsdInputError(
+                            f"the lit values change interpolation over the frames ({entry.interpolation} -> {result.interpolation})",
+                            file=input_path, prim=result.path,
+                        )
+                    key = None if time_code.IsDefault() else time_code.GetValue()
+                    entry.samples[key] = (result.colors, result.opacity)
+                    light_paths.update(result.lights)
+                    vertices += result.point_count
     written = _clock.perf_counter()
     frame_range = None if frames is None else (times[0].GetValue(), times[-1].GetValue())
-    layer_settings, provenance = _provenance(input_path, options, time, frames, shader.viewer)
+    shaded_time = time if time is not None else opened_at  # the start time code a time-sampled stage was shaded at
+    layer_settings, provenance = _provenance(input_path, options, shaded_time, frames, shader.viewer)
+    deinstanced = instances_above(stage, by_path)
+    if deinstanced:  # what the output changes besides colours (not an input problem: never an error with strict)
+        options.warn(
+            f"{input_path}: {len(deinstanced)} instance(s) made non-instanceable in the output (instanceable = false) so "
+            f"that each of their meshes carries its own lit colours, e.g. {deinstanced[0]}: usdview then draws "
+            "them as separate prims (more memory, no shared prototype)"
+        )
     usd_write.write_output(stage, list(by_path.values()), output_path, primvar=primvar, flatten=flatten, frames=frame_range,
                            preview_material=preview_material, warn=options.warn, layer_settings=layer_settings,
                            provenance=provenance)
@@ -263,4 +292,5 @@ def shade_file(
         seconds=_clock.perf_counter() - started,
         statistics=statistics,
         timings=timings,
+        opening_time=opened_at,
     )

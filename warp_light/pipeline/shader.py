@@ -18,6 +18,8 @@ from typing import Callable
 import numpy as np
 from pxr import Usd, UsdGeom
 
+from ..usd import lights as usd_lights
+from ..usd import materials as usd_materials
 from ..usd import stage as usd_stage
 from ..usd.mesh_inputs import ENGINE_ARGUMENT_ATTRIBUTES
 from ..usd.stage import UsdInputError
@@ -91,6 +93,10 @@ class StageShader:
         self.reuse = FrameReuse(stage, options.specialize and frames > 1)
         self._scene: Scene | None = None
         self._previous_geometry: dict = {}
+        self.note = options.note_sink()
+        self._eye_noted = False
+        for message in usd_materials.materialx_warnings(stage):  # once per stage
+            self.warn(f"{usd_stage.stage_file(stage)}: {message}")
         #: wall seconds per stage over every time shaded: "scene" (viewer, lights), "read" (meshes:
         #: geometry, materials, engine inputs), "plan" (culling, jobs), "batch" (engine calls
         #: made), "shade" (the engine), "assemble" (colours per mesh)
@@ -127,7 +133,7 @@ class StageShader:
         scene = self.scene(time)
         started = self._timed("scene", started)
         plans = []
-        for prim in usd_stage.iter_mesh_prims(self.stage, time):
+        for prim in usd_stage.iter_mesh_prims(self.stage, time, purposes=self.options.purposes, warn=self.warn):
             entry = self.reuse.read(str(prim.GetPath()))
             if entry is not None:
                 entry.follow_viewer(scene, self.options.specialize)
@@ -135,7 +141,7 @@ class StageShader:
                 self.statistics.mesh_reads += 1
                 path = str(prim.GetPath())
                 entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize, self._needs_normals(scene, prim),
-                                  previous=self._previous_geometry.get(path))
+                                  previous=self._previous_geometry.get(path), use_textures=self.options.textures)
                 if self.reuse.enabled and entry is not None:  # a varying mesh: its next read reuses what does not vary
                     self._previous_geometry[path] = entry.geometry
                 if entry is not None:
@@ -153,8 +159,26 @@ class StageShader:
                 plan_jobs(plan, index, scene.model, self.options, position_error)
         except JobFailed as failure:
             raise _engine_input_error(failure, scene.file) from None
+        self._note_default_eye(scene, plans)
         self._timed("plan", started)
         return scene, plans
+
+    def _note_default_eye(self, scene: Scene, plans: list[MeshPlan]) -> None:
+        """Once: a stage without a camera whose colours depend on the viewer (local viewer,
+        specular highlights, two-sided facing) is seen from GL's default eye."""
+        if self._eye_noted or scene.viewer.camera is not None:
+            return
+        uses = []
+        if scene.model.local_viewer:
+            uses.append("the local viewer sits at the world origin")
+        if any(job.key is not None and job.key.any_specular for plan in plans for job in plan.jobs):
+            uses.append("specular highlights face +Z")
+        if any(plan.inputs.back_facing is not None for plan in plans):
+            uses.append("two-sided meshes face +Z")
+        if uses:
+            self._eye_noted = True
+            self.note(f"{scene.file}: the stage has no camera: the viewer is GL's default eye (the origin, looking down "
+                      f"-Z): {'; '.join(uses)} (--camera PRIM chooses a camera)")
 
     def engine_calls(self, time: Usd.TimeCode) -> list[EngineCall]:
         """The engine calls ``shade(time)`` would make (nothing reused, nothing run)."""
@@ -191,6 +215,10 @@ class StageShader:
                 colors_per_mesh.setdefault(job.mesh, np.zeros((rows, 4), dtype=np.float32))[job.rows] = colors
         for index, colors in colors_per_mesh.items():
             self.statistics.mesh_shadings += 1
+            colors = _with_emission(colors, plans[index].inputs.emission)
+            saturated = usd_lights.clamp_warning(colors, plans[index].geometry.path)
+            if saturated is not None:
+                self.warn(f"{scene.file}: {saturated}")
             results[index] = _mesh_shading(plans[index], colors)
             self.reuse.keep_result(plans[index], scene, results[index])
         for index, plan in enumerate(plans):
@@ -198,6 +226,16 @@ class StageShader:
                 results[index] = _mesh_shading(plan, np.zeros((0, 4), np.float32))
         self._timed("assemble", started)
         return results  # type: ignore[return-value]
+
+
+def _with_emission(colors: np.ndarray, emission: np.ndarray | None) -> np.ndarray:
+    """The shaded colours plus the per-vertex emission of textures (both sides), clamped to 1:
+    GL's sum e + a + d + s clamped, as the materials' emission was zero (usd.vertex_material)."""
+    if emission is None:
+        return colors
+    lit = colors.copy()
+    lit[:, :3] = np.minimum(lit[:, :3] + emission.astype(np.float32), 1.0)
+    return lit
 
 
 def _mesh_shading(plan: MeshPlan, colors: np.ndarray) -> MeshShading:

@@ -79,12 +79,16 @@ class MeshMaterials:
         materials: the distinct materials the mesh's faces use (at least one).
         face_material: (F,) int32 index into ``materials`` per face, or ``None`` when every
             face uses ``materials[0]`` (no GeomSubsets of family materialBind).
-        vertex_color: (n, 4) float64 RGBA from primvars:displayColor / displayOpacity, or
-            ``None``. Set only when no material is bound at all; it is GL_COLOR_MATERIAL with
-            AMBIENT_AND_DIFFUSE (the ambient and diffuse RGBA of ``materials[0]`` are replaced).
+        vertex_color: (n, 4) float64 RGBA, GL_COLOR_MATERIAL with AMBIENT_AND_DIFFUSE (the
+            ambient and diffuse RGBA of the materials are replaced), or ``None``: from
+            primvars:displayColor / displayOpacity when no material is bound at all, or the
+            colours of textures and primvar readers (``usd.vertex_material.with_vertex_material``).
         vertex_color_interpolation: how ``vertex_color`` maps onto the mesh: "constant" (n = 1),
             "uniform" (per face), "vertex" / "varying" (per point) or "faceVarying" (per
             face-vertex); ``None`` without ``vertex_color``.
+        vertex_emission: (n, 3) float64 emission on the elements of ``vertex_color`` (same
+            interpolation), added to the shaded colour after shading (the sum clamped to 1);
+            the materials' own emission is then zero. ``None``: the materials' emission.
         material_paths: the Material prim path of each entry of ``materials``; "" for GL's
             default material (no bound material).
     """
@@ -94,6 +98,7 @@ class MeshMaterials:
     vertex_color: np.ndarray | None = None
     vertex_color_interpolation: str | None = None
     material_paths: list[str] = field(default_factory=list)
+    vertex_emission: np.ndarray | None = None
 
 
 # ---------------------------------------------------------------------------------------------
@@ -140,15 +145,15 @@ class _Quiet:
             self._warn(message)
 
 
-def _resolve(material_prim: Usd.Prim | None, time, warn: Warn, cache: dict | None) -> tuple[str, Material]:
+def _resolve(material_prim: Usd.Prim | None, time, warn: Warn, cache: dict | None, use_textures: bool = True) -> tuple[str, Material]:
     """(path, GL material) of a bound Material (or GL's default), resolved once per time via ``cache``."""
     if material_prim is None:
         return "", Material()
     path = str(material_prim.GetPath())
-    key = (path, time_key(time))
+    key = (path, time_key(time), use_textures)
     if cache is not None and key in cache:
         return path, cache[key]
-    material = material_from_usd(material_prim, time, _Quiet(warn, cache, path))
+    material = material_from_usd(material_prim, time, _Quiet(warn, cache, path), use_textures=use_textures)
     if cache is not None:
         cache[key] = material
     return path, material
@@ -259,7 +264,13 @@ def _display_color(mesh_prim: Usd.Prim, time, topology: MeshTopology) -> tuple[n
 
 
 def read_mesh_materials(
-    mesh_prim: Usd.Prim, time, *, topology: MeshTopology | None = None, warn: Warn = warnings.warn, cache: dict | None = None
+    mesh_prim: Usd.Prim,
+    time,
+    *,
+    topology: MeshTopology | None = None,
+    warn: Warn = warnings.warn,
+    cache: dict | None = None,
+    use_textures: bool = True,
 ) -> MeshMaterials:
     """The GL materials of a mesh: bound Materials, GeomSubsets per face, or displayColor.
 
@@ -284,7 +295,7 @@ def read_mesh_materials(
         used = np.unique(face_slot)
         bound = [bound[slot] for slot in used]
         face_slot = np.searchsorted(used, face_slot).astype(np.int32)
-    resolved = [_resolve(prim, time, warn, cache) for prim in bound]
+    resolved = [_resolve(prim, time, warn, cache, use_textures) for prim in bound]
     # one entry per distinct Material prim
     paths: list[str] = []
     materials: list[Material] = []

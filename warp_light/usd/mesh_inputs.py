@@ -42,6 +42,8 @@ class MeshInputs:
         material_index: (N,) int64 per-row index into ``material``, or None.
         vertex_color: (N, 3|4) float64 GL_COLOR_MATERIAL colours, or None.
         back_facing: (N,) bool rows of back faces for two-sided meshes, else None.
+        emission: (N, 3) float64 emission to add to the shaded colours (the sum clamped to
+            1, on both sides), or None (``MeshMaterials.vertex_emission``).
     """
 
     interpolation: str
@@ -51,6 +53,7 @@ class MeshInputs:
     material_index: np.ndarray | None
     vertex_color: np.ndarray | None
     back_facing: np.ndarray | None
+    emission: np.ndarray | None = None
 
     @property
     def materials(self) -> tuple[Material, ...]:
@@ -119,6 +122,10 @@ def mesh_inputs(geometry: MeshGeometry, mesh_materials: MeshMaterials, viewer: V
         vertex_color = np.asarray(vertex_color, dtype=np.float64)
         vertex_color = vertex_color.reshape(vertex_color.shape[0], -1)
         _check_count(file, geometry.path, "the vertex colour", vertex_color.shape[0], mesh_materials.vertex_color_interpolation, geometry)
+    emission = mesh_materials.vertex_emission
+    if emission is not None:
+        emission = np.asarray(emission, dtype=np.float64).reshape(-1, 3)
+        _check_count(file, geometry.path, "the vertex emission", emission.shape[0], mesh_materials.vertex_color_interpolation, geometry)
 
     indices = geometry.face_vertex_indices
     if interpolation == "vertex":
@@ -129,6 +136,8 @@ def mesh_inputs(geometry: MeshGeometry, mesh_materials: MeshMaterials, viewer: V
         material_index = None
         if vertex_color is not None and mesh_materials.vertex_color_interpolation == UsdGeom.Tokens.constant:
             vertex_color = np.repeat(vertex_color, geometry.point_count, axis=0)
+            if emission is not None:
+                emission = np.repeat(emission, geometry.point_count, axis=0)
         back_facing = None
     else:
         corner_face = geometry.corner_face  # made on first use: a vertex-interpolated mesh needs none
@@ -137,6 +146,8 @@ def mesh_inputs(geometry: MeshGeometry, mesh_materials: MeshMaterials, viewer: V
         material_index = face_material[corner_face] if face_material is not None and len(materials) > 1 else None
         if vertex_color is not None:
             vertex_color = expand_to_corners(vertex_color, mesh_materials.vertex_color_interpolation, indices, corner_face)
+            if emission is not None:
+                emission = expand_to_corners(emission, mesh_materials.vertex_color_interpolation, indices, corner_face)
         back_facing = back_facing_faces(geometry, viewer)[corner_face] if geometry.double_sided else None
     material = materials if material_index is not None else materials[0]
-    return MeshInputs(interpolation, positions, normals, material, material_index, vertex_color, back_facing)
+    return MeshInputs(interpolation, positions, normals, material, material_index, vertex_color, back_facing, emission)

@@ -29,7 +29,7 @@ from __future__ import annotations
 import functools
 import os
 from dataclasses import dataclass
-from typing import Callable, Iterator
+from typing import Callable, Iterable, Iterator
 
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
@@ -144,8 +144,14 @@ def find_viewer(
     time: Usd.TimeCode,
     xform_cache: UsdGeom.XformCache,
     camera_path: str | None = None,
+    *,
+    warn: Warn | None = None,
 ) -> Viewer:
     """The viewer: ``camera_path``, else the first camera in the stage, else GL's default eye.
+
+    Without ``camera_path``, ``warn`` receives one line when the stage has several cameras
+    (the first is taken). A stage without a camera gets GL's default eye; the pipeline warns
+    where that matters (``pipeline.shader``).
 
     Raises:
         UsdInputError: ``camera_path`` is not a camera, or the camera's transform has no +Z axis.
@@ -155,7 +161,12 @@ def find_viewer(
         if not prim or not prim.IsA(UsdGeom.Camera):
             raise UsdInputError("no UsdGeom.Camera at this path (--camera)", file=stage_file(stage), prim=camera_path)
     else:
-        prim = next((p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)), None)
+        cameras = [p for p in stage.Traverse() if p.IsA(UsdGeom.Camera)]
+        prim = cameras[0] if cameras else None
+        if warn is not None and len(cameras) > 1:
+            others = ", ".join(str(p.GetPath()) for p in cameras[1:4]) + (", ..." if len(cameras) > 4 else "")
+            warn(f"{stage_file(stage)}: {len(cameras)} cameras; the viewer is the first, {cameras[0].GetPath()} "
+                 f"(--camera PRIM chooses another: {others})")
         if prim is None:
             return Viewer()
     matrix = world_matrix(xform_cache, prim)
@@ -181,15 +192,17 @@ def find_viewer(
 # Meshes
 
 
-def iter_mesh_prims(stage: Usd.Stage, time: Usd.TimeCode) -> Iterator[Usd.Prim]:
-    """Every UsdGeom.Mesh that is active, loaded, defined and not invisible; instance proxies included."""
-    predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
-    for prim in Usd.PrimRange(stage.GetPseudoRoot(), predicate):
-        if not prim.IsA(UsdGeom.Mesh):
-            continue
-        if UsdGeom.Imageable(prim).ComputeVisibility(time) == UsdGeom.Tokens.invisible:
-            continue
-        yield prim
+def iter_mesh_prims(
+    stage: Usd.Stage, time: Usd.TimeCode, *, purposes: Iterable[str] | None = None, warn: Warn | None = None
+) -> Iterator[Usd.Prim]:
+    """Every UsdGeom.Mesh usdview draws: active, loaded, defined, not invisible, of a drawn
+    purpose (default: usdview's "default" and "proxy"), not a PointInstancer prototype (warned
+    once per instancer) nor under a non-imageable prim; instance proxies included
+    (``usd.traversal``)."""
+    from .traversal import DEFAULT_PURPOSES, drawn_mesh_prims
+
+    return drawn_mesh_prims(stage, time, purposes=DEFAULT_PURPOSES if purposes is None else purposes, warn=warn,
+                            file=stage_file(stage))
 
 
 @dataclass

@@ -12,7 +12,7 @@ from typing import Callable, Iterable
 
 from pxr import Usd, UsdGeom, UsdLux
 
-__all__ = ["TimeDependence", "time_key"]
+__all__ = ["TimeDependence", "time_key", "is_time_sampled", "opening_time"]
 
 
 class TimeDependence:
@@ -74,3 +74,23 @@ def time_key(time) -> float | None:
     """A time as a cache key: None for the default time, else the time code's value."""
     code = time if isinstance(time, Usd.TimeCode) else Usd.TimeCode(time)
     return None if code.IsDefault() else code.GetValue()
+
+
+def is_time_sampled(stage: Usd.Stage) -> bool:
+    """Some attribute of the stage (instance proxies included) might vary over time: time
+    samples, splines or value clips (``ValueMightBeTimeVarying``)."""
+    traversal = Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
+    return any(attribute.ValueMightBeTimeVarying() for prim in traversal for attribute in prim.GetAttributes())
+
+
+def opening_time(stage: Usd.Stage) -> Usd.TimeCode:
+    """The time usdview opens a stage at, when it is time-sampled; else the Default time code.
+
+    usdview (pxr/usdImaging/usdviewq/appController.py, ``_UpdateTimeSamples``) starts at the
+    first frame of the stage's authored time-code range (``startTimeCode``), and at time 0
+    when none is authored. A stage with nothing time-sampled is the same at every time: the
+    Default time code keeps the output's values as defaults.
+    """
+    if not is_time_sampled(stage):
+        return Usd.TimeCode.Default()
+    return Usd.TimeCode(stage.GetStartTimeCode() if stage.HasAuthoredTimeCodeRange() else 0.0)

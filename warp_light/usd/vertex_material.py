@@ -9,7 +9,7 @@ after shading (docs/usd-to-gl.md, "Textures and primvar readers").
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import TYPE_CHECKING, Callable
 
 import numpy as np
@@ -34,7 +34,7 @@ from .time import time_key
 if TYPE_CHECKING:
     from .materials import MeshMaterials
 
-__all__ = ["VertexMaterial", "read_vertex_material"]
+__all__ = ["VertexMaterial", "read_vertex_material", "with_vertex_material"]
 
 Warn = Callable[[str], None]
 
@@ -213,3 +213,25 @@ def read_vertex_material(
     if emission_varies:
         materials = [material.replace(emission=(0.0, 0.0, 0.0, material.emission[3])) for material in materials]
     return VertexMaterial(color=color, emission=emission if emission_varies else None, interpolation=domain, materials=materials)
+
+
+def with_vertex_material(
+    mesh_prim: Usd.Prim,
+    time,
+    mesh_materials: MeshMaterials,
+    *,
+    topology: MeshTopology | None = None,
+    use_textures: bool = True,
+    warn: Warn = warnings.warn,
+    cache: dict | None = None,
+) -> MeshMaterials:
+    """``mesh_materials`` with the per-vertex material of ``read_vertex_material`` in place
+    (``vertex_color``, ``vertex_emission``, the materials with their emission moved out), or
+    unchanged when the mesh has none. Same arguments and errors as ``read_vertex_material``.
+    """
+    vertex = read_vertex_material(mesh_prim, time, mesh_materials, topology=topology, use_textures=use_textures, warn=warn,
+                                  cache=cache)
+    if vertex is None:
+        return mesh_materials
+    return replace(mesh_materials, materials=vertex.materials, vertex_color=vertex.color,
+                   vertex_color_interpolation=vertex.interpolation, vertex_emission=vertex.emission)
