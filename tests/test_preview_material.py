@@ -207,9 +207,10 @@ def test_shader_network_is_unlit_and_reads_the_written_primvars(scene, tmp_path)
         values = {name: surface.GetInput(name).Get() for name in ("diffuseColor", "specularColor", "useSpecularWorkflow", "roughness", "metallic", "occlusion")}
         assert values == {"diffuseColor": Gf.Vec3f(0, 0, 0), "specularColor": Gf.Vec3f(0, 0, 0), "useSpecularWorkflow": 1,
                           "roughness": 1.0, "metallic": 0.0, "occlusion": 0.0}
-        assert reader_of(surface, "emissiveColor") == ("UsdPrimvarReader_float3", "displayColor")
+        assert reader_of(surface, "emissiveColor") == ("UsdPrimvarReader_float3", "warpLightPreviewDisplayColor")
         assert reader_of(surface, "opacity") == opacity_reader
-    # The primvar the reader names is the one holding the lit colours (as written without the option).
+    # displayColor keeps GL's numbers (as written without the option); the primvar the reader
+    # names holds them sRGB-decoded, with the same interpolation.
     plain = tmp_path / "plain.lit.usda"
     wl.shade_file(scene, plain, warn=lambda message: None)
     reference = Usd.Stage.Open(str(plain))
@@ -219,6 +220,33 @@ def test_shader_network_is_unlit_and_reads_the_written_primvars(scene, tmp_path)
         primvar = UsdGeom.PrimvarsAPI(prim).GetPrimvar("displayColor")
         expected = reference.GetPrimAtPath(prim.GetPath()).GetAttribute("primvars:displayColor").Get()
         assert primvar.HasAuthoredValue() and np.array_equal(np.array(primvar.Get()), np.array(expected)), prim.GetPath()
+        decoded = UsdGeom.PrimvarsAPI(prim).GetPrimvar("warpLightPreviewDisplayColor")
+        assert decoded.GetInterpolation() == primvar.GetInterpolation()
+        np.testing.assert_allclose(hydra_float_to_srgb(np.array(decoded.Get(), dtype=np.float64)), np.array(expected), atol=2e-6)
+
+
+def hydra_float_to_srgb(value):
+    """Hydra's colour-correction pass, usdview's default (Display > Color Management > sRGB):
+    FloatToSRGB of pxr/imaging/hdx/shaders/colorCorrection.glslfx, written out as it is there:
+    mix(v * 12.92, 1.055 * pow(v, 1 / 2.4) - 0.055, step(0.0031308, v))."""
+    step = (value >= 0.0031308).astype(np.float64)
+    return value * 12.92 * (1.0 - step) + (1.055 * np.power(value, 1.0 / 2.4) - 0.055) * step
+
+
+def test_the_decoded_colour_round_trips_through_hydras_srgb_pass():
+    """usdview's default view shows GL's framebuffer values: FloatToSRGB(decode(g)) = g for every
+    8-bit level, across the knee of the sRGB curve (0.0031308 linear, 0.0404 encoded), at 0 and 1,
+    stored in float32 as the primvar is (Storm's float16 colour buffer rounds by 2^-11 more)."""
+    from warp_light.usd.preview_material import srgb_decode
+
+    knee = 12.92 * 0.0031308
+    gl = np.concatenate([np.arange(256) / 255.0, [0.0, knee - 1e-6, knee, knee + 1e-6, 0.5, 1.0]])
+    decoded = srgb_decode(gl).astype(np.float32).astype(np.float64)
+    np.testing.assert_allclose(hydra_float_to_srgb(decoded), gl, atol=2e-6, rtol=0)
+    assert np.all(np.round(hydra_float_to_srgb(decoded) * 255) == np.round(gl * 255))  # the same 8-bit pixels
+    assert srgb_decode(np.array([0.5]))[0] == pytest.approx(0.214041, abs=1e-6)  # ((0.5 + 0.055) / 1.055)^2.4
+    # without the decode, usdview would show 0.5 as FloatToSRGB(0.5) = 0.7354 (188/255)
+    assert hydra_float_to_srgb(np.array([0.5]))[0] == pytest.approx(0.735357, abs=1e-6)
 
 
 def test_without_the_option_nothing_is_bound(scene, tmp_path):
@@ -233,10 +261,11 @@ def test_cli_primvar_name_reaches_the_readers(scene, tmp_path):
     output = tmp_path / "named.lit.usda"
     assert cli_main(["shade", str(scene), "-o", str(output), "--preview-material", "--primvar", "litColor"]) == 0
     lit = Usd.Stage.Open(str(output))
-    assert reader_of(surface_of(OPAQUE, lit), "emissiveColor") == ("UsdPrimvarReader_float3", "litColor")
+    assert reader_of(surface_of(OPAQUE, lit), "emissiveColor") == ("UsdPrimvarReader_float3", "warpLightPreviewLitColor")
     assert reader_of(surface_of(TRANSLUCENT, lit), "opacity") == ("UsdPrimvarReader_float", "litOpacity")
     glass = UsdGeom.PrimvarsAPI(lit.GetPrimAtPath("/World/Glass"))
     assert glass.GetPrimvar("litColor").HasAuthoredValue() and glass.GetPrimvar("litOpacity").HasAuthoredValue()
+    assert glass.GetPrimvar("warpLightPreviewLitColor").HasAuthoredValue()
     assert bound_material(lit.GetPrimAtPath("/World/Plain/Right"), "preview") == OPAQUE
 
 

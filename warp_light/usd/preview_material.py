@@ -14,7 +14,8 @@ shaded mesh and every one of its ``materialBind`` GeomSubsets:
                            specularColor (0, 0, 0), roughness 1, metallic 0, occlusion 0,
                            emissiveColor <- Color.outputs:result
                            (UnlitTranslucent: opacity <- Opacity.outputs:result)
-      Unlit/Color          UsdPrimvarReader_float3, varname = the colour primvar (displayColor)
+      Unlit/Color          UsdPrimvarReader_float3, varname = the decoded colour primvar
+                           (warpLightPreviewDisplayColor for displayColor, see below)
       Unlit/Opacity        UsdPrimvarReader_float, varname = its opacity primvar (displayOpacity)
 
   With no diffuse and no specular a light adds nothing, so what is drawn is the emissive
@@ -23,6 +24,15 @@ shaded mesh and every one of its ``materialBind`` GeomSubsets:
   Fresnel term at grazing angles (F90 = 1, pxr/usdImaging/plugin/usdShaders/shaders/
   previewSurface.glslfx) and its dome-light specular a bias term that a black specularColor
   does not remove; occlusion does not scale the emissive colour.
+* What usdview shows is GL's framebuffer: usdview's default colour management (sRGB, Display >
+  Color Management) encodes Storm's linear image with Hydra's ``FloatToSRGB``
+  (pxr/imaging/hdx/shaders/colorCorrection.glslfx: ``mix(v * 12.92, 1.055 v^(1/2.4) - 0.055,
+  step(0.0031308, v))``), which would brighten GL's numbers. So the material does not read
+  the colour primvar itself but a second primvar, ``decoded_primvar_name(primvar)``, written
+  here beside it with the same interpolation and times: GL's colour decoded by the exact
+  inverse of that formula (``srgb_decode``). The colour pass then gives back GL's values,
+  with no setting changed. ``primvars:displayColor`` keeps GL's numbers; only this second
+  primvar is authored for the preview.
 * Binding, so that the preview material wins over the input's own bindings: a direct
   binding with ``bindMaterialAs = strongerThanDescendants`` on each mesh and a direct binding
   on each of its ``materialBind`` GeomSubsets (so renderers that ignore the strength still
@@ -42,9 +52,10 @@ from __future__ import annotations
 from dataclasses import dataclass, field
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt
 
-__all__ = ["SCOPE_NAME", "PreviewMaterials", "scope_path", "author_preview_material", "check_bindings"]
+__all__ = ["SCOPE_NAME", "PreviewMaterials", "scope_path", "author_preview_material", "check_bindings", "srgb_decode",
+           "decoded_primvar_name"]
 
 #: The name of the scope that holds the preview materials (a number is appended on collision).
 SCOPE_NAME = "WarpLightPreview"
@@ -56,6 +67,30 @@ TRANSLUCENT_NAME = "UnlitTranslucent"
 _PURPOSES = (UsdShade.Tokens.preview, UsdShade.Tokens.full)
 
 _API_SCHEMA = "MaterialBindingAPI"
+
+#: The decoded values are linear Rec.709 too (the tag usd.write gives the colour primvar).
+_LINEAR_COLOR_SPACE = str(Gf.ColorSpaceNames.LinearRec709)
+
+#: Hydra's FloatToSRGB switches from its linear segment to its power segment at this linear value.
+_SRGB_LINEAR_KNEE = 0.0031308
+
+
+def srgb_decode(encoded: np.ndarray) -> np.ndarray:
+    """The linear values that Hydra's FloatToSRGB (hdx colorCorrection.glslfx) encodes to ``encoded``.
+
+    The inverse is taken segment by segment with Hydra's own knee (0.0031308 on the linear
+    side, i.e. 12.92 x 0.0031308 on the encoded side), so that FloatToSRGB(srgb_decode(g)) = g
+    up to rounding, across the knee too. Values in [0, 1].
+    """
+    encoded = np.clip(np.asarray(encoded, dtype=np.float64), 0.0, 1.0)
+    linear_segment = encoded / 12.92
+    power_segment = ((encoded + 0.055) / 1.055) ** 2.4
+    return np.where(linear_segment < _SRGB_LINEAR_KNEE, linear_segment, power_segment)
+
+
+def decoded_primvar_name(primvar: str) -> str:
+    """The name (without "primvars:") of the decoded colour primvar the preview material reads."""
+    return f"warpLightPreview{primvar[:1].upper()}{primvar[1:]}"
 
 
 @dataclass
@@ -116,14 +151,36 @@ def _define_material(stage: Usd.Stage, path: Sdf.Path, color_primvar: str, opaci
     material.CreateSurfaceOutput().ConnectToSource(surface.CreateOutput("surface", Sdf.ValueTypeNames.Token))
 
 
+def _author_decoded_colors(layer: Sdf.Layer, meshes, color_primvar: str) -> None:
+    """The decoded colour primvar of every mesh, beside its colour primvar (same interpolation,
+    a default value or the same time samples)."""
+    name = "primvars:" + decoded_primvar_name(color_primvar)
+    for mesh in meshes:
+        spec = Sdf.CreatePrimInLayer(layer, Sdf.Path(mesh.path))
+        attribute = Sdf.AttributeSpec(spec, name, Sdf.ValueTypeNames.Color3fArray, Sdf.VariabilityVarying)
+        attribute.SetInfo(UsdGeom.Tokens.interpolation, mesh.interpolation)
+        attribute.SetInfo("colorSpace", _LINEAR_COLOR_SPACE)
+
+        def convert(value):
+            return Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(srgb_decode(value[0]), dtype=np.float32))
+
+        if len(mesh.samples) == 1 or mesh.is_constant_over_time(0):
+            attribute.default = convert(next(iter(mesh.samples.values())))
+        else:
+            for time, value in mesh.samples.items():
+                layer.SetTimeSample(attribute.path, float(time), convert(value))
+
+
 def _write_scope(layer: Sdf.Layer, scope: Sdf.Path, color_primvar: str, opacity_primvar: str, kinds: set) -> None:
     """The scope and its materials, authored with UsdShade on a scratch stage and copied into ``layer``."""
     scratch = Usd.Stage.CreateInMemory()
+    decoded = decoded_primvar_name(color_primvar)
     UsdGeom.Scope.Define(scratch, scope).GetPrim().SetDocumentation(
         f"Unlit preview materials written by warp-light shade --preview-material: emissiveColor reads "
-        f"primvars:{color_primvar} (linear, as GL computed it), diffuse and specular are zero.")
+        f"primvars:{decoded}, primvars:{color_primvar} (GL's colours) sRGB-decoded so that usdview's default sRGB "
+        "colour correction shows GL's values; diffuse and specular are zero.")
     for name in sorted(kinds):
-        _define_material(scratch, scope.AppendChild(name), color_primvar, opacity_primvar if name == TRANSLUCENT_NAME else None)
+        _define_material(scratch, scope.AppendChild(name), decoded, opacity_primvar if name == TRANSLUCENT_NAME else None)
     if scope.GetParentPath() != Sdf.Path.absoluteRootPath:
         Sdf.CreatePrimInLayer(layer, scope.GetParentPath())  # CopySpec needs the parent spec
     Sdf.CopySpec(scratch.GetRootLayer(), scope, layer, scope)
@@ -214,6 +271,7 @@ def author_preview_material(stage: Usd.Stage, layer: Sdf.Layer, meshes, color_pr
     if not meshes:
         return result
     _write_scope(layer, scope, color_primvar, opacity_primvar, set(kind_of.values()))
+    _author_decoded_colors(layer, meshes, color_primvar)
     targets = {mesh.path: UsdGeom.Mesh.Get(stage, mesh.path).GetPrim() for mesh in meshes}
     subsets = {path: [subset.GetPrim() for subset in UsdShade.MaterialBindingAPI(prim).GetMaterialBindSubsets()]
                for path, prim in targets.items()}
