@@ -48,6 +48,7 @@ def write_stage(path) -> None:
     normals = np.column_stack([0.4 * np.sin(points[:, 0]), 0.4 * np.cos(points[:, 1]), np.ones(len(points))])
     mesh.GetNormalsAttr().Set([Gf.Vec3f(*n) for n in normals])
     mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)  # authored normals count only without subdivision (as in usdview)
 
     material = UsdShade.Material.Define(stage, "/World/Looks/Paint")
     shader = UsdShade.Shader.Define(stage, "/World/Looks/Paint/Surface")
