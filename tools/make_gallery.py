@@ -61,10 +61,10 @@ class GalleryEntry:
     note: str = ""
 
 
-_KIT_NOTE = ("Colours from the kit's UsdUVTexture JPEGs, read at st (0, 0) (no primvar reader feeds st): the lower-left "
-             "corner, where the default wrap (useMetadata; a JPEG has none: Storm's black border) blends in 3/4 "
-             "transparent black, so each part shows 1/4 of its texel, sRGB-decoded; faces turned away from the "
-             "headlight (+Z) get the ambient only.")
+_KIT_NOTE = ("Colours from the kit's UsdUVTexture JPEGs (solid colours). No primvar reader feeds their st, so each "
+             "is one colour over its mesh: its texel, sRGB-decoded (docs/usd-to-gl.md, constant st; Storm today would "
+             "blend a quarter of it with useMetadata's black border); faces turned away from the headlight (+Z) get "
+             "the ambient only.")
 
 VEHICLES = "Vehicles/USD_Mini_Car_Kit/assets/vehicles"
 ENTRIES = [

@@ -194,7 +194,11 @@ def test_textures_inside_a_usdz_package_are_read_through_the_resolver(tmp_path):
 def test_the_vehicle_kits_red_texture_decodes_to_its_srgb_value():
     stage = Usd.Stage.Open(os.path.join(ASSETS, "Vehicles", "USD_Mini_Car_Kit", "materials", "red.usda"))
     texture = textures.read_uv_texture(UsdShade.Shader(stage.GetPrimAtPath("/materials/redMaterial/redTexture")))
-    assert texture.st_primvar is None and texture.wrap_s == "black"
+    # no st source and no authored wrap: constant over the mesh, its texel (clamp), not a
+    # quarter of it against useMetadata's black border
+    assert texture.st_primvar is None and texture.wrap_s == texture.wrap_t == "clamp"
+    np.testing.assert_allclose(texture.sample(None, 2)[:, :3], [[_srgb(184 / 255), _srgb(55 / 255), _srgb(59 / 255)]] * 2,
+                               atol=2e-3)  # JPEG: a uniform block may round by one level
     image = texture.image()
     assert image is not None and image.srgb
     # a uniform 32 x 32 JPEG of (184, 55, 59): clamped sampling anywhere gives its decode

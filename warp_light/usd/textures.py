@@ -22,6 +22,13 @@ silent; docs/usd-to-gl.md ("Textures") states them:
   [0, 1]; a grey image gives r = g = b, and a missing alpha is 1.
 * A file that cannot be resolved, read or decoded (e.g. EXR, which Pillow does not read) gives
   the node's ``fallback`` everywhere, and a warning naming the file once.
+* Constant st: where no primvar gives st (no reader, or a reader without a primvar, and no
+  authored wrap mode), the texture is one colour over the mesh, and it is taken as the texel at
+  that st with clamp-to-edge. Storm today samples such a node at (0, 0) against the black border
+  of ``useMetadata`` and shows a quarter of the texel (hdSt/samplerObject.cpp), but the asset
+  libraries that author solid-colour textures this way (the usd-wg Vehicles kit) were made and
+  shown in full colour (their usdview screenshots); a baker keeps the colour they mean.
+  Authored wrap modes are always honoured.
 * ``st`` comes from a connected ``UsdPrimvarReader_float2`` (its ``varname`` primvar on the
   mesh, else its ``fallback``), possibly through a ``UsdTransform2d`` (scale, rotation,
   translation), else from the node's own ``inputs:st`` value (default (0, 0): the texture is
@@ -404,12 +411,18 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
         problems.append(f"{node}: inputs:sourceColorSpace = {color_space!r} is not one of {', '.join(COLOR_SPACES)}; using 'auto'")
         color_space = "auto"
     st_primvar, st_value, st_transform = _st_source(shader, node, problems)
+    authored_s, authored_t = (_input_value(shader, name, "useMetadata") for name in ("wrapS", "wrapT"))
+    wrap_s, wrap_t = _wrap(authored_s, node, "wrapS", problems), _wrap(authored_t, node, "wrapT", problems)
+    if st_primvar is None and str(authored_s) == str(authored_t) == "useMetadata":
+        # A texture read at one constant st is one colour over the mesh: its texel there,
+        # not a blend with a black border (see the module docstring, "constant st").
+        wrap_s = wrap_t = "clamp"
     texture = UVTexture(
         node=node,
         file=file,
         resolved=resolved or "",
-        wrap_s=_wrap(_input_value(shader, "wrapS", "useMetadata"), node, "wrapS", problems),
-        wrap_t=_wrap(_input_value(shader, "wrapT", "useMetadata"), node, "wrapT", problems),
+        wrap_s=wrap_s,
+        wrap_t=wrap_t,
         scale=_float4(_input_value(shader, "scale", (1.0, 1.0, 1.0, 1.0)), (1.0, 1.0, 1.0, 1.0), node, "scale", problems),
         bias=_float4(_input_value(shader, "bias", (0.0, 0.0, 0.0, 0.0)), (0.0, 0.0, 0.0, 0.0), node, "bias", problems),
         fallback=_float4(_input_value(shader, "fallback", _DEFAULT_FALLBACK), _DEFAULT_FALLBACK, node, "fallback", problems),
