@@ -12,6 +12,9 @@ Parts (``--only`` picks some, comma-separated; default all):
   ``warp-light render --compare`` draws).
 * ``accuracy``: the accuracy images of ``tools/accuracy_cost.py``, when that tool is present
   and offers ``make_images(output_root: Path, quick: bool) -> list[Path]``.
+* ``gallery``: ``docs/gallery.md`` and ``docs/images/gallery/*.png``, real assets shaded with
+  the default options beside their own reference images (``tools/make_gallery.py``; needs
+  ../shared/assets beside the clone).
 
 Every path written is printed, one per line. ``--out DIR`` writes the same tree under DIR
 instead of the repository (the test uses it with a small ``--size``); ``--dry-run`` prints
@@ -31,7 +34,7 @@ ROOT = Path(__file__).resolve().parent.parent
 TOOLS = ROOT / "tools"
 sys.path.insert(0, str(ROOT))  # warp_light from the checkout, without installing it
 
-PARTS = ("scenes", "contact-sheet", "compare", "accuracy")
+PARTS = ("scenes", "contact-sheet", "compare", "accuracy", "gallery")
 
 #: The scene shaded in fp16 and fp64 for the difference image: smooth gradients and a highlight.
 COMPARE_SCENE = "distant_sphere"
@@ -124,6 +127,16 @@ def make_accuracy_images(out: Path, quick: bool) -> list[Path]:
     return [Path(written) for written in make_images(out, quick)]
 
 
+def make_gallery_page(out: Path) -> list[Path]:
+    """docs/gallery.md and its images (tools/make_gallery.py), when ../shared/assets is there."""
+    from tools import make_gallery
+
+    if not make_gallery.ASSETS.is_dir():
+        print(f"# gallery: skipped, no assets at {make_gallery.ASSETS}")
+        return []
+    return [make_gallery.make_gallery(out / "docs")]
+
+
 def planned(parts, names, out: Path) -> list[Path]:
     """What a run of ``parts`` writes (for --dry-run)."""
     images = out / "scenes" / "images"
@@ -136,6 +149,8 @@ def planned(parts, names, out: Path) -> list[Path]:
         paths.append(out / "docs" / "images" / "fp16_vs_fp64.png")
     if "accuracy" in parts:
         paths.append(out / "docs" / "images" / "(accuracy_cost.make_images)")
+    if "gallery" in parts:
+        paths.append(out / "docs" / "gallery.md")
     return paths
 
 
@@ -171,6 +186,8 @@ def main(argv=None) -> int:
             written += make_compare_image(args.size, out, work)
         if "accuracy" in args.only:
             written += make_accuracy_images(out, args.quick)
+        if "gallery" in args.only:
+            written += make_gallery_page(out)
     for path in written:
         print(path)
     return 0

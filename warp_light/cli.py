@@ -265,6 +265,7 @@ BENCHMARKS = {
     "specialize": "specialized path against everything enabled (tools/bench_specialize.py)",
     "peers": "warp-light against numpy, numba and Mesa (tools/bench_peers.py)",
     "accuracy": "what each precision and approximation costs in time and in error (tools/accuracy_cost.py)",
+    "pipeline": "shade_file against usd-core's own read and write (tools/bench_pipeline.py)",
 }
 
 #: Benchmarks whose file is not tools/bench_NAME.py.
