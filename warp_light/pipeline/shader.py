@@ -180,6 +180,18 @@ class StageShader:
             self.note(f"{scene.file}: the stage has no camera: the viewer is GL's default eye (the origin, looking down "
                       f"-Z): {'; '.join(uses)} (--camera PRIM chooses a camera)")
 
+    def prime(self, time: Usd.TimeCode) -> None:
+        """Plan ``time`` without shading it, as if it had just been shaded (a chunk of a longer range).
+
+        The next ``shade`` then reuses the static meshes and batches the rest exactly as a run
+        that shaded ``time`` would (a batch's rebasing origin depends on its meshes). A reused
+        mesh whose colours come from before ``time`` is returned with ``colors`` and
+        ``opacity`` None: its colours are those of the frame before (``warp_light.distributed``).
+        """
+        scene, plans = self.plans(time)
+        for plan in plans:
+            self.reuse.keep_result(plan, scene, _mesh_shading(plan, None))
+
     def engine_calls(self, time: Usd.TimeCode) -> list[EngineCall]:
         """The engine calls ``shade(time)`` would make (nothing reused, nothing run)."""
         _, plans = self.plans(time)
@@ -238,11 +250,11 @@ def _with_emission(colors: np.ndarray, emission: np.ndarray | None) -> np.ndarra
     return lit
 
 
-def _mesh_shading(plan: MeshPlan, colors: np.ndarray) -> MeshShading:
+def _mesh_shading(plan: MeshPlan, colors: np.ndarray | None) -> MeshShading:
     return MeshShading(
         path=plan.geometry.path,
-        colors=np.ascontiguousarray(colors[:, :3], dtype=np.float32),
-        opacity=np.ascontiguousarray(colors[:, 3], dtype=np.float32),
+        colors=None if colors is None else np.ascontiguousarray(colors[:, :3], dtype=np.float32),
+        opacity=None if colors is None else np.ascontiguousarray(colors[:, 3], dtype=np.float32),
         interpolation=plan.inputs.interpolation,
         point_count=plan.geometry.point_count,
         lights=plan.light_paths,
