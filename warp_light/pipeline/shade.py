@@ -198,6 +198,11 @@ def shade_file(
     progress: bool = False,
     preview_material: bool = False,
     options: ShadeOptions | None = None,
+    workers: int | None = None,
+    client=None,
+    chunk: int | None = None,
+    join: str = "auto",
+    force_workers: bool = False,
     **keywords,
 ) -> ShadeSummary:
     """Shade a USD file and write the colours to a new file (the input is never modified).
@@ -217,6 +222,9 @@ def shade_file(
         preview_material: also bind, in the output only, an unlit material showing the colour
             primvar as its emissive colour (``usd.preview_material``), for usdview.
         options, **keywords: as for ``shade_stage``.
+        workers, client, chunk, join, force_workers: run the frames in chunks on a local
+            Dask cluster of ``workers`` processes or on a ``dask.distributed.Client`` (the
+            ``distributed`` extra); the same output (``warp_light.distributed.shade_distributed``).
 
     Returns:
         A ``ShadeSummary`` (with the run's ``ShadeStatistics``).
@@ -225,6 +233,14 @@ def shade_file(
         UsdInputError: bad input (nothing is written).
         ValueError: bad arguments (nothing is written).
     """
+    if workers is not None or client is not None:
+        from ..distributed import shade_distributed  # imports dask: only when asked for
+
+        return shade_distributed(
+            input, output, time=time, frames=frames, primvar=primvar, flatten=flatten, progress=progress,
+            preview_material=preview_material, options=ShadeOptions.from_keywords(options, **keywords),
+            workers=workers, client=client, chunk=chunk, join=join, force_workers=force_workers,
+        )
     started = _clock.perf_counter()
     input_path = os.fspath(input)
     output_path = os.fspath(output) if output is not None else default_output_path(input_path)
