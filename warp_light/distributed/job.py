@@ -1,0 +1,377 @@
+"""The driver: plan the chunks, measure a first one, fan the rest out, join, report.
+
+1. Each input's time codes are split into chunks (``chunks.plan_chunks``); the first chunk of
+   the first input is small, the *probe*.
+2. The probe runs in this process (it also compiles the kernels the job needs into Warp's
+   kernel cache on disk, which local workers share). From its time per frame and fixed cost
+   the job's time in one process and on the workers is estimated; when the workers would not
+   gain (``GAIN_MARGIN``), that is said (a warning) and the rest runs here too, unless
+   ``force_workers``.
+3. The other chunks run as Dask tasks (``tasks.run_chunk``); a worker lost mid-task has its
+   task rerun elsewhere by the scheduler (a chunk file is written atomically, so a half-done
+   task leaves nothing). Bad input fails the job with the chunk's one-line error naming the
+   file, prim and time code; the chunk files already written stay and a rerun reuses them.
+4. Each file's chunks are joined (``join.py``; on a worker when there is a cluster).
+"""
+
+from __future__ import annotations
+
+import math
+import os
+import statistics as _statistics
+import time as _clock
+from dataclasses import dataclass, field
+from typing import Sequence
+
+from ..pipeline.options import ShadeOptions, once_each
+from ..pipeline.shade import ShadeSummary, default_output_path, parse_frames
+from ..usd import write as usd_write
+from ..usd.stage import UsdInputError
+from .chunks import ChunkSpec, FileJob, chunk_directory, plan_chunks
+from .join import JOINS, choose_join, join_clips, join_stitched, remove_stale
+from .tasks import ChunkFailed, open_cached, run_chunk
+
+__all__ = ["DistributedSummary", "shade_distributed", "shade_files", "GAIN_MARGIN", "WORKER_START_SECONDS", "probe_size"]
+
+#: Workers are used when their estimated time is below this fraction of one process's.
+GAIN_MARGIN = 0.8
+
+#: The estimated cost of starting a local worker process (Python, pxr, Warp imports, the
+#: scheduler's handshake) before its first chunk; tools/bench_distributed.py measures it.
+WORKER_START_SECONDS = 2.0
+
+
+@dataclass
+class DistributedSummary(ShadeSummary):
+    """What a distributed (or fanned-out) job did.
+
+    Attributes (besides ``ShadeSummary``'s):
+        outputs: every file written.
+        workers: the workers the chunks ran on (1: in this process).
+        chunks: chunks in the job; ``chunks_reused``: of those, reused from an earlier run.
+        joins: "stitch" or "clips" per output.
+        one_process_seconds: the chunks' and joins' own times summed (what one process
+            would take, plus each chunk's stage open and priming).
+        in_process: the job ran in this process (too small to gain, or no workers).
+        estimate: the probe's estimate (seconds in one process, on the workers), if made.
+    """
+
+    outputs: list[str] = field(default_factory=list)
+    workers: int = 1
+    chunks: int = 0
+    chunks_reused: int = 0
+    joins: list[str] = field(default_factory=list)
+    one_process_seconds: float = 0.0
+    in_process: bool = False
+    estimate: tuple[float, float] | None = None
+    files: int = 1
+
+    @property
+    def speedup(self) -> float:
+        return self.one_process_seconds / self.seconds if self.seconds > 0 else 0.0
+
+    def line(self) -> str:
+        where = "in one process" if self.in_process else f"on {self.workers} worker{'s' if self.workers != 1 else ''}"
+        files = f"{self.files} files -> {os.path.dirname(self.outputs[0]) or '.'}" if self.files > 1 else self.output
+        reused = f", {self.chunks_reused} reused" if self.chunks_reused else ""
+        return (
+            f"{files}: {self.meshes} meshes, {self.vertices} vertices, {self.lights} lights, {self.frames} frame"
+            f"{'s' if self.frames != 1 else ''} in {self.chunks} chunk{'s' if self.chunks != 1 else ''}{reused} {where}, "
+            f"{self.seconds:.2f} s wall, {self.speedup:.2f}x over one process ({self.one_process_seconds:.2f} s of chunks)"
+        )
+
+
+def probe_size(frames: int, chunk: int | None) -> int:
+    """Time codes of the first chunk, which is run in this process to measure the job:
+    a twentieth of the range, at least 2 (a steady frame after the first), at most a chunk."""
+    size = max(2, math.ceil(frames / 20))
+    if chunk is not None:
+        size = min(size, chunk)
+    return min(frames, size)
+
+
+def _times(time, frames) -> tuple[list[float] | None, bool]:
+    if time is not None and frames is not None:
+        raise ValueError("time and frames are exclusive")
+    if isinstance(frames, str):
+        frames = parse_frames(frames)
+    if frames is not None:
+        frames = [float(t) for t in frames]
+        if not frames:
+            raise ValueError("frames: no time to shade")
+        return frames, False
+    return (None if time is None else [float(time)]), True
+
+
+def _file_jobs(inputs, output, time, frames) -> list[FileJob]:
+    inputs = [os.path.abspath(os.fspath(path)) for path in inputs]
+    if not inputs:
+        raise ValueError("no input file")
+    if len(inputs) > 1 and output is not None and not os.path.isdir(output):
+        raise ValueError(f"output {output}: with several inputs, -o must be an existing directory")
+    jobs, seen = [], set()
+    for path in inputs:
+        if output is None:
+            target = default_output_path(path)
+        elif os.path.isdir(output):
+            target = os.path.join(output, os.path.basename(default_output_path(path)))
+        else:
+            target = os.fspath(output)
+        target = os.path.abspath(target)
+        if target in seen:
+            raise ValueError(f"output {target}: two inputs would write it")
+        seen.add(target)
+        usd_write.check_output_path(path, target)
+        times, single = _times(time, frames)
+        jobs.append(FileJob(input=path, output=target, times=times, time_is_default=times is None, single_time=single))
+    return jobs
+
+
+def _plan(jobs: list[FileJob], options: ShadeOptions, primvar: str, chunk: int | None, workers: int) -> None:
+    """Each file's chunks; the first file's first chunk is the probe."""
+    several_files = len(jobs) > 1
+    for number, job in enumerate(jobs):
+        count = job.frames
+        size = chunk if chunk is not None else (count if several_files else None)
+        first = probe_size(count, chunk) if number == 0 and not several_files and count > 2 else None
+        runs = plan_chunks(job.times, size, workers, first=first)
+        directory = chunk_directory(job.output)
+        for index, (start, stop) in enumerate(runs):
+            job.chunks.append(ChunkSpec(
+                input=job.input, path=os.path.join(directory, f"chunk_{index:05d}.usdc"), index=index,
+                times=None if job.times is None else tuple(job.times[start:stop]),
+                prime=None if start == 0 or job.times is None else job.times[start - 1],
+                range_frames=count, options=options, primvar=primvar,
+            ))
+
+
+def _merge_remaining(job: FileJob) -> None:
+    """The chunks after the probe as one (it runs in this process: one priming, not one per chunk)."""
+    if len(job.chunks) <= 2:
+        return
+    probe, rest = job.chunks[0], job.chunks[1:]
+    times = tuple(t for spec in rest for t in spec.times)
+    merged = ChunkSpec(input=rest[0].input, path=rest[0].path, index=1, times=times, prime=rest[0].prime,
+                       range_frames=rest[0].range_frames, options=rest[0].options, primvar=rest[0].primvar)
+    job.chunks = [probe, merged]
+
+
+def _estimate(record: dict, jobs: list[FileJob], workers: int, starting: bool) -> tuple[float, float]:
+    """(one process, workers) seconds for everything after the probe, from the probe's record."""
+    frame_seconds = record["frame_seconds"]
+    total = record.get("shade_seconds", record["seconds"])
+    steady = _statistics.median(frame_seconds[1:]) if len(frame_seconds) > 1 else total
+    fixed = max(0.0, total - steady * (len(frame_seconds) - 1))  # stage open, priming, the first frame
+    remaining_frames = sum(spec.frame_count for spec in jobs[0].chunks[1:])
+    one_process = steady * remaining_frames + total * (len(jobs) - 1)
+    chunk_count = sum(len(job.chunks) for job in jobs) - 1
+    per_worker_chunks = math.ceil(chunk_count / max(1, workers)) if chunk_count else 0
+    distributed = (WORKER_START_SECONDS if starting else 0.0) + fixed * per_worker_chunks + one_process / max(1, workers)
+    return one_process, distributed
+
+
+def _run_local(spec: ChunkSpec) -> dict:
+    try:
+        return run_chunk(spec)
+    except ChunkFailed as error:
+        raise UsdInputError(str(error)) from None
+
+
+def _join_task(job: FileJob, records: list[dict], join: str, primvar: str, flatten: bool, preview_material: bool) -> dict:
+    """Join one file's chunks (on a worker or here); returns the join chosen, seconds, warnings."""
+    started = _clock.perf_counter()
+    warnings: list[str] = []
+    stage = open_cached(job.input)
+    chosen = choose_join(join, records, job.output, flatten, job.frames)
+    if chosen == "clips":
+        join_clips(job, records, stage, primvar=primvar, preview_material=preview_material, warn=warnings.append)
+    else:
+        join_stitched(job, records, stage, primvar=primvar, flatten=flatten, preview_material=preview_material,
+                      warn=warnings.append)
+    return {"join": chosen, "seconds": _clock.perf_counter() - started, "warnings": warnings}
+
+
+def _progress_bar(total: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(total=total, unit="chunk", disable=None if enabled else True, leave=False)
+
+
+def shade_distributed(input, output=None, **arguments) -> DistributedSummary:
+    """``shade_file`` of one input with workers (``shade_files`` with one input)."""
+    return shade_files([input], output, **arguments)
+
+
+def shade_files(
+    inputs: Sequence[str | os.PathLike],
+    output: str | os.PathLike | None = None,
+    *,
+    time: float | None = None,
+    frames: Sequence[float] | str | None = None,
+    primvar: str = "displayColor",
+    flatten: bool = False,
+    progress: bool = False,
+    preview_material: bool = False,
+    options: ShadeOptions | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    client=None,
+    chunk: int | None = None,
+    join: str = "auto",
+    force_workers: bool = False,
+    **keywords,
+) -> DistributedSummary:
+    """Shade several files, or one file's frames, in chunks, on Dask workers or in this process.
+
+    Each output is the file ``shade_file`` would write (bit for bit with ``join="stitch"``).
+
+    Args:
+        inputs: the USD files.
+        output: one input: the output file (default: beside the input); several: an existing
+            directory that receives every output (default: each beside its input).
+        time, frames, primvar, flatten, progress, preview_material, options, **keywords: as
+            for ``shade_file``; ``progress`` shows one bar over the chunks.
+        workers: start a local Dask cluster of this many worker processes; or
+        scheduler: connect to a running scheduler (``tcp://host:8786`` or a scheduler file); or
+        client: use this ``dask.distributed.Client``. None of them: this process only.
+        chunk: time codes per chunk (default: an equal share per worker, at most
+            ``chunks.DEFAULT_MAX_CHUNK``; several files: one chunk per file).
+        join: "auto", "stitch" or "clips" (``join.py`` says which when).
+        force_workers: use the workers even when the probe estimates they would not gain.
+
+    Returns:
+        A ``DistributedSummary``.
+
+    Raises:
+        UsdInputError: bad input (the message names the file, prim and time code); no output
+            is written, the chunk files already done stay for a rerun.
+        ValueError: bad arguments, or Dask missing when workers are asked for.
+    """
+    started = _clock.perf_counter()
+    options = ShadeOptions.from_keywords(options, **keywords)
+    if join not in JOINS:
+        raise ValueError(f"join must be one of {', '.join(JOINS)}, got {join!r}")
+    if sum(x is not None for x in (workers, scheduler, client)) > 1:
+        raise ValueError("workers, scheduler and client are exclusive")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers: need at least 1, got {workers}")
+    if chunk is not None and chunk < 1:
+        raise ValueError(f"chunk: need at least 1 frame per chunk, got {chunk}")
+    emit = once_each(options.warn)
+    task_options = options.replace(warn=None)
+    jobs = _file_jobs(inputs, output, time, frames)
+    wants_workers = workers is not None or scheduler is not None or client is not None
+
+    from .client import connect, require_dask, worker_count
+
+    if wants_workers:
+        require_dask()
+    stack = None
+    if client is not None or scheduler is not None:
+        stack = connect(scheduler=scheduler, client=client)
+        active = stack.__enter__()
+        planned_workers = worker_count(active)
+    else:
+        active = None
+        planned_workers = workers or 1
+    try:
+        _plan(jobs, task_options, primvar, chunk, planned_workers)
+        specs = [spec for job in jobs for spec in job.chunks]
+        for job in jobs:
+            remove_stale(chunk_directory(job.output), {spec.path for spec in job.chunks})
+        records: dict[str, dict] = {}
+        bar = _progress_bar(len(specs), progress)
+        with bar:
+            probe = specs[0]
+            records[probe.path] = _run_local(probe)
+            bar.update()
+            estimate = None
+            run_here = not wants_workers or len(specs) == 1
+            if wants_workers and len(specs) > 1:
+                estimate = _estimate(records[probe.path], jobs, planned_workers, starting=active is None)
+                if estimate[1] >= GAIN_MARGIN * estimate[0] and not force_workers:
+                    emit(f"the job is too small to gain from {planned_workers} worker(s): about {estimate[0]:.1f} s in one "
+                         f"process against {estimate[1]:.1f} s on the workers (estimated from the first chunk); running in "
+                         f"this process (force_workers / --force-workers uses them anyway)")
+                    run_here = True
+            if run_here:
+                if len(jobs) == 1:
+                    _merge_remaining(jobs[0])
+                    bar.total = len(jobs[0].chunks)
+                    bar.refresh()
+                for spec in (spec for job in jobs for spec in job.chunks):
+                    if spec.path not in records:
+                        records[spec.path] = _run_local(spec)
+                        bar.update()
+                used_workers = 1
+                joined = [_join_task(job, [records[s.path] for s in job.chunks], join, primvar, flatten, preview_material)
+                          for job in jobs]
+            else:
+                if active is None:
+                    stack = connect(workers=workers)
+                    active = stack.__enter__()
+                used_workers = worker_count(active)
+                joined = _run_on_cluster(active, jobs, records, bar, join, primvar, flatten, preview_material)
+    finally:
+        if stack is not None:
+            stack.__exit__(None, None, None)
+    for job in jobs:
+        for spec in job.chunks:
+            for message in records[spec.path].get("warnings", []):
+                emit(message)
+    for result in joined:
+        for message in result["warnings"]:
+            emit(message)
+    return _summary(jobs, records, joined, used_workers, run_here, estimate, _clock.perf_counter() - started)
+
+
+def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_material) -> list[dict]:
+    from distributed import as_completed
+
+    futures = {}
+    for job in jobs:
+        for spec in job.chunks:
+            if spec.path not in records:
+                futures[client.submit(run_chunk, spec, pure=False, key=f"warp-light-chunk-{os.path.basename(spec.path)}-"
+                                      f"{abs(hash(spec.path)) % 10**8}-{_clock.time_ns()}")] = spec
+    try:
+        for future in as_completed(list(futures)):
+            spec = futures[future]
+            try:
+                records[spec.path] = future.result()
+            except ChunkFailed as error:
+                raise UsdInputError(str(error)) from None
+            bar.update()
+        join_futures = [client.submit(_join_task, job, [records[s.path] for s in job.chunks], join, primvar, flatten,
+                                      preview_material, pure=False) for job in jobs]
+        return client.gather(join_futures)
+    except BaseException:
+        client.cancel(list(futures))
+        raise
+
+
+def _summary(jobs, records, joined, workers, in_process, estimate, seconds) -> DistributedSummary:
+    meshes: set[tuple[str, str]] = set()
+    lights: set[tuple[str, str]] = set()
+    vertices = 0
+    chunk_seconds = 0.0
+    reused = 0
+    frames = 0
+    for job in jobs:
+        job_vertices = 0
+        for spec in job.chunks:
+            record = records[spec.path]
+            meshes.update((job.input, entry["path"]) for entry in record["meshes"])
+            lights.update((job.input, path) for path in record["lights"])
+            job_vertices += record["vertices"]
+            chunk_seconds += record.get("shade_seconds", record["seconds"])
+            reused += bool(record.get("reused"))
+        vertices += job_vertices // job.frames
+        frames += job.frames
+    return DistributedSummary(
+        output=jobs[0].output, meshes=len(meshes), vertices=vertices, lights=len(lights),
+        frames=frames if len(jobs) > 1 else jobs[0].frames, seconds=seconds,
+        outputs=[job.output for job in jobs], workers=workers, chunks=sum(len(job.chunks) for job in jobs), chunks_reused=reused,
+        joins=[result["join"] for result in joined], one_process_seconds=chunk_seconds + sum(r["seconds"] for r in joined),
+        in_process=in_process, estimate=estimate, files=len(jobs),
+    )

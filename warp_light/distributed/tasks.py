@@ -1,0 +1,249 @@
+"""What a worker runs: shade one chunk into its chunk file, or reuse the file a run left.
+
+A chunk file is a USD layer (.usdc) of ``over`` specs holding, per mesh shaded in the chunk,
+the colour and opacity primvars as time samples at the chunk's time codes (a default value for
+a default-time chunk), and never a default value for a time range: whether a primvar is
+written once, as a default value, is decided at the join over the whole range
+(``join.py``), the same test ``usd.write`` makes in one process. A static mesh reused from
+before the chunk (``StageShader.prime``) has no samples in it; its chunk entry lists those
+time codes as *inherited* (their values are the time code before's).
+
+``customLayerData["warpLight"]`` holds ``provenance`` and its ``digest`` (``chunks.py``) and
+``chunk``: the JSON of what the join needs (meshes in order, interpolations, time codes
+present and inherited, digests of each primvar's first and last value and whether it is
+constant within the chunk, vertices, lights, warnings).
+
+The file is written atomically (``usd.write.save_atomically``): a task killed mid-write
+leaves no chunk file, and a rerun shades that chunk again.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import time as _clock
+from collections import OrderedDict
+
+import numpy as np
+from pxr import Sdf, Usd, UsdGeom, Vt
+
+from ..pipeline.batching import ShadeStatistics
+from ..pipeline.options import once_each
+from ..pipeline.shader import StageShader
+from ..usd import stage as usd_stage
+from ..usd import write as usd_write
+from ..usd.stage import UsdInputError
+from .chunks import ChunkSpec, input_signature, provenance, provenance_digest
+
+__all__ = ["ChunkFailed", "run_chunk", "chunk_metadata", "read_chunk_values", "primvar_names", "open_cached"]
+
+#: Stages kept open per worker process (a worker running several chunks of a file opens it once).
+_STAGE_CACHE: OrderedDict = OrderedDict()
+_STAGE_SIGNATURES: dict[str, list] = {}
+_STAGE_CACHE_SIZE = 2
+
+
+class ChunkFailed(Exception):
+    """A chunk's bad input: the one-line message names the file, the prim and the time code."""
+
+
+def open_cached(path: str) -> Usd.Stage:
+    """The stage of ``path``, opened once per process while its layers are unchanged."""
+    stage = _STAGE_CACHE.get(path)
+    if stage is not None:
+        if input_signature(stage) == _STAGE_SIGNATURES.get(path):
+            _STAGE_CACHE.move_to_end(path)
+            return stage
+        for layer in stage.GetUsedLayers():  # edited since: the registry would hand out the old content
+            layer.Reload()
+    stage = usd_stage.open_stage(path)
+    _STAGE_CACHE[path] = stage
+    _STAGE_SIGNATURES[path] = input_signature(stage)
+    while len(_STAGE_CACHE) > _STAGE_CACHE_SIZE:
+        evicted, _ = _STAGE_CACHE.popitem(last=False)
+        _STAGE_SIGNATURES.pop(evicted, None)
+    return stage
+
+
+def primvar_names(primvar: str) -> tuple[str, str]:
+    """The colour and opacity attributes ``usd.write`` writes for ``primvar``."""
+    return f"primvars:{primvar}", f"primvars:{usd_write.opacity_primvar_name(primvar)}"
+
+
+def _digest(values: np.ndarray) -> str:
+    return hashlib.blake2b(repr(values.shape).encode() + np.ascontiguousarray(values).tobytes(), digest_size=16).hexdigest()
+
+
+def chunk_metadata(path: str) -> dict | None:
+    """The ``customLayerData["warpLight"]`` of a chunk file, or None when there is none readable."""
+    if not os.path.isfile(path):
+        return None
+    try:
+        layer = Sdf.Layer.OpenAsAnonymous(path)
+    except Exception:  # a truncated or foreign file: shade the chunk again
+        return None
+    if layer is None:
+        return None
+    record = dict(layer.customLayerData).get("warpLight")
+    if not record or "chunk" not in record or "digest" not in record:
+        return None
+    return {"digest": record["digest"], "chunk": json.loads(record["chunk"])}
+
+
+def _check_interpolation(entry: dict, interpolation: str, spec: ChunkSpec, path: str) -> None:
+    if entry["interpolation"] != interpolation:
+        raise UsdInputError(
+            f"the lit values change interpolation over the frames ({entry['interpolation']} -> {interpolation})",
+            file=spec.input, prim=path,
+        )
+
+
+def run_chunk(spec: ChunkSpec) -> dict:
+    """Shade a chunk and write its file, or reuse the file if its provenance matches.
+
+    Returns:
+        The chunk's record (``chunk`` of its customLayerData) plus ``seconds`` (this call's
+        wall time), ``reused`` (the file was already there) and ``pid``/``host``.
+
+    Raises:
+        ChunkFailed: bad input; the message names the file and the time code.
+    """
+    started = _clock.perf_counter()
+    try:
+        stage = open_cached(spec.input)
+    except UsdInputError as error:
+        raise ChunkFailed(str(error)) from None
+    record = provenance(spec, input_signature(stage))
+    digest = provenance_digest(record)
+    existing = chunk_metadata(spec.path)
+    if existing is not None and existing["digest"] == digest:
+        return _returned(existing["chunk"], started, reused=True)
+
+    warnings: list[str] = []
+    options = spec.options.replace(warn=once_each(warnings.append))
+    statistics = ShadeStatistics()
+    shader = StageShader(stage, options, frames=spec.range_frames, statistics=statistics)
+    times = [None] if spec.times is None else list(spec.times)
+    meshes: dict[str, dict] = {}
+    values: dict[str, dict] = {}
+    light_paths: set[str] = set()
+    vertices = 0
+    frame_seconds = []
+    current = None
+    try:
+        if spec.prime is not None:
+            current = spec.prime
+            shader.prime(Usd.TimeCode(spec.prime))
+        for time in times:
+            current = time
+            frame_started = _clock.perf_counter()
+            time_code = Usd.TimeCode.Default() if time is None else Usd.TimeCode(time)
+            for result in shader.shade(time_code):
+                entry = meshes.setdefault(result.path, {"path": result.path, "interpolation": result.interpolation,
+                                                         "times": [], "inherited": []})
+                _check_interpolation(entry, result.interpolation, spec, result.path)
+                if result.colors is None:
+                    entry["inherited"].append(time)
+                else:
+                    entry["times"].append(time)
+                    values.setdefault(result.path, {})[time] = (result.colors, result.opacity)
+                light_paths.update(result.lights)
+                vertices += result.point_count
+            frame_seconds.append(_clock.perf_counter() - frame_started)
+    except UsdInputError as error:
+        where = "the default time" if current is None else f"time {current:g}"
+        raise ChunkFailed(f"{error} (at {where})") from None
+
+    for path, entry in meshes.items():
+        samples = values.get(path, {})
+        parts = []
+        for part in (0, 1):
+            arrays = [sample[part] for sample in samples.values()]
+            if not arrays:
+                parts.append(None)
+                continue
+            first = arrays[0]
+            constant = all(a.shape == first.shape and np.array_equal(a, first) for a in arrays[1:])
+            parts.append({"first": _digest(first), "last": _digest(arrays[-1]), "constant": constant,
+                          "rows": int(first.shape[0])})
+        entry["parts"] = parts
+    chunk = {
+        "index": spec.index,
+        "times": spec.times if spec.times is None else list(spec.times),
+        "meshes": list(meshes.values()),
+        "vertices": vertices,
+        "lights": sorted(light_paths),
+        "warnings": warnings,
+        "frame_seconds": frame_seconds,
+        "shade_seconds": _clock.perf_counter() - started,
+        "statistics": {"engine_calls": statistics.engine_calls, "mesh_shadings": statistics.mesh_shadings,
+                       "meshes_reused": statistics.meshes_reused, "mesh_reads": statistics.mesh_reads},
+    }
+    write_chunk_layer(spec, meshes, values, chunk, record, digest)
+    return _returned(chunk, started, reused=False)
+
+
+def _returned(chunk: dict, started: float, reused: bool) -> dict:
+    import socket
+
+    result = dict(chunk)
+    result.update(seconds=_clock.perf_counter() - started, reused=reused, pid=os.getpid(), host=socket.gethostname())
+    return result
+
+
+def write_chunk_layer(spec: ChunkSpec, meshes: dict, values: dict, chunk: dict, record: dict, digest: str) -> None:
+    """The chunk's samples and metadata, saved atomically to ``spec.path``."""
+    color_name, opacity_name = primvar_names(spec.primvar)
+    layer = Sdf.Layer.CreateAnonymous(".usdc")
+    layer.customLayerData = {"warpLight": {"provenance": json.dumps(record, sort_keys=True), "digest": digest,
+                                           "chunk": json.dumps(chunk)}}
+    for path, entry in meshes.items():
+        samples = values.get(path)
+        if not samples:
+            continue
+        prim_spec = Sdf.CreatePrimInLayer(layer, Sdf.Path(path))
+        for part, (name, value_type) in enumerate(
+            ((color_name, Sdf.ValueTypeNames.Color3fArray), (opacity_name, Sdf.ValueTypeNames.FloatArray))
+        ):
+            attribute = Sdf.AttributeSpec(prim_spec, name, value_type, Sdf.VariabilityVarying)
+            attribute.SetInfo(UsdGeom.Tokens.interpolation, entry["interpolation"])
+            for time, sample in samples.items():
+                value = _as_vt(sample[part], part)
+                if time is None:
+                    attribute.default = value
+                else:
+                    layer.SetTimeSample(attribute.path, float(time), value)
+    os.makedirs(os.path.dirname(spec.path), exist_ok=True)
+    usd_write.save_atomically(layer, spec.path)
+
+
+def _as_vt(array: np.ndarray, part: int):
+    array = np.ascontiguousarray(array, dtype=np.float32)
+    return Vt.Vec3fArray.FromNumpy(array) if part == 0 else Vt.FloatArray.FromNumpy(array)
+
+
+def read_chunk_values(path: str, chunk: dict, primvar: str) -> dict[str, dict]:
+    """A chunk file's values: mesh path -> {time (None: default) -> (colors (N, 3), opacity (N,))}."""
+    color_name, opacity_name = primvar_names(primvar)
+    layer = Sdf.Layer.OpenAsAnonymous(path)
+    if layer is None:
+        raise OSError(f"chunk {path}: cannot be read")
+    result: dict[str, dict] = {}
+    for entry in chunk["meshes"]:
+        if not entry["times"]:
+            continue
+        prim_path = Sdf.Path(entry["path"])
+        color_path = prim_path.AppendProperty(color_name)
+        opacity_path = prim_path.AppendProperty(opacity_name)
+        samples = {}
+        for time in entry["times"]:
+            if time is None:
+                colors = layer.GetAttributeAtPath(color_path).default
+                opacity = layer.GetAttributeAtPath(opacity_path).default
+            else:
+                colors = layer.QueryTimeSample(color_path, float(time))
+                opacity = layer.QueryTimeSample(opacity_path, float(time))
+            samples[time] = (np.array(colors, dtype=np.float32).reshape(-1, 3), np.array(opacity, dtype=np.float32).reshape(-1))
+        result[entry["path"]] = samples
+    return result
