@@ -107,9 +107,11 @@ def add_shade_parser(subparsers) -> None:
     parser = subparsers.add_parser("shade", help="light every mesh and write the colours as primvars into a new layer",
                                    description="Light every visible mesh of INPUT with GL's fixed-function equation and write "
                                    "primvars:displayColor / displayOpacity as overs in a new layer that sublayers INPUT.")
-    parser.add_argument("input", metavar="INPUT", help="the USD file to shade (never modified)")
-    parser.add_argument("-o", "--output", metavar="OUTPUT", help="the file to write (default: beside INPUT, its stem + .lit.usda)")
+    parser.add_argument("input", metavar="INPUT", nargs="+", help="the USD file(s) to shade (never modified)")
+    parser.add_argument("-o", "--output", metavar="OUTPUT", help="the file to write (default: beside INPUT, its stem + .lit.usda); "
+                        "with several INPUTs, a directory for the outputs")
     add_time_arguments(parser, frames=True)
+    add_distributed_arguments(parser)
     add_viewer_arguments(parser)
     add_precision_argument(parser)
     add_approx_argument(parser)
@@ -121,11 +123,33 @@ def add_shade_parser(subparsers) -> None:
     parser.set_defaults(handler=run_shade)
 
 
+def add_distributed_arguments(parser: argparse.ArgumentParser) -> None:
+    """--workers N | --scheduler ADDRESS, --chunk FRAMES, --join, --force-workers (docs/distributed.md)."""
+    where = parser.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=int, metavar="N", help="shade in chunks on a local Dask cluster of N worker processes")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="shade in chunks on a running Dask scheduler (tcp://host:8786 or a scheduler file)")
+    parser.add_argument("--chunk", type=int, metavar="FRAMES", help="frames per chunk (default: an equal share per worker)")
+    parser.add_argument("--join", choices=("auto", "stitch", "clips"), default="auto",
+                        help="join the chunks into one layer (stitch) or as USD value clips (default auto: clips above 1 GiB)")
+    parser.add_argument("--force-workers", action="store_true", help="use the workers even when the job is estimated too small to gain")
+
+
 def run_shade(arguments: argparse.Namespace) -> int:
     from .pipeline import shade_file
 
+    if len(arguments.input) > 1 or arguments.workers is not None or arguments.scheduler is not None:
+        from .distributed import shade_files
+
+        summary = shade_files(
+            arguments.input, arguments.output, time=arguments.time, frames=arguments.frames, primvar=arguments.primvar,
+            flatten=arguments.flatten, preview_material=arguments.preview_material, progress=True,
+            options=_stage_options(arguments), workers=arguments.workers, scheduler=arguments.scheduler,
+            chunk=arguments.chunk, join=arguments.join, force_workers=arguments.force_workers,
+        )
+        print(summary.line())
+        return EXIT_OK
     summary = shade_file(
-        arguments.input,
+        arguments.input[0],
         arguments.output,
         time=arguments.time,
         frames=arguments.frames,
@@ -266,6 +290,7 @@ BENCHMARKS = {
     "peers": "warp-light against numpy, numba and Mesa (tools/bench_peers.py)",
     "accuracy": "what each precision and approximation costs in time and in error (tools/accuracy_cost.py)",
     "pipeline": "shade_file against usd-core's own read and write (tools/bench_pipeline.py)",
+    "distributed": "frames and files on 1, 2 and 4 local Dask workers (tools/bench_distributed.py)",
 }
 
 #: Benchmarks whose file is not tools/bench_NAME.py.
