@@ -54,6 +54,8 @@ class DistributedSummary(ShadeSummary):
             would take, plus each chunk's stage open and priming).
         in_process: the job ran in this process (too small to gain, or no workers).
         estimate: the probe's estimate (seconds in one process, on the workers), if made.
+        files: the number of inputs; join_seconds: the joins' own times summed.
+        chunk_records: each chunk's record (``tasks.run_chunk``), in order (for benchmarks).
     """
 
     outputs: list[str] = field(default_factory=list)
@@ -65,6 +67,8 @@ class DistributedSummary(ShadeSummary):
     in_process: bool = False
     estimate: tuple[float, float] | None = None
     files: int = 1
+    join_seconds: float = 0.0
+    chunk_records: list[dict] = field(default_factory=list, repr=False)
 
     @property
     def speedup(self) -> float:
@@ -373,5 +377,6 @@ def _summary(jobs, records, joined, workers, in_process, estimate, seconds) -> D
         frames=frames if len(jobs) > 1 else jobs[0].frames, seconds=seconds,
         outputs=[job.output for job in jobs], workers=workers, chunks=sum(len(job.chunks) for job in jobs), chunks_reused=reused,
         joins=[result["join"] for result in joined], one_process_seconds=chunk_seconds + sum(r["seconds"] for r in joined),
-        in_process=in_process, estimate=estimate, files=len(jobs),
+        in_process=in_process, estimate=estimate, files=len(jobs), join_seconds=sum(r["seconds"] for r in joined),
+        chunk_records=[records[spec.path] for job in jobs for spec in job.chunks],
     )

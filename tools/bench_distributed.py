@@ -1,0 +1,260 @@
+"""Benchmark warp_light.distributed: frames and files on 1, 2 and 4 local Dask workers.
+
+Writes the measured section of docs/distributed.md (between its ``bench`` markers; machine,
+date, tables). Run: ``python tools/bench_distributed.py`` (about 5 minutes on 2 quiet cores;
+``--quick`` is a smoke test of a few seconds per step that writes to --output only when given).
+
+* **Animation**: a moving 40k-vertex sphere over a static floor under eight point lights, as
+  many frames as make one process take ``--seconds`` (default 60; calibrated on a few frames
+  first), written as .usdc.
+* **Asset folder**: ``--files`` static files (default 16), one frame each.
+
+Each is run in one process (``shade_file`` / a loop of it), then with ``shade_files`` on a
+``LocalCluster`` of W = 1, 2, 4 worker processes (forced: the small-job check is off), one
+chunk per worker by default. Reported: wall time, speedup and efficiency (one process's time /
+(W x the workers' time)), the cluster's start, a worker's first task (imports, kernel cache),
+each chunk's fixed cost (stage open, priming, the first frame's static meshes) and the join.
+The projection for N machines uses those measured costs and is labelled as one.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+if str(ROOT) not in sys.path:  # run as a script from a checkout
+    sys.path.insert(0, str(ROOT))
+
+from pxr import Gf, UsdGeom  # noqa: E402
+
+import warp_light as wl  # noqa: E402
+import warp_light.pipeline  # noqa: E402,F401
+from tools.support import bench  # noqa: E402
+from warp_light.distributed import shade_files  # noqa: E402
+from warp_light.usd import author  # noqa: E402
+
+WRITER = "tools/bench_distributed.py"
+SECTION = "bench"
+
+
+def say(message: str) -> None:
+    print(f"[bench distributed {time.strftime('%H:%M:%S')}] {message}", flush=True)
+
+
+def build_animation(path: str, frames: int, segments: int, rings: int, lights: int = 8) -> str:
+    """The animation scene (see the module docstring) with ``frames`` time codes."""
+    stage = author.create_stage(path, up_axis="Y", default_prim="/World")
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(frames)
+    floor = author.grid_xz(8.0, 8.0, 40, 40)
+    mesh = author.define_mesh(stage, "/World/Floor", floor.points, floor.face_vertex_counts, floor.face_vertex_indices)
+    author.set_normals_primvar(mesh, [(0.0, 1.0, 0.0)], "constant")
+    sphere = author.uv_sphere(1.0, segments, rings)
+    mover = author.define_mesh(stage, "/World/Mover", sphere.points, sphere.face_vertex_counts, sphere.face_vertex_indices)
+    author.set_normals(mover, sphere.normals, "vertex")
+    material = author.define_preview_material(stage, "/World/Looks/Shiny", {
+        "diffuseColor": (0.4, 0.5, 0.7), "specularColor": (0.6, 0.6, 0.6), "useSpecularWorkflow": 1, "roughness": 0.3})
+    author.bind_material(mover.GetPrim(), material)
+    author.add_transform_ops(mover, translate=(0.0, 1.2, 0.0))
+    translate = UsdGeom.Xformable(mover).GetOrderedXformOps()[0]
+    for frame in range(1, frames + 1):
+        angle = 2.0 * math.pi * frame / max(frames, 1)
+        translate.Set(Gf.Vec3d(2.0 * math.cos(angle), 1.2, 2.0 * math.sin(angle)), frame)
+    for index in range(lights):
+        angle = 2.0 * math.pi * index / lights
+        light = author.define_light(stage, f"/World/Light{index}", "SphereLight", intensity=0.4)
+        author.add_transform_ops(light, translate=(4.0 * math.cos(angle), 3.0, 4.0 * math.sin(angle)))
+    camera = author.define_camera(stage, "/World/Camera")
+    author.add_transform_ops(camera, translate=(0.0, 3.0, 9.0))
+    stage.GetRootLayer().Save()
+    return path
+
+
+def build_asset(path: str, index: int, segments: int, rings: int) -> str:
+    """One static asset file: a sphere and a floor under four lights (each file a little different)."""
+    stage = author.create_stage(path, up_axis="Y", default_prim="/World")
+    sphere = author.uv_sphere(1.0 + 0.01 * index, segments, rings)
+    mesh = author.define_mesh(stage, "/World/Asset", sphere.points, sphere.face_vertex_counts, sphere.face_vertex_indices)
+    author.set_normals(mesh, sphere.normals, "vertex")
+    floor = author.grid_xz(6.0, 6.0, 30, 30)
+    author.define_mesh(stage, "/World/Floor", floor.points, floor.face_vertex_counts, floor.face_vertex_indices)
+    for light_index in range(4):
+        angle = 2.0 * math.pi * (light_index + 0.1 * index) / 4
+        light = author.define_light(stage, f"/World/Light{light_index}", "SphereLight", intensity=0.5)
+        author.add_transform_ops(light, translate=(3.0 * math.cos(angle), 2.5, 3.0 * math.sin(angle)))
+    stage.GetRootLayer().Save()
+    return path
+
+
+def start_cluster(workers: int):
+    """(client, cluster, seconds to start, seconds of a first task importing the shading modules)."""
+    import distributed
+
+    started = time.perf_counter()
+    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
+                                       silence_logs=50)
+    client = distributed.Client(cluster)
+    client.wait_for_workers(workers)
+    start_seconds = time.perf_counter() - started
+    started = time.perf_counter()
+
+    def first_task():
+        import warp
+
+        import warp_light.distributed.tasks  # noqa: F401
+
+        warp.config.quiet = True  # no banner per worker
+        warp.init()
+
+    client.run(first_task)
+    return client, cluster, start_seconds, time.perf_counter() - started
+
+
+def chunk_costs(summary) -> tuple[float, float]:
+    """(median fixed seconds per chunk, median seconds per steady frame) from the chunk records."""
+    fixed, steady = [], []
+    for record in summary.chunk_records:
+        frame_seconds = record.get("frame_seconds") or []
+        total = record.get("shade_seconds", record["seconds"])
+        if len(frame_seconds) > 1:
+            per_frame = statistics.median(frame_seconds[1:])
+            steady.append(per_frame)
+            fixed.append(max(0.0, total - per_frame * (len(frame_seconds) - 1)))
+        else:
+            fixed.append(total)
+    return (statistics.median(fixed) if fixed else 0.0, statistics.median(steady) if steady else 0.0)
+
+
+def run_case(name: str, inputs: list[str], output, frames: str | None, one_process: float, worker_counts, results: list) -> None:
+    for workers in worker_counts:
+        say(f"{name}: starting {workers} worker(s)")
+        client, cluster, start_seconds, first_task_seconds = start_cluster(workers)
+        try:
+            say(f"{name}: shading on {workers} worker(s)")
+            started = time.perf_counter()
+            summary = shade_files(inputs, output, frames=frames, client=client, force_workers=True)
+            wall = time.perf_counter() - started
+        finally:
+            client.close()
+            cluster.close()
+        fixed, steady = chunk_costs(summary)
+        results.append({
+            "case": name, "workers": workers, "wall": wall, "start": start_seconds, "first_task": first_task_seconds,
+            "speedup": one_process / wall, "efficiency": one_process / (workers * wall), "chunks": summary.chunks,
+            "chunk_fixed": fixed, "steady_frame": steady, "join": summary.join_seconds, "frames": summary.frames,
+        })
+        say(f"{name}: {workers} worker(s): {wall:.1f} s (one process {one_process:.1f} s), start {start_seconds:.1f} s")
+
+
+def projection(result: dict, frames: int, probe_frames: int, probe_seconds: float, cores: int) -> list[tuple[int, int, float]]:
+    """(machines, workers, projected seconds) from one measured run's costs (see the docs)."""
+    rows = []
+    for machines in (1, 2, 4, 8, 16, 32):
+        workers = machines * cores
+        seconds = (probe_seconds + result["start"] + result["first_task"] + result["chunk_fixed"]
+                   + result["steady_frame"] * (frames - probe_frames) / workers + result["join"])
+        rows.append((machines, workers, seconds))
+    return rows
+
+
+def main(argv: list[str] | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--quick", action="store_true", help="a few seconds per step (a smoke test)")
+    parser.add_argument("--seconds", type=float, default=None, help="one process's target time on the animation (default 60, quick 3)")
+    parser.add_argument("--files", type=int, default=None, help="asset files (default 16, quick 4)")
+    parser.add_argument("--workers", default="1,2,4", help="worker counts (default 1,2,4)")
+    parser.add_argument("--output", default=None, help="the report (default docs/distributed.md; quick: none unless given)")
+    args = parser.parse_args(argv)
+    target = args.seconds or (3.0 if args.quick else 60.0)
+    file_count = args.files or (4 if args.quick else 16)
+    worker_counts = [int(w) for w in args.workers.split(",")]
+    segments, rings = (60, 30) if args.quick else (200, 100)
+    output = args.output or (None if args.quick else str(ROOT / "docs" / "distributed.md"))
+    machine = bench.machine_description(("numpy", "warp", "dask"))
+    results: list[dict] = []
+    with tempfile.TemporaryDirectory(prefix="bench_distributed_") as directory:
+        # calibrate: the time of a steady frame in one process
+        scene = os.path.join(directory, "calibrate.usda")
+        build_animation(scene, 8, segments, rings)
+        wl.shade_file(scene, os.path.join(directory, "calibrate.lit.usdc"), frames="1:8")  # compiles the kernels
+        calibration = bench.seconds(lambda: wl.shade_file(scene, os.path.join(directory, "calibrate.lit.usdc"), frames="1:8"))
+        frames = max(24, min(20000, math.ceil(target / max(calibration / 8, 1e-4))))
+        say(f"animation: {frames} frames of {segments * (rings - 1) + 2} + 1681 vertices (calibrated {calibration / 8 * 1e3:.1f} ms/frame)")
+        scene = build_animation(os.path.join(directory, "animation.usdc"), frames, segments, rings)
+        output_file = os.path.join(directory, "animation.lit.usdc")
+        say("animation: one process")
+        one_process = bench.seconds(lambda: wl.shade_file(scene, output_file, frames=f"1:{frames}"))
+        say(f"animation: one process {one_process:.1f} s")
+        # the probe (first chunk, run by the driver) as shade_files sizes it
+        from warp_light.distributed.job import probe_size
+
+        probe_frames = probe_size(frames, None)
+        probe_seconds = one_process * probe_frames / frames
+        run_case("animation", [scene], os.path.join(directory, "workers.lit.usdc"), f"1:{frames}", one_process, worker_counts,
+                 results)
+
+        asset_dir = os.path.join(directory, "assets")
+        out_dir = os.path.join(directory, "assets_out")
+        os.makedirs(asset_dir)
+        os.makedirs(out_dir)
+        assets = [build_asset(os.path.join(asset_dir, f"asset_{i:03d}.usdc"), i, segments, rings) for i in range(file_count)]
+        say(f"assets: {file_count} files, one process")
+        one_dir = os.path.join(directory, "assets_one_process")
+        os.makedirs(one_dir)
+        files_one_process = bench.seconds(lambda: [  # the same outputs (.lit.usda) as shade_files writes
+            wl.shade_file(path, os.path.join(one_dir, os.path.basename(wl.pipeline.default_output_path(path)))) for path in assets])
+        say(f"assets: one process {files_one_process:.1f} s")
+        run_case("assets", assets, out_dir, None, files_one_process, worker_counts, results)
+
+    animation = [r for r in results if r["case"] == "animation"]
+    reference_run = max(animation, key=lambda r: r["workers"] if r["workers"] <= (machine["cores"] or 1) else 0)
+    lines = [
+        f"Measured by `python {WRITER}{' --quick' if args.quick else ''}` on {bench.machine_line(machine)}.",
+        "",
+        f"Animation: {frames} frames, one process {one_process:.1f} s. Asset folder: {file_count} files, one process "
+        f"{files_one_process:.1f} s. Wall times include the probe chunk run by the driver and the join, not the cluster's start "
+        "(its own column). Efficiency = one process / (workers x wall).",
+        "",
+        "| case | workers | chunks | wall (s) | speedup | efficiency | cluster start (s) | first task (s) | fixed per chunk (s) | join (s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for r in results:
+        lines.append(f"| {r['case']} | {r['workers']} | {r['chunks']} | {r['wall']:.1f} | {r['speedup']:.2f}x | {r['efficiency']:.2f} | "
+                     f"{r['start']:.2f} | {r['first_task']:.2f} | {r['chunk_fixed']:.2f} | {r['join']:.2f} |")
+    cores = machine["cores"] or 1
+    lines += [
+        "",
+        f"Fixed costs: per worker, the cluster start ({statistics.median(r['start'] for r in results):.2f} s median) and its first "
+        f"task's imports and kernel-cache loads ({statistics.median(r['first_task'] for r in results):.2f} s); per chunk, the stage "
+        f"open, the priming frame and its first frame's static meshes ({statistics.median(r['chunk_fixed'] for r in animation):.2f} s "
+        f"on the animation); a steady frame {reference_run['steady_frame'] * 1e3:.1f} ms on {reference_run['workers']} worker(s).",
+        "",
+        f"**Projection, not a measurement**: N machines of {cores} cores, one worker per core, one chunk per worker, from the "
+        f"{reference_run['workers']}-worker run's measured costs: probe ({probe_seconds:.1f} s) + cluster start + first task + "
+        "fixed per chunk + steady frame x frames / workers + join. It assumes the input and output on a shared file system "
+        "as fast as the local disk, and a join that does not grow with the machines (the stitched join writes the whole "
+        "output in one process: it is the floor).",
+        "",
+        "| machines | workers | projected wall (s) | projected speedup |",
+        "|---:|---:|---:|---:|",
+    ]
+    for machines, workers, seconds in projection(reference_run, frames, probe_frames, probe_seconds, cores):
+        lines.append(f"| {machines} | {workers} | {seconds:.1f} | {one_process / seconds:.2f}x |")
+    body = "\n".join(lines)
+    print(body)
+    if output:
+        if not bench.rewrite_marked_section(Path(output), SECTION, body, WRITER):
+            raise SystemExit(f"{output}: no <!-- {SECTION}:begin --> / <!-- {SECTION}:end --> markers")
+        say(f"wrote {output}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
