@@ -4,10 +4,11 @@ Writes the measured section of docs/distributed.md (between its ``bench`` marker
 date, tables). Run: ``python tools/bench_distributed.py`` (about 5 minutes on 2 quiet cores;
 ``--quick`` is a smoke test of a few seconds per step that writes to --output only when given).
 
-* **Animation**: a moving 40k-vertex sphere over a static floor under eight point lights, as
-  many frames as make one process take ``--seconds`` (default 60; calibrated on a few frames
-  first), written as .usdc.
-* **Asset folder**: ``--files`` static files (default 16), one frame each.
+* **Animation**: a moving 4,902-vertex shiny sphere over a static floor under 64 point lights
+  (the lights make a frame's cost shading rather than the output's size), as many frames as make
+  one process take ``--seconds`` (default 60; calibrated on a few frames first), as .usdc.
+* **Asset folder**: static files of an 80k-vertex sphere and a floor under 16 lights, as many
+  as make one process take a third of ``--seconds`` (or ``--files``), one frame each.
 
 Each is run in one process (``shade_file`` / a loop of it), then with ``shade_files`` on a
 ``LocalCluster`` of W = 1, 2, 4 worker processes (forced: the small-job check is off), one
@@ -48,7 +49,7 @@ def say(message: str) -> None:
     print(f"[bench distributed {time.strftime('%H:%M:%S')}] {message}", flush=True)
 
 
-def build_animation(path: str, frames: int, segments: int, rings: int, lights: int = 8) -> str:
+def build_animation(path: str, frames: int, segments: int, rings: int, lights: int = 64) -> str:
     """The animation scene (see the module docstring) with ``frames`` time codes."""
     stage = author.create_stage(path, up_axis="Y", default_prim="/World")
     stage.SetStartTimeCode(1)
@@ -69,7 +70,7 @@ def build_animation(path: str, frames: int, segments: int, rings: int, lights: i
         translate.Set(Gf.Vec3d(2.0 * math.cos(angle), 1.2, 2.0 * math.sin(angle)), frame)
     for index in range(lights):
         angle = 2.0 * math.pi * index / lights
-        light = author.define_light(stage, f"/World/Light{index}", "SphereLight", intensity=0.4)
+        light = author.define_light(stage, f"/World/Light{index}", "SphereLight", intensity=0.05)
         author.add_transform_ops(light, translate=(4.0 * math.cos(angle), 3.0, 4.0 * math.sin(angle)))
     camera = author.define_camera(stage, "/World/Camera")
     author.add_transform_ops(camera, translate=(0.0, 3.0, 9.0))
@@ -77,17 +78,17 @@ def build_animation(path: str, frames: int, segments: int, rings: int, lights: i
     return path
 
 
-def build_asset(path: str, index: int, segments: int, rings: int) -> str:
-    """One static asset file: a sphere and a floor under four lights (each file a little different)."""
+def build_asset(path: str, index: int, segments: int, rings: int, lights: int = 16) -> str:
+    """One static asset file: a sphere and a floor under ``lights`` lights (each file a little different)."""
     stage = author.create_stage(path, up_axis="Y", default_prim="/World")
     sphere = author.uv_sphere(1.0 + 0.01 * index, segments, rings)
     mesh = author.define_mesh(stage, "/World/Asset", sphere.points, sphere.face_vertex_counts, sphere.face_vertex_indices)
     author.set_normals(mesh, sphere.normals, "vertex")
     floor = author.grid_xz(6.0, 6.0, 30, 30)
     author.define_mesh(stage, "/World/Floor", floor.points, floor.face_vertex_counts, floor.face_vertex_indices)
-    for light_index in range(4):
-        angle = 2.0 * math.pi * (light_index + 0.1 * index) / 4
-        light = author.define_light(stage, f"/World/Light{light_index}", "SphereLight", intensity=0.5)
+    for light_index in range(lights):
+        angle = 2.0 * math.pi * (light_index + 0.1 * index) / lights
+        light = author.define_light(stage, f"/World/Light{light_index}", "SphereLight", intensity=0.1)
         author.add_transform_ops(light, translate=(3.0 * math.cos(angle), 2.5, 3.0 * math.sin(angle)))
     stage.GetRootLayer().Save()
     return path
@@ -168,14 +169,14 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few seconds per step (a smoke test)")
     parser.add_argument("--seconds", type=float, default=None, help="one process's target time on the animation (default 60, quick 3)")
-    parser.add_argument("--files", type=int, default=None, help="asset files (default 16, quick 4)")
+    parser.add_argument("--files", type=int, default=None, help="asset files (default: one process takes a third of --seconds)")
     parser.add_argument("--workers", default="1,2,4", help="worker counts (default 1,2,4)")
     parser.add_argument("--output", default=None, help="the report (default docs/distributed.md; quick: none unless given)")
     args = parser.parse_args(argv)
     target = args.seconds or (3.0 if args.quick else 60.0)
-    file_count = args.files or (4 if args.quick else 16)
     worker_counts = [int(w) for w in args.workers.split(",")]
-    segments, rings = (60, 30) if args.quick else (200, 100)
+    segments, rings = (40, 20) if args.quick else (100, 50)
+    asset_segments, asset_rings = (60, 30) if args.quick else (400, 200)
     output = args.output or (None if args.quick else str(ROOT / "docs" / "distributed.md"))
     machine = bench.machine_description(("numpy", "warp", "dask"))
     results: list[dict] = []
@@ -186,7 +187,8 @@ def main(argv: list[str] | None = None) -> int:
         wl.shade_file(scene, os.path.join(directory, "calibrate.lit.usdc"), frames="1:8")  # compiles the kernels
         calibration = bench.seconds(lambda: wl.shade_file(scene, os.path.join(directory, "calibrate.lit.usdc"), frames="1:8"))
         frames = max(24, min(20000, math.ceil(target / max(calibration / 8, 1e-4))))
-        say(f"animation: {frames} frames of {segments * (rings - 1) + 2} + 1681 vertices (calibrated {calibration / 8 * 1e3:.1f} ms/frame)")
+        say(f"animation: {frames} frames of {segments * (rings - 1) + 2} + 1681 vertices "
+            f"(calibrated {calibration / 8 * 1e3:.1f} ms/frame)")
         scene = build_animation(os.path.join(directory, "animation.usdc"), frames, segments, rings)
         output_file = os.path.join(directory, "animation.lit.usdc")
         say("animation: one process")
@@ -204,7 +206,12 @@ def main(argv: list[str] | None = None) -> int:
         out_dir = os.path.join(directory, "assets_out")
         os.makedirs(asset_dir)
         os.makedirs(out_dir)
-        assets = [build_asset(os.path.join(asset_dir, f"asset_{i:03d}.usdc"), i, segments, rings) for i in range(file_count)]
+        probe_asset = build_asset(os.path.join(directory, "calibrate_asset.usdc"), 0, asset_segments, asset_rings)
+        wl.shade_file(probe_asset, os.path.join(directory, "calibrate_asset.lit.usda"))
+        per_file = bench.seconds(lambda: wl.shade_file(probe_asset, os.path.join(directory, "calibrate_asset.lit.usda")))
+        file_count = args.files or max(4, min(400, math.ceil(target / 3 / max(per_file, 1e-3))))
+        assets = [build_asset(os.path.join(asset_dir, f"asset_{i:03d}.usdc"), i, asset_segments, asset_rings)
+                  for i in range(file_count)]
         say(f"assets: {file_count} files, one process")
         one_dir = os.path.join(directory, "assets_one_process")
         os.makedirs(one_dir)
@@ -218,7 +225,9 @@ def main(argv: list[str] | None = None) -> int:
     lines = [
         f"Measured by `python {WRITER}{' --quick' if args.quick else ''}` on {bench.machine_line(machine)}.",
         "",
-        f"Animation: {frames} frames, one process {one_process:.1f} s. Asset folder: {file_count} files, one process "
+        f"Animation: {frames} frames of {segments * (rings - 1) + 2 + 1681} vertices under 64 lights, one process "
+        f"{one_process:.1f} s. Asset folder: {file_count} files of {asset_segments * (asset_rings - 1) + 2 + 961} vertices "
+        f"under 16 lights, one process "
         f"{files_one_process:.1f} s. Wall times include the probe chunk run by the driver and the join, not the cluster's start "
         "(its own column). Efficiency = one process / (workers x wall).",
         "",

@@ -20,6 +20,7 @@ import math
 import os
 import statistics as _statistics
 import time as _clock
+import uuid
 from dataclasses import dataclass, field
 from typing import Sequence
 
@@ -50,8 +51,9 @@ class DistributedSummary(ShadeSummary):
         workers: the workers the chunks ran on (1: in this process).
         chunks: chunks in the job; ``chunks_reused``: of those, reused from an earlier run.
         joins: "stitch" or "clips" per output.
-        one_process_seconds: the chunks' and joins' own times summed (what one process
-            would take, plus each chunk's stage open and priming).
+        one_process_seconds: the chunks' and joins' own times in this job summed (what one
+            process would take, plus each chunk's stage open and priming; a reused chunk
+            counts its check only).
         in_process: the job ran in this process (too small to gain, or no workers).
         estimate: the probe's estimate (seconds in one process, on the workers), if made.
         files: the number of inputs; join_seconds: the joins' own times summed.
@@ -291,6 +293,8 @@ def shade_files(
             bar.update()
             estimate = None
             run_here = not wants_workers or len(specs) == 1
+            if wants_workers and len(specs) == 1:
+                emit("the job is one chunk (one file, one time): nothing to share among workers; it ran in this process")
             if wants_workers and len(specs) > 1:
                 estimate = _estimate(records[probe.path], jobs, planned_workers, starting=active is None)
                 if estimate[1] >= GAIN_MARGIN * estimate[0] and not force_workers:
@@ -330,15 +334,25 @@ def shade_files(
 
 
 def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_material) -> list[dict]:
+    """Run the chunks not yet recorded; each file's join is submitted as soon as its chunks are done."""
     from distributed import as_completed
 
     futures = {}
     for job in jobs:
         for spec in job.chunks:
             if spec.path not in records:
-                futures[client.submit(run_chunk, spec, pure=False, key=f"warp-light-chunk-{os.path.basename(spec.path)}-"
-                                      f"{abs(hash(spec.path)) % 10**8}-{_clock.time_ns()}")] = spec
+                future = client.submit(run_chunk, spec, pure=False, key=f"warp-light-chunk-{uuid.uuid4().hex}")
+                futures[future] = spec
+    joins: dict[int, object] = {}
+
+    def submit_ready_joins():
+        for number, job in enumerate(jobs):
+            if number not in joins and all(spec.path in records for spec in job.chunks):
+                joins[number] = client.submit(_join_task, job, [records[s.path] for s in job.chunks], join, primvar, flatten,
+                                              preview_material, pure=False, key=f"warp-light-join-{uuid.uuid4().hex}")
+
     try:
+        submit_ready_joins()
         for future in as_completed(list(futures)):
             spec = futures[future]
             try:
@@ -346,11 +360,10 @@ def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_
             except ChunkFailed as error:
                 raise UsdInputError(str(error)) from None
             bar.update()
-        join_futures = [client.submit(_join_task, job, [records[s.path] for s in job.chunks], join, primvar, flatten,
-                                      preview_material, pure=False) for job in jobs]
-        return client.gather(join_futures)
+            submit_ready_joins()
+        return client.gather([joins[number] for number in range(len(jobs))])
     except BaseException:
-        client.cancel(list(futures))
+        client.cancel(list(futures) + list(joins.values()))
         raise
 
 
@@ -368,7 +381,7 @@ def _summary(jobs, records, joined, workers, in_process, estimate, seconds) -> D
             meshes.update((job.input, entry["path"]) for entry in record["meshes"])
             lights.update((job.input, path) for path in record["lights"])
             job_vertices += record["vertices"]
-            chunk_seconds += record.get("shade_seconds", record["seconds"])
+            chunk_seconds += record["seconds"]  # a reused chunk: its check only
             reused += bool(record.get("reused"))
         vertices += job_vertices // job.frames
         frames += job.frames
