@@ -165,6 +165,40 @@ def test_import_warp_light_does_not_import_dask():
     assert output == "False"
 
 
+def test_the_distributed_extra_is_what_is_installed():
+    """pyproject's ``distributed`` extra names Dask's distributed scheduler, and the version
+    installed here (the one tested) satisfies it."""
+    import tomllib
+    from importlib import metadata
+
+    from packaging.requirements import Requirement
+
+    with open(os.path.join(os.path.dirname(__file__), os.pardir, "pyproject.toml"), "rb") as handle:
+        extras = tomllib.load(handle)["project"]["optional-dependencies"]
+    requirements = [Requirement(text) for text in extras["distributed"]]
+    assert [(r.name, sorted(r.extras)) for r in requirements] == [("dask", ["distributed"])]
+    for requirement in requirements:
+        assert requirement.specifier.contains(metadata.version(requirement.name)), requirement
+    assert requirement.specifier.contains(metadata.version("distributed"))
+
+
+def test_without_dask_one_process_is_unchanged_and_workers_say_how_to_install(scenes, tmp_path):
+    code = (
+        "import sys; sys.modules['distributed'] = None; sys.modules['dask'] = None\n"
+        "import warp_light as wl\n"
+        f"print(wl.shade_file({scenes['spotlights']!r}, {str(tmp_path / 'a.lit.usda')!r}).meshes)\n"
+        "try:\n"
+        f"    wl.shade_file({scenes['spotlights']!r}, {str(tmp_path / 'b.lit.usda')!r}, workers=2)\n"
+        "except ValueError as error:\n"
+        "    print(error)\n"
+    )
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": os.getcwd()})
+    lines = result.stdout.strip().splitlines()
+    assert result.returncode == 0, result.stderr
+    assert int(lines[0]) > 0 and 'pip install "warp-light[distributed]"' in lines[1]
+    assert not os.path.exists(tmp_path / "b.lit.usda")
+
+
 # ------------------------------------------------------------------------------------------
 # One result: frames
 
