@@ -168,8 +168,9 @@ def test_import_warp_light_does_not_import_dask():
 def test_the_distributed_extra_is_what_is_installed():
     """pyproject's ``distributed`` extra names Dask's distributed scheduler, and the version
     installed here (the one tested) satisfies it."""
-    import tomllib
     from importlib import metadata
+
+    tomllib = pytest.importorskip("tomllib")  # Python 3.11+
 
     from packaging.requirements import Requirement
 

@@ -244,6 +244,9 @@ def join_clips(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: 
                 "active": Vt.Vec2dArray([Gf.Vec2d(spec.times[0], index) for index, spec in enumerate(job.chunks)]),
                 "times": Vt.Vec2dArray([Gf.Vec2d(first, first), Gf.Vec2d(last, last)]),
                 "manifestAssetPath": Sdf.AssetPath(f"./{relative}/{MANIFEST_NAME}"),
+                # a mesh absent over a whole chunk (invisible there) has no samples in that
+                # clip: interpolate from the clips around it, as one layer's samples would
+                "interpolateMissingClipValues": True,
             }
         }
         layer.GetPrimAtPath(root).SetInfo("clips", clips)
