@@ -24,15 +24,15 @@ import uuid
 from dataclasses import dataclass, field
 from typing import Sequence
 
+from ..pipeline.batching import ShadeStatistics
 from ..pipeline.options import ShadeOptions, once_each
-from ..pipeline.shade import ShadeSummary, default_output_path, parse_frames
 from ..usd import write as usd_write
 from ..usd.stage import UsdInputError
 from .chunks import ChunkSpec, FileJob, chunk_directory, plan_chunks
 from .join import JOINS, choose_join, join_clips, join_stitched, remove_stale
 from .tasks import ChunkFailed, open_cached, run_chunk
 
-__all__ = ["DistributedSummary", "shade_distributed", "shade_files", "GAIN_MARGIN", "WORKER_START_SECONDS", "probe_size"]
+__all__ = ["DistributedSummary", "shade_distributed", "run_jobs", "file_job", "GAIN_MARGIN", "WORKER_START_SECONDS", "probe_size"]
 
 #: Workers are used when their estimated time is below this fraction of one process's.
 GAIN_MARGIN = 0.8
@@ -43,10 +43,11 @@ WORKER_START_SECONDS = 2.0
 
 
 @dataclass
-class DistributedSummary(ShadeSummary):
-    """What a distributed (or fanned-out) job did.
+class DistributedSummary:
+    """What a distributed (or fanned-out) job did: ``ShadeSummary``'s fields and ``line()``, and more.
 
-    Attributes (besides ``ShadeSummary``'s):
+    Attributes (besides ``ShadeSummary``'s output, meshes, vertices, lights, frames, seconds,
+    statistics, which here counts nothing: the engine calls were made in the workers):
         outputs: every file written.
         workers: the workers the chunks ran on (1: in this process).
         chunks: chunks in the job; ``chunks_reused``: of those, reused from an earlier run.
@@ -60,6 +61,13 @@ class DistributedSummary(ShadeSummary):
         chunk_records: each chunk's record (``tasks.run_chunk``), in order (for benchmarks).
     """
 
+    output: str
+    meshes: int
+    vertices: int
+    lights: int
+    frames: int
+    seconds: float
+    statistics: ShadeStatistics = field(default_factory=ShadeStatistics)
     outputs: list[str] = field(default_factory=list)
     workers: int = 1
     chunks: int = 0
@@ -71,6 +79,14 @@ class DistributedSummary(ShadeSummary):
     files: int = 1
     join_seconds: float = 0.0
     chunk_records: list[dict] = field(default_factory=list, repr=False)
+
+    @property
+    def engine_calls(self) -> int:
+        return self.statistics.engine_calls
+
+    @property
+    def mesh_shadings(self) -> int:
+        return self.statistics.mesh_shadings
 
     @property
     def speedup(self) -> float:
@@ -96,41 +112,19 @@ def probe_size(frames: int, chunk: int | None) -> int:
     return min(frames, size)
 
 
-def _times(time, frames) -> tuple[list[float] | None, bool]:
-    if time is not None and frames is not None:
-        raise ValueError("time and frames are exclusive")
-    if isinstance(frames, str):
-        frames = parse_frames(frames)
-    if frames is not None:
-        frames = [float(t) for t in frames]
-        if not frames:
-            raise ValueError("frames: no time to shade")
-        return frames, False
-    return (None if time is None else [float(time)]), True
+def file_job(input_path: str, output_path: str, times: Sequence[float] | None, single_time: bool) -> FileJob:
+    """One input's part of a job (absolute paths); the output is checked before any work.
 
-
-def _file_jobs(inputs, output, time, frames) -> list[FileJob]:
-    inputs = [os.path.abspath(os.fspath(path)) for path in inputs]
-    if not inputs:
-        raise ValueError("no input file")
-    if len(inputs) > 1 and output is not None and not os.path.isdir(output):
-        raise ValueError(f"output {output}: with several inputs, -o must be an existing directory")
-    jobs, seen = [], set()
-    for path in inputs:
-        if output is None:
-            target = default_output_path(path)
-        elif os.path.isdir(output):
-            target = os.path.join(output, os.path.basename(default_output_path(path)))
-        else:
-            target = os.fspath(output)
-        target = os.path.abspath(target)
-        if target in seen:
-            raise ValueError(f"output {target}: two inputs would write it")
-        seen.add(target)
-        usd_write.check_output_path(path, target)
-        times, single = _times(time, frames)
-        jobs.append(FileJob(input=path, output=target, times=times, time_is_default=times is None, single_time=single))
-    return jobs
+    Args:
+        times: the time codes (None: the default time).
+        single_time: one time given as ``time=`` (written as a default value, no frame range).
+    """
+    input_path, output_path = os.path.abspath(os.fspath(input_path)), os.path.abspath(os.fspath(output_path))
+    usd_write.check_output_path(input_path, output_path)
+    times = None if times is None else [float(t) for t in times]
+    if times is not None and not times:
+        raise ValueError("frames: no time to shade")
+    return FileJob(input=input_path, output=output_path, times=times, time_is_default=times is None, single_time=single_time)
 
 
 def _plan(jobs: list[FileJob], options: ShadeOptions, primvar: str, chunk: int | None, workers: int) -> None:
@@ -203,17 +197,18 @@ def _progress_bar(total: int, enabled: bool):
     return tqdm(total=total, unit="chunk", disable=None if enabled else True, leave=False)
 
 
-def shade_distributed(input, output=None, **arguments) -> DistributedSummary:
-    """``shade_file`` of one input with workers (``shade_files`` with one input)."""
-    return shade_files([input], output, **arguments)
+def shade_distributed(input, output, *, time=None, frames: Sequence[float] | None = None, **arguments) -> DistributedSummary:
+    """``shade_file(workers=, client=)``: one input, its output path and time codes resolved
+    (``frames`` a list); the other arguments as for ``run_jobs``."""
+    if time is not None and frames is not None:
+        raise ValueError("time and frames are exclusive")
+    times = list(frames) if frames is not None else (None if time is None else [time])
+    return run_jobs([file_job(input, output, times, single_time=frames is None)], **arguments)
 
 
-def shade_files(
-    inputs: Sequence[str | os.PathLike],
-    output: str | os.PathLike | None = None,
+def run_jobs(
+    jobs: list[FileJob],
     *,
-    time: float | None = None,
-    frames: Sequence[float] | str | None = None,
     primvar: str = "displayColor",
     flatten: bool = False,
     progress: bool = False,
@@ -227,31 +222,9 @@ def shade_files(
     force_workers: bool = False,
     **keywords,
 ) -> DistributedSummary:
-    """Shade several files, or one file's frames, in chunks, on Dask workers or in this process.
+    """Shade the files' time codes in chunks, on Dask workers or in this process, and join them.
 
-    Each output is the file ``shade_file`` would write (bit for bit with ``join="stitch"``).
-
-    Args:
-        inputs: the USD files.
-        output: one input: the output file (default: beside the input); several: an existing
-            directory that receives every output (default: each beside its input).
-        time, frames, primvar, flatten, progress, preview_material, options, **keywords: as
-            for ``shade_file``; ``progress`` shows one bar over the chunks.
-        workers: start a local Dask cluster of this many worker processes; or
-        scheduler: connect to a running scheduler (``tcp://host:8786`` or a scheduler file); or
-        client: use this ``dask.distributed.Client``. None of them: this process only.
-        chunk: time codes per chunk (default: an equal share per worker, at most
-            ``chunks.DEFAULT_MAX_CHUNK``; several files: one chunk per file).
-        join: "auto", "stitch" or "clips" (``join.py`` says which when).
-        force_workers: use the workers even when the probe estimates they would not gain.
-
-    Returns:
-        A ``DistributedSummary``.
-
-    Raises:
-        UsdInputError: bad input (the message names the file, prim and time code); no output
-            is written, the chunk files already done stay for a rerun.
-        ValueError: bad arguments, or Dask missing when workers are asked for.
+    The arguments are ``files.shade_files``'s (which builds the ``FileJob``s).
     """
     started = _clock.perf_counter()
     options = ShadeOptions.from_keywords(options, **keywords)
@@ -265,7 +238,6 @@ def shade_files(
         raise ValueError(f"chunk: need at least 1 frame per chunk, got {chunk}")
     emit = once_each(options.warn)
     task_options = options.replace(warn=None)
-    jobs = _file_jobs(inputs, output, time, frames)
     wants_workers = workers is not None or scheduler is not None or client is not None
 
     from .client import connect, require_dask, worker_count
