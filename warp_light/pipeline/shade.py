@@ -234,10 +234,11 @@ def shade_file(
         ValueError: bad arguments (nothing is written).
     """
     if workers is not None or client is not None:
-        from ..distributed import shade_distributed  # imports dask: only when asked for
+        from ..distributed.job import shade_distributed  # imports dask: only when asked for
 
         return shade_distributed(
-            input, output, time=time, frames=frames, primvar=primvar, flatten=flatten, progress=progress,
+            input, output if output is not None else default_output_path(input), time=time,
+            frames=parse_frames(frames) if isinstance(frames, str) else frames, primvar=primvar, flatten=flatten, progress=progress,
             preview_material=preview_material, options=ShadeOptions.from_keywords(options, **keywords),
             workers=workers, client=client, chunk=chunk, join=join, force_workers=force_workers,
         )
