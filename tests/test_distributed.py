@@ -217,6 +217,15 @@ def test_frames_on_workers_equal_one_process(scenes, client, tmp_path, scene_nam
     assert not os.path.exists(str(tmp_path / "workers.lit.chunks"))  # a stitched join leaves no chunk files
 
 
+def test_shade_file_with_a_client_is_the_same_file(scenes, client, tmp_path):
+    scene = str(tmp_path / "moving.usda")
+    shutil.copy(scenes["moving"], scene)
+    expected = read_bytes(reference(scene, tmp_path, frames=FRAMES))
+    summary = wl.shade_file(scene, frames=FRAMES, client=client, chunk=3, force_workers=True)  # beside the input
+    assert summary.output == str(tmp_path / "moving.lit.usda") and summary.frames == 12 and summary.chunks == 5
+    assert read_bytes(summary.output) == expected
+
+
 def test_the_static_then_moving_mesh_is_samples_and_the_unchanging_one_a_default(scenes, client, tmp_path):
     output = str(tmp_path / "workers.lit.usda")
     shade_files([scenes["moving"]], output, frames=FRAMES, client=client, chunk=4, force_workers=True)
