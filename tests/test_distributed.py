@@ -396,6 +396,17 @@ def test_bad_arguments(scenes, tmp_path):
         shade_files([scenes["moving"], scenes["spotlights"]], str(tmp_path / "x.usda"))
 
 
+def test_an_unreachable_scheduler_is_one_line(scenes, tmp_path, monkeypatch):
+    from warp_light import cli
+    from warp_light.distributed import client as client_module
+
+    monkeypatch.setattr(client_module, "CONNECT_SECONDS", 1)
+    with pytest.raises(ValueError, match=r"scheduler tcp://127\.0\.0\.1:9: cannot connect"):
+        shade_files([scenes["moving"]], str(tmp_path / "x.usda"), frames=FRAMES, scheduler="tcp://127.0.0.1:9")
+    assert cli.main(["shade", scenes["moving"], "-o", str(tmp_path / "x.usda"), "--scheduler", "tcp://127.0.0.1:9"]) == 2
+    assert not os.path.exists(tmp_path / "x.usda")
+
+
 def test_cli_several_inputs_and_workers(scenes, tmp_path, capsys):
     from warp_light import cli
 

@@ -9,7 +9,10 @@ from __future__ import annotations
 import contextlib
 import os
 
-__all__ = ["require_dask", "connect", "worker_count"]
+__all__ = ["require_dask", "connect", "worker_count", "CONNECT_SECONDS"]
+
+#: How long connecting to a scheduler may take before the job fails (seconds).
+CONNECT_SECONDS = 30
 
 
 def require_dask():
@@ -33,10 +36,14 @@ def connect(workers: int | None = None, scheduler: str | None = None, client=Non
         return
     distributed = require_dask()
     if scheduler is not None:
-        if os.path.isfile(scheduler):
-            opened = distributed.Client(scheduler_file=scheduler)
-        else:
-            opened = distributed.Client(scheduler)
+        try:
+            if os.path.isfile(scheduler):
+                opened = distributed.Client(scheduler_file=scheduler, timeout=CONNECT_SECONDS)
+            else:
+                opened = distributed.Client(scheduler, timeout=CONNECT_SECONDS)
+        except (OSError, TimeoutError, ValueError) as error:
+            reason = " ".join(str(error).split()) or type(error).__name__
+            raise ValueError(f"scheduler {scheduler}: cannot connect ({reason})") from None
         try:
             yield opened
         finally:
