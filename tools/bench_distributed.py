@@ -8,7 +8,7 @@ date, tables). Run: ``python tools/bench_distributed.py`` (about 5 minutes on 2 
   (the lights make a frame's cost shading rather than the output's size), as many frames as make
   one process take ``--seconds`` (default 60; calibrated on a few frames first), as .usdc.
 * **Asset folder**: static files of an 80k-vertex sphere and a floor under 16 lights, as many
-  as make one process take a third of ``--seconds`` (or ``--files``), one frame each.
+  as make one process take a quarter of ``--seconds`` (or ``--files``), one frame each.
 
 Each is run in one process (``shade_file`` / a loop of it), then with ``shade_files`` on a
 ``LocalCluster`` of W = 1, 2, 4 worker processes (forced: the small-job check is off), one
@@ -169,7 +169,7 @@ def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few seconds per step (a smoke test)")
     parser.add_argument("--seconds", type=float, default=None, help="one process's target time on the animation (default 60, quick 3)")
-    parser.add_argument("--files", type=int, default=None, help="asset files (default: one process takes a third of --seconds)")
+    parser.add_argument("--files", type=int, default=None, help="asset files (default: one process takes a quarter of --seconds)")
     parser.add_argument("--workers", default="1,2,4", help="worker counts (default 1,2,4)")
     parser.add_argument("--output", default=None, help="the report (default docs/distributed.md; quick: none unless given)")
     args = parser.parse_args(argv)
@@ -209,7 +209,7 @@ def main(argv: list[str] | None = None) -> int:
         probe_asset = build_asset(os.path.join(directory, "calibrate_asset.usdc"), 0, asset_segments, asset_rings)
         wl.shade_file(probe_asset, os.path.join(directory, "calibrate_asset.lit.usda"))
         per_file = bench.seconds(lambda: wl.shade_file(probe_asset, os.path.join(directory, "calibrate_asset.lit.usda")))
-        file_count = args.files or max(4, min(400, math.ceil(target / 3 / max(per_file, 1e-3))))
+        file_count = args.files or max(4, min(400, math.ceil(target / 4 / max(per_file, 1e-3))))
         assets = [build_asset(os.path.join(asset_dir, f"asset_{i:03d}.usdc"), i, asset_segments, asset_rings)
                   for i in range(file_count)]
         say(f"assets: {file_count} files, one process")
@@ -223,7 +223,7 @@ def main(argv: list[str] | None = None) -> int:
     animation = [r for r in results if r["case"] == "animation"]
     reference_run = max(animation, key=lambda r: r["workers"] if r["workers"] <= (machine["cores"] or 1) else 0)
     lines = [
-        f"Measured by `python {WRITER}{' --quick' if args.quick else ''}` on {bench.machine_line(machine)}.",
+        f"Measured by `python {' '.join([WRITER, *(argv if argv is not None else sys.argv[1:])])}` on {bench.machine_line(machine)}.",
         "",
         f"Animation: {frames} frames of {segments * (rings - 1) + 2 + 1681} vertices under 64 lights, one process "
         f"{one_process:.1f} s. Asset folder: {file_count} files of {asset_segments * (asset_rings - 1) + 2 + 961} vertices "
@@ -244,6 +244,9 @@ def main(argv: list[str] | None = None) -> int:
         f"task's imports and kernel-cache loads ({statistics.median(r['first_task'] for r in results):.2f} s); per chunk, the stage "
         f"open, the priming frame and its first frame's static meshes ({statistics.median(r['chunk_fixed'] for r in animation):.2f} s "
         f"on the animation); a steady frame {reference_run['steady_frame'] * 1e3:.1f} ms on {reference_run['workers']} worker(s).",
+        "",
+        "A call of fewer than 20,000 vertices runs in its calling thread (the engine's pool takes bigger ones, "
+        "`engine.Parallelism`): the animation's frames use one core in one process, the assets' spheres all of them.",
         "",
         f"**Projection, not a measurement**: N machines of {cores} cores, one worker per core, one chunk per worker, from the "
         f"{reference_run['workers']}-worker run's measured costs: probe ({probe_seconds:.1f} s) + cluster start + first task + "
