@@ -31,6 +31,7 @@ from warp_light.usd import author
 distributed = pytest.importorskip("distributed")
 
 FRAMES = "1:12"
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 TIMES = [float(t) for t in range(1, 13)]
 
 
@@ -161,7 +162,7 @@ def test_plan_chunks_covers_the_range_in_order():
 def test_import_warp_light_does_not_import_dask():
     code = "import sys, warp_light; warp_light.shade_file; print(any(m == 'dask' or m.startswith(('dask.', 'distributed')) for m in sys.modules))"
     output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
-                            env={**os.environ, "PYTHONPATH": os.getcwd()}).stdout.strip()
+                            env={**os.environ, "PYTHONPATH": REPO}).stdout.strip()
     assert output == "False"
 
 
@@ -193,7 +194,7 @@ def test_without_dask_one_process_is_unchanged_and_workers_say_how_to_install(sc
         "except ValueError as error:\n"
         "    print(error)\n"
     )
-    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": os.getcwd()})
+    result = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, env={**os.environ, "PYTHONPATH": REPO})
     lines = result.stdout.strip().splitlines()
     assert result.returncode == 0, result.stderr
     assert int(lines[0]) > 0 and 'pip install "warp-light[distributed]"' in lines[1]
@@ -277,6 +278,17 @@ def test_in_process_chunks_equal_one_process(scenes, tmp_path):
     output = str(tmp_path / "here.lit.usda")
     summary = shade_files([scene], output, frames=FRAMES, chunk=3)
     assert summary.in_process and summary.workers == 1
+    assert read_bytes(output) == read_bytes(expected)
+
+
+@pytest.mark.parametrize("arguments", [{"flatten": True}, {"preview_material": True}, {"time": 7.0, "frames": None},
+                                       {"frames": "2:11:3", "primvar": "litColor"}])
+def test_in_process_chunks_equal_one_process_with_other_arguments(scenes, tmp_path, arguments):
+    scene = scenes["moving"]
+    arguments = {"frames": FRAMES, **arguments}
+    expected = reference(scene, tmp_path, **arguments)
+    output = str(tmp_path / "here.lit.usda")
+    shade_files([scene], output, chunk=2, **arguments)
     assert read_bytes(output) == read_bytes(expected)
 
 
@@ -394,6 +406,21 @@ def test_bad_arguments(scenes, tmp_path):
         shade_files([scenes["moving"]], str(tmp_path / "x.usda"), workers=2, scheduler="tcp://localhost:1")
     with pytest.raises(ValueError, match="directory"):
         shade_files([scenes["moving"], scenes["spotlights"]], str(tmp_path / "x.usda"))
+
+
+def test_a_scheduler_address_or_file(scenes, client, tmp_path):
+    import json
+
+    expected = read_bytes(reference(scenes["moving"], tmp_path, frames=FRAMES))
+    address = client.scheduler.address
+    scheduler_file = tmp_path / "scheduler.json"
+    scheduler_file.write_text(json.dumps({"address": address}))
+    for scheduler in (address, str(scheduler_file)):
+        output = str(tmp_path / "scheduled.lit.usda")
+        summary = shade_files([scenes["moving"]], output, frames=FRAMES, scheduler=scheduler, chunk=6, force_workers=True)
+        assert summary.workers == 2 and not summary.in_process
+        assert read_bytes(output) == expected
+    assert len(client.scheduler_info()["workers"]) == 2  # the scheduler's cluster is left running
 
 
 def test_an_unreachable_scheduler_is_one_line(scenes, tmp_path, monkeypatch):
