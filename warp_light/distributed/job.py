@@ -52,9 +52,12 @@ class DistributedSummary:
         workers: the workers the chunks ran on (1: in this process).
         chunks: chunks in the job; ``chunks_reused``: of those, reused from an earlier run.
         joins: "stitch" or "clips" per output.
-        one_process_seconds: the chunks' and joins' own times in this job summed (what one
-            process would take, plus each chunk's stage open and priming; a reused chunk
-            counts its check only).
+        one_process_seconds: one process's time for the job, estimated from the first
+            chunk (run alone in this process before the workers start: its time plus the
+            estimate for the rest, ``estimate[0]``, plus the joins' time, the one process's
+            write); the wall time when the job ran in this process.
+        chunk_seconds: the chunks' own times summed (on busy workers sharing cores, more than
+            one process would take; a reused chunk counts its check only).
         in_process: the job ran in this process (too small to gain, or no workers).
         estimate: the probe's estimate (seconds in one process, on the workers), if made.
         files: the number of inputs; join_seconds: the joins' own times summed.
@@ -74,6 +77,7 @@ class DistributedSummary:
     chunks_reused: int = 0
     joins: list[str] = field(default_factory=list)
     one_process_seconds: float = 0.0
+    chunk_seconds: float = 0.0
     in_process: bool = False
     estimate: tuple[float, float] | None = None
     files: int = 1
@@ -96,11 +100,15 @@ class DistributedSummary:
         where = "in one process" if self.in_process else f"on {self.workers} worker{'s' if self.workers != 1 else ''}"
         files = f"{self.files} files -> {os.path.dirname(self.outputs[0]) or '.'}" if self.files > 1 else self.output
         reused = f", {self.chunks_reused} reused" if self.chunks_reused else ""
-        return (
+        head = (
             f"{files}: {self.meshes} meshes, {self.vertices} vertices, {self.lights} lights, {self.frames} frame"
             f"{'s' if self.frames != 1 else ''} in {self.chunks} chunk{'s' if self.chunks != 1 else ''}{reused} {where}, "
-            f"{self.seconds:.2f} s wall, {self.speedup:.2f}x over one process ({self.one_process_seconds:.2f} s of chunks)"
+            f"{self.seconds:.2f} s wall"
         )
+        if self.in_process:
+            return head
+        return (f"{head}, {self.speedup:.2f}x over one process (about {self.one_process_seconds:.1f} s, estimated from the "
+                f"first chunk)")
 
 
 def probe_size(frames: int, chunk: int | None) -> int:
@@ -340,6 +348,7 @@ def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_
 
 
 def _summary(jobs, records, joined, workers, in_process, estimate, seconds) -> DistributedSummary:
+    first = records[jobs[0].chunks[0].path]
     meshes: set[tuple[str, str]] = set()
     lights: set[tuple[str, str]] = set()
     vertices = 0
@@ -361,7 +370,9 @@ def _summary(jobs, records, joined, workers, in_process, estimate, seconds) -> D
         output=jobs[0].output, meshes=len(meshes), vertices=vertices, lights=len(lights),
         frames=frames if len(jobs) > 1 else jobs[0].frames, seconds=seconds,
         outputs=[job.output for job in jobs], workers=workers, chunks=sum(len(job.chunks) for job in jobs), chunks_reused=reused,
-        joins=[result["join"] for result in joined], one_process_seconds=chunk_seconds + sum(r["seconds"] for r in joined),
+        joins=[result["join"] for result in joined], chunk_seconds=chunk_seconds,
+        one_process_seconds=seconds if in_process or estimate is None else (
+            first.get("shade_seconds", first["seconds"]) + estimate[0] + sum(r["seconds"] for r in joined)),
         in_process=in_process, estimate=estimate, files=len(jobs), join_seconds=sum(r["seconds"] for r in joined),
         chunk_records=[records[spec.path] for job in jobs for spec in job.chunks],
     )

@@ -22,8 +22,8 @@ time codes (fractional times) a clip holds its last sample where time samples in
 
 from __future__ import annotations
 
+import json
 import os
-import shutil
 
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
@@ -31,10 +31,10 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 from ..usd import write as usd_write
 from ..usd.stage import UsdInputError
 from .chunks import FileJob, chunk_directory
-from .tasks import _as_vt, primvar_names, read_chunk_values
+from .tasks import as_vt_array, primvar_names, read_chunk_values
 
 __all__ = ["CLIP_THRESHOLD_BYTES", "JOINS", "stitched_bytes", "choose_join", "collect_meshes", "join_stitched", "join_clips",
-           "MANIFEST_NAME"]
+           "MANIFEST_NAME", "remove_chunks", "remove_stale"]
 
 #: ``join="auto"`` writes value clips when the stitched output would be larger than this.
 CLIP_THRESHOLD_BYTES = 1 << 30
@@ -170,13 +170,11 @@ def _fill_inherited(job: FileJob, records: list[dict], varying: set[str], primva
                         attribute = Sdf.AttributeSpec(prim_spec, name, value_type, Sdf.VariabilityVarying)
                         attribute.SetInfo(UsdGeom.Tokens.interpolation, entry["interpolation"])
                     for time in entry["inherited"]:
-                        layer.SetTimeSample(attribute_path, float(time), _as_vt(array, part))
+                        layer.SetTimeSample(attribute_path, float(time), as_vt_array(array, part))
                 entry["times"] = sorted(entry["times"] + entry["inherited"])
                 entry["inherited"] = []
             data = dict(layer.customLayerData)
             record = dict(data["warpLight"])
-            import json
-
             stored = json.loads(record["chunk"])
             stored["meshes"] = chunk["meshes"]
             record["chunk"] = json.dumps(stored)
@@ -261,7 +259,3 @@ def remove_stale(directory: str, keep: set[str]) -> None:
         path = os.path.join(directory, name)
         if name.startswith("chunk_") and path not in keep and os.path.isfile(path):
             os.unlink(path)
-
-
-def remove_directory(directory: str) -> None:
-    shutil.rmtree(directory, ignore_errors=True)

@@ -36,7 +36,8 @@ from ..usd import write as usd_write
 from ..usd.stage import UsdInputError
 from .chunks import ChunkSpec, input_signature, provenance, provenance_digest
 
-__all__ = ["ChunkFailed", "run_chunk", "chunk_metadata", "read_chunk_values", "primvar_names", "open_cached"]
+__all__ = ["ChunkFailed", "run_chunk", "chunk_metadata", "read_chunk_values", "primvar_names", "open_cached", "as_vt_array",
+           "write_chunk_layer"]
 
 #: Stages kept open per worker process (a worker running several chunks of a file opens it once).
 _STAGE_CACHE: OrderedDict = OrderedDict()
@@ -209,7 +210,7 @@ def write_chunk_layer(spec: ChunkSpec, meshes: dict, values: dict, chunk: dict, 
             attribute = Sdf.AttributeSpec(prim_spec, name, value_type, Sdf.VariabilityVarying)
             attribute.SetInfo(UsdGeom.Tokens.interpolation, entry["interpolation"])
             for time, sample in samples.items():
-                value = _as_vt(sample[part], part)
+                value = as_vt_array(sample[part], part)
                 if time is None:
                     attribute.default = value
                 else:
@@ -218,7 +219,8 @@ def write_chunk_layer(spec: ChunkSpec, meshes: dict, values: dict, chunk: dict, 
     usd_write.save_atomically(layer, spec.path)
 
 
-def _as_vt(array: np.ndarray, part: int):
+def as_vt_array(array: np.ndarray, part: int):
+    """Colours (part 0, (N, 3)) or opacity (part 1, (N,)) as the Vt array ``usd.write`` writes."""
     array = np.ascontiguousarray(array, dtype=np.float32)
     return Vt.Vec3fArray.FromNumpy(array) if part == 0 else Vt.FloatArray.FromNumpy(array)
 
