@@ -356,9 +356,11 @@ def test_bad_input_fails_the_job_naming_file_and_frame_and_a_rerun_reuses_chunks
     message = str(raised.value)
     assert "\n" not in message and scene in message and "/World/Mover" in message and "time 11" in message
     assert not os.path.exists(output)
+    assert sorted(os.listdir(tmp_path)) == ["bad.lit.chunks", "bad.usda"]  # no output, no temporary file
     chunk_dir = tmp_path / "bad.lit.chunks"
     done = {name: os.stat(chunk_dir / name) for name in os.listdir(chunk_dir)}
     assert "chunk_00000.usdc" in done and "chunk_00003.usdc" not in done  # frames 9-12 failed
+    assert all(name.startswith("chunk_") and name.endswith(".usdc") for name in done)
     with pytest.raises(UsdInputError):
         shade_files([scene], output, frames=FRAMES, client=client, chunk=4, force_workers=True)
     for name, status in done.items():  # reused, not rewritten (a rewrite is a new file: os.replace)
