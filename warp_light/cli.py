@@ -137,7 +137,9 @@ def add_distributed_arguments(parser: argparse.ArgumentParser) -> None:
 def run_shade(arguments: argparse.Namespace) -> int:
     from .pipeline import shade_file
 
-    if len(arguments.input) > 1 or arguments.workers is not None or arguments.scheduler is not None:
+    distributed = (arguments.workers, arguments.scheduler, arguments.chunk) != (None, None, None) or arguments.join != "auto" \
+        or arguments.force_workers
+    if len(arguments.input) > 1 or distributed:
         from .distributed import shade_files
 
         summary = shade_files(
