@@ -282,7 +282,7 @@ def test_in_process_chunks_equal_one_process(scenes, tmp_path):
 
 
 @pytest.mark.parametrize("arguments", [{"flatten": True}, {"preview_material": True}, {"time": 7.0, "frames": None},
-                                       {"frames": "2:11:3", "primvar": "litColor"}])
+                                       {"frames": "2:11:3", "primvar": "litColor"}, {"specialize": False}])
 def test_in_process_chunks_equal_one_process_with_other_arguments(scenes, tmp_path, arguments):
     scene = scenes["moving"]
     arguments = {"frames": FRAMES, **arguments}
