@@ -242,10 +242,12 @@ def test_the_static_then_moving_mesh_is_samples_and_the_unchanging_one_a_default
     # gives, the chunks give the same
     expected_stage = Usd.Stage.Open(reference(scenes["moving"], tmp_path, frames=FRAMES))
     expected = expected_stage.GetRootLayer()
-    for name in ("primvars:displayColor", "primvars:displayOpacity"):
+    for name in ("primvars:displayColor", "primvars:displayOpacity"):  # (an opaque mesh gets no opacity)
         spec, expected_spec = (lay.GetAttributeAtPath(Sdf.Path(f"/World/Blinker.{name}")) for lay in (layer, expected))
-        assert spec.HasDefaultValue() == expected_spec.HasDefaultValue()
-        assert layer.ListTimeSamplesForPath(spec.path) == expected.ListTimeSamplesForPath(expected_spec.path)
+        assert (spec is None) == (expected_spec is None)
+        if spec is not None:
+            assert spec.HasDefaultValue() == expected_spec.HasDefaultValue()
+            assert layer.ListTimeSamplesForPath(spec.path) == expected.ListTimeSamplesForPath(expected_spec.path)
 
 
 def test_value_clips_compose_the_same_values(scenes, client, tmp_path):

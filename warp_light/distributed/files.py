@@ -2,17 +2,18 @@
 
 It resolves the outputs (beside each input, or into a directory) and the time codes, then
 hands the job to ``job.run_jobs``. It is the only module here that imports
-``pipeline.shade`` (for ``parse_frames`` and ``default_output_path``): ``pipeline.shade``
+``pipeline.shade`` (for ``parse_frames``, ``default_output_path`` and the output's provenance): ``pipeline.shade``
 imports ``job`` for ``shade_file(workers=)``, so ``job`` must not import it back.
 """
 
 from __future__ import annotations
 
+import functools
 import os
 from typing import Sequence
 
 from ..pipeline.options import ShadeOptions
-from ..pipeline.shade import default_output_path, parse_frames
+from ..pipeline.shade import _provenance, default_output_path, parse_frames
 from .job import DistributedSummary, file_job, run_jobs
 
 __all__ = ["shade_files", "output_paths"]
@@ -92,11 +93,15 @@ def shade_files(
     """
     if time is not None and frames is not None:
         raise ValueError("time and frames are exclusive")
+    given_frames = frames
     if isinstance(frames, str):
         frames = parse_frames(frames)
     times = list(frames) if frames is not None else (None if time is None else [time])
     paths = [os.fspath(path) for path in inputs]
     jobs = [file_job(path, target, times, single_time=frames is None) for path, target in zip(paths, output_paths(paths, output))]
+    options = ShadeOptions.from_keywords(options, **keywords)
+    # what shade_file writes into each output's customLayerData (its frames as given)
+    output_provenance = functools.partial(_provenance, options=options.replace(warn=None), time=time, frames=given_frames)
     return run_jobs(jobs, primvar=primvar, flatten=flatten, progress=progress, preview_material=preview_material, options=options,
                     workers=workers, scheduler=scheduler, client=client, chunk=chunk, join=join, force_workers=force_workers,
-                    **keywords)
+                    output_provenance=output_provenance)

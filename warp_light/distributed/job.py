@@ -32,7 +32,8 @@ from .chunks import ChunkSpec, FileJob, chunk_directory, plan_chunks
 from .join import JOINS, choose_join, join_clips, join_stitched, remove_stale
 from .tasks import ChunkFailed, open_cached, run_chunk
 
-__all__ = ["DistributedSummary", "shade_distributed", "run_jobs", "file_job", "GAIN_MARGIN", "WORKER_START_SECONDS", "probe_size"]
+__all__ = ["DistributedSummary", "shade_distributed", "run_jobs", "file_job", "GAIN_MARGIN", "WORKER_START_SECONDS", "TASK_SECONDS",
+           "probe_size"]
 
 #: Workers are used when their estimated time is below this fraction of one process's.
 GAIN_MARGIN = 0.8
@@ -41,13 +42,17 @@ GAIN_MARGIN = 0.8
 #: scheduler's handshake) before its first chunk; tools/bench_distributed.py measures it.
 WORKER_START_SECONDS = 2.0
 
+#: The estimated cost of a task besides its shading: scheduling, moving its record, writing
+#: its chunk file and reading it back at the join.
+TASK_SECONDS = 0.05
+
 
 @dataclass
 class DistributedSummary:
     """What a distributed (or fanned-out) job did: ``ShadeSummary``'s fields and ``line()``, and more.
 
     Attributes (besides ``ShadeSummary``'s output, meshes, vertices, lights, frames, seconds,
-    statistics, which here counts nothing: the engine calls were made in the workers):
+    statistics and timings, which here hold nothing: the work was done in the chunks):
         outputs: every file written.
         workers: the workers the chunks ran on (1: in this process).
         chunks: chunks in the job; ``chunks_reused``: of those, reused from an earlier run.
@@ -71,6 +76,7 @@ class DistributedSummary:
     frames: int
     seconds: float
     statistics: ShadeStatistics = field(default_factory=ShadeStatistics)
+    timings: dict = field(default_factory=dict)
     outputs: list[str] = field(default_factory=list)
     workers: int = 1
     chunks: int = 0
@@ -169,12 +175,16 @@ def _estimate(record: dict, jobs: list[FileJob], workers: int, starting: bool) -
     frame_seconds = record["frame_seconds"]
     total = record.get("shade_seconds", record["seconds"])
     steady = _statistics.median(frame_seconds[1:]) if len(frame_seconds) > 1 else total
-    fixed = max(0.0, total - steady * (len(frame_seconds) - 1))  # stage open, priming, the first frame
+    # a chunk's own cost: the stage open (as first opened: this process may hold it already),
+    # its first frame beyond a steady one (the static meshes), and a priming frame
+    opened = record.get("open_seconds", 0.0)
+    fixed = opened + max(0.0, frame_seconds[0] - steady) + steady if frame_seconds else total
     remaining_frames = sum(spec.frame_count for spec in jobs[0].chunks[1:])
     one_process = steady * remaining_frames + total * (len(jobs) - 1)
     chunk_count = sum(len(job.chunks) for job in jobs) - 1
     per_worker_chunks = math.ceil(chunk_count / max(1, workers)) if chunk_count else 0
-    distributed = (WORKER_START_SECONDS if starting else 0.0) + fixed * per_worker_chunks + one_process / max(1, workers)
+    distributed = ((WORKER_START_SECONDS if starting else 0.0) + (fixed + TASK_SECONDS) * per_worker_chunks
+                   + one_process / max(1, workers))
     return one_process, distributed
 
 
@@ -185,17 +195,19 @@ def _run_local(spec: ChunkSpec) -> dict:
         raise UsdInputError(str(error)) from None
 
 
-def _join_task(job: FileJob, records: list[dict], join: str, primvar: str, flatten: bool, preview_material: bool) -> dict:
+def _join_task(job: FileJob, records: list[dict], join: str, primvar: str, flatten: bool, preview_material: bool,
+               output_provenance=None) -> dict:
     """Join one file's chunks (on a worker or here); returns the join chosen, seconds, warnings."""
     started = _clock.perf_counter()
     warnings: list[str] = []
     stage = open_cached(job.input)
     chosen = choose_join(join, records, job.output, flatten, job.frames)
     if chosen == "clips":
-        join_clips(job, records, stage, primvar=primvar, preview_material=preview_material, warn=warnings.append)
+        join_clips(job, records, stage, primvar=primvar, preview_material=preview_material, warn=warnings.append,
+                   output_provenance=output_provenance)
     else:
         join_stitched(job, records, stage, primvar=primvar, flatten=flatten, preview_material=preview_material,
-                      warn=warnings.append)
+                      warn=warnings.append, output_provenance=output_provenance)
     return {"join": chosen, "seconds": _clock.perf_counter() - started, "warnings": warnings}
 
 
@@ -228,11 +240,14 @@ def run_jobs(
     chunk: int | None = None,
     join: str = "auto",
     force_workers: bool = False,
+    output_provenance=None,
     **keywords,
 ) -> DistributedSummary:
     """Shade the files' time codes in chunks, on Dask workers or in this process, and join them.
 
-    The arguments are ``files.shade_files``'s (which builds the ``FileJob``s).
+    The arguments are ``files.shade_files``'s (which builds the ``FileJob``s), and
+    ``output_provenance(input, viewer=)``: the (layer settings, provenance) written into each
+    output's customLayerData as one process writes them (None: none).
     """
     started = _clock.perf_counter()
     options = ShadeOptions.from_keywords(options, **keywords)
@@ -292,14 +307,14 @@ def run_jobs(
                         records[spec.path] = _run_local(spec)
                         bar.update()
                 used_workers = 1
-                joined = [_join_task(job, [records[s.path] for s in job.chunks], join, primvar, flatten, preview_material)
-                          for job in jobs]
+                joined = [_join_task(job, [records[s.path] for s in job.chunks], join, primvar, flatten, preview_material,
+                                     output_provenance) for job in jobs]
             else:
                 if active is None:
                     stack = connect(workers=workers)
                     active = stack.__enter__()
                 used_workers = worker_count(active)
-                joined = _run_on_cluster(active, jobs, records, bar, join, primvar, flatten, preview_material)
+                joined = _run_on_cluster(active, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance)
     finally:
         if stack is not None:
             stack.__exit__(None, None, None)
@@ -313,7 +328,7 @@ def run_jobs(
     return _summary(jobs, records, joined, used_workers, run_here, estimate, _clock.perf_counter() - started)
 
 
-def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_material) -> list[dict]:
+def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance) -> list[dict]:
     """Run the chunks not yet recorded; each file's join is submitted as soon as its chunks are done."""
     from distributed import as_completed
 
@@ -329,7 +344,8 @@ def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_
         for number, job in enumerate(jobs):
             if number not in joins and all(spec.path in records for spec in job.chunks):
                 joins[number] = client.submit(_join_task, job, [records[s.path] for s in job.chunks], join, primvar, flatten,
-                                              preview_material, pure=False, key=f"warp-light-join-{uuid.uuid4().hex}")
+                                              preview_material, output_provenance, pure=False,
+                                              key=f"warp-light-join-{uuid.uuid4().hex}")
 
     try:
         submit_ready_joins()

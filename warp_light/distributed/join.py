@@ -29,11 +29,11 @@ import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 
 from ..usd import write as usd_write
-from ..usd.stage import UsdInputError
+from ..usd.stage import UsdInputError, Viewer
 from .chunks import FileJob, chunk_directory
 from .tasks import as_vt_array, primvar_names, read_chunk_values
 
-__all__ = ["CLIP_THRESHOLD_BYTES", "JOINS", "stitched_bytes", "choose_join", "collect_meshes", "join_stitched", "join_clips",
+__all__ = ["last_viewer", "CLIP_THRESHOLD_BYTES", "JOINS", "stitched_bytes", "choose_join", "collect_meshes", "join_stitched", "join_clips",
            "MANIFEST_NAME", "remove_chunks", "remove_stale"]
 
 #: ``join="auto"`` writes value clips when the stitched output would be larger than this.
@@ -101,12 +101,30 @@ def collect_meshes(job: FileJob, records: list[dict], primvar: str) -> list[usd_
     return list(by_path.values())
 
 
+def last_viewer(records: list[dict]) -> Viewer | None:
+    """The viewer of the range's last scene read, as one process's ``StageShader.viewer``
+    (only its camera: what the output's provenance names)."""
+    viewer = records[-1].get("viewer")
+    return None if viewer is None else Viewer(camera=viewer["camera"])
+
+
+def _settings(output_provenance, job: FileJob, records: list[dict]) -> tuple[dict | None, dict | None]:
+    if output_provenance is None:
+        return None, None
+    return output_provenance(job.input, viewer=last_viewer(records))
+
+
 def join_stitched(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: str, flatten: bool,
-                  preview_material: bool, warn=None, keep_chunks: bool = False) -> None:
-    """Write the file's output from its chunks exactly as one process would, then remove the chunks."""
+                  preview_material: bool, warn=None, keep_chunks: bool = False, output_provenance=None) -> None:
+    """Write the file's output from its chunks exactly as one process would, then remove the chunks.
+
+    ``output_provenance(input, viewer=)`` gives the (layer settings, provenance) one process
+    writes into customLayerData (``pipeline.shade``'s), or None for none.
+    """
     meshes = collect_meshes(job, records, primvar)
+    layer_settings, provenance = _settings(output_provenance, job, records)
     usd_write.write_output(stage, meshes, job.output, primvar=primvar, flatten=flatten, frames=job.frame_range,
-                           preview_material=preview_material, warn=warn)
+                           preview_material=preview_material, warn=warn, layer_settings=layer_settings, provenance=provenance)
     if not keep_chunks:
         remove_chunks(job)
 
@@ -186,7 +204,8 @@ def _fill_inherited(job: FileJob, records: list[dict], varying: set[str], primva
                 latest[entry["path"]] = (spec.path, max(entry["times"]))
 
 
-def join_clips(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: str, preview_material: bool, warn=None) -> None:
+def join_clips(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: str, preview_material: bool, warn=None,
+               output_provenance=None) -> None:
     """Write the file's output as a layer over the input whose varying primvars come from value
     clips (the chunk files) through a manifest."""
     color_name, opacity_name = primvar_names(primvar)
@@ -215,8 +234,11 @@ def join_clips(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: 
 
     input_path = stage.GetRootLayer().realPath
     usd_write.check_output_path(input_path, job.output)
+    layer_settings, provenance = _settings(output_provenance, job, records)
     layer = usd_write.build_layer(stage, meshes, sublayer=usd_write.sublayer_path(input_path, job.output), primvar=primvar,
-                                  frames=job.frame_range, preview_material=preview_material, warn=warn)
+                                  frames=job.frame_range, preview_material=preview_material, warn=warn,
+                                  layer_settings=layer_settings, provenance=provenance)
+    interpolations = {path: mesh.interpolation for path, mesh in first_values.items()}
     directory = chunk_directory(job.output)
     manifest = Sdf.Layer.CreateAnonymous(".usda")
     roots: set[str] = set()
@@ -225,7 +247,12 @@ def join_clips(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: 
             continue
         name, value_type = ((color_name, Sdf.ValueTypeNames.Color3fArray), (opacity_name, Sdf.ValueTypeNames.FloatArray))[part]
         attribute_path = Sdf.Path(path).AppendProperty(name)
-        layer.GetAttributeAtPath(attribute_path).ClearDefaultValue()
+        attribute = layer.GetAttributeAtPath(attribute_path)
+        if attribute is None:  # a varying opacity whose first value is opaque: the writer wrote none
+            attribute = Sdf.AttributeSpec(layer.GetPrimAtPath(path), name, value_type, Sdf.VariabilityVarying)
+        # (or its constant 1 over the input's): the interpolation of the lit values, no default
+        attribute.SetInfo(UsdGeom.Tokens.interpolation, interpolations[path])
+        attribute.ClearDefaultValue()
         manifest_prim = Sdf.CreatePrimInLayer(manifest, Sdf.Path(path))
         if manifest.GetAttributeAtPath(attribute_path) is None:
             Sdf.AttributeSpec(manifest_prim, name, value_type, Sdf.VariabilityVarying)

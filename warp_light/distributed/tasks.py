@@ -42,6 +42,7 @@ __all__ = ["ChunkFailed", "run_chunk", "chunk_metadata", "read_chunk_values", "p
 #: Stages kept open per worker process (a worker running several chunks of a file opens it once).
 _STAGE_CACHE: OrderedDict = OrderedDict()
 _STAGE_SIGNATURES: dict[str, list] = {}
+_STAGE_OPEN_SECONDS: dict[str, float] = {}  # how long the first open took (estimates use it)
 _STAGE_CACHE_SIZE = 2
 
 
@@ -58,7 +59,9 @@ def open_cached(path: str) -> Usd.Stage:
             return stage
         for layer in stage.GetUsedLayers():  # edited since: the registry would hand out the old content
             layer.Reload()
+    started = _clock.perf_counter()
     stage = usd_stage.open_stage(path)
+    _STAGE_OPEN_SECONDS[path] = _clock.perf_counter() - started
     _STAGE_CACHE[path] = stage
     _STAGE_SIGNATURES[path] = input_signature(stage)
     while len(_STAGE_CACHE) > _STAGE_CACHE_SIZE:
@@ -176,7 +179,10 @@ def run_chunk(spec: ChunkSpec) -> dict:
         "vertices": vertices,
         "lights": sorted(light_paths),
         "warnings": warnings,
+        # the viewer of the last scene read (as ``StageShader.viewer``): the output's provenance names it
+        "viewer": None if shader.viewer is None else {"camera": shader.viewer.camera},
         "frame_seconds": frame_seconds,
+        "open_seconds": _STAGE_OPEN_SECONDS.get(spec.input, 0.0),
         "shade_seconds": _clock.perf_counter() - started,
         "statistics": {"engine_calls": statistics.engine_calls, "mesh_shadings": statistics.mesh_shadings,
                        "meshes_reused": statistics.meshes_reused, "mesh_reads": statistics.mesh_reads},
