@@ -234,13 +234,17 @@ def shade_file(
         ValueError: bad arguments (nothing is written).
     """
     if workers is not None or client is not None:
+        import functools
+
         from ..distributed.job import shade_distributed  # imports dask: only when asked for
 
+        options = ShadeOptions.from_keywords(options, **keywords)
         return shade_distributed(
             input, output if output is not None else default_output_path(input), time=time,
             frames=parse_frames(frames) if isinstance(frames, str) else frames, primvar=primvar, flatten=flatten, progress=progress,
-            preview_material=preview_material, options=ShadeOptions.from_keywords(options, **keywords),
-            workers=workers, client=client, chunk=chunk, join=join, force_workers=force_workers,
+            preview_material=preview_material, options=options, workers=workers, client=client, chunk=chunk, join=join,
+            force_workers=force_workers,
+            output_provenance=functools.partial(_provenance, options=options.replace(warn=None), time=time, frames=frames),
         )
     started = _clock.perf_counter()
     input_path = os.fspath(input)
