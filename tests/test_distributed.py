@@ -71,6 +71,11 @@ def make_moving_mesh_scene(path, quads=12) -> str:
     blinker = _sphere(stage, "/World/Blinker", (0.0, 0.7, 1.5))
     for frame in (1, 12):
         blinker.CreateVisibilityAttr().Set(UsdGeom.Tokens.inherited, frame)
+    fader = _sphere(stage, "/World/Fader", (0.0, 0.7, -1.5))  # opaque over frames 1-6, then fading
+    author.set_display_color(fader, [(0.8, 0.3, 0.2)], "constant")
+    opacity = UsdGeom.PrimvarsAPI(fader).CreatePrimvar("displayOpacity", Sdf.ValueTypeNames.FloatArray, "constant")
+    for frame in range(1, 13):
+        opacity.Set(Vt.FloatArray([1.0 if frame <= 6 else 1.0 - 0.05 * (frame - 6)]), frame)
     light = author.define_light(stage, "/World/Key", "SphereLight", intensity=1.0)
     author.add_transform_ops(light, translate=(0.0, 3.0, 2.0))
     author.define_camera(stage, "/World/Camera")
@@ -261,6 +266,10 @@ def test_value_clips_compose_the_same_values(scenes, client, tmp_path):
                                              "manifest.usda"]
     assert Usd.ClipsAPI(Usd.Stage.Open(output).GetPrimAtPath("/World")).GetClipAssetPaths()
     assert_same_composed(expected, output, TIMES)
+    stage = Usd.Stage.Open(output)
+    opacity = stage.GetPrimAtPath("/World/Fader").GetAttribute("primvars:displayOpacity")
+    assert opacity.Get(1.0)[0] == 1.0 and opacity.Get(12.0)[0] < 1.0  # from the clips: the layer has no value
+    assert not stage.GetRootLayer().GetAttributeAtPath(Sdf.Path("/World/Fader.primvars:displayOpacity")).HasDefaultValue()
 
 
 def test_animated_light_clips_fill_inherited_samples(scenes, client, tmp_path):
