@@ -22,6 +22,9 @@ import math
 from dataclasses import dataclass, replace
 from typing import Sequence
 
+#: Where a positional light whose (x, y, z) / w overflows is placed along its ray (Light.point).
+FAR_POINT = 1e300
+
 RGBA = tuple[float, float, float, float]
 Vec3 = tuple[float, float, float]
 Vec4 = tuple[float, float, float, float]
@@ -158,9 +161,24 @@ class Light:
 
     @property
     def point(self) -> Vec3:
-        """The light's position (x, y, z) / w; for a directional light its (unnormalized) direction."""
+        """The light's position (x, y, z) / w; for a directional light its (unnormalized) direction.
+
+        Where (x, y, z) / w overflows (w subnormal, say 5e-324), the point is taken along the
+        same ray at FAR_POINT (1e300) from the origin: the light is as good as directional there,
+        as it is at any distance past 1e300 (attenuation by k1 or k2 is 0 at both), and every
+        later difference stays finite.
+        """
         x, y, z, w = self.position
-        return (x, y, z) if w == 0.0 else (x / w, y / w, z / w)
+        if w == 0.0:
+            return (x, y, z)
+        point = (x / w, y / w, z / w)
+        if all(math.isfinite(c) for c in point):
+            return point
+        # (x, y, z) / w with the sign of w, scaled first so that nothing overflows
+        largest = max(abs(x), abs(y), abs(z))
+        direction = [c / largest * math.copysign(1.0, w) for c in (x, y, z)]
+        length = math.hypot(*direction)
+        return tuple(c / length * FAR_POINT for c in direction)  # type: ignore[return-value]
 
     @property
     def is_spot(self) -> bool:

@@ -20,6 +20,11 @@ Where the spec leaves a value undefined, this module *defines* it, and the engin
 * 0^0 = 1 (section 2.1.1), for both the specular and the spot power.
 * An attenuation denominator below 2^-126 (k0 = 0 at d = 0) is taken as 2^-126, so that
   att_i is huge but finite: terms it multiplies saturate to 1 after clamping, zero terms stay 0.
+* Colour products (a_cm a_cli, d_cm d_cli, s_cm s_cli, e_cm + a_cm a_cs) are clipped to
+  +-2^64, as the engine packs them: a product past the largest double times an attenuation
+  that underflowed to 0 gives 0, not NaN.
+* A positional light whose (x, y, z) / w overflows sits on the same ray at 1e300
+  (``model.FAR_POINT``): as good as directional, with attenuation by k1 or k2 equal to 0.
 """
 
 from __future__ import annotations
@@ -104,6 +109,15 @@ def normalize_rows(vectors: np.ndarray) -> np.ndarray:
     return _lengths_and_directions(vectors)[1]
 
 
+#: Colour products (and emission + a_cm a_cs) are clipped to +- this, as the engine packs them.
+COLOUR_PRODUCT_LIMIT = 2.0**64
+
+
+def _clipped_product(values: np.ndarray) -> np.ndarray:
+    """Colour products within +-COLOUR_PRODUCT_LIMIT (an overflow to +-Inf becomes the limit)."""
+    return np.clip(values, -COLOUR_PRODUCT_LIMIT, COLOUR_PRODUCT_LIMIT)
+
+
 def _power(base: np.ndarray, exponent: float) -> np.ndarray:
     """base^exponent for base >= 0, with 0^0 = 1 (numpy's power already agrees)."""
     return np.power(base, exponent)
@@ -177,7 +191,11 @@ def shade_reference(
     n = normalize_rows(normals)
     scene_ambient = np.asarray(model.ambient, dtype=dtype)
 
-    primary = mat["emission"] + mat["ambient"] * scene_ambient
+    # Colour products are clipped to +-COLOUR_PRODUCT_LIMIT (2^64), as the engine packs them: a
+    # product past the largest double times an attenuation of 0 would be NaN, and anything
+    # that large saturates after GL's clamp unless multiplied by ~0, where 0 is the answer.
+    with np.errstate(over="ignore", invalid="ignore"):
+        primary = _clipped_product(mat["emission"] + mat["ambient"] * scene_ambient)
     specular_sum = np.zeros((count, 4), dtype=dtype)
 
     viewer_position = np.asarray(model.viewer_position, dtype=dtype)
@@ -230,15 +248,12 @@ def shade_reference(
         light_ambient = np.asarray(light.ambient, dtype=dtype)
         light_diffuse = np.asarray(light.diffuse, dtype=dtype)
         light_specular = np.asarray(light.specular, dtype=dtype)
-        with np.errstate(over="ignore"):
-            primary[:, :3] += (
-                scale
-                * (
-                    mat["ambient"] * light_ambient
-                    + n_dot_l[:, None] * mat["diffuse"] * light_diffuse
-                )
-            )[:, :3]
-            specular_sum[:, :3] += (scale * specular_power[:, None] * mat["specular"] * light_specular)[:, :3]
+        with np.errstate(over="ignore", invalid="ignore"):
+            ambient_product = _clipped_product(mat["ambient"] * light_ambient)
+            diffuse_product = _clipped_product(mat["diffuse"] * light_diffuse)
+            specular_product = _clipped_product(mat["specular"] * light_specular)
+            primary[:, :3] += (scale * (ambient_product + n_dot_l[:, None] * diffuse_product))[:, :3]
+            specular_sum[:, :3] += (scale * specular_power[:, None] * specular_product)[:, :3]
 
     if model.separate_specular:
         secondary = specular_sum
