@@ -20,22 +20,42 @@ hence the compiled kernel, depends only on the precision and the local viewer (6
 
 from __future__ import annotations
 
+import math
+import os
+import warnings
+
 import numpy as np
 import pytest
-from hypothesis import HealthCheck, example, given, settings
+from hypothesis import HealthCheck, assume, example, given, settings
 from hypothesis import strategies as st
 from hypothesis.extra.numpy import arrays
 
 import warp_light as wl
+from warp_light import engine
 from hard_case_support import PRECISIONS, TOLERANCE, assert_valid_colours, record
 
 VERTICES = 12
-#: Reproducible on any machine: derandomize fixes the seed (and turns the example database
-#: off), and the test extra bounds hypothesis to the releases this suite was run with
-#: (pyproject.toml). Every failure a search found is pinned below as an @example, so a new
-#: release that generates other examples still runs them. The long search is tools/fuzz.py.
-SETTINGS = settings(max_examples=15, deadline=None, derandomize=True, database=None,
+#: Set by tools/fuzz.py: examples per property for a long, random search (not CI).
+FUZZ_EXAMPLES = int(os.environ.get("WARP_LIGHT_FUZZ_EXAMPLES") or 0)
+
+
+def property_settings(ci_examples: int) -> settings:
+    """CI's settings, or, under WARP_LIGHT_FUZZ_EXAMPLES=N, N random examples per property.
+
+    CI is reproducible on any machine: derandomize fixes the seed, the example database is
+    off, and the test extra bounds hypothesis to the releases this suite was run with
+    (pyproject.toml). Every failure a search found is pinned below as an @example, so a new
+    release that generates other examples still runs them. The long search is tools/fuzz.py
+    (its seed is hypothesis's, set there).
+    """
+    if FUZZ_EXAMPLES:
+        return settings(max_examples=FUZZ_EXAMPLES, deadline=None, derandomize=False, database=None,
+                        suppress_health_check=[HealthCheck.too_slow, HealthCheck.filter_too_much])
+    return settings(max_examples=ci_examples, deadline=None, derandomize=True, database=None,
                     suppress_health_check=[HealthCheck.too_slow])
+
+
+SETTINGS = property_settings(15)
 
 #: Invariance tolerances per precision: the two shadings each carry the precision's error.
 ROTATION_TOLERANCE = {"fp64": 2e-7, "fp32": 3e-5, "fp16": 6e-3}
@@ -260,7 +280,7 @@ def test_a_tiny_input_change_changes_the_colours_as_the_reference(precision, sce
 APPROXIMATIONS = ["rsqrt", "pow-squaring", "pow-table", "pow-schlick", "cutoff", "infinite-viewer", "pow-table,cutoff=1e-3,rsqrt"]
 
 
-@settings(max_examples=20, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow])
+@property_settings(20)
 @given(scene=scenes(), approx=st.sampled_from(APPROXIMATIONS), precision=st.sampled_from(PRECISIONS))
 @example(scene=_found_subnormal_extent_scene(), approx="pow-table,cutoff=1e-3,rsqrt", precision="fp16")
 def test_approximations_keep_colours_finite_and_in_the_unit_interval(scene, approx, precision):
@@ -269,3 +289,157 @@ def test_approximations_keep_colours_finite_and_in_the_unit_interval(scene, appr
     positions, normals, lights, material, model = scene
     colours = wl.shade(positions, normals, lights, material, model, precision=precision, approx=approx)
     assert_valid_colours(colours, f"{precision} approx={approx}")
+
+
+# --------------------------------------------------------------------------------------
+# Any finite input (issue 11): a wider search than the scenes above, over the whole double
+# range, through every entry point.
+
+#: Doubles at the ends of the range: signed zeros, the smallest subnormal, other subnormals,
+#: the smallest normal, +-1e300 and the largest double.
+EXTREME_DOUBLES = (0.0, -0.0, 5e-324, -5e-324, 1.1e-313, -2.2250738585072e-313, 2.2250738585072014e-308,
+                   1e-300, -1e-300, 1e300, -1e300, 1.7976931348623157e308, -1.7976931348623157e308)
+
+
+def _scaled_by_power_of_ten(sign: float, mantissa: float, power: int) -> float:
+    return sign * mantissa * 10.0**power
+
+
+#: Any finite double, weighted towards the extremes: the values above, a mantissa times
+#: 10^-300 ... 10^300, subnormals, ordinary numbers and hypothesis's own mix of floats.
+any_finite = st.one_of(
+    st.sampled_from(EXTREME_DOUBLES),
+    st.builds(_scaled_by_power_of_ten, st.sampled_from((1.0, -1.0)), st.floats(1.0, 10.0, exclude_max=True),
+              st.integers(-300, 300)),
+    st.floats(-2.2250738585072014e-308, 2.2250738585072014e-308),
+    st.floats(-10.0, 10.0),
+    st.floats(allow_nan=False, allow_infinity=False),
+)
+#: Mostly in the domain of a coefficient or exponent (>= 0), sometimes any finite (negative: refused).
+mostly_non_negative = st.one_of(any_finite.map(abs), any_finite.map(abs), any_finite)
+any_colour = st.tuples(any_finite, any_finite, any_finite, any_finite)
+any_vector = st.tuples(any_finite, any_finite, any_finite)
+any_cutoff = st.one_of(st.sampled_from((0.0, 90.0, 180.0)), st.floats(0.0, 180.0), any_finite.map(abs), any_finite)
+any_attenuation = st.one_of(st.tuples(*[any_finite.map(abs)] * 3), st.tuples(*[mostly_non_negative] * 3))
+
+
+@st.composite
+def any_rows(draw, count=VERTICES):
+    """(count, 3) finite float64: every entry any finite double, or a pattern in the unit box
+    scaled by one such double and moved by a point of three (a far, tiny or huge scene)."""
+    if draw(st.booleans()):
+        return draw(arrays(np.float64, (count, 3), elements=any_finite))
+    pattern = draw(arrays(np.float64, (count, 3), elements=st.floats(-1.0, 1.0)))
+    scale, centre = draw(any_finite), np.array(draw(any_vector))
+    with np.errstate(over="ignore", under="ignore", invalid="ignore"):
+        rows = centre + pattern * scale
+    assume(np.isfinite(rows).all())
+    return rows
+
+
+@st.composite
+def any_finite_inputs(draw):
+    """(positions, normals, light fields, material fields, model fields): every value any
+    finite double; the fields are keyword arguments of Light, Material and LightModel (which
+    refuse some of them). Three lights: a directional spotlight, a spotlight with any w (0 makes
+    it directional), a point light."""
+    lights = []
+    for kind in ("directional spot", "spot", "point"):
+        position = draw(any_vector) + ((0.0,) if kind == "directional spot" else (draw(any_finite),))
+        fields = dict(position=position, ambient=draw(any_colour), diffuse=draw(any_colour), specular=draw(any_colour))
+        if kind != "point":
+            fields.update(spot_direction=draw(any_vector), spot_cutoff=draw(any_cutoff), spot_exponent=draw(mostly_non_negative))
+        if kind != "directional spot":
+            fields.update(attenuation=draw(any_attenuation))
+        lights.append(fields)
+    material = dict(ambient=draw(any_colour), diffuse=draw(any_colour), specular=draw(any_colour),
+                    emission=draw(any_colour), shininess=draw(mostly_non_negative))
+    model = dict(ambient=draw(any_colour), local_viewer=draw(st.booleans()), separate_specular=draw(st.booleans()),
+                 viewer_position=draw(any_vector), viewer_direction=draw(any_vector))
+    return draw(any_rows()), draw(any_rows()), lights, material, model
+
+
+#: What an error must name: an argument of shade, or the field of a model object.
+ARGUMENT_NAMES = ("positions", "normals", "lights", "material", "model", "Light.", "Material.", "LightModel.")
+
+
+def open_finding(call: str, precision: str, lights, material, model) -> str | None:
+    """The open finding of tools/fuzz.py (docs/hard-cases.md, "Open findings") that a call
+    with these inputs hits, if any. Such calls are left out of the property until the engine
+    is fixed; then the finding's case becomes an @example and its line here goes.
+
+    * F1: fp32/fp16 narrow a scene ambient or a directional light's (unused) attenuation
+      beyond float32 unclipped (numpy warns).
+    * F2: a light whose point x/w overflows (w subnormal): Light.point is Inf; the engine
+      drops the light, the reference gives NaN with attenuation.
+    * F3: the reference multiplies colours beyond 1.8e308 (numpy warns) and then Inf by an
+      attenuation of 0 (NaN); the engine clips such products to 2^64.
+    """
+    if any(not all(math.isfinite(c) for c in light.point) for light in lights):
+        return "F2"
+    float32_max = float(np.finfo(np.float32).max)
+    unclipped = [*model.ambient, *(k for light in lights if light.is_directional for k in light.attenuation)]
+    if call != "shade_reference" and precision != "fp64" and max(map(abs, unclipped)) > float32_max:
+        return "F1"
+    if call == "shade_reference":
+        colours = [material.ambient, material.diffuse, material.specular]
+        others = [model.ambient] + [c for light in lights for c in (light.ambient, light.diffuse, light.specular)]
+        if any(math.isinf(m * o) for a in colours for b in others for m, o in zip(a, b)):
+            return "F3"
+    return None
+
+
+def _where(warning: warnings.WarningMessage) -> str:
+    return f"{os.path.basename(warning.filename)}:{warning.lineno}: {warning.message}"
+
+
+def assert_names_an_argument(error: Exception) -> None:
+    assert any(name in str(error) for name in ARGUMENT_NAMES), f"{type(error).__name__} names no argument: {error}"
+
+
+@pytest.mark.parametrize("precision", PRECISIONS)
+@SETTINGS
+@given(inputs=any_finite_inputs())
+def test_any_finite_input_gives_valid_colours_or_an_error_naming_the_argument(precision, inputs):
+    """wl.shade, wl.shade_split and wl.shade_reference, given any finite values: finite colours
+    in [0, 1], or a TypeError/ValueError naming the argument; never another exception, a numpy
+    floating-point error or a warning. The model objects may refuse a value (a negative
+    exponent, a cutoff beyond 180): then their error names the field. The colours are checked
+    before the warnings, so that a wrong colour and a mere warning are told apart.
+
+    The engine runs its everything-enabled kernel (``specialize=False``): any values would
+    otherwise select any of thousands of specialized kernels (a colour product that underflows
+    to 0 drops its term), each compiled for 2.5 s; this one takes the same host-side path
+    (validation, rebasing, scaling, packing), and tests/test_specialize.py holds the
+    specialized kernels to its colours."""
+    positions, normals, light_fields, material_fields, model_fields = inputs
+    try:
+        lights = [wl.Light(**fields) for fields in light_fields]
+        material = wl.Material(**material_fields)
+        model = wl.LightModel(**model_fields)
+    except (TypeError, ValueError) as error:
+        assert_names_an_argument(error)
+        return
+    out_dtype = np.float64 if precision == "fp64" else np.float32
+    calls = {
+        "shade": lambda: [wl.shade(positions, normals, lights, material, model, precision=precision, out_dtype=out_dtype,
+                                   specialize=False)],
+        "shade_split": lambda: wl.shade_split(positions, normals, lights, material, model, precision=precision,
+                                              out_dtype=out_dtype, specialize=False),
+        "shade_reference": lambda: wl.shade_reference(positions, normals, lights, material, model),
+    }
+    for name, call in calls.items():
+        if open_finding(name, precision, lights, material, model):
+            continue
+        engine._constants.cache_clear()  # packing warns, and the engine caches it per inputs: every call packs
+        # numpy's floating-point errors as warnings, recorded: first the colours, then the noise
+        with warnings.catch_warnings(record=True) as caught, np.errstate(all="warn", under="ignore"):
+            warnings.simplefilter("always")
+            try:
+                results = call()
+            except (TypeError, ValueError) as error:
+                assert_names_an_argument(error)
+                continue
+        for colours in results:
+            assert_valid_colours(colours, f"{name} {precision}")
+        assert not caught, f"{name} {precision} warned: {sorted({_where(w) for w in caught})}"
