@@ -136,3 +136,22 @@ def test_a_light_beyond_the_overflow_of_its_offset_is_far_not_nan():
     np.testing.assert_allclose(lit[:, :3], 0.8, atol=1e-15)  # n.VP = 1, GL's LIGHT0 diffuse 1 x material 0.8
     fp16 = wl.shade(positions, normals, [unattenuated], material, model, precision="fp16", out_dtype=np.float64)
     np.testing.assert_allclose(fp16[:, :3], 0.8, atol=TOLERANCE["fp16"])
+
+
+@pytest.mark.parametrize("precision", ["fp32", "fp16"])
+def test_values_beyond_float32_are_packed_without_a_warning(precision):
+    """Found by tools/fuzz.py (2026-12-15): fp32/fp16 narrowed the scene ambient and a
+    directional light's attenuation (unused: att = 1) unclipped, so numpy warned "overflow
+    encountered in cast". The colours: scene ambient 1e300 x material ambient 0.2 saturates to
+    1; a directional light along the normal gives 0.04 + 0.8 = 0.84 whatever its k."""
+    positions = np.zeros((2, 3))
+    normals = np.array([[0.0, 0.0, 1.0], [0.0, 0.0, 1.0]])
+    huge_ambient = wl.LightModel(ambient=(1e300, 1e300, 1e300, 1.0))
+    directional = wl.Light(position=(0.0, 0.0, 1.0, 0.0), attenuation=(0.0, 0.0, 1e300))
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        saturated = wl.shade(positions, normals, [wl.Light()], wl.Material(), huge_ambient, precision=precision,
+                             vertex_color=np.full((2, 3), 0.5))
+        lit = wl.shade(positions, normals, [directional], precision=precision, out_dtype=np.float64)
+    np.testing.assert_array_equal(saturated, 1.0)
+    np.testing.assert_allclose(lit[:, :3], 0.84, atol=TOLERANCE[precision])

@@ -363,13 +363,11 @@ def any_finite_inputs(draw):
 ARGUMENT_NAMES = ("positions", "normals", "lights", "material", "model", "Light.", "Material.", "LightModel.")
 
 
-def open_finding(call: str, precision: str, lights, material, model) -> str | None:
+def open_finding(call: str, lights, material, model) -> str | None:
     """The open finding of tools/fuzz.py (docs/hard-cases.md, "Open findings") that a call
     with these inputs hits, if any. Such calls are left out of the property until the engine
     is fixed; then the finding's case becomes an @example and its line here goes.
 
-    * F1: fp32/fp16 narrow a scene ambient or a directional light's (unused) attenuation
-      beyond float32 unclipped (numpy warns).
     * F2: a light whose point x/w overflows (w subnormal): Light.point is Inf; the engine
       drops the light, the reference gives NaN with attenuation.
     * F3: the reference multiplies colours beyond 1.8e308 (numpy warns) and then Inf by an
@@ -377,10 +375,6 @@ def open_finding(call: str, precision: str, lights, material, model) -> str | No
     """
     if any(not all(math.isfinite(c) for c in light.point) for light in lights):
         return "F2"
-    float32_max = float(np.finfo(np.float32).max)
-    unclipped = [*model.ambient, *(k for light in lights if light.is_directional for k in light.attenuation)]
-    if call != "shade_reference" and precision != "fp64" and max(map(abs, unclipped)) > float32_max:
-        return "F1"
     if call == "shade_reference":
         colours = [material.ambient, material.diffuse, material.specular]
         others = [model.ambient] + [c for light in lights for c in (light.ambient, light.diffuse, light.specular)]
@@ -397,9 +391,24 @@ def assert_names_an_argument(error: Exception) -> None:
     assert any(name in str(error) for name in ARGUMENT_NAMES), f"{type(error).__name__} names no argument: {error}"
 
 
+def _found_unclipped_packing(scene_ambient=0.2, directional_k2=0.0):
+    """tools/fuzz.py, 2026-12-15: fp32 and fp16 narrowed the scene ambient and a directional
+    light's (unused) attenuation unclipped, so 1e300 there made numpy warn "overflow encountered
+    in cast" (colours right). Fixed on main before the finding was routed (packing clips every
+    value it narrows); test_magnitudes.py has the plain cases."""
+    lights = [dict(position=(0.0, 0.0, 1.0, 0.0), spot_direction=(0.0, 0.0, -1.0), spot_cutoff=30.0),
+              dict(position=(0.0, 1.0, 1.0, 0.0), attenuation=(1.0, 0.0, directional_k2)),
+              dict(position=(0.0, 0.0, 2.0, 1.0), attenuation=(1.0, 0.5, 0.25))]
+    positions = np.linspace(-1.0, 1.0, VERTICES * 3).reshape(VERTICES, 3)
+    normals = np.tile([0.0, 0.0, 1.0], (VERTICES, 1))
+    return positions, normals, lights, {}, dict(ambient=(scene_ambient, scene_ambient, scene_ambient, 1.0))
+
+
 @pytest.mark.parametrize("precision", PRECISIONS)
 @SETTINGS
 @given(inputs=any_finite_inputs())
+@example(inputs=_found_unclipped_packing(scene_ambient=1e300))
+@example(inputs=_found_unclipped_packing(directional_k2=1e300))
 def test_any_finite_input_gives_valid_colours_or_an_error_naming_the_argument(precision, inputs):
     """wl.shade, wl.shade_split and wl.shade_reference, given any finite values: finite colours
     in [0, 1], or a TypeError/ValueError naming the argument; never another exception, a numpy
@@ -429,7 +438,7 @@ def test_any_finite_input_gives_valid_colours_or_an_error_naming_the_argument(pr
         "shade_reference": lambda: wl.shade_reference(positions, normals, lights, material, model),
     }
     for name, call in calls.items():
-        if open_finding(name, precision, lights, material, model):
+        if open_finding(name, lights, material, model):
             continue
         engine._constants.cache_clear()  # packing warns, and the engine caches it per inputs: every call packs
         # numpy's floating-point errors as warnings, recorded: first the colours, then the noise
