@@ -16,6 +16,7 @@ Usage (from the repository root)::
     python tools/fuzz.py                                   # every property, 3000 examples each
     python tools/fuzz.py --examples 200 --properties any_finite,rigid --precisions fp16
     python tools/fuzz.py --seed 12345 --report fuzz.json     # repeat a run (its seed is printed)
+    python tools/fuzz.py --examples 2000 --docs docs/hard-cases.md   # and write its figures there
 """
 
 from __future__ import annotations
@@ -48,7 +49,12 @@ def parse_arguments(argv=None) -> argparse.Namespace:
     parser.add_argument("--precisions", default=",".join(PRECISIONS), help="comma-separated precisions (default: all)")
     parser.add_argument("--seed", type=int, default=None, help="base seed (default: a random one, printed)")
     parser.add_argument("--report", default=DEFAULT_REPORT, help=f"JSON report path (default: {DEFAULT_REPORT})")
+    parser.add_argument("--docs", default=None, help="also write the run's figures into this Markdown file, between "
+                        "<!-- fuzz:begin --> and <!-- fuzz:end --> (docs/hard-cases.md)")
+    parser.add_argument("--docs-only", action="store_true", help="run nothing: write the figures of --report into --docs")
     arguments = parser.parse_args(argv)
+    if arguments.docs_only and not arguments.docs:
+        parser.error("--docs-only needs --docs")
     if arguments.examples < 1:
         parser.error("--examples must be at least 1")
     unknown = set(arguments.precisions.split(",")) - set(PRECISIONS)
@@ -153,8 +159,48 @@ def machine() -> str:
     return f"{platform.machine()} {platform.system()}, {os.cpu_count()} cores{', ' + model if model else ''}{load}"
 
 
+def figures_markdown(report: dict) -> str:
+    """The report as the Markdown block of docs/hard-cases.md: one row per property."""
+    rows: dict[str, dict[str, dict]] = {}
+    for result in report["properties"]:
+        rows.setdefault(result["property"], {})[result["precision"]] = result
+    columns = [c for c in (*PRECISIONS, "drawn") if any(c in row for row in rows.values())]
+    examples = sum(r["examples"] for r in report["properties"])
+    failures = sum(len(r["failures"]) for r in report["properties"])
+    lines = [
+        f"Last run: {report['date']}, `{report['command']}` (seed {report['seed']}), hypothesis {report['hypothesis']},"
+        f" warp-lang {report['warp']}, numpy {report['numpy']}, Python {report['python']}; {report['machine']}."
+        f" {examples} examples, {failures} failure(s), {report.get('seconds', '?')} s.",
+        "",
+        "Examples tried per property and precision (failures found; `drawn`: the precision is drawn per example):",
+        "",
+        "| property | " + " | ".join(columns) + " |",
+        "|---|" + "---|" * len(columns),
+    ]
+    for name, row in rows.items():
+        cells = []
+        for column in columns:
+            result = row.get(column)
+            cells.append("" if result is None else f"{result['examples']} ({len(result['failures'])})")
+        lines.append(f"| `{name.removeprefix('test_')}` | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def write_docs(path: str, report: dict) -> None:
+    text = Path(path).read_text()
+    begin, end = "<!-- fuzz:begin -->", "<!-- fuzz:end -->"
+    if begin not in text or end not in text:
+        raise SystemExit(f"{path} has no {begin} ... {end} block")
+    head, rest = text.split(begin, 1)
+    _, tail = rest.split(end, 1)
+    Path(path).write_text(f"{head}{begin}\n{figures_markdown(report)}\n{end}{tail}")
+
+
 def main(argv=None) -> int:
     arguments = parse_arguments(argv)
+    if arguments.docs_only:
+        write_docs(arguments.docs, json.loads(Path(arguments.report).read_text()))
+        return 0
     base_seed = arguments.seed if arguments.seed is not None else secrets.randbelow(2**32)
     module = load_properties(arguments.examples)
     import hypothesis
@@ -195,6 +241,8 @@ def main(argv=None) -> int:
             Path(arguments.report).write_text(json.dumps(report, indent=1) + "\n")  # kept current: a long run may be cut
     report["seconds"] = round(time.perf_counter() - started, 1)
     Path(arguments.report).write_text(json.dumps(report, indent=1) + "\n")
+    if arguments.docs:
+        write_docs(arguments.docs, report)
     total = sum(len(result["failures"]) for result in report["properties"])
     print(f"{sum(r['examples'] for r in report['properties'])} examples, {total} failure(s), {report['seconds']} s; report: {arguments.report}")
     return 1 if total else 0

@@ -9,6 +9,12 @@
   (fp32: the issue's 1e-4).
 * Continuity: a perturbation of 1e-6 (positions, light positions) changes the engine's colours
   as it changes the reference's, within 2x the precision's tolerance.
+* Any finite input (the whole double range, subnormals, signed zeros) gives valid colours or a
+  TypeError/ValueError naming the argument, and no numpy warning, through shade, shade_split
+  and shade_reference.
+
+CI runs a few derandomized examples of each; tools/fuzz.py runs thousands of random ones
+(WARP_LIGHT_FUZZ_EXAMPLES).
 
 The spec's equation is discontinuous at the f_i gate (n.VP = 0), at the spot cone's edge and
 where the half vector vanishes; vertices within DISCONTINUITY_MARGIN of one (in float64) are
