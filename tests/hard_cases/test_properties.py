@@ -26,7 +26,6 @@ hence the compiled kernel, depends only on the precision and the local viewer (6
 
 from __future__ import annotations
 
-import math
 import os
 import warnings
 
@@ -369,26 +368,6 @@ def any_finite_inputs(draw):
 ARGUMENT_NAMES = ("positions", "normals", "lights", "material", "model", "Light.", "Material.", "LightModel.")
 
 
-def open_finding(call: str, lights, material, model) -> str | None:
-    """The open finding of tools/fuzz.py (docs/hard-cases.md, "Open findings") that a call
-    with these inputs hits, if any. Such calls are left out of the property until the engine
-    is fixed; then the finding's case becomes an @example and its line here goes.
-
-    * F2: a light whose point x/w overflows (w subnormal): Light.point is Inf; the engine
-      drops the light, the reference gives NaN with attenuation.
-    * F3: the reference multiplies colours beyond 1.8e308 (numpy warns) and then Inf by an
-      attenuation of 0 (NaN); the engine clips such products to 2^64.
-    """
-    if any(not all(math.isfinite(c) for c in light.point) for light in lights):
-        return "F2"
-    if call == "shade_reference":
-        colours = [material.ambient, material.diffuse, material.specular]
-        others = [model.ambient] + [c for light in lights for c in (light.ambient, light.diffuse, light.specular)]
-        if any(math.isinf(m * o) for a in colours for b in others for m, o in zip(a, b)):
-            return "F3"
-    return None
-
-
 def _where(warning: warnings.WarningMessage) -> str:
     return f"{os.path.basename(warning.filename)}:{warning.lineno}: {warning.message}"
 
@@ -410,9 +389,37 @@ def _found_unclipped_packing(scene_ambient=0.2, directional_k2=0.0):
     return positions, normals, lights, {}, dict(ambient=(scene_ambient, scene_ambient, scene_ambient, 1.0))
 
 
+def _found_overflowing_light_point(attenuation=(1.0, 0.0, 0.0)):
+    """tools/fuzz.py F2, 2026-12-15: a light at (0, 0, 1, 5e-324), whose x/w overflows, was
+    dropped by the engine and gave NaN in the reference with attenuation; it now sits on its ray
+    at model.FAR_POINT (tests/hard_cases/test_far_lights_and_huge_products.py)."""
+    lights = [dict(position=(0.0, 0.0, 1.0, 0.0)),
+              dict(position=(0.0, 0.0, 1.0, 5e-324), attenuation=attenuation),
+              dict(position=(0.0, 1.0, 1.0, 1e-310))]
+    positions = np.zeros((VERTICES, 3))
+    normals = np.tile([0.0, 0.0, 1.0], (VERTICES, 1))
+    return positions, normals, lights, {}, {}
+
+
+def _found_huge_colour_products():
+    """tools/fuzz.py F3, 2026-12-15: a_cm a_cli = 1e300 x 1e300 overflowed in the reference,
+    then Inf x an attenuation of 0 made NaN; products are clipped to 2^64 there as in the engine."""
+    lights = [dict(position=(0.0, 0.0, 1.0, 0.0)),
+              dict(position=(0.0, 0.0, 0.0, 1.0), ambient=(0.0, 1e300, 0.0, 0.0), diffuse=(0.0, 0.0, 0.0, 0.0),
+                   specular=(0.0, 0.0, 0.0, 0.0), attenuation=(0.0, 0.0, 1.0)),
+              dict(position=(0.0, 0.0, 2.0, 1.0))]
+    positions = np.tile([0.0, 0.0, 1e300], (VERTICES, 1))
+    normals = np.tile([0.0, 0.0, 1.0], (VERTICES, 1))
+    return positions, normals, lights, dict(ambient=(0.0, 1e300, 0.0, 0.0), diffuse=(0.0, 0.0, 0.0, 1.0)), \
+        dict(ambient=(0.0, 0.0, 0.0, 0.0))
+
+
 @pytest.mark.parametrize("precision", PRECISIONS)
 @SETTINGS
 @given(inputs=any_finite_inputs())
+@example(inputs=_found_overflowing_light_point())
+@example(inputs=_found_overflowing_light_point(attenuation=(0.0, 0.0, 1.0)))
+@example(inputs=_found_huge_colour_products())
 @example(inputs=_found_unclipped_packing(scene_ambient=1e300))
 @example(inputs=_found_unclipped_packing(directional_k2=1e300))
 def test_any_finite_input_gives_valid_colours_or_an_error_naming_the_argument(precision, inputs):
@@ -444,8 +451,6 @@ def test_any_finite_input_gives_valid_colours_or_an_error_naming_the_argument(pr
         "shade_reference": lambda: wl.shade_reference(positions, normals, lights, material, model),
     }
     for name, call in calls.items():
-        if open_finding(name, lights, material, model):
-            continue
         engine._constants.cache_clear()  # packing warns, and the engine caches it per inputs: every call packs
         # numpy's floating-point errors as warnings, recorded: first the colours, then the noise
         with warnings.catch_warnings(record=True) as caught, np.errstate(all="warn", under="ignore"):
