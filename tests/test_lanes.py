@@ -118,9 +118,13 @@ def test_baked_and_run_time_exponents_agree_bit_for_bit(monkeypatch):
 
 @pytest.fixture
 def launched(monkeypatch):
-    """The kernels wp.launch is called with, in order."""
+    """The kernels wp.launch is called with, in order (the engine records one Launch per kernel
+    and thread with wp.launch(..., record_cmd=True): this thread's records are dropped first)."""
     import warp as wp
 
+    from warp_light.kernels import launch as launch_module
+
+    monkeypatch.setattr(launch_module._launches, "by_kernel", {}, raising=False)
     kernels_launched = []
     launch = wp.launch
 

@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import functools
+import math
 import os
 import sys
 import tempfile
@@ -142,6 +143,8 @@ def _column_range(array: np.ndarray, block: int = 1024) -> tuple[np.ndarray, np.
     """
     array = np.ascontiguousarray(array)
     count, columns = array.shape
+    if count < 4 * block:
+        return array.min(axis=0), array.max(axis=0)
     full = count // block * block
     lows, highs = [], []
     if full:
@@ -161,9 +164,9 @@ def _check_finite_rows(name: str, array: np.ndarray) -> None:
         raise ValueError(f"{name}[{row}] is not finite: {array[row].tolist()}")
 
 
-def _check_extent(low: np.ndarray, high: np.ndarray, origin, precision: str) -> None:
-    """Rebased positions must fit the precision's kernels (see kernels.coordinate_limit)."""
-    extent = float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin)))
+def _check_extent(extent: float, precision: str) -> None:
+    """Rebased positions must fit the precision's kernels (see precision.coordinate_limit);
+    ``extent``: the largest distance of a coordinate from the bounding box's centre."""
     limit = precision_tables.coordinate_limit(precision)
     if extent > limit:
         wider = "fp32" if precision == "fp16" else "fp64"
@@ -173,18 +176,11 @@ def _check_extent(low: np.ndarray, high: np.ndarray, origin, precision: str) -> 
         )
 
 
-def _normalize_normals_on_host(normals: np.ndarray, precision: str) -> bool:
-    """Whether normals must be normalized in float64 before narrowing.
-
-    Always for fp16 (half holds neither long nor very short normals well); for fp32 and
-    fp64 only when some component is so large that its square would overflow the kernel.
-    """
-    if precision == "fp16":
-        return True
-    if normals.dtype.kind != "f" or normals.size == 0:
-        return False
-    largest = max(float(normals.max()), -float(normals.min()))
-    return largest > precision_tables.squared_length_limit(precision)
+def _value_range(array: np.ndarray) -> tuple[float, float]:
+    """(minimum, maximum) of every value of ``array`` as floats (NaN propagates); (0, 0) when empty."""
+    if array.size == 0:
+        return 0.0, 0.0
+    return float(array.min()), float(array.max())
 
 
 def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
@@ -212,6 +208,8 @@ def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
 
 @functools.lru_cache(maxsize=256)
 def _constants(key, lights, materials, model, origin, scale=1.0):
+    """(constants, layout, points64) of a call, each array with its ctypes descriptor for the
+    recorded launches (built once here instead of once per launch)."""
     import warp as wp
 
     constants, layout = kernels.pack_constants(key, lights, materials, model, origin, scale)
@@ -219,10 +217,40 @@ def _constants(key, lights, materials, model, origin, scale=1.0):
     points64 = kernels.pack_points64(key, lights, model, origin, scale)
     if points64 is not None:
         points64 = wp.array(points64, dtype=wp.float64, device="cpu")
-    return wp.array(constants, dtype=wide, device="cpu"), layout, points64
+    constants = wp.array(constants, dtype=wide, device="cpu")
+    return _Packed(constants, layout, points64, constants.__ctype__(), None if points64 is None else points64.__ctype__())
+
+
+@dataclass(frozen=True)
+class _Packed:
+    constants: object  # wp.array of the wide type
+    layout: object  # kernels.ConstantLayout
+    points64: object  # wp.array of float64, or None
+    constants_ctype: object
+    points64_ctype: object
+
+
+_identity_constants: dict = {}
+
+
+def _plan_constants(plan: CallPlan, origin: tuple, scale: float) -> _Packed:
+    """_constants of a plan, found by the plan object's identity first (hashing its lights
+    and materials costs more than a small call's kernel); the entry holds the plan, so that
+    its id is not reused while the entry lives."""
+    entry = _identity_constants.get(id(plan))
+    if entry is not None and entry[0] is plan and entry[1] == origin and entry[2] == scale:
+        return entry[3]
+    packed = _constants(plan.key, plan.lights, plan.materials, plan.model, origin, scale)
+    if len(_identity_constants) >= 256:
+        _identity_constants.clear()
+    _identity_constants[id(plan)] = (plan, origin, scale, packed)
+    return packed
 
 
 def _kernel(plan: CallPlan):
+    entry = _plan_kernels.get(id(plan))  # by identity first: kernel_name hashes the key
+    if entry is not None and entry[0] is plan:
+        return entry[1]
     import warp as wp
 
     kernel = kernels.kernel_for(plan)
@@ -230,7 +258,13 @@ def _kernel(plan: CallPlan):
         # Load (compile or fetch from the cache) in this thread, before any pool thread launches.
         wp.load_module(kernel.module, device="cpu")
         _loaded_kernels.add(plan.kernel_name)
+    if len(_plan_kernels) >= 256:
+        _plan_kernels.clear()
+    _plan_kernels[id(plan)] = (plan, kernel)  # holds the plan: its id is not reused meanwhile
     return kernel
+
+
+_plan_kernels: dict = {}
 
 
 # --------------------------------------------------------------------------------------
@@ -251,11 +285,12 @@ def _scratch_lanes(rows: int, columns: int, dtype) -> np.ndarray:
     Fresh arrays of megabytes cost their page faults on every call (1M vertices x 1 light:
     a third of the call); the kernel only reads the lanes during its (synchronous) launch.
     """
-    dtype = np.dtype(dtype)
-    buffer = getattr(_scratch, dtype.name, None)
+    buffers = getattr(_scratch, "buffers", None)
+    if buffers is None:
+        buffers = _scratch.buffers = {}
+    buffer = buffers.get(dtype)
     if buffer is None or buffer.size < rows * columns:
-        buffer = np.empty(rows * columns, dtype=dtype)
-        setattr(_scratch, dtype.name, buffer)
+        buffer = buffers[dtype] = np.empty(rows * columns, dtype=dtype)
     return buffer[: rows * columns].reshape(rows, columns)
 
 
@@ -272,19 +307,11 @@ def _chunk_bounds(count: int, settings: Parallelism, width: int = 1) -> list[tup
 class _Call:
     """Everything one shade call launches with; ``run(start, stop)`` shades one chunk."""
 
-    def __init__(
-        self, key, kernel, constants, layout, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs,
-        scale=1.0,
-        points64=None,
-    ):
-        import warp as wp
-
-        self.wp = wp
-        self.points64 = points64  # float64 viewer and light points of fp32's half vector, or None
+    def __init__(self, key, kernel, packed, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs, scale=1.0):
         self.key = key
         self.kernel = kernel
-        self.constants = constants
-        self.layout = layout
+        self.packed = packed  # _Packed: constants, layout, points64 (fp32's float64 points, or None)
+        self.layout = packed.layout
         self.positions = positions
         self.normals = normals
         self.normalize_on_host = normalize_on_host
@@ -293,15 +320,11 @@ class _Call:
         self.material_index = material_index
         self.vertex_color = vertex_color
         self.outputs = outputs
-        scalar, _, np_scalar, _ = kernels.scalar_types(key.precision)
-        self.np_scalar = np_scalar
+        self.np_scalar = kernels.scalar_types(key.precision)[2]
         self.width = precision_tables.lane_width(key.precision)
-        self.stored_lanes, _, self.int_lanes = kernels.lane_types(key.precision, self.width)
-        self.vec4_out = wp.types.vector(4, kernels.output_type(key.precision))
 
     def run(self, start: int, stop: int) -> None:
         """Shade vertices [start, stop): start is a multiple of the lane width."""
-        wp = self.wp
         np_scalar = self.np_scalar
         width = self.width
         count = stop - start
@@ -331,29 +354,25 @@ class _Call:
             limit = precision_tables.colour_limit(precision_tables.scalar_dtype(self.key.precision))
             lanes[9, :count] = 1.0
             np.copyto(lanes[6 : 6 + colours.shape[1], :count], np.clip(colours, -limit, limit).T, casting="unsafe")
-        material_index = None
+        state = kernels.launch_state(self.kernel)
+        state.set_dim(groups)
+        item = lanes.itemsize
+        state.set_buffer(0, lanes.ctypes.data, (rows, groups), (padded * item, width * item))
         if self.key.indexed_material:
-            indices = np.zeros(padded, dtype=np.int32)
+            indices = _scratch_lanes(1, padded, np.int32)[0]
+            indices[count:] = 0
             indices[:count] = self.material_index[start:stop]
-            material_index = wp.array(indices.reshape(groups, width), dtype=self.int_lanes, copy=False)
-        outputs = [
-            None if out is None else wp.array(out[start : start + padded], dtype=self.vec4_out, copy=False) for out in self.outputs
-        ]
-        wp.launch(
-            self.kernel,
-            dim=groups,
-            inputs=[
-                wp.array(lanes.reshape(rows, groups, width), dtype=self.stored_lanes, copy=False),
-                material_index,
-                self.constants,
-                self.layout.light_count,
-                self.layout.light_base,
-                self.layout.product_base,
-                self.points64,
-                *outputs,
-            ],
-            device="cpu",
-        )
+            state.set_buffer(1, indices.ctypes.data, (groups,), (width * 4,))
+        state.set_descriptor(2, self.packed.constants_ctype)
+        state.set_int(3, self.layout.light_count)
+        state.set_int(4, self.layout.light_base)
+        state.set_int(5, self.layout.product_base)
+        state.set_descriptor(6, self.packed.points64_ctype)
+        for index, out in enumerate(self.outputs, start=7):
+            if out is not None:
+                row = out.strides[0]
+                state.set_buffer(index, out.ctypes.data + start * row, (padded,), (row,))
+        state.run()
 
 
 def run_plan(
@@ -399,12 +418,31 @@ def run_plan(
     elif key.indexed_material:
         raise ValueError(f"material_index (N,) is required to select the plan's {len(plan.materials)} materials")
 
+    return _run_checked(plan, positions, normals, material_index, vertex_color, out_dtype)
+
+
+def _out_dtype(out_dtype) -> np.dtype:
+    if out_dtype is np.float32:
+        return _FLOAT32
     try:
         out_dtype = np.dtype(out_dtype)
     except TypeError:
         raise TypeError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype!r}") from None
     if out_dtype not in (np.float32, np.float64):
         raise ValueError(f"out_dtype must be numpy.float32 or numpy.float64, got {out_dtype}")
+    return out_dtype
+
+
+_FLOAT32 = np.dtype(np.float32)
+
+
+def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_color, out_dtype):
+    """run_plan on arrays whose shapes and dtypes are checked (finiteness is checked here)."""
+    key = plan.key
+    precision = key.precision
+    split = key.split
+    count = positions.shape[0]
+    out_dtype = _out_dtype(out_dtype)
     kernel_dtype = precision_tables.output_dtype(precision)
     # whole lane groups are written: the rows past N are padding, returned as views of N rows
     padded = -(-count // plan.lane_width) * plan.lane_width
@@ -414,35 +452,29 @@ def run_plan(
         return _result(primary, secondary, split, out_dtype, count)
 
     low, high = _column_range(positions)
-    if not (np.isfinite(low).all() and np.isfinite(high).all()):  # NaN and Inf reach the bounds
+    low, high = low.tolist(), high.tolist()  # Python floats: a call's few scalars cost less so
+    if not all(map(math.isfinite, low + high)):  # NaN and Inf reach the bounds
         _check_finite_rows("positions", positions)
-    _check_finite_rows("normals", normals)
+    normal_low, normal_high = _value_range(normals)
+    if not (math.isfinite(normal_low) and math.isfinite(normal_high)):
+        _check_finite_rows("normals", normals)
     if vertex_color is not None:
         _check_finite_rows("vertex_color", vertex_color)
     # halves first: low + high overflows for coordinates beyond 9e307
-    origin = tuple(float(c) for c in low.astype(np.float64) * 0.5 + high.astype(np.float64) * 0.5)
-    _check_extent(low, high, origin, precision)
-    scale = precision_tables.position_scale(precision, float(np.max(np.asarray(high, dtype=np.float64) - np.asarray(origin))))
+    origin = tuple(l * 0.5 + h * 0.5 for l, h in zip(low, high))
+    extent = max(h - o for h, o in zip(high, origin))
+    _check_extent(extent, precision)
+    scale = precision_tables.position_scale(precision, extent)
+    normalize_on_host = precision == "fp16" or (
+        normals.dtype.kind == "f" and max(normal_high, -normal_low) > precision_tables.squared_length_limit(precision)
+    )
 
     _init_warp()
     kernel = _kernel(plan)
-    constants, layout, points64 = _constants(key, plan.lights, plan.materials, plan.model, origin, scale)
+    packed = _plan_constants(plan, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
-    call = _Call(
-        key,
-        kernel,
-        constants,
-        layout,
-        positions,
-        normals,
-        _normalize_normals_on_host(normals, precision),
-        np.asarray(origin),
-        material_index,
-        vertex_color,
-        outputs,
-        scale=scale,
-        points64=points64,
-    )
+    call = _Call(key, kernel, packed, positions, normals, normalize_on_host, np.asarray(origin), material_index, vertex_color,
+                 outputs, scale=scale)
     bounds = _chunk_bounds(count, _settings, plan.lane_width)
     if len(bounds) == 1:
         call.run(0, count)
@@ -466,7 +498,9 @@ def _shade(positions, normals, lights, material, model, split, options: dict):
         lights, material, model, vertex_count=count, has_material_index=material_index is not None,
         has_vertex_color=vertex_color is not None, split=split, **options,
     )
-    return run_plan(plan, positions, normals, material_index=material_index, vertex_color=vertex_color, out_dtype=out_dtype)
+    if material_index is not None:
+        material_index = _material_index_array(material_index, count, len(plan.materials))
+    return _run_checked(plan, positions, normals, material_index, vertex_color, out_dtype)
 
 
 def _result(primary, secondary, split: bool, out_dtype, count: int):

@@ -21,6 +21,7 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
+from . import features
 from .approx import Approx, as_approx
 from .features import FeatureKey, check_lights, check_materials, derive_key
 from .model import Light, LightModel, Material
@@ -179,6 +180,56 @@ def plan_call(
     Raises:
         TypeError, ValueError: naming the bad argument.
     """
+    identity = _identity(lights, material, model, back_material, (vertex_count, back, has_material_index, has_vertex_color,
+                                                                   precision, split, specialize, approx))
+    if identity is not None:
+        cached = _recent_plans.get(identity)
+        if cached is not None:
+            return cached[1]
+    plan = _plan_call(lights, material, model, vertex_count, back, back_material, has_material_index, has_vertex_color,
+                      precision, split, specialize, approx)
+    if identity is not None:
+        if len(_recent_plans) >= _RECENT_PLANS:
+            _recent_plans.clear()
+        # the entry holds the model objects, so that their ids are not reused while it lives
+        _recent_plans[identity] = ((lights if isinstance(lights, tuple) else tuple(lights), material, model, back_material), plan)
+    return plan
+
+
+#: plan_call's results by the identity of their (immutable) model objects: repeated calls
+#: with the same Light, Material and LightModel objects skip validation and key derivation
+#: (hashing a tuple of frozen dataclasses hashes every field, every time).
+_recent_plans: dict = {}
+_RECENT_PLANS = 512
+
+
+def _ids(value):
+    if isinstance(value, (Light, Material, LightModel)) or value is None:
+        return id(value)
+    if type(value) in (list, tuple):
+        return tuple(map(id, value))
+    return _UNCACHED
+
+
+_UNCACHED = object()
+
+
+def _identity(lights, material, model, back_material, flags):
+    """The identity key of a plan_call, or None when its arguments are not of plain types."""
+    parts = (_ids(lights), _ids(material), _ids(model), _ids(back_material))
+    if any(part is _UNCACHED for part in parts) or type(flags[0]) is not int:
+        return None
+    # back=1 must not find back=True's plan; the thresholds are read for tests that change them
+    key = parts + flags + tuple(map(type, flags)) + (BAKE_THRESHOLD, features.MAX_UNROLLED_LIGHTS)
+    try:
+        hash(key)
+    except TypeError:  # e.g. an unhashable approx
+        return None
+    return key
+
+
+def _plan_call(lights, material, model, vertex_count, back, back_material, has_material_index, has_vertex_color, precision, split,
+               specialize, approx) -> CallPlan:
     count = _vertex_count(vertex_count)
     back = _flag("back", back)
     light_tuple = check_lights(lights)

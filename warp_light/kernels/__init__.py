@@ -2,7 +2,7 @@
 
 Modules, each importing only those above it: ``layout`` (the packed constants' named
 offsets, pure Python), ``packing`` (the host side: pack_constants, pack_points64; numpy),
-``lanes`` (types, names, Warp functions on lanes), ``powers`` (x^e), ``light_term`` (one
+``lanes`` (types, names, Warp functions on lanes), ``launch`` (recorded launches), ``powers`` (x^e), ``light_term`` (one
 light's term), ``kernel`` (the kernel, cached by CallPlan.kernel_name). The Warp modules do
 without ``from __future__ import annotations``: Warp evaluates its functions' annotations.
 
@@ -64,6 +64,7 @@ arguments.
 """
 
 from .kernel import MODULE_OPTIONS, kernel_for
+from .launch import launch_state
 from .lanes import HALF_VECTOR_REDO_SQUARED, lane_types, output_type, scalar_types
 from .layout import GLOBAL_SIZE, LIGHT_SIZE, MATERIAL_SIZE, PRODUCT_SIZE, ConstantLayout
 from .packing import pack_constants, pack_points64
@@ -77,6 +78,7 @@ __all__ = [
     "PRODUCT_SIZE",
     "ConstantLayout",
     "kernel_for",
+    "launch_state",
     "lane_types",
     "output_type",
     "pack_constants",
