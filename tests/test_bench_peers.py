@@ -54,7 +54,7 @@ def test_every_implementation_has_a_row_in_every_workload(quick_report):
     bench, markdown, _ = quick_report
     names = [peer.name for peer in bench.all_peers()]
     workloads = [workload.name for workload in bench.build_workloads(quick=True, large=False)]
-    assert len(workloads) == 5
+    assert len(workloads) == 6
     for workload in workloads:
         rows = _table_rows(markdown, workload)
         assert sorted(rows) == sorted(names), workload
@@ -103,3 +103,16 @@ def test_report_names_the_machine_and_date(quick_report):
     assert data["machine"]["cores"] >= 1
     assert data["machine"]["date"][:4].isdigit()
     assert data["machine"]["cpu"] in markdown and data["machine"]["date"] in markdown
+
+
+def test_the_headline_names_each_comparison(quick_report):
+    """Mesa's arithmetic (resident buffers, draw only) and what a caller pays are separate lines."""
+    _, markdown, data = quick_report
+    headline = markdown.split("## Headline", 1)[1].split("\n## ", 1)[0]
+    resident = [r for r in data["results"] if "resident buffers" in r["peer"]]
+    assert resident and all("(draw only)" in r["peer"] for r in resident)
+    if any(r["status"] == "ok" for r in resident):
+        assert "Mesa's arithmetic (resident buffers, draw only)" in headline
+        assert "Mesa as a caller pays it (upload + readback)" in headline
+    assert "fp32 is" in headline and "fp64's throughput" in headline
+    assert "100 vertices x 1 spotlight (per call): warp-light" in headline

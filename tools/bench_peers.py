@@ -54,6 +54,8 @@ from tools.support import bench  # noqa: E402
 #: Vertices per Mesa draw call. llvmpipe ran one 1M-vertex draw per context no faster with two
 #: contexts than with one; draws of about 10k vertices let two contexts run 1.9x faster.
 MESA_DRAW_CHUNK = 16384
+#: The prefix of the workload name on which fp64 runs beside fp32 (besides the main one).
+FP64_WORKLOAD = "fp32 against fp64: "
 #: The accuracy column compares with the float64 reference on at most this many vertices.
 ERROR_SAMPLE = 100_000
 
@@ -143,6 +145,9 @@ def build_workloads(quick: bool, large: bool) -> list[Workload]:
     many_count = main_count // 4
     workloads.append(Workload(f"{many_count:,} vertices x 64 spotlights", positions[:many_count], normals[:many_count],
                               spotlights(64, seed=2), MATERIAL, MODEL))
+    fp64_count = 4_000 if quick else 200_000
+    workloads.append(Workload(f"{FP64_WORKLOAD}{fp64_count:,} vertices x 8 spotlights", positions[:fp64_count],
+                              normals[:fp64_count], spotlights(8), MATERIAL, MODEL))
     small_positions, small_normals = _random_vertices(100, seed=3)
     workloads.append(
         Workload("100 vertices x 1 spotlight (per call)", small_positions, small_normals, spotlights(1), MATERIAL, MODEL,
@@ -183,6 +188,10 @@ class Peer:
         """Untimed set-up: compile kernels or shaders for this workload."""
         self.run(workload)
 
+    def output(self, workload: Workload) -> np.ndarray | None:
+        """The colours of one run, for the error column (None: nothing comes back)."""
+        return self.run(workload)
+
     def run(self, workload: Workload) -> np.ndarray:
         if workload.meshes == 1:  # no copy into a shared output
             return self.shade(workload.positions, workload.normals, workload.lights, workload.material, workload.model)
@@ -201,6 +210,20 @@ class WarpLight(Peer):
 
     def shade(self, positions, normals, lights, material, model):
         return wl.shade(positions, normals, lights, material, model, precision="fp32")
+
+
+class WarpLightFp64(Peer):
+    """fp64 beside fp32, on the workloads where the issue compares them (the main one, 200k)."""
+
+    name = "warp-light (wl.shade, fp64)"
+    threads = os.cpu_count() or 1
+
+    def supports(self, workload):
+        return ("(main)" in workload.name or workload.name.startswith(FP64_WORKLOAD),
+                "fp64 beside fp32 on the 8-spotlight workloads only")
+
+    def shade(self, positions, normals, lights, material, model):
+        return wl.shade(positions, normals, lights, material, model, precision="fp64")
 
 
 class WarpLightOneCall(Peer):
@@ -433,6 +456,12 @@ class _GlslContext:
 
     def shade(self, workload: Workload, part: slice, output: np.ndarray) -> None:
         """Upload the part's vertices, draw it mesh by mesh with transform feedback, read back."""
+        self.upload(workload, part)
+        self.draw(workload, part)
+        self.read_back(part, output)
+
+    def upload(self, workload: Workload, part: slice) -> None:
+        """Copy the part's vertices into the context's buffers (allocated once, grown as needed)."""
         GL = self.GL
         self.context.make_current()
         positions = workload.positions[part]
@@ -454,8 +483,17 @@ class _GlslContext:
         for buffer, array in zip(self.buffers[:2], (positions, normals)):
             GL.glBindBuffer(GL.GL_ARRAY_BUFFER, buffer)
             GL.glBufferSubData(GL.GL_ARRAY_BUFFER, 0, array.nbytes, array.ctypes.data_as(ctypes.c_void_p))
-        GL.glEnable(GL.GL_RASTERIZER_DISCARD)
+
+    def draw(self, workload: Workload, part: slice, finish: bool = False) -> None:
+        """Light the uploaded part mesh by mesh, capturing the colours in the feedback buffer;
+        ``finish``: wait until llvmpipe has run every draw (glFinish)."""
+        GL = self.GL
+        self.context.make_current()
+        GL.glUseProgram(self.program)
+        GL.glBindVertexArray(self.vertex_array)
         start = part.start or 0
+        count = (part.stop or workload.vertices) - start
+        GL.glEnable(GL.GL_RASTERIZER_DISCARD)
         for mesh_part, material in workload.mesh_slices():
             first, last = max(mesh_part.start, start), min(mesh_part.stop, start + count)
             if first >= last:
@@ -469,7 +507,14 @@ class _GlslContext:
                 GL.glDrawArrays(GL.GL_POINTS, chunk - start, size)
                 GL.glEndTransformFeedback()
         GL.glDisable(GL.GL_RASTERIZER_DISCARD)
+        if finish:
+            GL.glFinish()
+
+    def read_back(self, part: slice, output: np.ndarray) -> None:
+        """Copy the part's captured colours into ``output[part]``."""
+        GL = self.GL
         GL.glBindBuffer(GL.GL_TRANSFORM_FEEDBACK_BUFFER, self.buffers[2])
+        count = output[part].shape[0]
         GL.glGetBufferSubData(GL.GL_TRANSFORM_FEEDBACK_BUFFER, 0, count * 16, output[part].ctypes.data_as(ctypes.c_void_p))
 
 
@@ -508,6 +553,44 @@ class MesaGlsl(Peer):
         for worker in getattr(self, "_workers", []):
             worker.stop()
         self._workers = []
+
+
+class MesaGlslResident(MesaGlsl):
+    """MesaGlsl with the vertices uploaded once, when prepared, and only the draws timed:
+    no upload, no readback (glFinish waits for the draws). Mesa's lighting arithmetic, the
+    anchor for the engine's throughput; the caller-pays rows above add the copies."""
+
+    def __init__(self, contexts: int = 1):
+        super().__init__(contexts)
+        self.name = f"Mesa llvmpipe, GLSL + transform feedback, resident buffers, {contexts} context{'s' if contexts > 1 else ''} (draw only)"
+
+    def prepare(self, workload):
+        self._workers = [_ContextThread(lambda: _GlslContext(workload)) for _ in range(self.contexts)]
+        self._parts = self._split(workload)
+        jobs = [worker.submit(lambda state, part=part: state.upload(workload, part)) for worker, part in zip(self._workers, self._parts)]
+        for job in jobs:
+            job.result()
+        self.run(workload)
+
+    def _split(self, workload):
+        per_mesh = workload.vertices // workload.meshes
+        bounds = np.linspace(0, workload.meshes, self.contexts + 1).round().astype(int) * per_mesh
+        return [slice(int(a), int(b)) for a, b in zip(bounds[:-1], bounds[1:])]
+
+    def run(self, workload):
+        jobs = [worker.submit(lambda state, part=part: state.draw(workload, part, finish=True))
+                for worker, part in zip(self._workers, self._parts)]
+        for job in jobs:
+            job.result()
+        return None  # the colours stay in GL: output() reads them for the error column
+
+    def output(self, workload):
+        colours = np.empty((workload.vertices, 4), dtype=np.float32)
+        self.run(workload)
+        jobs = [worker.submit(lambda state, part=part: state.read_back(part, colours)) for worker, part in zip(self._workers, self._parts)]
+        for job in jobs:
+            job.result()
+        return colours
 
 
 class _ContextThread:
@@ -637,11 +720,14 @@ class MesaFixedFunctionDiscard(Peer):
 def all_peers() -> list[Peer]:
     return [
         WarpLight(),
+        WarpLightFp64(),
         WarpLightOneCall(),
         NumpyReference(),
         Numba(),
         MesaGlsl(contexts=1),
         MesaGlsl(contexts=2),
+        MesaGlslResident(contexts=1),
+        MesaGlslResident(contexts=2),
         MesaFixedFunctionFeedback(),
         MesaFixedFunctionDiscard(contexts=1),
         MesaFixedFunctionDiscard(contexts=2),
@@ -710,7 +796,7 @@ def run_benchmark(workloads: list[Workload], peers: list[Peer], rounds: int, log
                 continue
             try:
                 peer.prepare(workload)
-                result.max_error = _max_error(workload, peer.run(workload))
+                result.max_error = _max_error(workload, peer.output(workload))
             except Exception as error:  # a peer that fails is reported, not fatal
                 result.status = f"failed: {type(error).__name__}: {error}"
                 results.append(result)
@@ -828,10 +914,14 @@ def write_report(results: list[Result], machine: dict, rounds: int, path: Path) 
         " made: `peak` is VmHWM during that call (libraries and inputs included), `call` its growth over the"
         " resident set before it. Mesa's rows allocate their GL buffers (copies of the inputs, room for the"
         " outputs) when prepared, so their `call` is 0: compare their `peak`.",
-        "- Timings include everything a caller pays: Mesa's rows upload the vertices and read the colours back.",
-        "  The `nothing captured` rows read nothing back: they bound Mesa's lighting arithmetic and are not a usable peer.",
+        "- Timings include everything a caller pays: Mesa's rows upload the vertices and read the colours back,"
+        " except the `resident buffers` rows: the vertices were uploaded when prepared and the colours stay in"
+        " GL, only the draws are timed (glFinish). They are Mesa's lighting arithmetic, the anchor for the"
+        " engine's throughput; the caller-pays rows are what using Mesa as a library costs.",
+        "  The `nothing captured` rows read nothing back: fixed-function lighting with rasterizer discard, not a usable peer.",
         "",
     ]
+    lines += headline(results)
     by_workload: dict[str, list[Result]] = {}
     for result in results:
         by_workload.setdefault(result.workload, []).append(result)
@@ -861,6 +951,43 @@ def write_report(results: list[Result], machine: dict, rounds: int, path: Path) 
                     seconds_median=r.seconds_median if r.times else None,
                     throughput=r.throughput if r.times else None) for r in results]
     path.with_suffix(".json").write_text(json.dumps({"machine": machine, "rounds": rounds, "results": records}, indent=1))
+
+
+def _ok(results: list[Result], workload_prefix: str, peer_prefix: str) -> list[Result]:
+    return [r for r in results if r.workload.startswith(workload_prefix) and r.peer.startswith(peer_prefix) and r.status == "ok"]
+
+
+def headline(results: list[Result]) -> list[str]:
+    """The issue's comparisons in one list, each naming what it compares (medians)."""
+    lines = ["## Headline (medians, this run)", ""]
+    main = next((r.workload for r in results if "(main)" in r.workload), None)
+    warp = _ok(results, main or "?", WarpLight.name)
+    if warp:
+        warp_time = warp[0].seconds_median
+        for label, prefix in (("Mesa's arithmetic (resident buffers, draw only)", "Mesa llvmpipe, GLSL + transform feedback, resident"),
+                              ("Mesa as a caller pays it (upload + readback)", "Mesa llvmpipe, GLSL + transform feedback, 1 context"),
+                              ("Mesa as a caller pays it, 2 contexts", "Mesa llvmpipe, GLSL + transform feedback, 2 contexts")):
+            rows = _ok(results, main, prefix)
+            if rows:
+                best = min(rows, key=lambda r: r.seconds_median)
+                lines.append(f"- {main}: warp-light {warp[0].vertex_lights / warp_time:.2e} vertex-lights/s,"
+                             f" {best.seconds_median / warp_time:.2f}x {label} ({best.peer}).")
+    for workload in sorted({r.workload for r in results if r.workload == main or r.workload.startswith(FP64_WORKLOAD)}):
+        fp32, fp64 = _ok(results, workload, WarpLight.name), _ok(results, workload, WarpLightFp64.name)
+        if fp32 and fp64:
+            lines.append(f"- {workload}: fp32 is {fp64[0].seconds_median / fp32[0].seconds_median:.2f}x fp64's throughput.")
+    small = next((r.workload for r in results if "(per call)" in r.workload), None)
+    if small:
+        fp32 = _ok(results, small, WarpLight.name)
+        numba = _ok(results, small, Numba.name)
+        numpy = _ok(results, small, NumpyReference.name)
+        if fp32:
+            text = f"- {small}: warp-light {_format_seconds(fp32[0].seconds_median)} a call"
+            for name, rows in (("numba", numba), ("numpy", numpy)):
+                if rows:
+                    text += f", {name} {_format_seconds(rows[0].seconds_median)} ({fp32[0].seconds_median / rows[0].seconds_median:.2f}x)"
+            lines.append(text + ".")
+    return lines + [""] if len(lines) > 2 else []
 
 
 # ---------------------------------------------------------------------------------------------
