@@ -400,8 +400,6 @@ def run_plan(
     if not isinstance(plan, CallPlan):
         raise TypeError(f"plan must be a CallPlan (warp_light.plan.plan_call), got {plan!r}")
     key = plan.key
-    precision = key.precision
-    split = key.split
     positions = _vertex_array("positions", positions, (3,), None)
     count = positions.shape[0]
     if count != plan.vertex_count:
