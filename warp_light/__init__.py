@@ -13,7 +13,7 @@ from .reference import Shaded, shade_reference
 __version__ = "0.1.0"
 
 #: Names of the engine (Warp), imported on first use.
-_ENGINE_API = ("shade", "shade_split", "run_plan")
+_ENGINE_API = ("shade", "shade_split", "run_plan", "warmup")
 #: The USD API (warp_light.pipeline) imports pxr, which array-only users of the engine need not load.
 _USD_API = (
     "shade_stage", "shade_file", "inspect_stage", "stage_engine_calls", "parse_frames", "default_output_path",

@@ -33,10 +33,11 @@ import numpy as np
 from . import kernels
 from . import precision as precision_tables
 from .model import Light, LightModel, Material
+from .kernel_cache import warmup
 from .plan import CallPlan, plan_call
 from .reference import Shaded, normalize_rows
 
-__all__ = ["shade", "shade_split", "run_plan", "configure", "Parallelism"]
+__all__ = ["shade", "shade_split", "run_plan", "warmup", "configure", "Parallelism"]
 
 
 @dataclass(frozen=True)

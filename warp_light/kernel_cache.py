@@ -18,7 +18,7 @@ from dataclasses import dataclass
 
 from .plan import CallPlan
 
-__all__ = ["CPU_BLOCK_DIM", "KernelStatus", "kernel_status"]
+__all__ = ["CPU_BLOCK_DIM", "KernelStatus", "WarmedKernel", "kernel_status", "warmup"]
 
 #: The block_dim of Warp's CPU module variant (what a CPU launch loads).
 CPU_BLOCK_DIM = 1
@@ -60,3 +60,52 @@ def kernel_status(plan: CallPlan) -> KernelStatus:
         os.path.join(directory, identifier + ".o")
     )
     return KernelStatus(key=plan.key.tag, module=identifier, directory=directory, cached=cached, kernel=plan.kernel_name)
+
+
+@dataclass(frozen=True)
+class WarmedKernel:
+    """One kernel ``warmup`` made ready.
+
+    Attributes:
+        kernel: the kernel's name (CallPlan.kernel_name).
+        key: the feature key's tag, with the baked exponents (str of the plan).
+        was_cached: Warp's kernel cache on disk held it already (loaded, not compiled).
+        seconds: wall time to generate and compile (or load) it, s.
+    """
+
+    kernel: str
+    key: str
+    was_cached: bool
+    seconds: float
+
+
+def warmup(plans) -> list[WarmedKernel]:
+    """Compile the kernels of ``plans`` ahead of time (or load them from Warp's kernel cache).
+
+    Each distinct kernel (CallPlan.kernel_name) is generated and loaded once, in this thread,
+    so that later calls (in this process: the loaded module; in later processes: Warp's
+    kernel cache on disk, which ``kernel_status`` and ``inspect --kernel-cache`` report) do
+    not compile. Compiling is single-threaded in Warp; kernels are made one after the other.
+
+    Args:
+        plans: CallPlans (warp_light.plan_call, or the plans of a scene's engine calls).
+
+    Returns:
+        One WarmedKernel per distinct kernel, in the order of first appearance.
+    """
+    import time
+
+    from . import engine
+
+    distinct: dict[str, CallPlan] = {}
+    for position, plan in enumerate(plans):
+        if not isinstance(plan, CallPlan):
+            raise TypeError(f"plans[{position}] must be a CallPlan, got {plan!r}")
+        distinct.setdefault(plan.kernel_name, plan)
+    warmed = []
+    for name, plan in distinct.items():
+        was_cached = kernel_status(plan).cached
+        start = time.perf_counter()
+        engine._kernel(plan)  # generates the kernel and loads its module (compiling when not cached)
+        warmed.append(WarmedKernel(kernel=name, key=str(plan), was_cached=was_cached, seconds=time.perf_counter() - start))
+    return warmed
