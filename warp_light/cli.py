@@ -1,6 +1,6 @@
 """The ``warp-light`` command: argument parsing and printing only (the logic is in the API).
 
-Subcommands (shade, inspect, render, bench) register themselves in ``SUBCOMMANDS``: each entry
+Subcommands (shade, inspect, warmup, render, bench) register themselves in ``SUBCOMMANDS``: each entry
 is a function that adds its parser to the subparsers and sets ``handler`` (a function of the
 parsed arguments that returns the exit status); shared flags come from the ``add_*_arguments``
 helpers. Building the parser imports neither Warp nor pxr: each handler imports what it runs
@@ -270,6 +270,37 @@ def run_inspect(arguments: argparse.Namespace) -> int:
 
 
 # --------------------------------------------------------------------------------------
+# warmup
+
+
+def add_warmup_parser(subparsers) -> None:
+    parser = subparsers.add_parser("warmup", help="compile the kernels a scene needs ahead of time (into Warp's kernel cache)",
+                                   description="Compile the Warp kernels that `shade` would launch for each SCENE (same options), "
+                                   "so that the first shade does not compile; `inspect --kernel-cache` reports them as cached.")
+    parser.add_argument("inputs", metavar="SCENE", nargs="+", help="USD files whose kernels to compile")
+    parser.add_argument("--time", type=float, metavar="T", help="the time code whose engine calls to compile (default: the default time)")
+    add_viewer_arguments(parser)
+    add_precision_argument(parser)
+    add_approx_argument(parser)
+    add_light_arguments(parser)
+    parser.set_defaults(handler=run_warmup)
+
+
+def run_warmup(arguments: argparse.Namespace) -> int:
+    from .kernel_cache import warmup
+    from .pipeline import stage_engine_calls
+    from .usd.stage import open_stage
+
+    plans = []
+    for path in arguments.inputs:
+        plans += [call.plan for call in stage_engine_calls(open_stage(path), arguments.time, _stage_options(arguments))]
+    for kernel in warmup(plans):
+        state = "was cached, loaded" if kernel.was_cached else "compiled"
+        print(f"{kernel.key} ({kernel.kernel}): {state} in {kernel.seconds:.2f} s")
+    return EXIT_OK
+
+
+# --------------------------------------------------------------------------------------
 # The command
 
 def run_render(arguments: argparse.Namespace) -> int:
@@ -332,7 +363,7 @@ def run_bench(arguments: argparse.Namespace) -> int:
     return int(module.main(list(arguments.arguments)) or 0)
 
 
-SUBCOMMANDS: list[Callable] = [add_shade_parser, add_inspect_parser, add_render_parser, add_bench_parser]
+SUBCOMMANDS: list[Callable] = [add_shade_parser, add_inspect_parser, add_warmup_parser, add_render_parser, add_bench_parser]
 
 
 def build_parser() -> argparse.ArgumentParser:
