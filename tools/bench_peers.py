@@ -894,7 +894,7 @@ def _format_seconds(seconds: float) -> str:
     return f"{seconds * 1e6:.0f} µs" if seconds < 1e-3 else f"{seconds:.4f} s" if seconds < 1 else f"{seconds:.2f} s"
 
 
-def write_report(results: list[Result], machine: dict, rounds: int, path: Path) -> None:
+def write_report(results: list[Result], machine: dict, rounds: int, path: Path, cold: list[dict] | None = None) -> None:
     lines = [
         "# Performance: warp-light against its CPU peers",
         "",
@@ -945,12 +945,57 @@ def write_report(results: list[Result], machine: dict, rounds: int, path: Path) 
             lines.append(f"| {r.peer} | {r.threads} | {_format_seconds(r.seconds_min)} | {_format_seconds(r.seconds_median)}"
                          f" | {r.throughput:.2e} | {ratio} | {error} | {memory} |")
         lines.append("")
+    lines += cold_start_lines(cold or [])
     path.parent.mkdir(parents=True, exist_ok=True)
     path.write_text("\n".join(lines))
     records = [dict(r.__dict__, seconds_min=r.seconds_min if r.times else None,
                     seconds_median=r.seconds_median if r.times else None,
                     throughput=r.throughput if r.times else None) for r in results]
-    path.with_suffix(".json").write_text(json.dumps({"machine": machine, "rounds": rounds, "results": records}, indent=1))
+    path.with_suffix(".json").write_text(json.dumps({"machine": machine, "rounds": rounds, "results": records, "cold_start": cold or []},
+                                                    indent=1))
+
+
+def cold_start(scenes: list[Path], log=print) -> list[dict]:
+    """Each sample scene's first ``warp-light shade`` on an empty kernel cache, then a second one.
+
+    Every run is a fresh process (imports, Warp's initialization, the stage, compiling or
+    loading kernels, writing the layer) with its own temporary Warp kernel cache
+    (WARP_CACHE_PATH); ``kernels`` is the number of distinct kernels it needed (``warmup``).
+    """
+    import tempfile
+    import time
+
+    rows = []
+    for scene in scenes:
+        with tempfile.TemporaryDirectory(prefix="warp-light-cold-") as directory:
+            environment = dict(os.environ, WARP_CACHE_PATH=str(Path(directory) / "cache"), PYTHONPATH=str(REPO))
+            command = [sys.executable, "-m", "warp_light", "shade", str(scene), "-o", str(Path(directory) / "out.usda")]
+            seconds = []
+            for _ in range(2):  # empty cache, then the cache the first run filled
+                start = time.perf_counter()
+                completed = subprocess.run(command, capture_output=True, text=True, env=environment)
+                seconds.append(time.perf_counter() - start)
+                if completed.returncode != 0:
+                    raise RuntimeError(f"{scene.name}: {completed.stderr.strip().splitlines()[-1:]}")
+            listed = subprocess.run([sys.executable, "-m", "warp_light", "warmup", str(scene)], capture_output=True, text=True,
+                                    env=environment)
+            kernels = sum(1 for line in listed.stdout.splitlines() if line.strip())
+        rows.append({"scene": scene.name, "kernels": kernels, "first_seconds": seconds[0], "second_seconds": seconds[1]})
+        log(f"  cold start {scene.name}: {kernels} kernel(s), first run {seconds[0]:.2f} s, second {seconds[1]:.2f} s")
+    return rows
+
+
+def cold_start_lines(rows: list[dict]) -> list[str]:
+    if not rows:
+        return []
+    lines = ["## First run of each sample scene on an empty kernel cache", "",
+             "`warp-light shade SCENE` in a fresh process with an empty temporary Warp kernel cache (WARP_CACHE_PATH),"
+             " then again with the cache it filled; `warp-light warmup SCENE` compiles the same kernels ahead of time.", "",
+             "| scene | distinct kernels | first run (empty cache) | second run (cached) | compile per kernel |", "|---|---:|---:|---:|---:|"]
+    for row in rows:
+        per_kernel = (row["first_seconds"] - row["second_seconds"]) / max(row["kernels"], 1)
+        lines.append(f"| {row['scene']} | {row['kernels']} | {row['first_seconds']:.2f} s | {row['second_seconds']:.2f} s | {per_kernel:.2f} s |")
+    return lines + [""]
 
 
 def _ok(results: list[Result], workload_prefix: str, peer_prefix: str) -> list[Result]:
@@ -1004,6 +1049,8 @@ def build_parser() -> argparse.ArgumentParser:
                         help="peak memory in subprocesses: for the main (and 10M) workload, every workload, or none")
     parser.add_argument("--only", metavar="TEXT", action="append", default=[],
                         help="run only the implementations whose name contains TEXT (repeatable)")
+    parser.add_argument("--cold-start", choices=("all", "one", "none"), default=None,
+                        help="first-run times of the sample scenes on an empty kernel cache (default: all; quick: one)")
     parser.add_argument("--render", type=Path, metavar="JSON",
                         help="only rewrite the Markdown report (--out) from a JSON file an earlier run wrote")
     parser.add_argument("--memory-child", nargs=2, metavar=("PEER", "WORKLOAD"), help=argparse.SUPPRESS)
@@ -1020,7 +1067,7 @@ def main(argv: list[str] | None = None) -> int:
         saved = json.loads(arguments.render.read_text())
         fields = set(Result.__dataclass_fields__)
         results = [Result(**{k: v for k, v in record.items() if k in fields}) for record in saved["results"]]
-        write_report(results, saved["machine"], saved["rounds"], arguments.out)
+        write_report(results, saved["machine"], saved["rounds"], arguments.out, saved.get("cold_start"))
         print(f"wrote {arguments.out}")
         return 0
     rounds = arguments.rounds or (2 if arguments.quick else 5)
@@ -1034,9 +1081,14 @@ def main(argv: list[str] | None = None) -> int:
     if arguments.memory != "none":
         which = set(range(len(workloads))) if arguments.memory == "all" else {0} | ({len(workloads) - 1} if arguments.large else set())
         measure_memory(results, workloads, which, arguments.quick, arguments.large)
+    which_scenes = arguments.cold_start or ("one" if arguments.quick else "all")
+    scenes = sorted((REPO / "scenes").glob("*.usda"))
+    scenes = {"all": scenes, "one": scenes[:1], "none": []}[which_scenes]
+    print(f"cold start: {len(scenes)} scene(s)", flush=True)
+    cold = cold_start(scenes, log=lambda message: print(message, flush=True))
     command = " ".join(sys.argv[1:] if argv is None else argv)
     machine = machine_description() | {"load_average_start": load_average_start, "arguments": command}
-    write_report(results, machine, rounds, arguments.out)
+    write_report(results, machine, rounds, arguments.out, cold)
     print(f"wrote {arguments.out}")
     return 0
 
