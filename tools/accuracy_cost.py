@@ -264,13 +264,47 @@ def measure(workloads_: list[Workload], modes: list[Mode], repeats: int, progres
     timed = {workload.name for workload in workloads_ if workload.timed}
     once = {key: run for key, run in runs.items() if key[0] not in timed}
     repeated = {key: run for key, run in runs.items() if key[0] in timed}
+    calibration = calibration_run(workloads_[0])
+    calibration()
+    repeated[CALIBRATION_KEY] = calibration
     samples = bench.interleaved_rounds(once, 1, order="shuffle", seed=0)
     samples |= bench.interleaved_rounds(repeated, repeats, order="shuffle", seed=0,
                                         progress=lambda done, total, _: progress(f"# round {done}/{total}"))
     results = {}
     for key, median in bench.medians(samples).items():
+        if key == CALIBRATION_KEY:
+            results[key] = median
+            continue
         results[key] = Measured(median, max(first[key] - median, 0.0), colours[key])
     return results
+
+
+#: The calibration's key among the measurements: numpy's float32 reference on the first
+#: CALIBRATION_VERTICES vertices of the many-light random mesh, timed in the same rounds as the
+#: modes. It does not depend on the engine, so fp32's time divided by it is a property of the
+#: engine that the machine's speed and load change little (tests/test_accuracy_staleness.py).
+CALIBRATION_KEY = ("calibration", "numpy float32 reference")
+CALIBRATION_VERTICES = 2_000
+
+
+def calibration_run(workload: Workload):
+    """The calibration: shade_reference(..., float32) on the workload's first calibration vertices."""
+    call = workload.calls[0]
+    part = {key: (value[:CALIBRATION_VERTICES] if key in ("positions", "normals") else value) for key, value in call.items()}
+    return lambda: wl.shade_reference(**part, dtype=np.float32)
+
+
+def staleness_record(rows: list["Row"], results: dict, workloads_: list[Workload]) -> dict | None:
+    """What tests/test_accuracy_staleness.py compares with the engine as it is: fp32's published
+    ns per vertex-light on the many-light random mesh, and its ratio to the calibration."""
+    fp32 = next((row for row in rows if row.mode.name == "fp32"), None)
+    if fp32 is None or CALIBRATION_KEY not in results:
+        return None
+    many = workloads_[0]
+    calibration_ns = results[CALIBRATION_KEY] / (CALIBRATION_VERTICES * len(many.calls[0]["lights"])) * 1e9
+    return {"workload": many.name, "vertices": many.vertices, "lights": len(many.calls[0]["lights"]),
+            "fp32_ns_per_vertex_light": fp32.nanoseconds, "calibration_ns_per_vertex_light": calibration_ns,
+            "ratio": fp32.nanoseconds / calibration_ns}
 
 
 class Errors(NamedTuple):
@@ -364,14 +398,15 @@ def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: 
         "![error against time](images/accuracy_cost.png)",
         "",
         "| mode | precision | approx | ns / vertex-light, many lights | vs fp32 | ns / vertex-light, 1 light | vs fp32 | first call, s "
-        "| max abs error (R / G / B) | 99.9% abs error (R / G / B) | 8-bit differs |",
-        "|---|---|---|---:|---:|---:|---:|---:|---|---|---:|",
+        "| max abs error (R / G / B) | 99.9% abs error (R / G / B) | 8-bit differs | verdict |",
+        "|---|---|---|---:|---:|---:|---:|---:|---|---|---:|---|",
     ]
     for row in rows:
         name = f"**{row.mode.name}**" if row.mode.name in front else row.mode.name
         lines.append(
             f"| {name} | {row.mode.precision} | {row.mode.approx} | {row.nanoseconds:.2f} | {row.nanoseconds / baseline:.2f}x | "
-            f"{row.one_light:.2f} | {row.one_light / one_baseline:.2f}x | {row.first_call:.2f} | {_channels(row.errors.max)} | {_channels(row.errors.p999)} | {row.errors.eight_bit:.2%} |"
+            f"{row.one_light:.2f} | {row.one_light / one_baseline:.2f}x | {row.first_call:.2f} | {_channels(row.errors.max)} | {_channels(row.errors.p999)} | {row.errors.eight_bit:.2%} "
+            f"| {verdict(row, rows, front)} |"
         )
     lines += [
         "",
@@ -392,6 +427,33 @@ def markdown(rows: list[Row], workloads_: list[Workload], machine: dict, quick: 
     return "\n".join(lines) + "\n"
 
 
+#: An approximation pays when it is on the Pareto front and takes at most this fraction of
+#: its exact mode's time on one of the random meshes (differences under about 10-15% are
+#: within the noise of a shared machine).
+PAYS_BELOW = 0.9
+
+
+def verdict(row: Row, rows: list[Row], front: set[str]) -> str:
+    """Whether a mode is worth its error: approximations against the exact mode of their
+    precision (combinations against fp32), precisions against fp32, with the numbers."""
+    by_name = {r.mode.name: r for r in rows}
+    if row.mode.approx == "exact":
+        fp32 = by_name.get("fp32")
+        if fp32 is None or row is fp32:
+            return "the default"
+        return (f"{row.nanoseconds / fp32.nanoseconds:.2f}x fp32's time (many lights), {row.one_light / fp32.one_light:.2f}x"
+                f" (1 light); max error {_e(row.errors.worst)}")
+    exact = by_name.get(row.mode.precision if " (" not in row.mode.name else "fp32")
+    if exact is None:
+        return "–"
+    many, one = row.nanoseconds / exact.nanoseconds, row.one_light / exact.one_light
+    numbers = f"{many:.2f}x / {one:.2f}x {exact.mode.name}'s time (many lights / 1 light), max error {_e(row.errors.worst)}"
+    if row.mode.name in front and min(many, one) <= PAYS_BELOW:
+        return "pays: " + numbers
+    reason = "not on the Pareto front" if row.mode.name not in front else "makes nothing faster"
+    return f"not worth it ({reason}): " + numbers
+
+
 EXPLANATION = """## Reading the table
 
 * **fp16 on the CPU: slower with few lights, less accurate always.** Warp's half type has no
@@ -403,9 +465,10 @@ EXPLANATION = """## Reading the table
   work per vertex: normals are normalized in float64 before they are narrowed (half holds
   neither long nor very short normals; 43 ms for 200,000 normals here, more than the one-light
   kernel itself) and positions are scaled to an extent of about 1 in float64. With one light
-  that makes fp16 markedly slower than fp32 (the "1 light" column); with many lights the host
-  work is shared by all of them, and fp16's kernel, float32 throughout, beats fp32's, which
-  computes the half vector in float64 for accuracy (warp_light/kernels.py). Saving memory
+  that makes fp16 slower than fp32 (the "1 light" column); with many lights the host work is
+  shared by all of them, but every operation still pays half's conversions to and from float32
+  on loads and stores, and nothing is faster in float32 for being stored in half (the verdict
+  column gives fp16's cost against fp32 in this run). Saving memory
   traffic buys little: a vertex is read once for all its lights. Accuracy follows half's 11-bit
   significand: positions are rounded to 2^-11 of the scene's extent and normals to about 5e-4,
   so errors are ~1e-3 where fp32's are ~1e-6 (the 99.9% column). The maxima are larger: on the
@@ -413,11 +476,13 @@ EXPLANATION = """## Reading the table
   cone's edge, where the rounding flips the cone test; in the hard cases (1.0, every fp16 row)
   the vertices within about 2.5e-3 of a light with k0 = 0 in a scene 10 wide, whose distance
   to it half's rounding changes by more than itself, and with it their saturated light.
-* **fp64** computes everything in float64; on this CPU that costs little over fp32, whose
-  kernels already compute the half vector in float64; errors are at the 1e-14 level.
-* **pow-squaring** is exact up to rounding; it replaces pow (exp and log) by log2(e)
-  multiplications for integer exponents (the random mesh's shininess 24; its spot exponents are
-  not integers and keep pow). Where it is not faster, pow was not what the time went to.
+* **fp64** computes everything in float64, in lanes of 8 vertices where fp32's are 16 (AVX-512
+  holds 16 float32 or 8 float64); fp32 computes the half vector in float32 and redoes it in
+  float64 only for the lanes where it is ill-conditioned. Errors are at the 1e-14 level.
+* **pow-squaring** is exact up to rounding; the exact kernels already raise integer exponents
+  by squaring (baked into the kernel for large calls, a run-time loop for small ones), so it
+  changes only non-integer exponents' treatment: where it is not faster, pow was not what the
+  time went to.
 * **pow-table** is Mesa's software path: errors up to the table's interpolation bound (0.025
   at exponent 128, 4.5e-4 at 16), visible in 8 bits where highlights are sharp.
 * **pow-schlick** is a shape, not a value: about 0.2 absolute error at high exponents.
@@ -428,7 +493,12 @@ EXPLANATION = """## Reading the table
   difference between two light models (specular only), not a rounding, and it saves one
   normalization per vertex: little.
 * **rsqrt** (bit trick + 2 Newton steps) keeps lengths within 5e-6 (exponent 128 makes that
-  up to 3e-3 on a highlight), for a time within the noise of the hardware's 1/sqrt.
+  up to 3e-3 on a highlight); in the lanes kernel it runs lane by lane (a scalar function per
+  lane) where the exact normalization is vectorized (AVX-512's sqrt and division on 16 lanes).
+* **Verdict**: an approximation *pays* when it is on the Pareto front and takes at most
+  0.9x its exact mode's time on one of the random meshes; otherwise it is *not worth it*, with
+  its numbers. Those are kept for comparison (and Mesa's software path, pow-table, for
+  fidelity to Mesa), not as speed options.
 * The machine is shared and its load changes during a run (the load average is above); every
   round runs every mode in a shuffled order so that the noise falls on all alike, but
   differences under about 15% are within the noise (compare runs before reading them).
@@ -512,6 +582,11 @@ def run(out_root: Path, quick: bool, repeats: int | None = None, modes: list[Mod
     table = Path(out_root) / "docs" / "accuracy.md"
     table.parent.mkdir(parents=True, exist_ok=True)
     table.write_text(markdown(rows, chosen, machine, quick, repeats))
+    record = staleness_record(rows, results, chosen)
+    if record is not None:
+        import json
+
+        table.with_suffix(".json").write_text(json.dumps(record | {"quick": quick, "date": machine["date"]}, indent=1) + "\n")
     image = plot(rows, machine, Path(out_root) / "docs" / "images" / "accuracy_cost.png")
     written = [table, image]
     readme = Path(out_root) / "README.md"
