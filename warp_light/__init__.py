@@ -13,7 +13,9 @@ from .reference import Shaded, shade_reference
 __version__ = "0.1.0"
 
 #: Names of the engine (Warp), imported on first use.
-_ENGINE_API = ("shade", "shade_split", "run_plan", "warmup")
+_ENGINE_API = ("shade", "shade_split", "run_plan")
+#: kernel_cache's (Warp too): compiling a scene's kernels ahead of time.
+_KERNEL_CACHE_API = ("warmup",)
 #: The USD API (warp_light.pipeline) imports pxr, which array-only users of the engine need not load.
 _USD_API = (
     "shade_stage", "shade_file", "inspect_stage", "stage_engine_calls", "parse_frames", "default_output_path",
@@ -27,6 +29,7 @@ __all__ = [
     "Shaded",
     "shade_reference",
     *_ENGINE_API,
+    *_KERNEL_CACHE_API,
     "FeatureKey",
     "LightBits",
     "feature_key",
@@ -41,7 +44,12 @@ def __getattr__(name: str):
     if name in _ENGINE_API:
         from . import engine
 
-        return getattr(engine, name)
+        value = globals()[name] = getattr(engine, name)  # found directly from now on (a small call's lookup)
+        return value
+    if name in _KERNEL_CACHE_API:
+        from . import kernel_cache
+
+        return getattr(kernel_cache, name)
     if name in _USD_API:
         from . import pipeline
 

@@ -30,14 +30,13 @@ from typing import Sequence
 
 import numpy as np
 
-from . import kernels
+from . import arrays, kernels
 from . import precision as precision_tables
 from .model import Light, LightModel, Material
-from .kernel_cache import warmup
 from .plan import CallPlan, plan_call
 from .reference import Shaded, normalize_rows
 
-__all__ = ["shade", "shade_split", "run_plan", "warmup", "configure", "Parallelism"]
+__all__ = ["shade", "shade_split", "run_plan", "configure", "Parallelism"]
 
 
 @dataclass(frozen=True)
@@ -115,92 +114,6 @@ def _init_warp():
             if "CUDA driver" not in line:
                 print(line, file=sys.stderr)
     _warp_ready = True
-
-
-# --------------------------------------------------------------------------------------
-# Validation
-
-
-def _vertex_array(name: str, value, columns: Sequence[int], count: int | None) -> np.ndarray:
-    """A (N, c) numeric array with c in ``columns``, all finite; TypeError/ValueError otherwise."""
-    try:
-        array = np.asarray(value)
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"{name} must be an (N, {'|'.join(map(str, columns))}) array of numbers: {error}") from None
-    if array.dtype.kind not in "fiu":
-        raise TypeError(f"{name} must hold real numbers, got dtype {array.dtype}")
-    if array.ndim != 2 or array.shape[1] not in columns:
-        raise ValueError(f"{name} must have shape (N, {'|'.join(map(str, columns))}), got {array.shape}")
-    if count is not None and array.shape[0] != count:
-        raise ValueError(f"{name} must have {count} rows (one per position), got {array.shape[0]}")
-    return array
-
-
-def _column_range(array: np.ndarray, block: int = 1024) -> tuple[np.ndarray, np.ndarray]:
-    """Per-column minimum and maximum of an (N, 3) array (NaN propagates).
-
-    numpy's axis-0 reduction of an (N, 3) array is ~20x slower than a flat one, so whole
-    blocks of rows are reduced as long rows first.
-    """
-    array = np.ascontiguousarray(array)
-    count, columns = array.shape
-    if count < 4 * block:
-        return array.min(axis=0), array.max(axis=0)
-    full = count // block * block
-    lows, highs = [], []
-    if full:
-        blocks = array[:full].reshape(-1, block * columns)
-        lows.append(np.minimum.reduce(blocks, axis=0).reshape(block, columns).min(axis=0))
-        highs.append(np.maximum.reduce(blocks, axis=0).reshape(block, columns).max(axis=0))
-    if full < count:
-        lows.append(array[full:].min(axis=0))
-        highs.append(array[full:].max(axis=0))
-    return np.min(lows, axis=0), np.max(highs, axis=0)
-
-
-def _check_finite_rows(name: str, array: np.ndarray) -> None:
-    """Raise ValueError naming the first row of ``array`` holding NaN or Inf."""
-    if array.dtype.kind == "f" and not np.isfinite(array).all():
-        row = int(np.argmin(np.isfinite(array).all(axis=1)))
-        raise ValueError(f"{name}[{row}] is not finite: {array[row].tolist()}")
-
-
-def _check_extent(extent: float, precision: str) -> None:
-    """Rebased positions must fit the precision's kernels (see precision.coordinate_limit);
-    ``extent``: the largest distance of a coordinate from the bounding box's centre."""
-    limit = precision_tables.coordinate_limit(precision)
-    if extent > limit:
-        wider = "fp32" if precision == "fp16" else "fp64"
-        raise ValueError(
-            f"positions extend {extent:.3g} from the centre of their bounding box, beyond what precision "
-            f"{precision!r} holds ({limit:.3g}); use precision={wider!r}" + (" or split the mesh" if precision == "fp64" else "")
-        )
-
-
-def _value_range(array: np.ndarray) -> tuple[float, float]:
-    """(minimum, maximum) of every value of ``array`` as floats (NaN propagates); (0, 0) when empty."""
-    if array.size == 0:
-        return 0.0, 0.0
-    return float(array.min()), float(array.max())
-
-
-def _material_index_array(value, count: int, material_count: int) -> np.ndarray:
-    try:
-        index = np.asarray(value)
-    except (TypeError, ValueError) as error:
-        raise TypeError(f"material_index must be an (N,) array of integers: {error}") from None
-    if index.dtype.kind not in "iu":
-        raise TypeError(f"material_index must hold integers, got dtype {index.dtype}")
-    if index.shape != (count,):
-        raise ValueError(f"material_index must have shape ({count},), got {index.shape}")
-    if count:
-        low, high = int(index.min()), int(index.max())
-        if low < 0 or high >= material_count:
-            row = int(np.argmax((index < 0) | (index >= material_count)))
-            raise ValueError(
-                f"material_index[{row}] = {int(index[row])} is out of range for {material_count} material(s)"
-            )
-    return index
 
 
 # --------------------------------------------------------------------------------------
@@ -401,19 +314,19 @@ def run_plan(
     if not isinstance(plan, CallPlan):
         raise TypeError(f"plan must be a CallPlan (warp_light.plan.plan_call), got {plan!r}")
     key = plan.key
-    positions = _vertex_array("positions", positions, (3,), None)
+    positions = arrays.vertex_array("positions", positions, (3,), None)
     count = positions.shape[0]
     if count != plan.vertex_count:
         raise ValueError(f"positions has {count} rows, but the plan is for vertex_count={plan.vertex_count}")
-    normals = _vertex_array("normals", normals, (3,), count)
+    normals = arrays.vertex_array("normals", normals, (3,), count)
     if vertex_color is not None:
         if not key.vertex_color:
             raise ValueError("vertex_color was given, but the plan was made without has_vertex_color")
-        vertex_color = _vertex_array("vertex_color", vertex_color, (3, 4), count)
+        vertex_color = arrays.vertex_array("vertex_color", vertex_color, (3, 4), count)
     elif key.vertex_color:
         raise ValueError("vertex_color (N, 3|4) is required: the plan was made with has_vertex_color")
     if material_index is not None:
-        material_index = _material_index_array(material_index, count, len(plan.materials))
+        material_index = arrays.material_index_array(material_index, count, len(plan.materials))
     elif key.indexed_material:
         raise ValueError(f"material_index (N,) is required to select the plan's {len(plan.materials)} materials")
 
@@ -450,23 +363,19 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     if count == 0:
         return _result(primary, secondary, split, out_dtype, count)
 
-    low, high = _column_range(positions)
+    low, high = arrays.column_range(positions)
     low, high = low.tolist(), high.tolist()  # Python floats: a call's few scalars cost less so
     if not all(map(math.isfinite, low + high)):  # NaN and Inf reach the bounds
-        _check_finite_rows("positions", positions)
-    normal_low, normal_high = _value_range(normals)
-    if not (math.isfinite(normal_low) and math.isfinite(normal_high)):
-        _check_finite_rows("normals", normals)
+        arrays.check_finite_rows("positions", positions)
+    huge = arrays.has_huge_component(normals, precision_tables.squared_length_limit(precision))  # checks finiteness too
+    normalize_on_host = huge or precision == "fp16"
     if vertex_color is not None:
-        _check_finite_rows("vertex_color", vertex_color)
+        arrays.check_finite_rows("vertex_color", vertex_color)
     # halves first: low + high overflows for coordinates beyond 9e307
     origin = tuple(l * 0.5 + h * 0.5 for l, h in zip(low, high))
     extent = max(h - o for h, o in zip(high, origin))
-    _check_extent(extent, precision)
+    arrays.check_extent(extent, precision)
     scale = precision_tables.position_scale(precision, extent)
-    normalize_on_host = precision == "fp16" or (
-        normals.dtype.kind == "f" and max(normal_high, -normal_low) > precision_tables.squared_length_limit(precision)
-    )
 
     _init_warp()
     kernel = _kernel(plan)
@@ -486,19 +395,19 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
 
 def _shade(positions, normals, lights, material, model, split, options: dict):
     """shade / shade_split: plan_call, then run_plan (the arrays are checked first)."""
-    positions = _vertex_array("positions", positions, (3,), None)
+    positions = arrays.vertex_array("positions", positions, (3,), None)
     count = positions.shape[0]
-    normals = _vertex_array("normals", normals, (3,), count)
+    normals = arrays.vertex_array("normals", normals, (3,), count)
     material_index, vertex_color = options.pop("material_index"), options.pop("vertex_color")
     if vertex_color is not None:
-        vertex_color = _vertex_array("vertex_color", vertex_color, (3, 4), count)
+        vertex_color = arrays.vertex_array("vertex_color", vertex_color, (3, 4), count)
     out_dtype = options.pop("out_dtype")
     plan = plan_call(
         lights, material, model, vertex_count=count, has_material_index=material_index is not None,
         has_vertex_color=vertex_color is not None, split=split, **options,
     )
     if material_index is not None:
-        material_index = _material_index_array(material_index, count, len(plan.materials))
+        material_index = arrays.material_index_array(material_index, count, len(plan.materials))
     return _run_checked(plan, positions, normals, material_index, vertex_color, out_dtype)
 
 

@@ -1,0 +1,122 @@
+"""The engine's checks of a call's arrays: shapes, dtypes, finiteness, extents (numpy only).
+
+Each raises TypeError or ValueError naming the argument (and for a non-finite value its first
+bad row). Small calls are dominated by such overheads, so the checks use as few numpy
+reductions as they can: one min and one max per position column (which NaN and Inf reach),
+one dot product bounding every normal component.
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Sequence
+
+import numpy as np
+
+from . import precision as precision_tables
+
+__all__ = ["check_extent", "check_finite_rows", "column_range", "has_huge_component", "material_index_array", "vertex_array"]
+
+
+
+def vertex_array(name: str, value, columns: Sequence[int], count: int | None) -> np.ndarray:
+    """A (N, c) numeric array with c in ``columns``, all finite; TypeError/ValueError otherwise."""
+    try:
+        array = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"{name} must be an (N, {'|'.join(map(str, columns))}) array of numbers: {error}") from None
+    if array.dtype.kind not in "fiu":
+        raise TypeError(f"{name} must hold real numbers, got dtype {array.dtype}")
+    if array.ndim != 2 or array.shape[1] not in columns:
+        raise ValueError(f"{name} must have shape (N, {'|'.join(map(str, columns))}), got {array.shape}")
+    if count is not None and array.shape[0] != count:
+        raise ValueError(f"{name} must have {count} rows (one per position), got {array.shape[0]}")
+    return array
+
+
+def column_range(array: np.ndarray, block: int = 1024) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column minimum and maximum of an (N, 3) array (NaN propagates).
+
+    numpy's axis-0 reduction of an (N, 3) array is ~20x slower than a flat one, so whole
+    blocks of rows are reduced as long rows first.
+    """
+    array = np.ascontiguousarray(array)
+    count, columns = array.shape
+    if count < 4 * block:
+        return array.min(axis=0), array.max(axis=0)
+    full = count // block * block
+    lows, highs = [], []
+    if full:
+        blocks = array[:full].reshape(-1, block * columns)
+        lows.append(np.minimum.reduce(blocks, axis=0).reshape(block, columns).min(axis=0))
+        highs.append(np.maximum.reduce(blocks, axis=0).reshape(block, columns).max(axis=0))
+    if full < count:
+        lows.append(array[full:].min(axis=0))
+        highs.append(array[full:].max(axis=0))
+    return np.min(lows, axis=0), np.max(highs, axis=0)
+
+
+def check_finite_rows(name: str, array: np.ndarray) -> None:
+    """Raise ValueError naming the first row of ``array`` holding NaN or Inf."""
+    if array.dtype.kind == "f" and not np.isfinite(array).all():
+        row = int(np.argmin(np.isfinite(array).all(axis=1)))
+        raise ValueError(f"{name}[{row}] is not finite: {array[row].tolist()}")
+
+
+def check_extent(extent: float, precision: str) -> None:
+    """Rebased positions must fit the precision's kernels (see precision.coordinate_limit);
+    ``extent``: the largest distance of a coordinate from the bounding box's centre."""
+    limit = precision_tables.coordinate_limit(precision)
+    if extent > limit:
+        wider = "fp32" if precision == "fp16" else "fp64"
+        raise ValueError(
+            f"positions extend {extent:.3g} from the centre of their bounding box, beyond what precision "
+            f"{precision!r} holds ({limit:.3g}); use precision={wider!r}" + (" or split the mesh" if precision == "fp64" else "")
+        )
+
+
+def has_huge_component(normals: np.ndarray, limit: float) -> bool:
+    """Whether some normal component exceeds ``limit`` in magnitude (then normals are normalized
+    on the host: their squares would overflow the kernel); ValueError naming the first row
+    holding NaN or Inf.
+
+    One dot product of all components bounds them all: a finite sum of squares S means every
+    |component| <= sqrt(S). Only when it does not settle the question (S not finite: NaN,
+    Inf or an overflow; or sqrt(S) > limit) are the components compared one by one.
+    """
+    if normals.dtype.kind != "f" or normals.size == 0:
+        return False  # integers are finite, and were never normalized on the host
+    flat = normals.reshape(-1)
+    squares = float(np.dot(flat, flat))
+    if math.isfinite(squares) and math.sqrt(squares) <= limit:
+        return False
+    low, high = value_range(normals)
+    if not (math.isfinite(low) and math.isfinite(high)):
+        check_finite_rows("normals", normals)
+    return max(high, -low) > limit
+
+
+def value_range(array: np.ndarray) -> tuple[float, float]:
+    """(minimum, maximum) of every value of ``array`` as floats (NaN propagates); (0, 0) when empty."""
+    if array.size == 0:
+        return 0.0, 0.0
+    return float(array.min()), float(array.max())
+
+
+def material_index_array(value, count: int, material_count: int) -> np.ndarray:
+    try:
+        index = np.asarray(value)
+    except (TypeError, ValueError) as error:
+        raise TypeError(f"material_index must be an (N,) array of integers: {error}") from None
+    if index.dtype.kind not in "iu":
+        raise TypeError(f"material_index must hold integers, got dtype {index.dtype}")
+    if index.shape != (count,):
+        raise ValueError(f"material_index must have shape ({count},), got {index.shape}")
+    if count:
+        low, high = int(index.min()), int(index.max())
+        if low < 0 or high >= material_count:
+            row = int(np.argmax((index < 0) | (index >= material_count)))
+            raise ValueError(
+                f"material_index[{row}] = {int(index[row])} is out of range for {material_count} material(s)"
+            )
+    return index
