@@ -87,7 +87,8 @@ def has_huge_component(normals: np.ndarray, limit: float) -> bool:
     if normals.dtype.kind != "f" or normals.size == 0:
         return False  # integers are finite, and were never normalized on the host
     flat = normals.reshape(-1)
-    squares = float(np.dot(flat, flat))
+    with np.errstate(over="ignore", invalid="ignore"):  # an overflow or NaN is handled below, not warned about
+        squares = float(np.dot(flat, flat))
     if math.isfinite(squares) and math.sqrt(squares) <= limit:
         return False
     low, high = value_range(normals)
