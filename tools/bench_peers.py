@@ -1030,7 +1030,8 @@ def headline(results: list[Result]) -> list[str]:
             text = f"- {small}: warp-light {_format_seconds(fp32[0].seconds_median)} a call"
             for name, rows in (("numba", numba), ("numpy", numpy)):
                 if rows:
-                    text += f", {name} {_format_seconds(rows[0].seconds_median)} ({fp32[0].seconds_median / rows[0].seconds_median:.2f}x)"
+                    text += (f", {name} {_format_seconds(rows[0].seconds_median)} (warp-light takes"
+                             f" {fp32[0].seconds_median / rows[0].seconds_median:.2f}x its time)")
             lines.append(text + ".")
     return lines + [""] if len(lines) > 2 else []
 
