@@ -40,4 +40,6 @@ def test_quick_run_writes_the_report(tmp_path):
     assert len(rows) == 2  # the ratio table and the stage table
     cells = [cell.strip() for cell in rows[0].strip("|").split("|")]
     shade, floor, engine, ratio = (float(cells[k].replace(",", "").strip("*")) for k in (6, 7, 8, 9))
-    assert shade > 0 and floor > 0 and abs(ratio - shade / (floor + engine)) < 0.01 * ratio + 0.01
+    # the cells are rounded to 0.1 ms: the ratio recomputed from them is off by that rounding at most
+    rounding = ratio * (0.05 / shade + 0.1 / (floor + engine))
+    assert shade > 0 and floor > 0 and abs(ratio - shade / (floor + engine)) <= rounding + 0.01 * ratio + 0.01
