@@ -54,6 +54,8 @@ from dataclasses import dataclass, field
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdShade, Vt
 
+from warp_light.usd.author import connect_preview_input, define_preview_material, define_primvar_reader, preview_surface_shader
+
 __all__ = ["SCOPE_NAME", "PreviewMaterials", "scope_path", "author_preview_material", "check_bindings", "srgb_decode",
            "decoded_primvar_name"]
 
@@ -125,30 +127,16 @@ def scope_path(stage: Usd.Stage) -> Sdf.Path:
 
 def _define_material(stage: Usd.Stage, path: Sdf.Path, color_primvar: str, opacity_primvar: str | None) -> None:
     """One unlit UsdPreviewSurface material at ``path`` of ``stage`` (see the module docstring)."""
-    material = UsdShade.Material.Define(stage, path)
-    surface = UsdShade.Shader.Define(stage, path.AppendChild("Surface"))
-    surface.CreateIdAttr("UsdPreviewSurface")
-    black = Gf.Vec3f(0.0, 0.0, 0.0)
-    surface.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(black)
-    surface.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
-    surface.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(black)
-    surface.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(1.0)
-    surface.CreateInput("metallic", Sdf.ValueTypeNames.Float).Set(0.0)
-    surface.CreateInput("occlusion", Sdf.ValueTypeNames.Float).Set(0.0)
-    color = UsdShade.Shader.Define(stage, path.AppendChild("Color"))
-    color.CreateIdAttr("UsdPrimvarReader_float3")
-    color.CreateInput("varname", Sdf.ValueTypeNames.String).Set(color_primvar)
-    color.CreateInput("fallback", Sdf.ValueTypeNames.Float3).Set(Gf.Vec3f(0.0, 0.0, 0.0))
-    surface.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).ConnectToSource(
-        color.CreateOutput("result", Sdf.ValueTypeNames.Float3))
+    black = (0.0, 0.0, 0.0)
+    material = define_preview_material(stage, str(path), {
+        "diffuseColor": black, "useSpecularWorkflow": 1, "specularColor": black,
+        "roughness": 1.0, "metallic": 0.0, "occlusion": 0.0})
+    surface = preview_surface_shader(material)
+    color = define_primvar_reader(stage, str(path.AppendChild("Color")), color_primvar, "float3", black)
+    connect_preview_input(surface, "emissiveColor", color)
     if opacity_primvar is not None:
-        opacity = UsdShade.Shader.Define(stage, path.AppendChild("Opacity"))
-        opacity.CreateIdAttr("UsdPrimvarReader_float")
-        opacity.CreateInput("varname", Sdf.ValueTypeNames.String).Set(opacity_primvar)
-        opacity.CreateInput("fallback", Sdf.ValueTypeNames.Float).Set(1.0)
-        surface.CreateInput("opacity", Sdf.ValueTypeNames.Float).ConnectToSource(
-            opacity.CreateOutput("result", Sdf.ValueTypeNames.Float))
-    material.CreateSurfaceOutput().ConnectToSource(surface.CreateOutput("surface", Sdf.ValueTypeNames.Token))
+        opacity = define_primvar_reader(stage, str(path.AppendChild("Opacity")), opacity_primvar, "float", 1.0)
+        connect_preview_input(surface, "opacity", opacity)
 
 
 def _author_decoded_colors(layer: Sdf.Layer, meshes, color_primvar: str) -> None:
