@@ -3,7 +3,9 @@
 from __future__ import annotations
 
 import pytest
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Usd, UsdGeom, UsdLux, UsdShade
+
+from warp_light.usd.author import define_preview_material
 
 DEFAULT = Usd.TimeCode.Default()
 
@@ -67,24 +69,8 @@ def two_quads(stage: Usd.Stage, path: str = "/World/Mesh") -> Usd.Prim:
 
 
 def preview_material(stage: Usd.Stage, path: str, **inputs) -> Usd.Prim:
-    """A Material whose universal surface is a UsdPreviewSurface with the given inputs.
-
-    Values are typed by name: colours as color3f, useSpecularWorkflow as int, others float.
-    """
-    material = UsdShade.Material.Define(stage, path)
-    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    for name, value in inputs.items():
-        if name.endswith("Color"):
-            type_name = Sdf.ValueTypeNames.Color3f
-            value = Gf.Vec3f(*value)
-        elif name == "useSpecularWorkflow":
-            type_name = Sdf.ValueTypeNames.Int
-        else:
-            type_name = Sdf.ValueTypeNames.Float
-        shader.CreateInput(name, type_name).Set(value)
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    return material.GetPrim()
+    """A Material whose universal surface is a UsdPreviewSurface with the given inputs (typed by the specification)."""
+    return define_preview_material(stage, path, inputs).GetPrim()
 
 
 def surface_shader(material_prim: Usd.Prim) -> UsdShade.Shader:
