@@ -14,6 +14,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 from warp_light.cli import EXIT_BAD_INPUT, build_parser, main
 from warp_light.model import Light
 from warp_light.reference import shade_reference
+from warp_light.usd.author import define_material_subset, define_preview_material
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -172,23 +173,15 @@ def test_bad_camera_and_bad_output_are_exit_2_with_nothing_written(tmp_path, cap
 
 
 def test_inspect_lists_one_material_per_geom_subset(tmp_path, capsys):
-    from pxr import UsdShade
-
     source = make_scene(tmp_path / "scene.usda")
     stage = Usd.Stage.Open(str(source))
     mesh = stage.GetPrimAtPath("/World/Quad")
     counts = UsdGeom.Mesh(mesh)
     counts.GetFaceVertexCountsAttr().Set([3, 3])
     counts.GetFaceVertexIndicesAttr().Set([0, 1, 2, 0, 2, 3])
-    binding = UsdShade.MaterialBindingAPI.Apply(mesh)
     for name, face, color in (("red", 0, (1, 0, 0)), ("green", 1, (0, 1, 0))):
-        material = UsdShade.Material.Define(stage, f"/World/{name}")
-        shader = UsdShade.Shader.Define(stage, f"/World/{name}/Surface")
-        shader.CreateIdAttr("UsdPreviewSurface")
-        shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*color))
-        material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-        subset = binding.CreateMaterialBindSubset(name, [face])
-        UsdShade.MaterialBindingAPI.Apply(subset.GetPrim()).Bind(material)
+        material = define_preview_material(stage, f"/World/{name}", {"diffuseColor": color})
+        define_material_subset(mesh, name, [face], material)
     stage.GetRootLayer().Save()
     assert main(["inspect", str(source), "--json"]) == 0
     (described,) = json.loads(capsys.readouterr().out)["meshes"]
