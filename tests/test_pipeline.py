@@ -18,6 +18,7 @@ import warp_light as wl
 from warp_light import engine
 from warp_light.pipeline import ShadeOptions, ShadeStatistics, inspect_stage, shade_file, shade_stage, stage_engine_calls
 from warp_light.reference import shade_reference
+from warp_light.usd.author import define_preview_material
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 
@@ -45,12 +46,7 @@ def grid(stage, path, size, *, x=0.0, z=0.0, material=None):
 
 
 def preview(stage, path, diffuse):
-    material = UsdShade.Material.Define(stage, path)
-    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    return material
+    return define_preview_material(stage, path, {"diffuseColor": diffuse})
 
 
 def three_grids():
