@@ -27,6 +27,7 @@ import pytest
 from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, Vt
 
 from warp_light.cli import EXIT_BAD_INPUT, EXIT_OK, main
+from warp_light.usd.author import bind_material, define_preview_material, set_gl_material
 
 REPO = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 NAN, INF = float("nan"), float("inf")
@@ -63,15 +64,9 @@ def write_valid_stage(path: str, mutate: Callable[[Usd.Stage], None] | None = No
     painted.GetDisplayColorPrimvar().Set([(1, 0, 0), (0, 1, 0), (0, 0, 1)])
     painted.GetDisplayColorPrimvar().SetInterpolation(UsdGeom.Tokens.vertex)
 
-    material = UsdShade.Material.Define(stage, MATERIAL)
-    shader = UsdShade.Shader.Define(stage, MATERIAL + "/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0.6, 0.4, 0.2))
-    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.4)
-    shader.CreateInput("opacity", Sdf.ValueTypeNames.Float).Set(1.0)
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    material.GetPrim().CreateAttribute("gl:shininess", Sdf.ValueTypeNames.Float, custom=True).Set(20.0)
-    UsdShade.MaterialBindingAPI.Apply(quad.GetPrim()).Bind(material)
+    material = define_preview_material(stage, MATERIAL, {"diffuseColor": (0.6, 0.4, 0.2), "roughness": 0.4, "opacity": 1.0})
+    set_gl_material(material, shininess=20.0)
+    bind_material(quad, material)
 
     light = UsdLux.SphereLight.Define(stage, LIGHT)
     light.AddTranslateOp().Set(Gf.Vec3d(1.0, 0.5, 2.0))
