@@ -24,6 +24,7 @@ import warp_light as wl
 from warp_light import Light, LightModel
 from warp_light.cli import main
 from warp_light.reference import shade_reference
+from warp_light.usd.author import bind_material, define_preview_material
 from warp_light.usd.time import opening_time
 
 TOLERANCE = 2e-6
@@ -256,12 +257,7 @@ def test_an_animated_skin_is_baked_at_the_shaded_time(tmp_path):
 
 
 def _specular(stage, mesh):
-    material = UsdShade.Material.Define(stage, "/M")
-    shader = UsdShade.Shader.Define(stage, "/M/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.3)
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
+    bind_material(mesh, define_preview_material(stage, "/M", {"roughness": 0.3}))
 
 
 def test_no_camera_is_noted_where_the_viewer_matters_even_with_strict(stage):
