@@ -16,6 +16,7 @@ from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade, UsdValidation
 import warp_light as wl
 from warp_light import Light, LightModel, Material
 from warp_light.reference import shade_reference
+from warp_light.usd.author import define_preview_material, set_gl_material
 from warp_light.usd.stage import UsdInputError
 
 TOLERANCE = 2e-6  # float32 results against the float64 reference
@@ -64,14 +65,8 @@ def sphere_light(stage, path, position, attenuation=None, gl=True):
 
 def specular_material(stage, path, diffuse=(0.5, 0.25, 0.75), specular=(0.5, 0.5, 0.5), shininess=16.0):
     """A UsdPreviewSurface material with the GL values set exactly through gl:* overrides."""
-    material = UsdShade.Material.Define(stage, path)
-    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    prim = material.GetPrim()
-    prim.CreateAttribute("gl:specular", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(*specular))
-    prim.CreateAttribute("gl:shininess", Sdf.ValueTypeNames.Float, custom=True).Set(shininess)
+    material = define_preview_material(stage, path, {"diffuseColor": diffuse})
+    set_gl_material(material, specular=specular, shininess=shininess)
     return material
 
 
