@@ -17,6 +17,7 @@ import warp_light as wl
 from warp_light import Light, LightModel, Material, features
 from warp_light.pipeline import batching
 from warp_light.reference import shade_reference
+from warp_light.usd.author import define_preview_material, set_gl_material
 
 SCENES = Path(__file__).resolve().parents[1] / "scenes"
 
@@ -198,14 +199,8 @@ def quad(stage, path, z, *, x=0.0, material=None, double_sided=False):
 
 
 def material(stage, path, diffuse):
-    result = UsdShade.Material.Define(stage, path)
-    shader = UsdShade.Shader.Define(stage, f"{path}/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(*diffuse))
-    result.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    prim = result.GetPrim()
-    prim.CreateAttribute("gl:specular", Sdf.ValueTypeNames.Color3f, custom=True).Set(Gf.Vec3f(0.25, 0.25, 0.25))
-    prim.CreateAttribute("gl:shininess", Sdf.ValueTypeNames.Float, custom=True).Set(8.0)
+    result = define_preview_material(stage, path, {"diffuseColor": diffuse})
+    set_gl_material(result, specular=(0.25, 0.25, 0.25), shininess=8.0)
     return result
 
 
