@@ -11,10 +11,11 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux, UsdShade
+from pxr import Gf, Sdf, Usd, UsdGeom, UsdLux
 
 from warp_light.cli import main
 from warp_light.model import Light, LightModel, Material
+from warp_light.usd.author import bind_material, define_preview_material
 
 TOLERANCE = 1e-5 * 64 / 32  # as tests/conformance/test_mesa.py for exponents up to 64
 
@@ -50,16 +51,12 @@ def write_stage(path) -> None:
     mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
     mesh.GetSubdivisionSchemeAttr().Set(UsdGeom.Tokens.none)  # authored normals count only without subdivision (as in usdview)
 
-    material = UsdShade.Material.Define(stage, "/World/Looks/Paint")
-    shader = UsdShade.Shader.Define(stage, "/World/Looks/Paint/Surface")
-    shader.CreateIdAttr("UsdPreviewSurface")
-    shader.CreateInput("diffuseColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0.6, 0.4, 0.2))
-    shader.CreateInput("emissiveColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0.05, 0.0, 0.0))
-    shader.CreateInput("useSpecularWorkflow", Sdf.ValueTypeNames.Int).Set(1)
-    shader.CreateInput("specularColor", Sdf.ValueTypeNames.Color3f).Set(Gf.Vec3f(0.5, 0.5, 0.5))
-    shader.CreateInput("roughness", Sdf.ValueTypeNames.Float).Set(0.5)  # shininess 2 / 0.5^4 - 2 = 30
-    material.CreateSurfaceOutput().ConnectToSource(shader.ConnectableAPI(), "surface")
-    UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
+    material = define_preview_material(stage, "/World/Looks/Paint", {
+        "diffuseColor": (0.6, 0.4, 0.2), "emissiveColor": (0.05, 0.0, 0.0), "useSpecularWorkflow": 1,
+        "specularColor": (0.5, 0.5, 0.5),
+        "roughness": 0.5,  # shininess 2 / 0.5^4 - 2 = 30
+    })
+    bind_material(mesh, material)
 
     key = UsdLux.DistantLight.Define(stage, "/World/Key")
     key.GetIntensityAttr().Set(0.6)
