@@ -248,11 +248,12 @@ def scenes(draw):
 BLACK_AMBIENT = wl.LightModel(ambient=(0, 0, 0, 1))
 
 
-def assert_dropped_lights_add_nothing(points, normals, lights, material, precision, back_facing):
+def assert_dropped_lights_add_nothing(points, normals, lights, material, precision, back_facing, unit_normals=False):
     """Every dropped light, shaded alone with no scene ambient, gives exactly the colour of no
     light at all: its contribution is zero at every vertex (the everything-enabled kernel, so
     that all cases share a handful of compiled kernels)."""
-    result = cull_lights(MeshBounds.from_arrays(points, normals, back_facing), lights, material, precision=precision)
+    bounds = MeshBounds.from_arrays(points, normals, back_facing, unit_normals=unit_normals)
+    result = cull_lights(bounds, lights, material, precision=precision)
     sides = [(False, slice(None))] if back_facing is None else [(False, ~back_facing), (True, back_facing)]
     for back, rows in sides:
         options = dict(back=back, precision=precision, specialize=False)
@@ -268,6 +269,43 @@ def assert_dropped_lights_add_nothing(points, normals, lights, material, precisi
 def test_dropped_lights_contribute_exactly_nothing(scene, precision):
     points, normals, lights, material, back_facing = scene
     assert_dropped_lights_add_nothing(points, normals, lights, material, precision, back_facing)
+
+
+def unit_rows(normals, rng, zero_fraction):
+    """The rows made unit (as usd.mesh_inputs hands them over), a fraction of them zero."""
+    units = normals / np.linalg.norm(normals, axis=1)[:, None]
+    units[rng.random(units.shape[0]) < zero_fraction] = 0.0
+    return units
+
+
+@settings(max_examples=100, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenes(), st.sampled_from(["fp16", "fp32", "fp64"]), st.sampled_from([0.0, 0.1, 1.0]), st.integers(0, 2**31))
+def test_unit_normals_bounds_drop_only_lights_that_add_nothing(scene, precision, zero_fraction, seed):
+    """from_arrays(unit_normals=True) (the pipeline's: no normalized copy) culls exactly too,
+    zero rows included (they send it to the general path)."""
+    points, normals, lights, material, back_facing = scene
+    normals = unit_rows(normals, np.random.default_rng(seed), zero_fraction)
+    assert_dropped_lights_add_nothing(points, normals, lights, material, precision, back_facing, unit_normals=True)
+
+
+@pytest.mark.parametrize("zero_fraction", [0.0, 0.2])
+@pytest.mark.parametrize("spread", [0.05, 0.5, 3.0])
+def test_unit_normals_bounds_are_the_general_ones(zero_fraction, spread):
+    """The unit-rows path gives the general path's bounds within float64 rounding (its rows are
+    not normalized again), so both cull the same lights."""
+    rng = np.random.default_rng(7)
+    points = rng.normal(size=(1000, 3))
+    normals = unit_rows(np.array([0.3, -0.2, 1.0]) + rng.normal(size=(1000, 3)) * spread, rng, zero_fraction)
+    back_facing = rng.random(1000) < 0.3
+    for facing in (None, back_facing):
+        general = MeshBounds.from_arrays(points, normals, facing)
+        unit = MeshBounds.from_arrays(points, normals, facing, unit_normals=True)
+        assert (unit.low, unit.high, unit.center, unit.radius) == (general.low, general.high, general.center, general.radius)
+        np.testing.assert_allclose(unit.normal_low, general.normal_low, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(unit.normal_high, general.normal_high, rtol=0, atol=1e-15)
+        np.testing.assert_allclose(unit.normal_axis, general.normal_axis, rtol=0, atol=1e-15)
+        assert unit.normal_angle == pytest.approx(general.normal_angle, abs=1e-14)
+        assert unit.has_normals == general.has_normals
 
 
 @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])

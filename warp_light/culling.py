@@ -91,11 +91,31 @@ def _floats(vector) -> tuple[float, float, float]:
     return (float(vector[0]), float(vector[1]), float(vector[2]))
 
 
+#: Rows reduced together as one long row by ``_column_reduce``.
+_REDUCE_BLOCK = 256
+
+
+def _column_reduce(ufunc: np.ufunc, rows: np.ndarray) -> np.ndarray:
+    """``ufunc`` (minimum, maximum, add) over the rows of a C-ordered (N, 3) float array, per column.
+
+    numpy's axis-0 reduction of an (N, 3) array is many times slower than a flat one, and a
+    transposed copy costs a fresh array: blocks of rows are reduced as long rows instead
+    (no copy; NaN propagates through minimum and maximum as through min and max)."""
+    rows = np.ascontiguousarray(rows)
+    count, columns = rows.shape
+    full = count // _REDUCE_BLOCK * _REDUCE_BLOCK
+    parts = []
+    if full:
+        blocks = rows[:full].reshape(-1, _REDUCE_BLOCK * columns)
+        parts.append(ufunc.reduce(ufunc.reduce(blocks, axis=0).reshape(_REDUCE_BLOCK, columns), axis=0))
+    if full < count:
+        parts.append(ufunc.reduce(rows[full:], axis=0))
+    return parts[0] if len(parts) == 1 else ufunc(parts[0], parts[1])
+
+
 def _column_range(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-column (min, max) of an (N, 3) array (columns made contiguous: numpy's axis-0
-    reduction of a C-ordered (N, 3) array is many times slower)."""
-    columns = np.ascontiguousarray(rows.T)
-    return columns.min(axis=1), columns.max(axis=1)
+    """Per-column (min, max) of an (N, 3) array."""
+    return _column_reduce(np.minimum, rows), _column_reduce(np.maximum, rows)
 
 
 def _unit_columns(columns: np.ndarray) -> np.ndarray:
@@ -158,11 +178,14 @@ class MeshBounds:
     has_normals: bool
 
     @classmethod
-    def from_arrays(cls, positions, normals, back_facing=None) -> "MeshBounds":
+    def from_arrays(cls, positions, normals, back_facing=None, *, unit_normals: bool = False) -> "MeshBounds":
         """Bounds of (N, 3) positions and normals; ``back_facing`` (N,) negates those normals.
 
         Normals are normalized without the zero-length threshold (any non-zero normal keeps
         its direction), so that a normal the kernel still normalizes is inside the bounds.
+        ``unit_normals=True`` says every row is already unit (within float64 rounding) or zero,
+        as ``usd.mesh_inputs.MeshInputs.normals`` are: the bounds are then taken from the rows
+        as they are, without a normalized copy, unless some row may be zero (then as above).
         """
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
@@ -173,11 +196,16 @@ class MeshBounds:
         radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
         if back_facing is not None:
             normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
+        box = (_floats(low), _floats(high), _floats(center), radius)
+        if unit_normals:
+            bounds = cls._from_unit_rows(box, normals)
+            if bounds is not None:
+                return bounds
         # columns (3, N), contiguous: every step below is a fast 1-D operation
         units = _unit_columns(np.ascontiguousarray(normals.T))
         if units.shape[1] == 0:
             zero = (0.0, 0.0, 0.0)
-            return cls(_floats(low), _floats(high), _floats(center), radius, zero, zero, zero, math.pi, False)
+            return cls(*box, zero, zero, zero, math.pi, False)
         mean = units.sum(axis=1)
         axis = _unit(mean) if np.abs(mean).max() > 0.0 else units[:, 0]
         # the largest angle from the axis is at the smallest cosine; its angle by atan2 of the
@@ -187,7 +215,26 @@ class MeshBounds:
         widest = units[:, int(np.argmin(cosines))]
         angle = min(_angle(widest, axis) + 1e-7, math.pi)
         normal_low, normal_high = units.min(axis=1), units.max(axis=1)
-        return cls(_floats(low), _floats(high), _floats(center), radius, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
+        return cls(*box, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
+
+    @classmethod
+    def _from_unit_rows(cls, box: tuple, normals: np.ndarray) -> "MeshBounds | None":
+        """``from_arrays``' normal bounds of (N, 3) rows that are unit or zero, or None when some
+        row may be zero (a zero row would widen the box to 0 and could be taken for the widest
+        row of the cone: the general path leaves zero rows out)."""
+        mean = _column_reduce(np.add, normals)
+        if not np.abs(mean).max() > 0.0:
+            return None
+        axis = _unit(mean)
+        cosines = normals @ axis
+        widest_row = int(np.argmin(cosines))
+        # a zero row has a cosine of exactly 0; a unit row almost never has (exactly perpendicular)
+        if cosines[widest_row] <= 0.0 and (cosines == 0.0).any():
+            return None
+        widest = normals[widest_row]
+        angle = min(_angle(widest, axis) + 1e-7, math.pi)
+        normal_low, normal_high = _column_range(normals)
+        return cls(*box, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
 
 
 @dataclass(frozen=True)
