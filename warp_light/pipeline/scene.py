@@ -131,7 +131,8 @@ def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn
 
 
 def _bounds(inputs: MeshInputs) -> MeshBounds:
-    return MeshBounds.from_arrays(inputs.positions, inputs.normals, inputs.back_facing)
+    # MeshInputs.normals are unit or zero already: no normalized copy for the normal bounds
+    return MeshBounds.from_arrays(inputs.positions, inputs.normals, inputs.back_facing, unit_normals=True)
 
 
 def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool,
