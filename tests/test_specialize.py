@@ -67,7 +67,8 @@ SCENE_KEYS = {
 
 #: Per scene: (distinct kernels, engine calls). Meshes sharing a kernel but for the material
 #: index, and the same lights, are one call (subsets: the sphere and the floor; two_sided: the
-#: tube's front and the floor).
+#: tube's front and the floor), unless a mesh has batching.BATCH_JOB_LIMIT rows or more (the
+#: bunny's 36,600 faceVarying rows are a call of their own).
 SCENE_KERNELS = {
     "distant_sphere.usda": (1, 1),
     "point_lights.usda": (1, 1),
@@ -75,7 +76,7 @@ SCENE_KERNELS = {
     "two_sided.usda": (2, 2),
     "subsets.usda": (2, 2),
     "animated_light.usda": (1, 1),
-    "bunny.usda": (1, 1),
+    "bunny.usda": (1, 2),
 }
 
 

@@ -7,7 +7,8 @@
   kept, the materials, the baked exponents). Jobs whose plans share a ``batch_key`` run as one
   :class:`EngineCall` of their merged plan (``merge_plans``: materials merged into one list
   selected per vertex, exponents decided for the whole call). Not in fp16
-  (``ShadeOptions.batching``).
+  (``ShadeOptions.batching``), and only meshes under ``BATCH_JOB_LIMIT`` vertices, in batches of
+  at most ``BATCH_VERTEX_LIMIT`` (a large mesh gains nothing from a batch but its copy).
 * :func:`run_calls` is the one place that calls the engine (``engine.run_plan``); it records
   every call (its ``kernel_name``) in a :class:`ShadeStatistics` when given one.
 """
@@ -265,11 +266,33 @@ def _as_rgba_rows(colors: np.ndarray) -> np.ndarray:
     return np.concatenate([colors, np.ones((colors.shape[0], 1), dtype=colors.dtype)], axis=1)
 
 
+#: A job of at least this many vertices is an engine call of its own: batching saves the per-call
+#: overhead of small meshes, and for a large one would only copy its arrays into the batch's
+#: (1M vertices in 16 meshes of 62,500: 38 ms and 48 MB of concatenation for the same engine time).
+BATCH_JOB_LIMIT = 16_384
+
+#: A batch stops growing at this many vertices (the engine's own chunk, engine.MAX_AUTOMATIC_CHUNK):
+#: many small meshes never make one concatenated copy of the whole scene.
+BATCH_VERTEX_LIMIT = 1 << 20
+
+
 def engine_calls(jobs: list[Job], options: ShadeOptions) -> list[EngineCall]:
-    """The engine calls of a frame's jobs: one per batch key when batching, else one per job."""
+    """The engine calls of a frame's jobs: when batching, jobs of under ``BATCH_JOB_LIMIT``
+    vertices sharing a batch key are batched (up to ``BATCH_VERTEX_LIMIT`` vertices a batch),
+    every other job is a call of its own; without batching, one call per job."""
     groups: dict = {}
+    filling: dict = {}  # batch key -> (its group's key, vertices so far)
     for position, job in enumerate(jobs):
-        groups.setdefault(job.plan.batch_key if options.batching else position, []).append(job)
+        vertices = job.positions.shape[0]
+        if not options.batching or vertices >= BATCH_JOB_LIMIT:
+            groups[position] = [job]
+            continue
+        group, total = filling.get(job.plan.batch_key, (None, 0))
+        if group is None or total + vertices > BATCH_VERTEX_LIMIT:
+            group, total = ("batch", position), 0
+            groups[group] = []
+        groups[group].append(job)
+        filling[job.plan.batch_key] = (group, total + vertices)
     return [_call_of(members, options) for members in groups.values()]
 
 

@@ -1,0 +1,72 @@
+"""warp_light/pipeline/batching.py: which jobs share an engine call (large meshes alone, batches
+capped), and that a capped batch shades what the uncapped one does (the float64 reference)."""
+
+from __future__ import annotations
+
+import numpy as np
+from pxr import Usd, UsdGeom, UsdLux
+
+import warp_light as wl
+from warp_light.pipeline import ShadeStatistics, batching, shade_stage, stage_engine_calls
+from warp_light.reference import shade_reference
+
+
+
+def quiet(message: str) -> None:
+    pass
+
+
+def grid(stage, path, size, x):
+    """A size x size grid of points in z = 0 (quads, +Z vertex normals): size^2 vertices."""
+    xs = np.arange(size, dtype=np.float64) / max(size - 1, 1)
+    gx, gy = np.meshgrid(xs, xs)
+    points = np.column_stack([gx.ravel() + x, gy.ravel(), np.zeros(gx.size)])
+    rows = np.arange(size - 1)
+    corner = (rows[:, None] * size + rows[None, :]).ravel()
+    mesh = UsdGeom.Mesh.Define(stage, path)
+    mesh.GetPointsAttr().Set([tuple(p) for p in points])
+    mesh.GetFaceVertexCountsAttr().Set([4] * corner.size)
+    mesh.GetFaceVertexIndicesAttr().Set(np.column_stack([corner, corner + 1, corner + size + 1, corner + size]).ravel().tolist())
+    mesh.GetNormalsAttr().Set([(0, 0, 1)] * points.shape[0])
+    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
+    return points
+
+
+def grids(sizes):
+    """One grid per size (size^2 vertices, +Z normals) side by side under one point light."""
+    stage = Usd.Stage.CreateInMemory()
+    points = {}
+    for number, size in enumerate(sizes):
+        points[f"/G{number}"] = grid(stage, f"/G{number}", size, 2.0 * number)
+    light = UsdLux.SphereLight.Define(stage, "/Light")
+    light.CreateIntensityAttr(1.0)
+    UsdGeom.Xformable(light).AddTranslateOp().Set((1.0, 0.5, 2.0))
+    return stage, points
+
+
+def engine_call_vertices(stage) -> list[int]:
+    statistics = ShadeStatistics()
+    shade_stage(stage, statistics=statistics, warn=quiet)
+    return [call.vertices for call in statistics.calls]
+
+
+def test_a_mesh_of_the_job_limit_is_a_call_of_its_own():
+    side = int(np.ceil(np.sqrt(batching.BATCH_JOB_LIMIT)))  # side^2 >= the limit
+    stage, _ = grids([3, side, 4])
+    assert engine_call_vertices(stage) == [9 + 16, side * side]  # the batch where its first job was
+
+
+def test_batches_stop_at_the_vertex_limit(monkeypatch):
+    monkeypatch.setattr(batching, "BATCH_VERTEX_LIMIT", 30)
+    stage, points = grids([4, 4, 3, 2, 5])  # 16 + 16 > 30: a new batch at the second grid
+    assert engine_call_vertices(stage) == [16, 16 + 9 + 4, 25]
+    # capped batches shade what the float64 reference does for each mesh's own call
+    results = {result.path: result for result in shade_stage(stage, warn=quiet)}
+    for call in stage_engine_calls(stage, batch=False):
+        (job,) = call.jobs
+        expected = shade_reference(*call.args, back=call.back).color
+        colors = np.column_stack([results[job.path].colors, results[job.path].opacity])
+        assert colors.shape == expected.shape == (points[job.path].shape[0], 4)
+        np.testing.assert_allclose(colors, expected, rtol=0, atol=1e-5)
+        assert expected[:, :3].max() > 0.1  # lit: the comparison is not of zeros
