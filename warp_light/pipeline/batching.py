@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import time as _clock
 from dataclasses import dataclass, field
+from typing import Callable
 
 import numpy as np
 
@@ -74,6 +75,15 @@ class MeshPlan:
         if self.cull is None:
             return self.light_paths
         return tuple(self.candidates[i][0] for i in self.cull.kept_indices)
+
+    def release(self) -> None:
+        """Drop the mesh's arrays (geometry, engine inputs, the jobs' rows) once its colours are
+        made and nothing will read them again (one time, no reuse): a 10M-vertex scene's
+        inputs then go mesh by mesh as it is shaded, not all at the end. Afterwards only the
+        jobs' plans, the lights and the culling remain."""
+        self.geometry = self.inputs = self.bounds = None  # type: ignore[assignment]
+        for job in self.jobs:
+            job.rows = job.positions = job.normals = job.material_index = job.vertex_color = None  # type: ignore[assignment]
 
 
 def plan_jobs(plan: MeshPlan, mesh: int, model: LightModel, options: ShadeOptions, position_error: float | None) -> None:
@@ -304,25 +314,45 @@ def _run(call: EngineCall, statistics: ShadeStatistics | None) -> np.ndarray:
     return colors
 
 
-def run_calls(calls: list[EngineCall], options: ShadeOptions, statistics: ShadeStatistics | None = None) -> dict[int, np.ndarray]:
+def run_calls(calls: list[EngineCall], options: ShadeOptions, statistics: ShadeStatistics | None = None,
+              on_job: Callable[[Job, np.ndarray], None] | None = None) -> dict[int, np.ndarray]:
     """(N_j, 4) colours per job (keyed by ``id(job)``) of running the calls.
 
     When the engine refuses a batch (e.g. its extent is beyond the precision's range), each of
     its jobs runs alone.
 
+    Args:
+        on_job: when given, called with each job and its colours as soon as its call has run,
+            instead of collecting them (the dict returned is then empty), and ``calls`` is
+            consumed: each call leaves the list once it has run, so that a batch's arrays
+            (and, once ``on_job`` released them, its jobs') are freed before the next call.
+
     Raises:
         JobFailed: the engine refused a single job.
     """
     colors: dict[int, np.ndarray] = {}
-    for call in calls:
+    deliver = on_job if on_job is not None else (lambda job, part: colors.__setitem__(id(job), part))
+    position = 0
+    while position < len(calls):
+        call = calls[position]
+        if on_job is not None:
+            calls[position] = None  # type: ignore[call-overload]  # the caller's list no longer holds it
+        position += 1
         try:
             result = _run(call, statistics)
         except (ValueError, TypeError) as error:
             if len(call.jobs) == 1:
                 raise JobFailed(call.jobs[0], error) from None
-            colors.update(run_calls([_call_of([job], options) for job in call.jobs], options, statistics))
+            alone = [_call_of([job], options) for job in call.jobs]
+            del call
+            colors.update(run_calls(alone, options, statistics, on_job))
             continue
-        ends = np.cumsum([job.positions.shape[0] for job in call.jobs])
-        for job, part in zip(call.jobs, np.split(result, ends[:-1])):
-            colors[id(job)] = part
+        jobs = call.jobs
+        del call  # a batch's concatenated arrays go now, not at the next call
+        ends = np.cumsum([job.positions.shape[0] for job in jobs])
+        for job, part in zip(jobs, np.split(result, ends[:-1])):
+            deliver(job, part)
+        del jobs, result
+    if on_job is not None:
+        calls.clear()
     return colors
