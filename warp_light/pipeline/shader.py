@@ -46,7 +46,7 @@ class MeshShading:
 
     Attributes:
         path: the mesh prim's path.
-        colors: (N, 3) float32 RGB in [0, 1] (GL's colour sum).
+        colors: (N, 3) float32 RGB in [0, 1] (GL's colour sum; with opacity, views of one (N, 4) array).
         opacity: (N,) float32 alpha (the diffuse alpha).
         interpolation: "vertex" (N = points) or "faceVarying" (N = face corners).
         point_count: the mesh's number of points.
@@ -211,28 +211,47 @@ class StageShader:
                 jobs.extend(plan.jobs)
         started = _clock.perf_counter()
         calls = engine_calls(jobs, self.options)
+        del jobs
         started = self._timed("batch", started)
-        try:
-            colors_per_job = run_calls(calls, self.options, self.statistics)
-        except JobFailed as failure:
-            raise _engine_input_error(failure, scene.file) from None
-        started = self._timed("shade", started)
+        # each mesh's colours are assembled as soon as its last job has run; with nothing kept for
+        # another time, its arrays are then released (MeshPlan.release): the inputs go mesh by mesh
+        release = not self.reuse.enabled
+        pending: dict[int, int] = {}
+        for index, plan in enumerate(plans):
+            if results[index] is None:
+                pending[index] = len(plan.jobs)
         colors_per_mesh: dict[int, np.ndarray] = {}
-        for job in jobs:
-            colors = colors_per_job[id(job)]
+        assembling = [0.0]
+
+        def assemble(job, colors: np.ndarray) -> None:
+            begun = _clock.perf_counter()
             if job.rows is None:
                 colors_per_mesh[job.mesh] = colors
             else:
                 rows = plans[job.mesh].inputs.positions.shape[0]
                 colors_per_mesh.setdefault(job.mesh, np.zeros((rows, 4), dtype=np.float32))[job.rows] = colors
-        for index, colors in colors_per_mesh.items():
-            self.statistics.mesh_shadings += 1
-            colors = _with_emission(colors, plans[index].inputs.emission)
-            saturated = usd_lights.clamp_warning(colors, plans[index].geometry.path)
-            if saturated is not None:
-                self.warn(f"{scene.file}: {saturated}")
-            results[index] = _mesh_shading(plans[index], colors)
-            self.reuse.keep_result(plans[index], scene, results[index])
+            pending[job.mesh] -= 1
+            if pending[job.mesh] == 0:
+                plan = plans[job.mesh]
+                self.statistics.mesh_shadings += 1
+                colors = _with_emission(colors_per_mesh.pop(job.mesh), plan.inputs.emission)
+                saturated = usd_lights.clamp_warning(colors, plan.geometry.path)
+                if saturated is not None:
+                    self.warn(f"{scene.file}: {saturated}")
+                results[job.mesh] = _mesh_shading(plan, colors)
+                self.reuse.keep_result(plan, scene, results[job.mesh])
+                if release:
+                    plan.release()
+            assembling[0] += _clock.perf_counter() - begun
+
+        try:
+            run_calls(calls, self.options, self.statistics, on_job=assemble)
+        except JobFailed as failure:
+            raise _engine_input_error(failure, scene.file) from None
+        now = _clock.perf_counter()
+        self.timings["shade"] = self.timings.get("shade", 0.0) + (now - started) - assembling[0]
+        self.timings["assemble"] = self.timings.get("assemble", 0.0) + assembling[0]
+        started = now
         for index, plan in enumerate(plans):
             if results[index] is None:  # a mesh with no rows to shade
                 results[index] = _mesh_shading(plan, np.zeros((0, 4), np.float32))
