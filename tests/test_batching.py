@@ -6,7 +6,6 @@ from __future__ import annotations
 import numpy as np
 from pxr import Usd, UsdGeom, UsdLux
 
-import warp_light as wl
 from warp_light.pipeline import ShadeStatistics, batching, shade_stage, stage_engine_calls
 from warp_light.reference import shade_reference
 
