@@ -41,6 +41,7 @@ Pure numpy and model objects: no Warp, no USD.
 
 from __future__ import annotations
 
+import functools
 import math
 from dataclasses import dataclass
 from typing import Sequence
@@ -395,19 +396,29 @@ def cull_lights(
         position_error = _default_position_error(precision, 2.0 * bounds.radius)
     kept, kept_indices, dropped = [], [], []
     for index, light in enumerate(lights):
-        reason = None
-        bits = light_bits(light, materials, has_vertex_color)
         if reaches is not None and not reaches[index]:
             reason = "light-linking"
-        elif bits is None:
-            reason = "black"
-        elif _outside_spot_cone(light, bounds, precision, position_error, length_error):
-            reason = "outside-spot-cone"
-        elif not bits.ambient and _behind_every_face(light, bounds, precision, position_error):
-            reason = "behind-every-face"
+        else:
+            reason = _reason(light, bounds, materials, has_vertex_color, precision, float(position_error), float(length_error))
         if reason is None:
             kept.append(light)
             kept_indices.append(index)
         else:
             dropped.append((index, reason))
     return CullResult(tuple(kept), tuple(kept_indices), tuple(dropped))
+
+
+@functools.lru_cache(maxsize=8192)
+def _reason(light: Light, bounds: MeshBounds, materials: tuple[Material, ...], has_vertex_color: bool, precision: str,
+            position_error: float, length_error: float) -> str | None:
+    """Why one light is dropped (``REASONS`` but light linking), or None: a function of frozen
+    model objects and floats only, cached, since over frames a static mesh meets the same lights
+    again (100 frames of 16 meshes and 4 lights, one moving: 6,400 tests, 4,800 of them repeats)."""
+    bits = light_bits(light, materials, has_vertex_color)
+    if bits is None:
+        return "black"
+    if _outside_spot_cone(light, bounds, precision, position_error, length_error):
+        return "outside-spot-cone"
+    if not bits.ambient and _behind_every_face(light, bounds, precision, position_error):
+        return "behind-every-face"
+    return None
