@@ -69,3 +69,13 @@ def test_batches_stop_at_the_vertex_limit(monkeypatch):
         assert colors.shape == expected.shape == (points[job.path].shape[0], 4)
         np.testing.assert_allclose(colors, expected, rtol=0, atol=1e-5)
         assert expected[:, :3].max() > 0.1  # lit: the comparison is not of zeros
+
+
+def test_split_rgba_copies_the_columns():
+    colors = np.arange(40, dtype=np.float32).reshape(10, 4)
+    for rows in (colors, colors[::2], np.zeros((0, 4), np.float32)):
+        rgb, alpha = batching.split_rgba(rows)
+        assert rgb.flags.c_contiguous and alpha.flags.c_contiguous and rgb.dtype == alpha.dtype == np.float32
+        np.testing.assert_array_equal(rgb, rows[:, :3])
+        np.testing.assert_array_equal(alpha, rows[:, 3])
+        assert not np.shares_memory(rgb, rows) and not np.shares_memory(alpha, rows)

@@ -31,7 +31,7 @@ from ..usd.stage import MeshGeometry
 from .options import ShadeOptions
 
 __all__ = ["Job", "MeshPlan", "EngineCall", "EngineCallRecord", "ShadeStatistics", "JobFailed", "plan_jobs",
-           "scene_position_error", "engine_calls", "run_calls"]
+           "scene_position_error", "engine_calls", "run_calls", "split_rgba"]
 
 
 @dataclass
@@ -244,7 +244,21 @@ class JobFailed(Exception):
         self.job, self.error = job, error
 
 
-def _call_of(jobs: list[Job], options: ShadeOptions) -> EngineCall:
+def _concatenated(jobs: list[Job], name: str, kept: dict | None, fresh: dict | None) -> np.ndarray:
+    """The jobs' ``name`` arrays (positions, normals) one after the other; taken from ``kept``
+    (the previous frame's batches) when they are the very same arrays (a static mesh's)."""
+    arrays = [getattr(job, name) for job in jobs]
+    if kept is None:
+        return np.concatenate(arrays)
+    key = (name, tuple(id(array) for array in arrays))
+    entry = kept.get(key)
+    if entry is None or not all(a is b for a, b in zip(entry[0], arrays)):
+        entry = (arrays, np.concatenate(arrays))  # the arrays are held: their ids stay theirs
+    fresh[key] = entry
+    return entry[1]
+
+
+def _call_of(jobs: list[Job], options: ShadeOptions, kept: dict | None = None, fresh: dict | None = None) -> EngineCall:
     """The engine call of one batch: one job's plan as is, or several merged (``merge_plans``)."""
     first = jobs[0]
     common = dict(lights=first.lights, model=first.model, back=first.back, precision=options.engine_precision,
@@ -265,7 +279,7 @@ def _call_of(jobs: list[Job], options: ShadeOptions) -> EngineCall:
     if first.vertex_color is not None:
         vertex_color = np.concatenate([_as_rgba_rows(job.vertex_color) for job in jobs])
     return EngineCall(
-        merged, np.concatenate([job.positions for job in jobs]), np.concatenate([job.normals for job in jobs]),
+        merged, _concatenated(jobs, "positions", kept, fresh), _concatenated(jobs, "normals", kept, fresh),
         material_index, vertex_color, material=list(merged.materials) if indexed else merged.materials[0], **common,
     )
 
@@ -286,10 +300,16 @@ BATCH_JOB_LIMIT = 16_384
 BATCH_VERTEX_LIMIT = 1 << 20
 
 
-def engine_calls(jobs: list[Job], options: ShadeOptions) -> list[EngineCall]:
+def engine_calls(jobs: list[Job], options: ShadeOptions, batch_arrays: dict | None = None) -> list[EngineCall]:
     """The engine calls of a frame's jobs: when batching, jobs of under ``BATCH_JOB_LIMIT``
     vertices sharing a batch key are batched (up to ``BATCH_VERTEX_LIMIT`` vertices a batch),
-    every other job is a call of its own; without batching, one call per job."""
+    every other job is a call of its own; without batching, one call per job.
+
+    Args:
+        batch_arrays: over frames, a dict kept from call to call: the batches' concatenated
+            positions and normals of the last frame, reused where a batch joins the same arrays
+            again (static meshes); it then holds this frame's.
+    """
     groups: dict = {}
     filling: dict = {}  # batch key -> (its group's key, vertices so far)
     for position, job in enumerate(jobs):
@@ -303,7 +323,12 @@ def engine_calls(jobs: list[Job], options: ShadeOptions) -> list[EngineCall]:
             groups[group] = []
         groups[group].append(job)
         filling[job.plan.batch_key] = (group, total + vertices)
-    return [_call_of(members, options) for members in groups.values()]
+    fresh = None if batch_arrays is None else {}
+    calls = [_call_of(members, options, batch_arrays, fresh) for members in groups.values()]
+    if batch_arrays is not None:
+        batch_arrays.clear()
+        batch_arrays.update(fresh)
+    return calls
 
 
 def _run(call: EngineCall, statistics: ShadeStatistics | None) -> np.ndarray:
@@ -356,3 +381,14 @@ def run_calls(calls: list[EngineCall], options: ShadeOptions, statistics: ShadeS
     if on_job is not None:
         calls.clear()
     return colors
+
+
+def split_rgba(colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(N, 3) RGB and (N,) alpha of (N, 4) colours, both contiguous float32 copies.
+
+    Column by column: numpy copies an (N, 3) view of (N, 4) rows row by row, about 5x slower
+    than three long strided columns (65,000 rows: 0.36 ms against 0.08 ms)."""
+    rgb = np.empty((colors.shape[0], 3), dtype=np.float32)
+    for column in range(3):
+        rgb[:, column] = colors[:, column]
+    return rgb, np.ascontiguousarray(colors[:, 3], dtype=np.float32)
