@@ -32,6 +32,7 @@ from .batching import (
     plan_jobs,
     run_calls,
     scene_position_error,
+    split_rgba,
 )
 from .frames import FrameReuse
 from .options import ShadeOptions
@@ -97,6 +98,7 @@ class StageShader:
         self._eye_noted = False
         for message in usd_materials.materialx_warnings(stage):  # once per stage
             self.warn(f"{usd_stage.stage_file(stage)}: {message}")
+        self._batch_arrays: dict = {}  # the last frame's batches' arrays (batching.engine_calls)
         #: wall seconds per stage over every time shaded: "scene" (viewer, lights), "read" (meshes:
         #: geometry, materials, engine inputs), "plan" (culling, jobs), "batch" (engine calls
         #: made), "shade" (the engine), "assemble" (colours per mesh)
@@ -210,7 +212,7 @@ class StageShader:
             else:
                 jobs.extend(plan.jobs)
         started = _clock.perf_counter()
-        calls = engine_calls(jobs, self.options)
+        calls = engine_calls(jobs, self.options, self._batch_arrays if self.reuse.enabled else None)
         del jobs
         started = self._timed("batch", started)
         # each mesh's colours are assembled as soon as its last job has run; with nothing kept for
@@ -270,10 +272,13 @@ def _with_emission(colors: np.ndarray, emission: np.ndarray | None) -> np.ndarra
 
 
 def _mesh_shading(plan: MeshPlan, colors: np.ndarray | None) -> MeshShading:
+    # copies, not views: an (N, 3) view of (N, 4) rows is compared over frames and converted by
+    # the writer row by row, many times slower; and the engine's (N, 4) rows can go
+    rgb, alpha = (None, None) if colors is None else split_rgba(colors)
     return MeshShading(
         path=plan.geometry.path,
-        colors=None if colors is None else np.ascontiguousarray(colors[:, :3], dtype=np.float32),
-        opacity=None if colors is None else np.ascontiguousarray(colors[:, 3], dtype=np.float32),
+        colors=rgb,
+        opacity=alpha,
         interpolation=plan.inputs.interpolation,
         point_count=plan.geometry.point_count,
         lights=plan.light_paths,
