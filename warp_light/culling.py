@@ -43,6 +43,7 @@ from __future__ import annotations
 
 import functools
 import math
+import weakref
 from dataclasses import dataclass
 from typing import Sequence
 
@@ -186,8 +187,11 @@ class MeshBounds:
         its direction), so that a normal the kernel still normalizes is inside the bounds.
         ``unit_normals=True`` says every row is already unit (within float64 rounding) or zero,
         as ``usd.mesh_inputs.MeshInputs.normals`` are: the bounds are then taken from the rows
-        as they are, without a normalized copy, unless some row may be zero (then as above).
+        as they are, without a normalized copy, unless some row may be zero (then as above);
+        and that a float64 (N, 3) array is never written afterwards: its normal bounds are kept
+        for it (weakly) and reused when the same array comes again (over frames).
         """
+        given = normals
         positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
         normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
         if positions.shape[0] == 0:
@@ -199,9 +203,11 @@ class MeshBounds:
             normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
         box = (_floats(low), _floats(high), _floats(center), radius)
         if unit_normals:
-            bounds = cls._from_unit_rows(box, normals)
-            if bounds is not None:
-                return bounds
+            # the bounds of an (N, 3) float64 array are kept for it (its rows are bounded as given)
+            owner = given if back_facing is None and isinstance(given, np.ndarray) and given.dtype == np.float64 and given.ndim == 2 else None
+            normal_part = _unit_rows_bounds(normals, owner)
+            if normal_part is not None:
+                return cls(*box, *normal_part)
         # columns (3, N), contiguous: every step below is a fast 1-D operation
         units = _unit_columns(np.ascontiguousarray(normals.T))
         if units.shape[1] == 0:
@@ -218,24 +224,40 @@ class MeshBounds:
         normal_low, normal_high = units.min(axis=1), units.max(axis=1)
         return cls(*box, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
 
-    @classmethod
-    def _from_unit_rows(cls, box: tuple, normals: np.ndarray) -> "MeshBounds | None":
-        """``from_arrays``' normal bounds of (N, 3) rows that are unit or zero, or None when some
-        row may be zero (a zero row would widen the box to 0 and could be taken for the widest
-        row of the cone: the general path leaves zero rows out)."""
-        mean = _column_reduce(np.add, normals)
-        if not np.abs(mean).max() > 0.0:
-            return None
-        axis = _unit(mean)
-        cosines = normals @ axis
-        widest_row = int(np.argmin(cosines))
-        # a zero row has a cosine of exactly 0; a unit row almost never has (exactly perpendicular)
-        if cosines[widest_row] <= 0.0 and (cosines == 0.0).any():
-            return None
-        widest = normals[widest_row]
-        angle = min(_angle(widest, axis) + 1e-7, math.pi)
-        normal_low, normal_high = _column_range(normals)
-        return cls(*box, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
+
+#: Normal bounds of unit rows by the id of the array they were taken from (weakly held: an entry
+#: goes with its array), so that a mesh whose normals do not change over frames (only its points
+#: are animated) is not bounded again.
+_UNIT_ROWS_BOUNDS: dict[int, tuple] = {}
+
+
+def _unit_rows_bounds(normals: np.ndarray, owner: np.ndarray | None) -> tuple | None:
+    """(normal_low, normal_high, normal_axis, normal_angle, has_normals) of (N, 3) rows that
+    are unit or zero (``from_arrays(unit_normals=True)``), or None when some row may be zero (a
+    zero row would widen the box to 0 and could be taken for the widest row of the cone: the
+    general path leaves zero rows out). ``owner``: the caller's array whose rows ``normals``
+    are (a view), or None; the bounds are kept for it, and the same array object is taken to
+    hold the same rows again (MeshInputs' normals are never written after they are made)."""
+    key = id(owner)
+    if owner is not None:
+        entry = _UNIT_ROWS_BOUNDS.get(key)
+        if entry is not None and entry[0]() is owner:
+            return entry[1]
+    mean = _column_reduce(np.add, normals)
+    if not np.abs(mean).max() > 0.0:
+        return None
+    axis = _unit(mean)
+    cosines = normals @ axis
+    widest_row = int(np.argmin(cosines))
+    # a zero row has a cosine of exactly 0; a unit row almost never has (exactly perpendicular)
+    if cosines[widest_row] <= 0.0 and (cosines == 0.0).any():
+        return None
+    angle = min(_angle(normals[widest_row], axis) + 1e-7, math.pi)
+    normal_low, normal_high = _column_range(normals)
+    result = (_floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
+    if owner is not None:
+        _UNIT_ROWS_BOUNDS[key] = (weakref.ref(owner, lambda _, key=key: _UNIT_ROWS_BOUNDS.pop(key, None)), result)
+    return result
 
 
 @dataclass(frozen=True)
