@@ -297,9 +297,13 @@ def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
     length_squared = np.einsum("ij,ij->i", vectors, vectors)
     has_direction = length_squared >= _ZERO_LENGTH_SQUARED
     np.sqrt(length_squared, out=length_squared)
-    np.divide(1.0, length_squared, out=length_squared, where=has_direction)
-    length_squared[~has_direction] = 0.0
-    vectors *= length_squared[:, None]
+    if has_direction.all():  # the common case: no masked passes
+        np.divide(1.0, length_squared, out=length_squared)
+    else:
+        np.divide(1.0, length_squared, out=length_squared, where=has_direction)
+        length_squared[~has_direction] = 0.0
+    for column in range(vectors.shape[1]):  # by columns: an (N, 3) * (N, 1) broadcast runs row by row
+        vectors[:, column] *= length_squared
     return vectors
 
 
