@@ -36,6 +36,7 @@ class FrameReuse:
         self._reads: dict[str, MeshRead] = {}
         self._static: dict[str, bool] = {}
         self._previous: dict[str, tuple] = {}
+        self._viewerless: dict = {}  # light model -> the same without its viewer (_signature)
 
     @property
     def scene_varies(self) -> bool:
@@ -57,11 +58,14 @@ class FrameReuse:
         if static:
             self._reads[path] = entry
 
-    @staticmethod
-    def _signature(plan: MeshPlan, scene: Scene):
+    def _signature(self, plan: MeshPlan, scene: Scene):
         """What a static mesh's colours depend on besides its geometry and materials."""
         needs_viewer = plan.inputs.back_facing is not None or any(job.key.any_specular for job in plan.jobs)
-        model = scene.model if needs_viewer else scene.model.replace(viewer_position=(0.0, 0.0, 0.0), viewer_direction=(0.0, 0.0, 1.0))
+        model = scene.model
+        if not needs_viewer:  # the model without its viewer, made once per model (replace validates: 30 us a mesh and frame)
+            model = self._viewerless.get(scene.model)
+            if model is None:
+                model = self._viewerless[scene.model] = scene.model.replace(viewer_position=(0.0, 0.0, 0.0), viewer_direction=(0.0, 0.0, 1.0))
         return (tuple(job.lights for job in plan.jobs), model, scene.viewer if needs_viewer else None)
 
     def previous_result(self, plan: MeshPlan, scene: Scene):
