@@ -117,9 +117,13 @@ def may_overflow(points: np.ndarray, matrix: np.ndarray) -> bool:
     |p @ M3 + t| <= max|p| * max column sum of |M3| + max|t| per coordinate."""
     if points.shape[0] == 0:
         return False
+    gain = float(np.abs(matrix[:3, :3]).sum(axis=0).max())
+    shift = float(np.abs(matrix[3, :3]).max())
+    if points.dtype.kind == "f" and points.dtype.itemsize < 8:  # float32 (USD's points): bounded by the type
+        if float(np.finfo(points.dtype).max) * gain + shift < 1e300:
+            return False  # no pass over the points
     largest = float(max(abs(float(points.max())), abs(float(points.min()))))
-    bound = largest * float(np.abs(matrix[:3, :3]).sum(axis=0).max()) + float(np.abs(matrix[3, :3]).max())
-    return not bound < 1e300
+    return not largest * gain + shift < 1e300
 
 
 def unit_axis(matrix: np.ndarray, axis: int, sign: float = 1.0) -> tuple[float, float, float] | None:
