@@ -31,3 +31,18 @@ def test_float32_points_under_a_moderate_transform_need_no_check():
     points = np.full((4, 3), np.finfo(np.float32).max, dtype=np.float32)
     assert not may_overflow(points, matrix(1e200, 1e200))
     assert may_overflow(points.astype(np.float64) * 1e100, matrix(1e200, 0.0))
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+def test_transform_points_is_the_row_vector_product(dtype):
+    rng = np.random.default_rng(5)
+    points = rng.normal(size=(50, 3)).astype(dtype)
+    translation = matrix(1.0, 0.0)
+    translation[3, :3] = (1.5, -2.25, 1e8)
+    general = translation.copy()
+    general[:3, :3] = rng.normal(size=(3, 3))
+    for m in (translation, general):
+        expected = points.astype(np.float64) @ m[:3, :3] + m[3, :3]
+        world = transform_points(points, m)
+        assert world.dtype == np.float64 and not np.shares_memory(world, points)
+        np.testing.assert_array_equal(world, expected)

@@ -99,13 +99,16 @@ def determinant_sign(matrix: np.ndarray) -> float:
 def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
     """(N, 3) float64 row points in world space; rows beyond float64's range come out Inf (no warning).
 
-    A translation alone (the common case) is one widening add, without the product."""
+    A translation alone (the common case) is a widening copy and an add, without the product.
+    The translation is added column by column: an (N, 3) + (3,) broadcast runs row by row, two
+    to three times slower (the same sums)."""
     with np.errstate(over="ignore", invalid="ignore"):
         if (matrix[:3, :3] == _IDENTITY3).all():
-            out = np.empty(points.shape, dtype=np.float64)
-            return np.add(points, matrix[3, :3], out=out)
-        out = np.matmul(points, matrix[:3, :3])
-        out += matrix[3, :3]
+            out = points.astype(np.float64)  # a copy even of float64 points: the caller owns it
+        else:
+            out = np.matmul(points, matrix[:3, :3])
+        for column in range(3):
+            out[:, column] += matrix[3, column]
         return out
 
 
