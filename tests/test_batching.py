@@ -79,3 +79,25 @@ def test_split_rgba_copies_the_columns():
         np.testing.assert_array_equal(rgb, rows[:, :3])
         np.testing.assert_array_equal(alpha, rows[:, 3])
         assert not np.shares_memory(rgb, rows) and not np.shares_memory(alpha, rows)
+
+
+def test_one_time_releases_each_mesh_once_shaded(monkeypatch):
+    """With nothing kept for another time, a mesh's arrays are gone before the next call runs
+    (MeshPlan.release, run_calls(on_job=)); the colours are still every mesh's."""
+    import weakref
+
+    monkeypatch.setattr(batching, "BATCH_JOB_LIMIT", 1)  # every mesh a call of its own
+    stage, points = grids([3, 4, 5])
+    seen = []  # per call: whether the earlier calls' positions are still alive
+    original = batching.EngineCall.run
+
+    def run(call):
+        seen.append([reference() is not None for reference in references])
+        references.append(weakref.ref(call.positions))
+        return original(call)
+
+    references: list = []
+    monkeypatch.setattr(batching.EngineCall, "run", run)
+    results = shade_stage(stage, warn=quiet)
+    assert seen == [[], [False], [False, False]]
+    assert sorted(result.colors.shape[0] for result in results) == [9, 16, 25]
