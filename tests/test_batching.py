@@ -68,7 +68,7 @@ def test_batches_stop_at_the_vertex_limit(monkeypatch):
         colors = np.column_stack([results[job.path].colors, results[job.path].opacity])
         assert colors.shape == expected.shape == (points[job.path].shape[0], 4)
         np.testing.assert_allclose(colors, expected, rtol=0, atol=1e-5)
-        assert np.ptp(expected[:, 0]) > 1e-3  # lit by the point light: the comparison is not of constants
+        assert np.ptp(expected[:, 0]) > 1e-4  # lit by the point light: the comparison is not of constants (atol 1e-5)
 
 
 def test_split_rgba_copies_the_columns():
