@@ -71,3 +71,18 @@ def test_machine_description_names_cpu_cores_load_and_utc_date():
     assert list(machine["versions"]) == ["numpy"]  # what is not importable is left out
     line = bench.machine_line(machine)
     assert line.startswith(f"{machine['cpu']}, {machine['cores']} cores") and line.endswith(machine["date"])
+
+
+def test_status_kib_reads_the_resident_set_that_statm_reports():
+    """VmRSS (KiB, /proc/self/status) against the resident pages of /proc/self/statm."""
+    import resource
+
+    from tools.support import bench as kit
+
+    rss_kib = kit.status_kib("VmRSS")
+    with open("/proc/self/statm") as statm:
+        resident_pages = int(statm.read().split()[1])
+    assert abs(rss_kib - resident_pages * resource.getpagesize() // 1024) < 0.05 * rss_kib + 1024
+    assert kit.status_kib("VmHWM") >= rss_kib - 1024
+    with pytest.raises(KeyError):
+        kit.status_kib("NoSuchField")

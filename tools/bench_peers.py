@@ -821,25 +821,6 @@ def run_benchmark(workloads: list[Workload], peers: list[Peer], rounds: int, log
     return results
 
 
-def _status_kib(field_name: str) -> int:
-    """A memory figure of this process from /proc/self/status (VmRSS, VmHWM), in KiB."""
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith(field_name + ":"):
-                return int(line.split()[1])
-    raise KeyError(field_name)
-
-
-def _reset_peak_rss() -> bool:
-    """Reset the kernel's resident-set high-water mark (VmHWM); False where that is unsupported."""
-    try:
-        with open("/proc/self/clear_refs", "w") as clear_refs:
-            clear_refs.write("5")
-        return True
-    except OSError:
-        return False
-
-
 def memory_child(peer_name: str, workload_index: int, quick: bool, large: bool) -> dict:
     """In a fresh process: the resident-set peak during one call (after an untimed warm-up).
 
@@ -851,11 +832,11 @@ def memory_child(peer_name: str, workload_index: int, quick: bool, large: bool) 
     workload = build_workloads(quick, large)[workload_index]
     peer = next(p for p in all_peers() if p.name == peer_name)
     peer.prepare(workload)  # compiles, creates contexts and buffers, runs once
-    base_kib = _status_kib("VmRSS")
-    if not _reset_peak_rss():
+    base_kib = bench.status_kib("VmRSS")
+    if not bench.reset_peak_rss():
         raise RuntimeError("cannot reset the peak RSS (/proc/self/clear_refs)")
     peer.run(workload)
-    peak_kib = _status_kib("VmHWM")
+    peak_kib = bench.status_kib("VmHWM")
     return {"peak_rss_mib": peak_kib / 1024, "extra_rss_mib": max(0, peak_kib - base_kib) / 1024}
 
 

@@ -284,25 +284,6 @@ def _layer_stack_bytes(path: Path) -> int:
 # Peak memory (a child process per measurement: ru_maxrss is a process's peak)
 
 
-def _status_bytes(field_name: str) -> int:
-    """A /proc/self/status memory field (VmRSS, VmHWM) in bytes."""
-    with open("/proc/self/status") as status:
-        for line in status:
-            if line.startswith(field_name + ":"):
-                return int(line.split()[1]) * 1024
-    raise KeyError(field_name)
-
-
-def _reset_peak() -> bool:
-    """Reset the process's peak RSS (VmHWM) to its current RSS (Linux: clear_refs 5)."""
-    try:
-        with open("/proc/self/clear_refs", "w") as clear_refs:
-            clear_refs.write("5")
-        return True
-    except OSError:
-        return False
-
-
 def memory_child(mode: str, input_path: str, output_path: str) -> dict:
     """Peak RSS of one shade_file (or floor) after a warm-up, and the RSS it started from (bytes).
 
@@ -315,15 +296,15 @@ def memory_child(mode: str, input_path: str, output_path: str) -> dict:
             wl.shade_file(str(small), str(Path(directory) / "warm.lit.usdc"), warn=_quiet, **options)
         else:
             floor(str(small), str(Path(directory) / "warm.floor.usdc"))
-    resettable = _reset_peak()
-    baseline = _status_bytes("VmRSS") if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    resettable = bench.reset_peak_rss()
+    baseline = bench.status_kib("VmRSS") * 1024 if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     started = time.perf_counter()
     if mode.startswith("shade_file"):
         wl.shade_file(input_path, output_path, warn=_quiet, **options)
     else:
         floor(input_path, output_path)
     seconds = time.perf_counter() - started
-    peak = _status_bytes("VmHWM") if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
+    peak = bench.status_kib("VmHWM") * 1024 if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     return {"baseline": baseline, "peak": peak, "seconds": seconds, "output_bytes": os.path.getsize(output_path)}
 
 

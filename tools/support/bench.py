@@ -89,6 +89,26 @@ def machine_line(machine: Mapping) -> str:
 # Timing
 
 
+def status_kib(field_name: str) -> int:
+    """A memory figure of this process from /proc/self/status (VmRSS, VmHWM...), in KiB."""
+    with open("/proc/self/status") as status:
+        for line in status:
+            if line.startswith(field_name + ":"):
+                return int(line.split()[1])
+    raise KeyError(field_name)
+
+
+def reset_peak_rss() -> bool:
+    """Reset the kernel's resident-set high-water mark (VmHWM) to the current RSS (Linux:
+    /proc/self/clear_refs 5); False where that is unsupported."""
+    try:
+        with open("/proc/self/clear_refs", "w") as clear_refs:
+            clear_refs.write("5")
+        return True
+    except OSError:
+        return False
+
+
 def seconds(function: Callable[[], object]) -> float:
     """Wall-clock seconds of one call of ``function`` (time.perf_counter)."""
     start = time.perf_counter()
