@@ -13,7 +13,7 @@ import os
 from typing import Sequence
 
 from ..pipeline.options import ShadeOptions
-from ..pipeline.shade import _provenance, default_output_path, parse_frames
+from ..pipeline.shade import default_output_path, parse_frames, run_provenance
 from .job import DistributedSummary, file_job, run_jobs
 
 __all__ = ["shade_files", "output_paths"]
@@ -101,7 +101,7 @@ def shade_files(
     jobs = [file_job(path, target, times, single_time=frames is None) for path, target in zip(paths, output_paths(paths, output))]
     options = ShadeOptions.from_keywords(options, **keywords)
     # what shade_file writes into each output's customLayerData (its frames as given)
-    output_provenance = functools.partial(_provenance, options=options.replace(warn=None), time=time, frames=given_frames)
+    output_provenance = functools.partial(run_provenance, options=options.replace(warn=None), time=time, frames=given_frames)
     return run_jobs(jobs, primvar=primvar, flatten=flatten, progress=progress, preview_material=preview_material, options=options,
                     workers=workers, scheduler=scheduler, client=client, chunk=chunk, join=join, force_workers=force_workers,
                     output_provenance=output_provenance)

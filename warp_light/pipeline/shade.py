@@ -21,7 +21,7 @@ from .batching import EngineCall, ShadeStatistics
 from .options import ShadeOptions, once_each
 from .shader import MeshShading, StageShader
 
-__all__ = ["ShadeSummary", "shade_stage", "shade_file", "stage_engine_calls", "parse_frames", "default_output_path", "MAX_FRAMES"]
+__all__ = ["ShadeSummary", "shade_stage", "shade_file", "stage_engine_calls", "parse_frames", "default_output_path", "run_provenance", "MAX_FRAMES"]
 
 #: The most time codes a frame range may hold.
 MAX_FRAMES = 1_000_000
@@ -139,7 +139,7 @@ def default_output_path(input_path: str | os.PathLike) -> str:
     return os.path.join(os.path.dirname(input_path), stem + ".lit" + usd_write.default_output_extension(input_path))
 
 
-def _provenance(input_path: str, options: ShadeOptions, time, frames, viewer) -> tuple[dict, dict]:
+def run_provenance(input_path: str, options: ShadeOptions, time, frames, viewer) -> tuple[dict, dict]:
     """(layer settings, provenance) for the output's customLayerData["warpLight"]
     (``usd.write.write_settings``): the explicit light-model options, and what made it."""
     from .. import __version__
@@ -244,7 +244,7 @@ def shade_file(
             frames=parse_frames(frames) if isinstance(frames, str) else frames, primvar=primvar, flatten=flatten, progress=progress,
             preview_material=preview_material, options=options, workers=workers, client=client, chunk=chunk, join=join,
             force_workers=force_workers,
-            output_provenance=functools.partial(_provenance, options=options.replace(warn=None), time=time, frames=frames),
+            output_provenance=functools.partial(run_provenance, options=options.replace(warn=None), time=time, frames=frames),
         )
     started = _clock.perf_counter()
     input_path = os.fspath(input)
@@ -292,7 +292,7 @@ def shade_file(
     written = _clock.perf_counter()
     frame_range = None if frames is None else (times[0].GetValue(), times[-1].GetValue())
     shaded_time = time if time is not None else opened_at  # the start time code a time-sampled stage was shaded at
-    layer_settings, provenance = _provenance(input_path, options, shaded_time, frames, shader.viewer)
+    layer_settings, provenance = run_provenance(input_path, options, shaded_time, frames, shader.viewer)
     deinstanced = instances_above(stage, by_path)
     if deinstanced:  # what the output changes besides colours (not an input problem: never an error with strict)
         options.warn(
