@@ -192,11 +192,12 @@ class MeshBounds:
         for it (weakly) and reused when the same array comes again (over frames).
         """
         given = normals
-        positions = np.asarray(positions, dtype=np.float64).reshape(-1, 3)
-        normals = np.asarray(normals, dtype=np.float64).reshape(-1, 3)
+        positions = _float_rows(positions)
+        normals = _float_rows(normals)
         if positions.shape[0] == 0:
             raise ValueError("positions: culling needs at least one vertex")
-        low, high = _column_range(positions)
+        # min and max are exact in the input's own type: no float64 copy of the points
+        low, high = (part.astype(np.float64) for part in _column_range(positions))
         center = (low + high) * 0.5
         radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
         if back_facing is not None:
@@ -208,21 +209,87 @@ class MeshBounds:
             normal_part = _unit_rows_bounds(normals, owner)
             if normal_part is not None:
                 return cls(*box, *normal_part)
-        # columns (3, N), contiguous: every step below is a fast 1-D operation
-        units = _unit_columns(np.ascontiguousarray(normals.T))
-        if units.shape[1] == 0:
+        normal_part = _normal_bounds(normals)
+        if normal_part is None:
             zero = (0.0, 0.0, 0.0)
             return cls(*box, zero, zero, zero, math.pi, False)
-        mean = units.sum(axis=1)
-        axis = _unit(mean) if np.abs(mean).max() > 0.0 else units[:, 0]
-        # the largest angle from the axis is at the smallest cosine; its angle by atan2 of the
-        # perpendicular and parallel parts (accurate for narrow cones, unlike arccos), plus
-        # 1e-7 rad for rows whose cosines tie within rounding (they differ by < 1.5e-8 rad)
-        cosines = units[0] * axis[0] + units[1] * axis[1] + units[2] * axis[2]
-        widest = units[:, int(np.argmin(cosines))]
-        angle = min(_angle(widest, axis) + 1e-7, math.pi)
-        normal_low, normal_high = units.min(axis=1), units.max(axis=1)
-        return cls(*box, _floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
+        return cls(*box, *normal_part)
+
+
+def _float_rows(rows) -> np.ndarray:
+    """An (N, 3) C-ordered array of a floating type (float32 and float64 kept as they are:
+    the bounds convert a block at a time)."""
+    rows = np.asarray(rows)
+    if rows.dtype not in (np.float32, np.float64):
+        rows = rows.astype(np.float64)
+    return np.ascontiguousarray(rows.reshape(-1, 3))
+
+
+#: Rows per block in the normal bounds: a block's float64 temporaries (a few of 3 x 8 bytes a
+#: row) stay in the core's cache, where whole-array temporaries of a big mesh cost their page
+#: faults each time (250,000 rows: several 6 MB arrays).
+_NORMAL_BLOCK = 8192
+
+
+_ONES = np.ones(3)
+
+
+def _normal_bounds(normals: np.ndarray) -> tuple | None:
+    """(normal_low, normal_high, normal_axis, normal_angle, True) of the non-zero rows of an
+    (N, 3) float array, or None when every row is zero.
+
+    Two passes over blocks of rows. The first normalizes each block (in float64), sums its
+    unit rows (the cone's axis) and bounds them per axis, keeping each row's inverse length;
+    the second finds the row farthest from the axis from (row . axis) x inverse length. A block
+    with a zero row, or one whose squared length under- or overflows, keeps its unit rows as
+    ``_unit_columns`` makes them instead (rare)."""
+    count = normals.shape[0]
+    total = np.zeros(3)
+    lows, highs, blocks = [], [], []  # blocks: (start, inverse lengths or None, unit columns or None)
+    for start in range(0, count, _NORMAL_BLOCK):
+        rows = np.asarray(normals[start:start + _NORMAL_BLOCK], dtype=np.float64)
+        with np.errstate(over="ignore", under="ignore"):  # such rows take _unit_columns below
+            squared = (rows * rows) @ _ONES
+        if ((squared > 0.0) & (squared < math.inf)).all():
+            inverse = 1.0 / np.sqrt(squared)
+            units = rows * inverse[:, None]
+            total += _column_reduce(np.add, units)
+            low, high = _column_range(units)
+            blocks.append((start, inverse, None))
+        else:
+            columns = _unit_columns(np.ascontiguousarray(rows.T))
+            if columns.shape[1] == 0:
+                continue
+            total += columns.sum(axis=1)
+            low, high = columns.min(axis=1), columns.max(axis=1)
+            blocks.append((start, None, columns))
+        lows.append(low)
+        highs.append(high)
+    if not blocks:
+        return None
+    if np.abs(total).max() > 0.0:
+        axis = _unit(total)
+    else:  # the unit rows cancel: any of them is an axis (the cone is then the whole sphere)
+        start, inverse, columns = blocks[0]
+        axis = normals[start] * inverse[0] if columns is None else columns[:, 0]
+    # the largest angle from the axis is at the smallest cosine; its angle by atan2 of the
+    # perpendicular and parallel parts (accurate for narrow cones, unlike arccos), plus
+    # 1e-7 rad for rows whose cosines tie within rounding (they differ by < 1.5e-8 rad)
+    widest, smallest = None, math.inf
+    for start, inverse, columns in blocks:
+        if columns is None:
+            rows = np.asarray(normals[start:start + inverse.shape[0]], dtype=np.float64)
+            cosines = (rows @ axis) * inverse
+            row = int(np.argmin(cosines))
+            candidate = rows[row] * inverse[row]
+        else:
+            cosines = axis @ columns
+            row = int(np.argmin(cosines))
+            candidate = columns[:, row]
+        if cosines[row] < smallest:
+            smallest, widest = float(cosines[row]), candidate
+    angle = min(_angle(widest, axis) + 1e-7, math.pi)
+    return (_floats(np.min(lows, axis=0)), _floats(np.max(highs, axis=0)), _floats(axis), angle, True)
 
 
 #: Normal bounds of unit rows by the id of the array they were taken from (weakly held: an entry
