@@ -303,8 +303,7 @@ def test_an_undecodable_texture_warns_once_and_gives_its_fallback(stage, build, 
     kept, mesh = _textured_quads(stage, build, tmp_path, VERTEX_ST, UsdGeom.Tokens.vertex,
                               fallback=(Sdf.ValueTypeNames.Float4, (0.5, 0.25, 0.125, 1.0)))
     (tmp_path / "t.png").write_bytes(b"\x76\x2f\x31\x01 an OpenEXR header, or anything Pillow cannot read")
-    textures_module = __import__("warp_light.usd.textures", fromlist=["_decoded"])
-    textures_module._decoded.cache_clear()
+    # nothing decoded outlives a run (textures.ImageStore): the rewritten file is read again
     log: list[str] = []
     vertex, _ = _vertex_material(mesh, log)
     np.testing.assert_allclose(vertex.color[:, :3], np.tile([0.5, 0.25, 0.125], (6, 1)), atol=1e-7)

@@ -1,9 +1,10 @@
 """UsdUVTexture sampled per vertex: what a vertex-colour baker does with a texture (no Warp).
 
 A ``UsdUVTexture`` node (UsdPreviewSurface spec) is read into a :class:`UVTexture`; its
-image is decoded once per (resolved file, colour space) by Pillow, through USD's asset
-resolver (so files inside .usdz packages work), and :meth:`UVTexture.sample` evaluates
-the node at texture coordinates ``st``. The rules follow Storm (hdSt) where the spec is
+image is decoded by Pillow through USD's asset resolver (so files inside .usdz packages
+work), once per file and run (:class:`ImageStore`: nothing decoded outlives a
+``shade_file`` call), and :meth:`UVTexture.sample` evaluates the node at texture
+coordinates ``st``. The rules follow Storm (hdSt) where the spec is
 silent; docs/usd-to-gl.md ("Textures") states them:
 
 * Coordinates: ``st = (0, 0)`` is the image's lower-left corner (GL's convention; image rows
@@ -39,9 +40,9 @@ silent; docs/usd-to-gl.md ("Textures") states them:
 
 from __future__ import annotations
 
-import functools
 import io
 import math
+import time
 from dataclasses import dataclass, field
 from typing import Callable
 
@@ -58,6 +59,9 @@ __all__ = [
     "read_uv_texture",
     "decode_image",
     "decoded_file",
+    "ImageStore",
+    "image_store",
+    "texture_seconds",
     "sample_bilinear",
     "srgb_to_linear",
 ]
@@ -77,40 +81,156 @@ def srgb_to_linear(values: np.ndarray) -> np.ndarray:
     return np.where(values <= 0.04045, values / 12.92, ((values + 0.055) / 1.055) ** 2.4)
 
 
-@dataclass(frozen=True)
+#: 8-bit codes as values: k / 255, and their sRGB decode (the same float64 numbers as
+#: decoding every texel of an image: the decode is elementwise).
+_RAW_TABLE = np.arange(256, dtype=np.float64) / 255.0
+_SRGB_TABLE = srgb_to_linear(_RAW_TABLE)
+_SRGB_TABLE.setflags(write=False)
+_RAW_TABLE.setflags(write=False)
+
+#: Texels per step of the sequential channel sums (``DecodedImage.channel_mean``).
+_MEAN_STEP = 1 << 16
+
+
 class DecodedImage:
     """An image as linear RGBA texels.
 
+    An 8-bit image keeps its codes (one byte per channel) and a table per RGBA channel (the
+    code's value, sRGB-decoded or not): a texel's value is its code's entry, the same float64
+    number the decode of every texel gives, without an (H, W, 4) float64 copy of the image.
+    16-bit and float images keep their float64 texels.
+
     Attributes:
-        texels: (height, width, 4) float64, row 0 at the *bottom* (t = 0), values in [0, 1]
-            after the colour-space decode.
         srgb: whether the colour channels were sRGB-decoded.
+        height, width: the image's size in texels.
+        seconds: wall seconds spent on it so far (decoding its file, its means).
     """
 
-    texels: np.ndarray
-    srgb: bool
+    def __init__(self, srgb: bool, *, codes: np.ndarray | None = None, sources: tuple = (), tables: tuple = (),
+                 texels: np.ndarray | None = None, seconds: float = 0.0, sums: dict | None = None):
+        self.srgb = srgb
+        self._codes = codes  # (H, W, C) uint8, row 0 at the bottom (a view of the file's rows)
+        self._sources = sources  # per RGBA channel: the code channel it reads, or None (1.0)
+        self._tables = tables  # per RGBA channel: its (256,) values, or None
+        self._texels = texels
+        self._means: dict[int, float] = {}
+        # (code channel, table) -> mean, shared by the colour spaces of one file (their alpha)
+        self._sums: dict = {} if sums is None else sums
+        shape = codes.shape if codes is not None else texels.shape  # type: ignore[union-attr]
+        self.height, self.width = int(shape[0]), int(shape[1])
+        self.seconds = seconds
 
-    @functools.cached_property
+    @property
+    def texels(self) -> np.ndarray:
+        """(height, width, 4) float64, row 0 at the *bottom* (t = 0), values in [0, 1] after the
+        colour-space decode (made on first use for an 8-bit image; kept)."""
+        if self._texels is None:
+            texels = np.empty((self.height, self.width, 4), dtype=np.float64)
+            for channel in range(4):
+                source = self._sources[channel]
+                texels[:, :, channel] = 1.0 if source is None else self._tables[channel][self._codes[:, :, source]]
+            self._texels = texels
+        return self._texels
+
+    def at(self, rows: np.ndarray, columns: np.ndarray) -> np.ndarray:
+        """(N, 4) float64 texels at integer (row, column) indices (row 0 at the bottom)."""
+        if self._codes is None:
+            return self._texels[rows, columns]  # type: ignore[index]
+        codes = self._codes[rows, columns]
+        values = np.empty((codes.shape[0], 4), dtype=np.float64)
+        for channel in range(4):
+            source = self._sources[channel]
+            values[:, channel] = 1.0 if source is None else self._tables[channel][codes[:, source]]
+        return values
+
+    def channel_mean(self, channel: int) -> float:
+        """The mean of one RGBA channel over the image (cached).
+
+        Summed texel by texel in row order, bottom row first, as numpy's sum over the rows of
+        the (H x W, 4) texels does, so that it is the same number as that sum over ``texels``.
+        """
+        if channel in self._means:
+            return self._means[channel]
+        started = time.perf_counter()
+        if self._codes is None:
+            for index, value in enumerate(self.texels.reshape(-1, 4).mean(axis=0)):
+                self._means[index] = float(value)
+        elif self._sources[channel] is None:
+            self._means[channel] = 1.0  # a sum of ones is exact
+        elif (self._sources[channel], id(self._tables[channel])) in self._sums:
+            self._means[channel] = self._sums[(self._sources[channel], id(self._tables[channel]))]
+        else:
+            codes = self._codes[:, :, self._sources[channel]].reshape(-1)
+            table = self._tables[channel]
+            total, buffer = None, np.empty(_MEAN_STEP + 1, dtype=np.float64)
+            for begin in range(0, codes.shape[0], _MEAN_STEP):
+                step = codes[begin:begin + _MEAN_STEP]
+                if total is None:
+                    values = buffer[: step.shape[0]]
+                    np.take(table, step, out=values)
+                else:  # the running sum first: accumulate continues the same sequence of additions
+                    values = buffer[: step.shape[0] + 1]
+                    values[0] = total
+                    np.take(table, step, out=values[1:])
+                total = np.add.accumulate(values)[-1]
+            self._means[channel] = float(np.float64(total) / codes.shape[0])
+            self._sums[(self._sources[channel], id(table))] = self._means[channel]
+        self.seconds += time.perf_counter() - started
+        return self._means[channel]
+
+    @property
     def mean(self) -> np.ndarray:
-        """(4,) float64 mean texel, computed once per decoded image (decoded images are cached:
-        a texture several materials share, or a warm second run, costs nothing more)."""
-        return self.texels.reshape(-1, 4).mean(axis=0)
+        """(4,) float64 mean texel (``channel_mean`` of each channel)."""
+        return np.array([self.channel_mean(channel) for channel in range(4)], dtype=np.float64)
 
 
-def _channels_in_unit_range(image) -> tuple[np.ndarray, int]:
-    """(array (H, W, C) float64 in [0, 1], bits per channel) of a Pillow image."""
-    mode = image.mode
-    if mode in ("I;16", "I;16B", "I;16L", "I"):
-        array = np.asarray(image, dtype=np.float64) / 65535.0
-        return np.clip(array, 0.0, 1.0)[:, :, None], 16
-    if mode == "F":
-        return np.asarray(image, dtype=np.float64)[:, :, None], 32
-    if mode not in ("L", "LA", "RGB", "RGBA"):
-        image = image.convert("RGBA" if "A" in mode or "transparency" in image.info else "RGB")
-    array = np.asarray(image, dtype=np.float64) / 255.0
-    if array.ndim == 2:
-        array = array[:, :, None]
-    return array, 8
+def _pillow_image(data: bytes):
+    """(array, bits per channel) of an encoded image: (H, W, C) uint8 codes for 8-bit images
+    (L, LA, RGB, RGBA; other 8-bit modes converted to RGB(A)), (H, W, 1) float64 in [0, 1] for
+    16-bit and float ones.
+
+    Raises:
+        ValueError: Pillow cannot decode it.
+    """
+    from PIL import Image, UnidentifiedImageError
+
+    try:
+        with Image.open(io.BytesIO(data)) as image:
+            image.load()
+            mode = image.mode
+            if mode in ("I;16", "I;16B", "I;16L", "I"):
+                return np.clip(np.asarray(image, dtype=np.float64) / 65535.0, 0.0, 1.0)[:, :, None], 16
+            if mode == "F":
+                return np.asarray(image, dtype=np.float64)[:, :, None], 32
+            if mode not in ("L", "LA", "RGB", "RGBA"):
+                image = image.convert("RGBA" if "A" in mode or "transparency" in image.info else "RGB")
+            codes = np.asarray(image, dtype=np.uint8)
+    except UnidentifiedImageError:  # its message holds the buffer's address: not the same twice
+        raise ValueError("cannot decode the image (Pillow cannot identify its format)") from None
+    except (OSError, SyntaxError, ValueError) as error:
+        raise ValueError(f"cannot decode the image ({type(error).__name__}: {error})") from None
+    return (codes if codes.ndim == 3 else codes[:, :, None]), 8
+
+
+def _as_decoded(array: np.ndarray, bits: int, color_space: str, seconds: float = 0.0, sums: dict | None = None) -> DecodedImage:
+    """The DecodedImage of ``_pillow_image``'s array in a colour space (see the module docstring)."""
+    channels = array.shape[2]
+    colour_count = 1 if channels in (1, 2) else 3
+    srgb = color_space == "sRGB" or (color_space == "auto" and bits == 8 and channels in (3, 4))
+    colour_sources = (0, 0, 0) if colour_count == 1 else (0, 1, 2)
+    alpha_source = colour_count if channels in (2, 4) else None
+    if bits == 8:
+        colour_table = _SRGB_TABLE if srgb else _RAW_TABLE
+        tables = (colour_table,) * 3 + (None if alpha_source is None else _RAW_TABLE,)
+        return DecodedImage(srgb, codes=array[::-1], sources=(*colour_sources, alpha_source), tables=tables, seconds=seconds,
+                            sums=sums)
+    colours = array[:, :, :colour_count]
+    if srgb:
+        colours = srgb_to_linear(colours)
+    alpha = array[:, :, colour_count] if alpha_source is not None else np.ones(array.shape[:2])
+    rgb = np.repeat(colours, 3, axis=2) if colour_count == 1 else colours
+    texels = np.concatenate([rgb, alpha[:, :, None]], axis=2)
+    return DecodedImage(srgb, texels=np.ascontiguousarray(texels[::-1]), seconds=seconds)
 
 
 def decode_image(data: bytes, color_space: str) -> DecodedImage:
@@ -123,44 +243,88 @@ def decode_image(data: bytes, color_space: str) -> DecodedImage:
     Raises:
         ValueError: Pillow cannot decode it.
     """
-    from PIL import Image, UnidentifiedImageError
-
-    try:
-        with Image.open(io.BytesIO(data)) as image:
-            image.load()
-            array, bits = _channels_in_unit_range(image)
-    except UnidentifiedImageError:  # its message holds the buffer's address: not the same twice
-        raise ValueError("cannot decode the image (Pillow cannot identify its format)") from None
-    except (OSError, SyntaxError, ValueError) as error:
-        raise ValueError(f"cannot decode the image ({type(error).__name__}: {error})") from None
-    channels = array.shape[2]
-    colour_count = 1 if channels in (1, 2) else 3
-    srgb = color_space == "sRGB" or (color_space == "auto" and bits == 8 and channels in (3, 4))
-    colours = array[:, :, :colour_count]
-    if srgb:
-        colours = srgb_to_linear(colours)
-    alpha = array[:, :, colour_count] if channels in (2, 4) else np.ones(array.shape[:2])
-    rgb = np.repeat(colours, 3, axis=2) if colour_count == 1 else colours
-    texels = np.concatenate([rgb, alpha[:, :, None]], axis=2)
-    return DecodedImage(np.ascontiguousarray(texels[::-1]), srgb)
+    started = time.perf_counter()
+    array, bits = _pillow_image(data)
+    return _as_decoded(array, bits, color_space, time.perf_counter() - started)
 
 
-def decoded_file(resolved_path: str, color_space: str) -> DecodedImage:
-    """The decoded image of a resolved asset path (through Ar; cached).
+def _read_asset(resolved_path: str) -> bytes:
+    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved_path))
+    if asset is None:
+        raise ValueError("the asset resolver cannot open it")
+    return bytes(asset.GetBuffer())
+
+
+class ImageStore:
+    """The decoded images of one run: each file is read and decoded once (whatever colour
+    spaces read it) and shared by every texture node, material and mesh that samples it.
+
+    A store lives as long as what holds it (``image_store``: the material cache of one
+    ``shade_file`` / ``shade_stage`` call); nothing is kept across runs, so a file changed
+    between runs is read again.
+    """
+
+    def __init__(self) -> None:
+        self._files: dict[str, tuple] = {}  # resolved path -> (array, bits, seconds, sums) or (ValueError message, seconds)
+        self._images: dict[tuple[str, str], DecodedImage] = {}
+
+    def get(self, resolved_path: str, color_space: str) -> DecodedImage:
+        """The decoded image of a resolved asset path (through Ar) in a colour space.
+
+        Raises:
+            ValueError: the resolver cannot open it or Pillow cannot decode it.
+        """
+        key = (resolved_path, color_space)
+        image = self._images.get(key)
+        if image is not None:
+            return image
+        read = self._files.get(resolved_path)
+        if read is None:
+            started = time.perf_counter()
+            try:
+                array, bits = _pillow_image(_read_asset(resolved_path))
+                read = (array, bits, time.perf_counter() - started, {})
+            except ValueError as error:
+                read = (str(error), time.perf_counter() - started)
+            self._files[resolved_path] = read
+        if len(read) == 2:
+            raise ValueError(read[0])
+        array, bits, seconds, sums = read
+        self._files[resolved_path] = (array, bits, 0.0, sums)  # the file's decode counted once
+        image = self._images[key] = _as_decoded(array, bits, color_space, seconds, sums)
+        return image
+
+    @property
+    def seconds(self) -> float:
+        """Wall seconds spent reading and decoding the files and on the images' means."""
+        failed = sum(read[1] for read in self._files.values() if len(read) == 2)
+        return failed + sum(image.seconds for image in self._images.values())
+
+
+#: The key of a run's ImageStore in a material cache (``image_store``).
+_IMAGE_STORE = "texture images"
+
+
+def image_store(cache: dict | None) -> ImageStore | None:
+    """The ImageStore of a material cache (``usd.materials.read_mesh_materials``'s ``cache``,
+    one per run), made on first use; None without a cache."""
+    return None if cache is None else cache.setdefault(_IMAGE_STORE, ImageStore())
+
+
+def texture_seconds(cache: dict | None) -> float:
+    """Wall seconds the run of a material cache spent decoding texture files and averaging
+    their images: shading work usd-core itself does not do (0 without textures)."""
+    store = None if cache is None else cache.get(_IMAGE_STORE)
+    return 0.0 if store is None else store.seconds
+
+
+def decoded_file(resolved_path: str, color_space: str, store: ImageStore | None = None) -> DecodedImage:
+    """The decoded image of a resolved asset path (through Ar), from ``store`` when given.
 
     Raises:
         ValueError: the resolver cannot open it or Pillow cannot decode it.
     """
-    return _decoded(resolved_path, color_space)
-
-
-@functools.lru_cache(maxsize=64)
-def _decoded(resolved_path: str, color_space: str) -> DecodedImage:
-    asset = Ar.GetResolver().OpenAsset(Ar.ResolvedPath(resolved_path))
-    if asset is None:
-        raise ValueError("the asset resolver cannot open it")
-    data = bytes(asset.GetBuffer())
-    return decode_image(data, color_space)
+    return (store or ImageStore()).get(resolved_path, color_space)
 
 
 def _wrapped_index(index: np.ndarray, size: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
@@ -188,7 +352,12 @@ def sample_bilinear(texels: np.ndarray, st: np.ndarray, wrap_s: str = "black", w
     Returns:
         (N, C) float64 samples; the black border is 0 in every channel.
     """
-    height, width = texels.shape[:2]
+    height, width, channels = texels.shape[:3]
+    return _bilinear(lambda rows, columns: texels[rows, columns], height, width, channels, st, wrap_s, wrap_t)
+
+
+def _bilinear(lookup, height: int, width: int, channels: int, st: np.ndarray, wrap_s: str, wrap_t: str) -> np.ndarray:
+    """``sample_bilinear`` on texels given by ``lookup(rows, columns)`` -> (N, channels) float64."""
     st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
     # texel space: centres at integers; far coordinates are folded first (repeat/mirror) or
     # clipped (clamp/black) so that floor() stays exact and int64 cannot overflow
@@ -200,13 +369,13 @@ def sample_bilinear(texels: np.ndarray, st: np.ndarray, wrap_s: str = "black", w
     fy = (y - y0)[:, None]
     x0 = x0.astype(np.int64)
     y0 = y0.astype(np.int64)
-    result = np.zeros((st.shape[0], texels.shape[2]), dtype=np.float64)
+    result = np.zeros((st.shape[0], channels), dtype=np.float64)
     for dy, wy in ((0, 1.0 - fy), (1, fy)):
         rows, rows_inside = _wrapped_index(y0 + dy, height, wrap_t)
         for dx, wx in ((0, 1.0 - fx), (1, fx)):
             columns, columns_inside = _wrapped_index(x0 + dx, width, wrap_s)
             inside = (rows_inside & columns_inside)[:, None]
-            result += np.where(inside, wx * wy * texels[rows, columns], 0.0)
+            result += np.where(inside, wx * wy * lookup(rows, columns), 0.0)
     return result
 
 
@@ -248,7 +417,10 @@ class UVTexture:
     st_primvar: str | None
     st_value: tuple[float, float]
     st_transform: tuple | None = None
+    #: where its image is decoded: the run's (``image_store``), else its own
+    images: ImageStore = field(default_factory=ImageStore, compare=False, repr=False)
     _warned: set = field(default_factory=set, compare=False, repr=False)
+    _constant: list = field(default_factory=list, compare=False, repr=False)  # its (1, 4) sample at st_value
 
     def image(self, warn: Callable[[str], None] | None = None) -> DecodedImage | None:
         """The decoded image, or None (and one warning per file) when it cannot be read."""
@@ -257,7 +429,7 @@ class UVTexture:
             problem = "cannot be resolved"
         else:
             try:
-                return _decoded(self.resolved, self.color_space)
+                return self.images.get(self.resolved, self.color_space)
             except ValueError as error:
                 problem = str(error)
         if warn is not None:
@@ -285,11 +457,16 @@ class UVTexture:
         image = self.image(warn)
         if image is None:
             return np.broadcast_to(np.asarray(self.fallback, dtype=np.float64), (count, 4)).copy()
-        if st is None:
-            st = np.broadcast_to(np.asarray(self.st_value, dtype=np.float64), (count, 2))
-        st = apply_transform2d(np.asarray(st, dtype=np.float64).reshape(-1, 2), self.st_transform)
+        if st is None:  # one value everywhere: sampled once per node (every step is elementwise)
+            if not self._constant:
+                self._constant.append(self._sample(image, np.asarray(self.st_value, dtype=np.float64).reshape(1, 2)))
+            return np.repeat(self._constant[0], count, axis=0)
+        return self._sample(image, np.asarray(st, dtype=np.float64).reshape(-1, 2))
+
+    def _sample(self, image: DecodedImage, st: np.ndarray) -> np.ndarray:
+        st = apply_transform2d(st, self.st_transform)
         finite = np.isfinite(st).all(axis=1)
-        texels = sample_bilinear(image.texels, np.where(finite[:, None], st, 0.0), self.wrap_s, self.wrap_t)
+        texels = _bilinear(image.at, image.height, image.width, 4, np.where(finite[:, None], st, 0.0), self.wrap_s, self.wrap_t)
         values = texels * np.asarray(self.scale) + np.asarray(self.bias)
         return np.where(finite[:, None], values, np.asarray(self.fallback))  # no coordinate, no texel
 
@@ -394,12 +571,14 @@ def apply_transform2d(st: np.ndarray, transform) -> np.ndarray:
     return np.stack([cos * s - sin * t + move_s, sin * s + cos * t + move_t], axis=1)
 
 
-def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None = None) -> UVTexture:
+def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None = None, images: ImageStore | None = None) -> UVTexture:
     """Read a UsdUVTexture shader node (inputs at their default time: textures do not animate here).
 
     Args:
         shader: a shader whose info:id is UsdUVTexture.
         warn: where repaired inputs are reported (one line each, naming the node and input).
+        images: where its image is decoded (the run's ``image_store``, shared by every node
+            of the run); None: the node's own.
     """
     node = str(shader.GetPath())
     problems: list[str] = []
@@ -430,6 +609,7 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
         st_primvar=st_primvar,
         st_value=st_value,
         st_transform=st_transform,
+        **({} if images is None else {"images": images}),
     )
     if warn is not None:
         for problem in problems:
@@ -441,16 +621,21 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
 # Per mesh: primvars at the mesh's elements, textures sampled there
 
 
-def texture_mean(texture: UVTexture, warn: Callable[[str], None] | None = None) -> np.ndarray:
+def texture_mean(texture: UVTexture, warn: Callable[[str], None] | None = None, channels: tuple[int, ...] = (0, 1, 2, 3)) -> np.ndarray:
     """The node's RGBA averaged over its image, ``mean(texel) * scale + bias`` (float64 (4,)).
 
     What a texture contributes where one value must stand for the whole mesh (an input the
-    engine cannot take per vertex). The fallback when the image cannot be read.
+    engine cannot take per vertex). The fallback when the image cannot be read. Only the
+    RGBA ``channels`` asked for are averaged (a channel's mean costs a pass over the image);
+    the others are 0.
     """
     image = texture.image(warn)
     if image is None:
         return np.asarray(texture.fallback, dtype=np.float64)
-    return image.mean * np.asarray(texture.scale) + np.asarray(texture.bias)
+    mean = np.zeros(4, dtype=np.float64)
+    for channel in channels:
+        mean[channel] = image.channel_mean(channel)
+    return mean * np.asarray(texture.scale) + np.asarray(texture.bias)
 
 
 #: The element domains per-element values are computed on.
