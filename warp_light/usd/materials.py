@@ -36,6 +36,7 @@ from .primvars import (
     expand_to_corners,
     read_topology,
 )
+from .textures import texture_seconds
 from .time import time_key
 from .values import exact_bool, finite_triple
 
@@ -51,6 +52,7 @@ __all__ = [
     "metallic_specular",
     "PREVIEW_SURFACE_FALLBACKS",
     "MAX_SHININESS",
+    "texture_seconds",
 ]
 
 Warn = Callable[[str], None]
@@ -153,7 +155,7 @@ def _resolve(material_prim: Usd.Prim | None, time, warn: Warn, cache: dict | Non
     key = (path, time_key(time), use_textures)
     if cache is not None and key in cache:
         return path, cache[key]
-    material = material_from_usd(material_prim, time, _Quiet(warn, cache, path), use_textures=use_textures)
+    material = material_from_usd(material_prim, time, _Quiet(warn, cache, path), use_textures=use_textures, cache=cache)
     if cache is not None:
         cache[key] = material
     return path, material

@@ -27,6 +27,7 @@ from pxr import Sdf, Usd, UsdShade
 
 from ..model import Material
 from . import textures
+from .time import time_key
 from .values import finite_number, finite_triple
 
 __all__ = [
@@ -34,6 +35,8 @@ __all__ = [
     "MAX_SHININESS",
     "PER_VERTEX_INPUTS",
     "PREVIEW_SURFACE_FALLBACKS",
+    "SurfaceInputs",
+    "surface_inputs",
     "material_from_usd",
     "materialx_warnings",
     "metallic_specular",
@@ -129,14 +132,14 @@ PER_VERTEX_INPUTS = ("diffuseColor", "opacity", "metallic", "emissiveColor")
 _WIDTHS = {"diffuseColor": 3, "emissiveColor": 3, "specularColor": 3}  # the others are scalars
 
 
-def _source_of(attr: Usd.Attribute, warn: Warn) -> InputSource:
-    """The InputSource of a shader output attribute."""
+def _source_of(attr: Usd.Attribute, warn: Warn, images: textures.ImageStore | None = None) -> InputSource:
+    """The InputSource of a shader output attribute (a texture's image decoded in ``images``)."""
     shader = UsdShade.Shader(attr.GetPrim())
     node = str(attr.GetPrim().GetPath())
     node_id = str(shader.GetShaderId() or "") if shader else ""
     output = attr.GetBaseName()
     if node_id == _UV_TEXTURE_ID:
-        return InputSource("texture", node, node_id, output, texture=textures.read_uv_texture(shader, warn))
+        return InputSource("texture", node, node_id, output, texture=textures.read_uv_texture(shader, warn, images))
     if node_id in _PRIMVAR_READER_WIDTHS:
         width = _PRIMVAR_READER_WIDTHS[node_id]
         varname = shader.GetInput("varname").Get() if shader.GetInput("varname") else None
@@ -151,7 +154,8 @@ def _source_of(attr: Usd.Attribute, warn: Warn) -> InputSource:
     return InputSource("other", node, node_id, output)
 
 
-def _input_value(shader: UsdShade.Shader, name: str, time, warn: Warn = lambda message: None) -> tuple[object, InputSource | None]:
+def _input_value(shader: UsdShade.Shader, name: str, time, warn: Warn = lambda message: None,
+                 images: textures.ImageStore | None = None) -> tuple[object, InputSource | None]:
     """(value, source) of a UsdPreviewSurface input.
 
     An input connected to a Material or NodeGraph interface input takes that input's value
@@ -170,7 +174,7 @@ def _input_value(shader: UsdShade.Shader, name: str, time, warn: Warn = lambda m
     producers = shader_input.GetValueProducingAttributes(shaderOutputsOnly=False)
     for attr in producers:
         if _is_shader_output(attr):
-            return own, _source_of(attr, warn)
+            return own, _source_of(attr, warn, images)
     for attr in producers:
         value = attr.Get(time)
         if value is not None:
@@ -222,13 +226,17 @@ def _texture_constant_value(name: str, source: InputSource, warn: Warn) -> objec
     """The one value a texture gives an input over a whole mesh: its sample at the node's
     constant st when no primvar reader feeds st (exactly what Storm shows), else the
     texture's mean."""
-    texture = source.texture
-    rgba = texture.sample(None, 1, warn) if texture.st_primvar is None else textures.texture_mean(texture, warn)[None, :]
-    value = _in_range(name, _fit(rgba[:, list(_output_channels(source))], _WIDTHS.get(name, 1)))[0]
+    texture, channels = source.texture, _output_channels(source)
+    if texture.st_primvar is None:
+        rgba = texture.sample(None, 1, warn)
+    else:
+        rgba = textures.texture_mean(texture, warn, channels)[None, :]
+    value = _in_range(name, _fit(rgba[:, list(channels)], _WIDTHS.get(name, 1)))[0]
     return tuple(float(c) for c in value) if name in _WIDTHS else float(value[0])
 
 
-def _preview_surface_inputs(shader: UsdShade.Shader, time, *, use_textures: bool = True, warn: Warn = lambda message: None):
+def _preview_surface_inputs(shader: UsdShade.Shader, time, *, use_textures: bool = True, warn: Warn = lambda message: None,
+                            images: textures.ImageStore | None = None):
     """(checked values, sources, problems) of the mapped inputs.
 
     ``values`` are the constants of the GL material: an input driven by a UsdUVTexture takes
@@ -239,7 +247,7 @@ def _preview_surface_inputs(shader: UsdShade.Shader, time, *, use_textures: bool
     where = str(shader.GetPath())
     values, sources, problems = {}, {}, []
     for name in PREVIEW_SURFACE_FALLBACKS:
-        value, source = _input_value(shader, name, time, warn)
+        value, source = _input_value(shader, name, time, warn, images)
         if source is not None:
             sources[name] = source
             if source.kind == "texture" and use_textures:
@@ -321,7 +329,48 @@ def _apply_gl_overrides(material_prim: Usd.Prim, time, material: Material) -> Ma
     return material.replace(**changes) if changes else material
 
 
-def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True) -> Material:
+@dataclass(frozen=True)
+class SurfaceInputs:
+    """A Material's surface shader, read once per time (``surface_inputs``).
+
+    Attributes:
+        shader: its universal surface shader, or None.
+        values, sources, problems: ``_preview_surface_inputs`` of a UsdPreviewSurface (None,
+            {} and () for another shader or none).
+        messages: the warnings reading it gave (repaired texture inputs, unreadable files).
+    """
+
+    shader: UsdShade.Shader | None
+    values: dict | None
+    sources: dict
+    problems: tuple
+    messages: tuple
+
+
+def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, cache: dict | None = None) -> SurfaceInputs:
+    """The surface shader of a Material and its UsdPreviewSurface inputs: the shader network is
+    walked, and its textures read, once per (Material, time, ``use_textures``) of a ``cache``
+    (``usd.materials.read_mesh_materials``'s, one per run), where the GL material and the
+    per-vertex sources (``usd.vertex_material``) both find it; its textures' images are
+    decoded in the run's ``textures.image_store``."""
+    key = ("surface inputs", str(material_prim.GetPath()), time_key(time), use_textures)
+    if cache is not None and key in cache:
+        return cache[key]
+    shader = _surface_shader(material_prim)
+    if shader is None or shader.GetShaderId() != _PREVIEW_SURFACE_ID:
+        entry = SurfaceInputs(shader, None, {}, (), ())
+    else:
+        messages: list[str] = []
+        values, sources, problems = _preview_surface_inputs(shader, time, use_textures=use_textures, warn=messages.append,
+                                                            images=textures.image_store(cache))
+        entry = SurfaceInputs(shader, values, sources, tuple(problems), tuple(messages))
+    if cache is not None:
+        cache[key] = entry
+    return entry
+
+
+def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True,
+                      cache: dict | None = None) -> Material:
     """The GL material of a UsdShade Material prim (constant over the mesh).
 
     Args:
@@ -332,28 +381,28 @@ def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn,
         use_textures: False (``--no-textures``) ignores UsdUVTexture nodes: their inputs
             take the authored or fallback value. True: the texture's mean, which
             ``read_vertex_material`` replaces per vertex where the engine can take it.
+        cache: the run's material cache (``surface_inputs``), or None.
 
     Raises:
         ValueError: an input or gl:* attribute of the wrong type, non-finite or out of range;
             the message names the prim path and the attribute.
     """
     where = str(material_prim.GetPath())
-    shader = _surface_shader(material_prim)
+    entry = surface_inputs(material_prim, time, use_textures=use_textures, cache=cache)
+    shader = entry.shader
     if shader is None:
         warn(f"{where}: no universal surface shader; GL's default material (with any gl:* overrides)")
         return _apply_gl_overrides(material_prim, time, Material())
-    shader_id = shader.GetShaderId()
-    if shader_id != _PREVIEW_SURFACE_ID:
-        warn(f"{where}: surface shader {shader.GetPath()} is {shader_id!r}, not {_PREVIEW_SURFACE_ID}; GL's default material")
+    if entry.values is None:
+        warn(f"{where}: surface shader {shader.GetPath()} is {shader.GetShaderId()!r}, not {_PREVIEW_SURFACE_ID}; GL's default material")
         return _apply_gl_overrides(material_prim, time, Material())
     # one line per material: read_mesh_materials forwards only a material's first warning
-    messages: list[str] = []
-    values, _, problems = _preview_surface_inputs(shader, time, use_textures=use_textures, warn=messages.append)
-    if problems:
-        messages.append(f"{where}: " + "; ".join(problems))
+    messages = list(entry.messages)
+    if entry.problems:
+        messages.append(f"{where}: " + "; ".join(entry.problems))
     if messages:
         warn("; ".join(dict.fromkeys(messages)))
-    return _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(values))
+    return _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(entry.values))
 
 
 def materialx_warnings(stage: Usd.Stage) -> list[str]:

@@ -18,15 +18,13 @@ from pxr import Usd
 from ..model import Material
 from . import textures
 from .preview_surface import (
-    _PREVIEW_SURFACE_ID,
     _WIDTHS,
     PER_VERTEX_INPUTS,
     InputSource,
     _fit,
     _in_range,
     _output_channels,
-    _preview_surface_inputs,
-    _surface_shader,
+    surface_inputs,
 )
 from .primvars import MeshTopology
 from .time import time_key
@@ -71,9 +69,9 @@ def _material_sources(material_prim: Usd.Prim, time, use_textures: bool, cache: 
     if cache is not None and key in cache:
         return cache[key]
     result = None
-    shader = _surface_shader(material_prim)
-    if shader is not None and shader.GetShaderId() == _PREVIEW_SURFACE_ID:
-        values, sources, _ = _preview_surface_inputs(shader, time, use_textures=use_textures)
+    surface = surface_inputs(material_prim, time, use_textures=use_textures, cache=cache)
+    if surface.values is not None:
+        values, sources = surface.values, surface.sources
         usable = {
             name: source for name, source in sources.items()
             if name in PER_VERTEX_INPUTS and (source.kind == "primvar" or (source.kind == "texture" and use_textures))
