@@ -101,7 +101,8 @@ class StageShader:
         self._batch_arrays: dict = {}  # the last frame's batches' arrays (batching.engine_calls)
         #: wall seconds per stage over every time shaded: "scene" (viewer, lights), "read" (meshes:
         #: geometry, materials, engine inputs), "plan" (culling, jobs), "batch" (engine calls
-        #: made), "shade" (the engine), "assemble" (colours per mesh)
+        #: made), "shade" (the engine), "assemble" (colours per mesh); "textures" is the part of
+        #: "read" that decoding texture files and averaging their images take
         self.timings: dict[str, float] = {}
 
     def _timed(self, stage: str, started: float) -> float:
@@ -155,6 +156,8 @@ class StageShader:
             if on_mesh is not None:
                 on_mesh()
         started = self._timed("read", started)
+        # the part of read that decoding texture files and averaging their images took (the run's so far)
+        self.timings["textures"] = usd_materials.texture_seconds(self.material_cache)
         position_error = scene_position_error(plans, self.options)
         try:
             for index, plan in enumerate(plans):
