@@ -267,6 +267,7 @@ class ImageStore:
     def __init__(self) -> None:
         self._files: dict[str, tuple] = {}  # resolved path -> (array, bits, seconds, sums) or (ValueError message, seconds)
         self._images: dict[tuple[str, str], DecodedImage] = {}
+        self._constants: dict[tuple, np.ndarray] = {}
 
     def get(self, resolved_path: str, color_space: str) -> DecodedImage:
         """The decoded image of a resolved asset path (through Ar) in a colour space.
@@ -293,6 +294,16 @@ class ImageStore:
         self._files[resolved_path] = (array, bits, 0.0, sums)  # the file's decode counted once
         image = self._images[key] = _as_decoded(array, bits, color_space, seconds, sums)
         return image
+
+    def constant_sample(self, texture: UVTexture, image: DecodedImage) -> np.ndarray:
+        """(1, 4) ``texture``'s value at its ``st_value``, computed once per run for every node
+        that reads the same file the same way (the kit's wheels each have their own copies)."""
+        key = (texture.resolved, texture.color_space, texture.st_value, texture.st_transform, texture.wrap_s, texture.wrap_t,
+               texture.scale, texture.bias, texture.fallback)
+        value = self._constants.get(key)
+        if value is None:
+            value = self._constants[key] = texture._sample(image, np.asarray(texture.st_value, dtype=np.float64).reshape(1, 2))
+        return value
 
     @property
     def seconds(self) -> float:
@@ -336,9 +347,9 @@ def _wrapped_index(index: np.ndarray, size: int, mode: str) -> tuple[np.ndarray,
         period = np.mod(index, 2 * size)
         return np.where(period < size, period, 2 * size - 1 - period), np.ones(index.shape, dtype=bool)
     if mode == "clamp":
-        return np.clip(index, 0, size - 1), np.ones(index.shape, dtype=bool)
+        return np.minimum(np.maximum(index, 0), size - 1), np.ones(index.shape, dtype=bool)
     inside = (index >= 0) & (index < size)  # black
-    return np.clip(index, 0, size - 1), inside
+    return np.minimum(np.maximum(index, 0), size - 1), inside  # np.clip's wrapper costs more than the work here
 
 
 def sample_bilinear(texels: np.ndarray, st: np.ndarray, wrap_s: str = "black", wrap_t: str = "black") -> np.ndarray:
@@ -385,7 +396,7 @@ def _fold(coordinate: np.ndarray, size: int, mode: str) -> np.ndarray:
         return coordinate - np.floor(coordinate)
     if mode == "mirror":
         return coordinate - 2.0 * np.floor(coordinate / 2.0)  # period 2 in st
-    return np.clip(coordinate, -1.0, 2.0)  # clamp / black: past one texel outside, all alike
+    return np.minimum(np.maximum(coordinate, -1.0), 2.0)  # clamp / black: past one texel outside, all alike
 
 
 @dataclass(frozen=True)
@@ -459,7 +470,7 @@ class UVTexture:
             return np.broadcast_to(np.asarray(self.fallback, dtype=np.float64), (count, 4)).copy()
         if st is None:  # one value everywhere: sampled once per node (every step is elementwise)
             if not self._constant:
-                self._constant.append(self._sample(image, np.asarray(self.st_value, dtype=np.float64).reshape(1, 2)))
+                self._constant.append(self.images.constant_sample(self, image))
             return np.repeat(self._constant[0], count, axis=0)
         return self._sample(image, np.asarray(st, dtype=np.float64).reshape(-1, 2))
 
