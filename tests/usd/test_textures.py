@@ -204,3 +204,38 @@ def test_the_vehicle_kits_red_texture_decodes_to_its_srgb_value():
     # a uniform 32 x 32 JPEG of (184, 55, 59): clamped sampling anywhere gives its decode
     np.testing.assert_allclose(textures.sample_bilinear(image.texels, np.array([[0.5, 0.5]]), "clamp", "clamp")[0, :3],
                                [_srgb(184 / 255), _srgb(55 / 255), _srgb(59 / 255)], atol=1e-12)
+
+
+@pytest.mark.parametrize("mode, color_space", [("RGBA", "auto"), ("RGB", "sRGB"), ("LA", "auto"), ("L", "raw")])
+def test_an_8_bit_image_kept_as_codes_gives_the_per_texel_decode_and_its_mean(mode, color_space):
+    # 300 x 301 texels: more than one step of the sequential channel sums
+    codes = np.random.default_rng(7).integers(0, 256, (301, 300, len(mode)), dtype=np.uint8)
+    image = Image.fromarray(codes[:, :, 0] if mode == "L" else codes, mode=mode)
+    buffer = io.BytesIO()
+    image.save(buffer, format="PNG")
+    decoded = textures.decode_image(buffer.getvalue(), color_space)
+    # the decode of every texel, written out: file rows top first, so texel row 0 is the last file row
+    values = codes[::-1].astype(np.float64) / 255.0
+    colours = values[:, :, :1] if mode in ("L", "LA") else values[:, :, :3]
+    if decoded.srgb:
+        colours = textures.srgb_to_linear(colours)
+    rgb = np.repeat(colours, 3, axis=2) if colours.shape[2] == 1 else colours
+    alpha = values[:, :, -1:] if mode in ("LA", "RGBA") else np.ones(values.shape[:2] + (1,))
+    expected = np.concatenate([rgb, alpha], axis=2)
+    assert decoded.srgb == (color_space == "sRGB" or (color_space == "auto" and mode in ("RGB", "RGBA")))
+    np.testing.assert_array_equal(decoded.texels, expected)
+    np.testing.assert_array_equal(decoded.mean, expected.reshape(-1, 4).mean(axis=0))  # the same sums, bit for bit
+    rows, columns = np.array([0, 300, 17]), np.array([0, 299, 123])
+    np.testing.assert_array_equal(decoded.at(rows, columns), expected[rows, columns])
+
+
+def test_a_run_decodes_a_file_once_and_the_next_run_reads_it_again(tmp_path):
+    path = tmp_path / "t.png"
+    path.write_bytes(_png(TWO_BY_TWO))
+    store = textures.ImageStore()
+    srgb, raw = store.get(str(path), "sRGB"), store.get(str(path), "raw")
+    assert store.get(str(path), "sRGB") is srgb and srgb.srgb and not raw.srgb
+    assert raw.texels[1, 0, 0] == 200 / 255  # top left, red
+    path.write_bytes(_png([[(10, 0, 0), TOP_RIGHT], [BOTTOM_LEFT, BOTTOM_RIGHT]]))
+    assert store.get(str(path), "raw").texels[1, 0, 0] == 200 / 255  # one run: decoded once
+    assert textures.ImageStore().get(str(path), "raw").texels[1, 0, 0] == 10 / 255  # a new run: read again
