@@ -109,7 +109,10 @@ class DecodedImage:
     def __init__(self, srgb: bool, *, codes: np.ndarray | None = None, sources: tuple = (), tables: tuple = (),
                  texels: np.ndarray | None = None, seconds: float = 0.0, sums: dict | None = None):
         self.srgb = srgb
-        self._codes = codes  # (H, W, C) uint8, row 0 at the bottom (a view of the file's rows)
+        # codes: (H, W, C) uint8 as the file stores them, top row first; _codes is row 0 at the
+        # bottom (a view), _file_codes the (H x W, C) rows for ``at``'s flat gather (a view)
+        self._codes = None if codes is None else codes[::-1]
+        self._file_codes = None if codes is None else codes.reshape(-1, codes.shape[2])
         self._sources = sources  # per RGBA channel: the code channel it reads, or None (1.0)
         self._tables = tables  # per RGBA channel: its (256,) values, or None
         self._texels = texels
@@ -136,11 +139,13 @@ class DecodedImage:
         """(N, 4) float64 texels at integer (row, column) indices (row 0 at the bottom)."""
         if self._codes is None:
             return self._texels[rows, columns]  # type: ignore[index]
-        codes = self._codes[rows, columns]
+        # one flat gather from the file's own (contiguous) rows: row r is file row height - 1 - r
+        # (np.take: several times faster than fancy indexing for scattered texels)
+        codes = np.take(self._file_codes, (self.height - 1 - rows) * self.width + columns, axis=0)
         values = np.empty((codes.shape[0], 4), dtype=np.float64)
         for channel in range(4):
             source = self._sources[channel]
-            values[:, channel] = 1.0 if source is None else self._tables[channel][codes[:, source]]
+            values[:, channel] = 1.0 if source is None else np.take(self._tables[channel], codes[:, source])
         return values
 
     def channel_mean(self, channel: int) -> float:
@@ -160,20 +165,22 @@ class DecodedImage:
         elif (self._sources[channel], id(self._tables[channel])) in self._sums:
             self._means[channel] = self._sums[(self._sources[channel], id(self._tables[channel]))]
         else:
-            codes = self._codes[:, :, self._sources[channel]].reshape(-1)
+            codes = self._codes[:, :, self._sources[channel]]  # a view: texel rows, bottom first
             table = self._tables[channel]
-            total, buffer = None, np.empty(_MEAN_STEP + 1, dtype=np.float64)
-            for begin in range(0, codes.shape[0], _MEAN_STEP):
-                step = codes[begin:begin + _MEAN_STEP]
+            rows = max(1, _MEAN_STEP // self.width)
+            total, buffer = None, np.empty(rows * self.width + 1, dtype=np.float64)
+            for begin in range(0, self.height, rows):
+                step = codes[begin:begin + rows]
+                size = step.shape[0] * self.width
                 if total is None:
-                    values = buffer[: step.shape[0]]
-                    np.take(table, step, out=values)
+                    values = buffer[:size]
+                    np.take(table, step, out=values.reshape(step.shape))
                 else:  # the running sum first: accumulate continues the same sequence of additions
-                    values = buffer[: step.shape[0] + 1]
+                    values = buffer[: size + 1]
                     values[0] = total
-                    np.take(table, step, out=values[1:])
+                    np.take(table, step, out=values[1:].reshape(step.shape))
                 total = np.add.accumulate(values)[-1]
-            self._means[channel] = float(np.float64(total) / codes.shape[0])
+            self._means[channel] = float(np.float64(total) / (self.height * self.width))
             self._sums[(self._sources[channel], id(table))] = self._means[channel]
         self.seconds += time.perf_counter() - started
         return self._means[channel]
@@ -209,7 +216,7 @@ def _pillow_image(data: bytes):
         raise ValueError("cannot decode the image (Pillow cannot identify its format)") from None
     except (OSError, SyntaxError, ValueError) as error:
         raise ValueError(f"cannot decode the image ({type(error).__name__}: {error})") from None
-    return (codes if codes.ndim == 3 else codes[:, :, None]), 8
+    return np.ascontiguousarray(codes if codes.ndim == 3 else codes[:, :, None]), 8
 
 
 def _as_decoded(array: np.ndarray, bits: int, color_space: str, seconds: float = 0.0, sums: dict | None = None) -> DecodedImage:
@@ -222,7 +229,7 @@ def _as_decoded(array: np.ndarray, bits: int, color_space: str, seconds: float =
     if bits == 8:
         colour_table = _SRGB_TABLE if srgb else _RAW_TABLE
         tables = (colour_table,) * 3 + (None if alpha_source is None else _RAW_TABLE,)
-        return DecodedImage(srgb, codes=array[::-1], sources=(*colour_sources, alpha_source), tables=tables, seconds=seconds,
+        return DecodedImage(srgb, codes=array, sources=(*colour_sources, alpha_source), tables=tables, seconds=seconds,
                             sums=sums)
     colours = array[:, :, :colour_count]
     if srgb:
@@ -368,8 +375,10 @@ def sample_bilinear(texels: np.ndarray, st: np.ndarray, wrap_s: str = "black", w
 
 
 def _bilinear(lookup, height: int, width: int, channels: int, st: np.ndarray, wrap_s: str, wrap_t: str) -> np.ndarray:
-    """``sample_bilinear`` on texels given by ``lookup(rows, columns)`` -> (N, channels) float64."""
+    """``sample_bilinear`` on texels given by ``lookup(rows, columns)`` -> (N, channels) float64
+    (called once, for the four taps of every point together)."""
     st = np.asarray(st, dtype=np.float64).reshape(-1, 2)
+    count = st.shape[0]
     # texel space: centres at integers; far coordinates are folded first (repeat/mirror) or
     # clipped (clamp/black) so that floor() stays exact and int64 cannot overflow
     x = _fold(st[:, 0], width, wrap_s) * width - 0.5
@@ -380,13 +389,16 @@ def _bilinear(lookup, height: int, width: int, channels: int, st: np.ndarray, wr
     fy = (y - y0)[:, None]
     x0 = x0.astype(np.int64)
     y0 = y0.astype(np.int64)
-    result = np.zeros((st.shape[0], channels), dtype=np.float64)
+    taps = []  # (rows, columns, inside, wx, wy) in the order the weighted texels are summed
     for dy, wy in ((0, 1.0 - fy), (1, fy)):
         rows, rows_inside = _wrapped_index(y0 + dy, height, wrap_t)
         for dx, wx in ((0, 1.0 - fx), (1, fx)):
             columns, columns_inside = _wrapped_index(x0 + dx, width, wrap_s)
-            inside = (rows_inside & columns_inside)[:, None]
-            result += np.where(inside, wx * wy * lookup(rows, columns), 0.0)
+            taps.append((rows, columns, (rows_inside & columns_inside)[:, None], wx, wy))
+    texels = lookup(np.concatenate([tap[0] for tap in taps]), np.concatenate([tap[1] for tap in taps]))
+    result = np.zeros((count, channels), dtype=np.float64)
+    for number, (_, _, inside, wx, wy) in enumerate(taps):
+        result += np.where(inside, wx * wy * texels[number * count:(number + 1) * count], 0.0)
     return result
 
 
