@@ -105,8 +105,9 @@ def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn
     try:
         settings = dict(usd_materials.read_light_model_settings(stage, warn=warn) or {})
         falloff = options.falloff or settings.get("falloff")  # the option, else the layer's, else per light
-        scene_lights = usd_lights.read_lights(stage, time, xform_cache, falloff=falloff, warn=warn)
-        dome_ambient = usd_lights.read_scene_ambient(stage, time, warn=warn)
+        light_prims = usd_lights.light_prims(stage)  # one traversal for both
+        scene_lights = usd_lights.read_lights(stage, time, xform_cache, falloff=falloff, warn=warn, prims=light_prims)
+        dome_ambient = usd_lights.read_scene_ambient(stage, time, warn=warn, prims=light_prims)
     except (ValueError, TypeError) as error:
         raise as_input_error(error, file) from None
 

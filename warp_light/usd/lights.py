@@ -50,6 +50,7 @@ __all__ = [
     "SceneLight",
     "read_lights",
     "read_scene_ambient",
+    "light_prims",
     "light_reaches",
     "default_headlight",
     "light_falloff",
@@ -381,11 +382,10 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
     )
 
 
-def _light_prims(stage: Usd.Stage):
-    """Every active, loaded, defined prim with UsdLux's LightAPI, instance proxies included."""
-    for prim in Usd.PrimRange.Stage(stage, _TRAVERSAL):
-        if prim.HasAPI(UsdLux.LightAPI):
-            yield prim
+def light_prims(stage: Usd.Stage) -> list[Usd.Prim]:
+    """Every active, loaded, defined prim with UsdLux's LightAPI, instance proxies included, in
+    traversal order: one traversal that ``read_lights`` and ``read_scene_ambient`` can share."""
+    return [prim for prim in Usd.PrimRange.Stage(stage, _TRAVERSAL) if prim.HasAPI(UsdLux.LightAPI)]
 
 
 def read_lights(
@@ -395,6 +395,7 @@ def read_lights(
     *,
     falloff: str | None = None,
     warn: Warn = warnings.warn,
+    prims: list[Usd.Prim] | None = None,
 ) -> list[SceneLight]:
     """The stage's active, visible lights as world-space GL lights (DomeLights excluded).
 
@@ -410,6 +411,7 @@ def read_lights(
             DistantLight left at UsdLux's fallback intensity (50000) under GL's mapping, and
             once per GL-mapped light whose colour exceeds 1 where distance cannot dim it
             (directional, or constant attenuation: colour / k0 > 1).
+        prims: ``light_prims(stage)``, when the caller has it (else traversed here).
 
     Returns:
         One ``SceneLight`` per light, in stage traversal order.
@@ -421,7 +423,7 @@ def read_lights(
     if falloff is not None and falloff not in FALLOFFS:
         raise ValueError(f"falloff must be None or one of {', '.join(FALLOFFS)}, got {falloff!r}")
     lights = []
-    for prim in _light_prims(stage):
+    for prim in light_prims(stage) if prims is None else prims:
         kind = str(prim.GetTypeName())
         if kind in _DOME_KINDS:
             continue
@@ -486,7 +488,7 @@ def _dome_texture_mean(prim: Usd.Prim, time, warn: Warn) -> tuple[float, float, 
     return (float(mean[0]), float(mean[1]), float(mean[2]))
 
 
-def read_scene_ambient(stage: Usd.Stage, time, *, warn: Warn = warnings.warn) -> RGBA | None:
+def read_scene_ambient(stage: Usd.Stage, time, *, warn: Warn = warnings.warn, prims: list[Usd.Prim] | None = None) -> RGBA | None:
     """The scene ambient a_cs: the sum over the active, visible DomeLights of C x ``inputs:diffuse``
     x the mean colour of ``inputs:texture:file`` (where it can be read).
 
@@ -499,10 +501,10 @@ def read_scene_ambient(stage: Usd.Stage, time, *, warn: Warn = warnings.warn) ->
     Returns:
         (r, g, b, 1), or ``None`` when the stage has no such DomeLight (the caller then uses
         GL's (0.2, 0.2, 0.2, 1)). The specular multiplier and light linking do not apply: the
-        GL scene ambient has no direction and reaches everything.
+        GL scene ambient has no direction and reaches everything. ``prims``: as for ``read_lights``.
     """
     total = None
-    for prim in _light_prims(stage):
+    for prim in light_prims(stage) if prims is None else prims:
         if str(prim.GetTypeName()) not in _DOME_KINDS or not _is_visible(prim, time):
             continue
         path = str(prim.GetPath())
