@@ -3,7 +3,10 @@ claims (one colour primvar per mesh, in the input's format), and the numbers are
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
+import pytest
 from pxr import Sdf, Usd, UsdGeom
 
 from tools import bench_pipeline
@@ -39,7 +42,21 @@ def test_quick_run_writes_the_report(tmp_path):
     rows = [line for line in text.splitlines() if line.startswith("| 16 meshes, ")]
     assert len(rows) == 2  # the ratio table and the stage table
     cells = [cell.strip() for cell in rows[0].strip("|").split("|")]
-    shade, floor, engine, ratio = (float(cells[k].replace(",", "").strip("*")) for k in (6, 7, 8, 9))
+    shade, floor, engine, textures, ratio = (float(cells[k].replace(",", "").strip("*")) for k in (6, 7, 8, 9, 10))
     # the cells are rounded to 0.1 ms: the ratio recomputed from them is off by that rounding at most
-    rounding = ratio * (0.05 / shade + 0.1 / (floor + engine))
-    assert shade > 0 and floor > 0 and abs(ratio - shade / (floor + engine)) <= rounding + 0.01 * ratio + 0.01
+    work = floor + engine + textures
+    rounding = ratio * (0.05 / shade + 0.15 / work)
+    assert textures == 0.0  # the grid scene has no texture
+    assert shade > 0 and floor > 0 and abs(ratio - shade / work) <= rounding + 0.01 * ratio + 0.01
+    if bench_pipeline.ASSET_ROOTS:  # shared/assets beside the clone: the quick run's asset has textures
+        first = Path(bench_pipeline.ASSET_ROOTS[0]).stem
+        asset = [cell.strip() for cell in next(line for line in text.splitlines() if line.startswith(f"| {first} |")).strip("|").split("|")]
+        assert first == "AlphaBlendSortTest" and float(asset[9].replace(",", "")) > 0.0  # its two PNG textures, decoded
+
+
+def test_the_assets_are_every_usd_file_of_shared_assets():
+    if not bench_pipeline.ASSETS.is_dir():
+        pytest.skip("shared/assets is beside the clone (CI); absent here")
+    files = sorted(str(path.relative_to(bench_pipeline.ASSETS)) for path in bench_pipeline.ASSETS.rglob("*")
+                   if path.suffix in (".usd", ".usda", ".usdc", ".usdz"))
+    assert sorted(bench_pipeline.ASSET_ROOTS) == files and len(files) >= 50
