@@ -139,7 +139,7 @@ class DecodedImage:
                     values[0] = total
                     np.take(table, step, out=values[1:].reshape(step.shape))
                 total = np.add.accumulate(values)[-1]
-            self._means[channel] = float(np.float64(total) / (self.height * self.width))
+            self._means[channel] = float("nan") if total is None else float(np.float64(total) / (self.height * self.width))  # no texel: numpy's mean
             self._sums[(self._sources[channel], id(table))] = self._means[channel]
         self.seconds += time.perf_counter() - started
         return self._means[channel]
