@@ -30,11 +30,11 @@ from typing import Sequence
 
 import numpy as np
 
-from . import arrays, kernels
+from . import arrays, host_call, kernels
 from . import precision as precision_tables
 from .model import Light, LightModel, Material
 from .plan import CallPlan, plan_call
-from .reference import Shaded, normalize_rows
+from .reference import Shaded
 
 __all__ = ["shade", "shade_split", "run_plan", "configure", "Parallelism"]
 
@@ -190,23 +190,6 @@ _plan_kernels: dict = {}
 #: of its inputs and outputs.
 MAX_AUTOMATIC_CHUNK = 1 << 20
 
-_scratch = threading.local()
-
-
-def _scratch_lanes(rows: int, columns: int, dtype) -> np.ndarray:
-    """A (rows, columns) array of ``dtype`` reused by this thread from call to call.
-
-    Fresh arrays of megabytes cost their page faults on every call (1M vertices x 1 light:
-    a third of the call); the kernel only reads the lanes during its (synchronous) launch.
-    """
-    buffers = getattr(_scratch, "buffers", None)
-    if buffers is None:
-        buffers = _scratch.buffers = {}
-    buffer = buffers.get(dtype)
-    if buffer is None or buffer.size < rows * columns:
-        buffer = buffers[dtype] = np.empty(rows * columns, dtype=dtype)
-    return buffer[: rows * columns].reshape(rows, columns)
-
 
 def _chunk_bounds(count: int, settings: Parallelism, width: int = 1) -> list[tuple[int, int]]:
     """Contiguous (start, stop) chunks of a call; every start is a multiple of ``width``
@@ -216,77 +199,6 @@ def _chunk_bounds(count: int, settings: Parallelism, width: int = 1) -> list[tup
     size = settings.chunk_size or min(-(-count // settings.workers), MAX_AUTOMATIC_CHUNK)
     size = -(-size // width) * width
     return [(start, min(start + size, count)) for start in range(0, count, size)]
-
-
-class _Call:
-    """Everything one shade call launches with; ``run(start, stop)`` shades one chunk."""
-
-    def __init__(self, key, kernel, packed, positions, normals, normalize_on_host, origin, material_index, vertex_color, outputs, scale=1.0):
-        self.key = key
-        self.kernel = kernel
-        self.packed = packed  # _Packed: constants, layout, points64 (fp32's float64 points, or None)
-        self.layout = packed.layout
-        self.positions = positions
-        self.normals = normals
-        self.normalize_on_host = normalize_on_host
-        self.origin = origin
-        self.scale = scale
-        self.material_index = material_index
-        self.vertex_color = vertex_color
-        self.outputs = outputs
-        self.np_scalar = kernels.scalar_types(key.precision)[2]
-        self.width = precision_tables.lane_width(key.precision)
-
-    def run(self, start: int, stop: int) -> None:
-        """Shade vertices [start, stop): start is a multiple of the lane width."""
-        np_scalar = self.np_scalar
-        width = self.width
-        count = stop - start
-        groups = -(-count // width)
-        padded = groups * width
-        # Structure of arrays, one row per component, padded to whole lane groups; the
-        # rebase (in float64, then narrowed: precision stays where the vertices are) and
-        # the transposition are one pass. Padding is zero (a vertex at the origin without
-        # a normal: finite), and its results land in the rows past N, dropped.
-        rows = 10 if self.key.vertex_color else 6
-        lanes = _scratch_lanes(rows, padded, np_scalar)
-        lanes[:, count:] = 0.0
-        # (iterating in the order of the (3, n) output, through the (n, 3) input's transposed
-        # view, is 2.5x faster than the other way round: measured in docs/performance-levers.md)
-        origin = self.origin[:, None]
-        if self.scale == 1.0:
-            np.subtract(self.positions[start:stop].T, origin, out=lanes[0:3, :count], dtype=np.float64, casting="unsafe")
-        else:  # fp16: scaled to an extent of about 1 in float64 too (kernels.position_scale)
-            lanes[0:3, :count] = np.subtract(self.positions[start:stop].T, origin, dtype=np.float64) * self.scale
-        normals = self.normals[start:stop]
-        if self.normalize_on_host:
-            with np.errstate(under="ignore"):
-                normals = normalize_rows(np.asarray(normals, dtype=np.float64))  # the reference's rule
-        np.copyto(lanes[3:6, :count], normals.T, casting="unsafe")
-        if self.key.vertex_color:
-            colours = self.vertex_color[start:stop]
-            limit = precision_tables.colour_limit(precision_tables.scalar_dtype(self.key.precision))
-            lanes[9, :count] = 1.0
-            np.copyto(lanes[6 : 6 + colours.shape[1], :count], np.clip(colours, -limit, limit).T, casting="unsafe")
-        state = kernels.launch_state(self.kernel)
-        state.set_dim(groups)
-        item = lanes.itemsize
-        state.set_buffer(0, lanes.ctypes.data, (rows, groups), (padded * item, width * item))
-        if self.key.indexed_material:
-            indices = _scratch_lanes(1, padded, np.int32)[0]
-            indices[count:] = 0
-            indices[:count] = self.material_index[start:stop]
-            state.set_buffer(1, indices.ctypes.data, (groups,), (width * 4,))
-        state.set_descriptor(2, self.packed.constants_ctype)
-        state.set_int(3, self.layout.light_count)
-        state.set_int(4, self.layout.light_base)
-        state.set_int(5, self.layout.product_base)
-        state.set_descriptor(6, self.packed.points64_ctype)
-        for index, out in enumerate(self.outputs, start=7):
-            if out is not None:
-                row = out.strides[0]
-                state.set_buffer(index, out.ctypes.data + start * row, (padded,), (row,))
-        state.run()
 
 
 def run_plan(
@@ -363,17 +275,17 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     if count == 0:
         return _result(primary, secondary, split, out_dtype, count)
 
-    low, high = arrays.column_range(positions)
-    low, high = low.tolist(), high.tolist()  # Python floats: a call's few scalars cost less so
-    if not all(map(math.isfinite, low + high)):  # NaN and Inf reach the bounds
+    # Python numbers: a call's few scalars cost less so
+    (low_x, low_y, low_z), (high_x, high_y, high_z), positions64 = host_call.position_bounds(positions)
+    if not math.isfinite(low_x + low_y + low_z + high_x + high_y + high_z):  # NaN and Inf reach the bounds (or overflow it)
         arrays.check_finite_rows("positions", positions)
     huge = arrays.has_huge_component(normals, precision_tables.squared_length_limit(precision))  # checks finiteness too
     normalize_on_host = huge or precision == "fp16"
     if vertex_color is not None:
         arrays.check_finite_rows("vertex_color", vertex_color)
     # halves first: low + high overflows for coordinates beyond 9e307
-    origin = tuple(l * 0.5 + h * 0.5 for l, h in zip(low, high))
-    extent = max(h - o for h, o in zip(high, origin))
+    origin = (low_x * 0.5 + high_x * 0.5, low_y * 0.5 + high_y * 0.5, low_z * 0.5 + high_z * 0.5)
+    extent = max(high_x - origin[0], high_y - origin[1], high_z - origin[2])
     arrays.check_extent(extent, precision)
     scale = precision_tables.position_scale(precision, extent)
 
@@ -381,8 +293,11 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     kernel = _kernel(plan)
     packed = _plan_constants(plan, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
-    call = _Call(key, kernel, packed, positions, normals, normalize_on_host, np.asarray(origin), material_index, vertex_color,
-                 outputs, scale=scale)
+    call = host_call.Call(key, kernel, packed, positions, positions64, normals, normalize_on_host, np.array(origin), material_index,
+                          vertex_color, outputs, scale=scale)
+    if count < _settings.parallel_threshold:  # _chunk_bounds' single chunk, without building it
+        call.run(0, count)
+        return _result(primary, secondary, split, out_dtype, count)
     bounds = _chunk_bounds(count, _settings, plan.lane_width)
     if len(bounds) == 1:
         call.run(0, count)
