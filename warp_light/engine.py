@@ -293,7 +293,7 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     kernel = _kernel(plan)
     packed = _plan_constants(plan, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
-    call = host_call.Call(key, kernel, packed, positions, positions64, normals, normalize_on_host, np.array(origin), material_index,
+    call = host_call.Call(key, kernel, packed, positions, positions64, normals, normalize_on_host, origin, material_index,
                           vertex_color, outputs, scale=scale)
     if count < _settings.parallel_threshold:  # _chunk_bounds' single chunk, without building it
         call.run(0, count)
@@ -308,18 +308,18 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     return _result(primary, secondary, split, out_dtype, count)
 
 
-def _shade(positions, normals, lights, material, model, split, options: dict):
+def _shade(positions, normals, lights, material, model, split, back, back_material, precision, material_index, vertex_color,
+           out_dtype, specialize, approx):
     """shade / shade_split: plan_call, then run_plan (the arrays are checked first)."""
     positions = arrays.vertex_array("positions", positions, (3,), None)
     count = positions.shape[0]
     normals = arrays.vertex_array("normals", normals, (3,), count)
-    material_index, vertex_color = options.pop("material_index"), options.pop("vertex_color")
     if vertex_color is not None:
         vertex_color = arrays.vertex_array("vertex_color", vertex_color, (3, 4), count)
-    out_dtype = options.pop("out_dtype")
     plan = plan_call(
-        lights, material, model, vertex_count=count, has_material_index=material_index is not None,
-        has_vertex_color=vertex_color is not None, split=split, **options,
+        lights, material, model, vertex_count=count, back=back, back_material=back_material,
+        has_material_index=material_index is not None, has_vertex_color=vertex_color is not None, precision=precision,
+        split=split, specialize=specialize, approx=approx,
     )
     if material_index is not None:
         material_index = arrays.material_index_array(material_index, count, len(plan.materials))
@@ -384,9 +384,8 @@ def shade(
         ValueError: a wrong shape, a non-finite value (naming the first bad row), a
             material index out of range, or an unknown precision.
     """
-    options = dict(back=back, back_material=back_material, precision=precision, material_index=material_index,
-                   vertex_color=vertex_color, out_dtype=out_dtype, specialize=specialize, approx=approx)
-    return _shade(positions, normals, lights, material, model, False, options)
+    return _shade(positions, normals, lights, material, model, False, back, back_material, precision, material_index,
+                  vertex_color, out_dtype, specialize, approx)
 
 
 def shade_split(
@@ -411,6 +410,5 @@ def shade_split(
         Shaded(primary, secondary), each (N, 4) of ``out_dtype``, clamped to [0, 1]; secondary is
         the specular part when ``model.separate_specular`` is on, else (0, 0, 0, 1).
     """
-    options = dict(back=back, back_material=back_material, precision=precision, material_index=material_index,
-                   vertex_color=vertex_color, out_dtype=out_dtype, specialize=specialize, approx=approx)
-    return _shade(positions, normals, lights, material, model, True, options)
+    return _shade(positions, normals, lights, material, model, True, back, back_material, precision, material_index,
+                  vertex_color, out_dtype, specialize, approx)

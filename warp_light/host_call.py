@@ -34,17 +34,30 @@ def scratch(rows: int, columns: int, dtype, slot: str = "lanes") -> tuple[np.nda
 
     Fresh arrays of megabytes cost their page faults on every call (1M vertices x 1 light: a
     third of the call); the kernel only reads the lanes during its (synchronous) launch.
-    ``slot`` separates buffers of one dtype that one call uses at once.
+    ``slot`` separates buffers of one dtype that one call uses at once. The views of the
+    shapes asked for are kept too (making one is a quarter of a microsecond).
     """
-    buffers = getattr(_scratch, "buffers", None)
-    if buffers is None:
-        buffers = _scratch.buffers = {}
+    views = getattr(_scratch, "views", None)
+    if views is None:
+        views = _scratch.views = {}
+        _scratch.buffers = {}
+    view = views.get((slot, dtype, rows, columns))
+    if view is not None:
+        return view
+    buffers = _scratch.buffers
     size = rows * columns
-    entry = buffers.get((slot, dtype))
-    if entry is None or entry[0].size < size:
-        buffer = np.empty(size, dtype=dtype)
-        entry = buffers[(slot, dtype)] = (buffer, buffer.ctypes.data)
-    return entry[0][:size].reshape(rows, columns), entry[1]
+    buffer = buffers.get((slot, dtype))
+    if buffer is None or buffer.size < size:
+        buffer = buffers[(slot, dtype)] = np.empty(size, dtype=dtype)
+        views.clear()  # views of the former buffers: dropped with them
+    if len(views) >= _VIEWS_KEPT:
+        views.clear()
+    view = views[(slot, dtype, rows, columns)] = (buffer[:size].reshape(rows, columns), buffer.ctypes.data)
+    return view
+
+
+#: Scratch views kept per thread (shapes of calls seen; more are made again).
+_VIEWS_KEPT = 64
 
 
 def address(array: np.ndarray) -> int:
@@ -69,6 +82,44 @@ def position_bounds(positions: np.ndarray) -> tuple[list, list, np.ndarray | Non
     return low.tolist(), high.tolist(), None
 
 
+class LaneViews:
+    """This thread's scratch lanes of one chunk shape, and the views a chunk fills.
+
+    Attributes:
+        lanes: (rows, padded) array: positions (rows 0-2), normals (3-5), vertex colours (6-9).
+        address: its first element's address.
+        padding: the columns past the chunk's vertices (zeroed per chunk), or None.
+        positions, normals: the rows' views of the chunk's vertices.
+        shape, strides: the lanes as the kernel's (rows, groups) array of W-lane vectors.
+    """
+
+    __slots__ = ("lanes", "address", "padding", "positions", "normals", "shape", "strides")
+
+    def __init__(self, np_scalar, rows: int, count: int, width: int):
+        groups = -(-count // width)
+        padded = groups * width
+        self.lanes, self.address = scratch(rows, padded, np_scalar)
+        self.padding = self.lanes[:, count:] if count < padded else None
+        self.positions = self.lanes[0:3, :count]
+        self.normals = self.lanes[3:6, :count]
+        item = self.lanes.itemsize
+        self.shape, self.strides = (rows, groups), (padded * item, width * item)
+
+
+def lane_views(np_scalar, rows: int, count: int, width: int) -> LaneViews:
+    """This thread's LaneViews of a chunk shape (kept: a small call's slicing costs as much as its kernel)."""
+    kept = getattr(_scratch, "lane_views", None)
+    if kept is None:
+        kept = _scratch.lane_views = {}
+    views = kept.get((np_scalar, rows, count))
+    # views of a scratch buffer since replaced (grown) are not reused
+    if views is None or views.lanes.base is not _scratch.buffers[("lanes", np_scalar)]:
+        if len(kept) >= _VIEWS_KEPT:
+            kept.clear()
+        views = kept[(np_scalar, rows, count)] = LaneViews(np_scalar, rows, count, width)
+    return views
+
+
 class Call:
     """Everything one shade call launches with; ``run(start, stop)`` shades one chunk.
 
@@ -85,6 +136,9 @@ class Call:
         scale: the power of two rebased positions are multiplied by (fp16; else 1).
     """
 
+    __slots__ = ("key", "kernel", "packed", "positions", "positions64", "normals", "normalize_on_host", "origin", "scale",
+                 "material_index", "vertex_color", "outputs")
+
     def __init__(self, key, kernel, packed, positions, positions64, normals, normalize_on_host, origin, material_index, vertex_color,
                  outputs, scale=1.0):
         self.key = key
@@ -94,50 +148,51 @@ class Call:
         self.positions64 = positions64
         self.normals = normals
         self.normalize_on_host = normalize_on_host
-        self.origin = origin
+        self.origin = np.array(origin)[:, None]
         self.scale = scale
         self.material_index = material_index
         self.vertex_color = vertex_color
-        self.outputs = tuple((index, out, address(out), out.strides[0]) for index, out in enumerate(outputs, start=7) if out is not None)
+        # (argument index, array, address, row stride) of each output the kernel writes
+        self.outputs = [(index, out, address(out), out.strides[0]) for index, out in zip((7, 8, 9), outputs) if out is not None]
 
     def run(self, start: int, stop: int) -> None:
         """Shade vertices [start, stop): start is a multiple of the lane width."""
         key = self.key
-        np_scalar = kernels.scalar_types(key.precision)[2]
         width = precision_tables.lane_width(key.precision)
         count = stop - start
-        groups = -(-count // width)
-        padded = groups * width
         # Structure of arrays, one row per component, padded to whole lane groups; the
         # rebase (in float64, then narrowed: precision stays where the vertices are) and
         # the transposition are one pass. Padding is zero (a vertex at the origin without
         # a normal: finite), and its results land in the rows past N, dropped.
-        rows = 10 if key.vertex_color else 6
-        lanes, lanes_address = scratch(rows, padded, np_scalar)
-        if count < padded:
-            lanes[:, count:] = 0.0
+        views = lane_views(kernels.scalar_types(key.precision)[2], 10 if key.vertex_color else 6, count, width)
+        lanes = views.lanes
+        if views.padding is not None:
+            views.padding.fill(0)
         # (iterating in the order of the (3, n) output, through the (n, 3) input's transposed
         # view, is 2.5x faster than the other way round: measured in docs/performance-levers.md)
-        source = self.positions[start:stop].T if self.positions64 is None else self.positions64[:, start:stop]
-        origin = self.origin[:, None]
+        if self.positions64 is None:
+            source = self.positions[start:stop].T
+        else:
+            source = self.positions64 if start == 0 and stop == self.positions64.shape[1] else self.positions64[:, start:stop]
         if self.scale == 1.0:
-            np.subtract(source, origin, out=lanes[0:3, :count], dtype=np.float64, casting="unsafe")
+            np.subtract(source, self.origin, out=views.positions, dtype=np.float64, casting="unsafe")
         else:  # fp16: scaled to an extent of about 1 in float64 too (kernels.position_scale)
-            lanes[0:3, :count] = np.subtract(source, origin, dtype=np.float64) * self.scale
+            views.positions[...] = np.subtract(source, self.origin, dtype=np.float64) * self.scale
         normals = self.normals[start:stop]
         if self.normalize_on_host:
             with np.errstate(under="ignore"):
                 normals = normalize_rows(np.asarray(normals, dtype=np.float64))  # the reference's rule
-        np.copyto(lanes[3:6, :count], normals.T, casting="unsafe")
+        np.copyto(views.normals, normals.T, casting="unsafe")
         if key.vertex_color:
             colours = self.vertex_color[start:stop]
             limit = precision_tables.colour_limit(precision_tables.scalar_dtype(key.precision))
             lanes[9, :count] = 1.0
             np.copyto(lanes[6 : 6 + colours.shape[1], :count], np.clip(colours, -limit, limit).T, casting="unsafe")
         state = kernels.launch_state(self.kernel)
+        groups = views.shape[1]
+        padded = groups * width
         state.set_dim(groups)
-        item = lanes.itemsize
-        state.set_buffer(0, lanes_address, (rows, groups), (padded * item, width * item))
+        state.set_buffer(0, views.address, views.shape, views.strides)
         if key.indexed_material:
             indices, indices_address = scratch(1, padded, np.int32)
             indices[0, count:] = 0

@@ -183,7 +183,10 @@ def plan_call(
     identity = _identity(lights, material, model, back_material, (vertex_count, back, has_material_index, has_vertex_color,
                                                                    precision, split, specialize, approx))
     if identity is not None:
-        cached = _recent_plans.get(identity)
+        try:
+            cached = _recent_plans.get(identity)
+        except TypeError:  # e.g. an unhashable approx
+            cached = identity = None
         if cached is not None:
             return cached[1]
     plan = _plan_call(lights, material, model, vertex_count, back, back_material, has_material_index, has_vertex_color,
@@ -191,8 +194,10 @@ def plan_call(
     if identity is not None:
         if len(_recent_plans) >= _RECENT_PLANS:
             _recent_plans.clear()
-        # the entry holds the model objects, so that their ids are not reused while it lives
-        _recent_plans[identity] = ((lights if isinstance(lights, tuple) else tuple(lights), material, model, back_material), plan)
+        # the entry holds the model objects (lists copied: they may change), so that their ids
+        # are not reused while it lives
+        held = tuple(tuple(value) if type(value) is list else value for value in (lights, material, back_material))
+        _recent_plans[identity] = (held + (model,), plan)
     return plan
 
 
@@ -203,11 +208,15 @@ _recent_plans: dict = {}
 _RECENT_PLANS = 512
 
 
+_SEQUENCES = (list, tuple)
+_MODEL_OBJECTS = (Light, Material, LightModel)
+
+
 def _ids(value):
-    if isinstance(value, (Light, Material, LightModel)) or value is None:
-        return id(value)
-    if type(value) in (list, tuple):
+    if type(value) in _SEQUENCES:
         return tuple(map(id, value))
+    if value is None or isinstance(value, _MODEL_OBJECTS):
+        return id(value)
     return _UNCACHED
 
 
@@ -215,17 +224,18 @@ _UNCACHED = object()
 
 
 def _identity(lights, material, model, back_material, flags):
-    """The identity key of a plan_call, or None when its arguments are not of plain types."""
+    """The identity key of a plan_call, or None when its arguments are not of plain types.
+
+    ``flags``: (vertex_count, back, has_material_index, has_vertex_color, precision, split,
+    specialize, approx). Equal flags give equal plans (plan_call takes the truth of the
+    others) but for the types of these two: back=1 must not find back=True's plan (it is an
+    error), nor vertex_count=np.int64(5) vertex_count=5's.
+    """
     parts = (_ids(lights), _ids(material), _ids(model), _ids(back_material))
-    if any(part is _UNCACHED for part in parts) or type(flags[0]) is not int:
+    if _UNCACHED in parts or type(flags[0]) is not int:
         return None
-    # back=1 must not find back=True's plan; the thresholds are read for tests that change them
-    key = parts + flags + tuple(map(type, flags)) + (BAKE_THRESHOLD, features.MAX_UNROLLED_LIGHTS)
-    try:
-        hash(key)
-    except TypeError:  # e.g. an unhashable approx
-        return None
-    return key
+    # the thresholds are read for tests that change them
+    return parts + flags + (type(flags[1]), BAKE_THRESHOLD, features.MAX_UNROLLED_LIGHTS)
 
 
 def _plan_call(lights, material, model, vertex_count, back, back_material, has_material_index, has_vertex_color, precision, split,
