@@ -275,11 +275,12 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     if count == 0:
         return _result(primary, secondary, split, out_dtype, count)
 
+    staged = host_call.stage(positions, normals)  # a small call's float64 copy, or None
     # Python numbers: a call's few scalars cost less so
-    (low_x, low_y, low_z), (high_x, high_y, high_z), positions64 = host_call.position_bounds(positions)
+    (low_x, low_y, low_z), (high_x, high_y, high_z) = host_call.position_bounds(positions, staged)
     if not math.isfinite(low_x + low_y + low_z + high_x + high_y + high_z):  # NaN and Inf reach the bounds (or overflow it)
         arrays.check_finite_rows("positions", positions)
-    huge = arrays.has_huge_component(normals, precision_tables.squared_length_limit(precision))  # checks finiteness too
+    huge = host_call.has_huge_normal(normals, staged, precision_tables.squared_length_limit(precision))  # checks finiteness too
     normalize_on_host = huge or precision == "fp16"
     if vertex_color is not None:
         arrays.check_finite_rows("vertex_color", vertex_color)
@@ -293,7 +294,7 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     kernel = _kernel(plan)
     packed = _plan_constants(plan, origin, scale)
     outputs = (None, primary, secondary) if split else (primary, None, None)
-    call = host_call.Call(key, kernel, packed, positions, positions64, normals, normalize_on_host, origin, material_index,
+    call = host_call.Call(key, kernel, packed, positions, staged, normals, normalize_on_host, origin, material_index,
                           vertex_color, outputs, scale=scale)
     if count < _settings.parallel_threshold:  # _chunk_bounds' single chunk, without building it
         call.run(0, count)

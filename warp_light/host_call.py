@@ -1,17 +1,20 @@
-"""The engine's host side of one call: per-thread scratch, the positions' bounds, the lanes a
+"""The engine's host side of one call: per-thread scratch, the arrays' bounds, the lanes a
 chunk launches with.
 
-A small call (100 vertices x 1 light) is mostly this Python and numpy's per-call overhead, not
+A small call (100 vertices x 1 light) is mostly Python's and numpy's per-call overhead, not
 arithmetic (docs/performance-levers.md, issue 15), so each step here costs as few numpy calls as
-it can: positions of a small call are copied once into a transposed float64 scratch array, whose
-contiguous rows give the bounds in two reductions and are then rebased into the lanes; buffers
-are reused per thread with their addresses kept; the launch's unchanged arguments are not set
-again (kernels.launch).
+it can. The positions and normals of a small call of floats are copied once into a transposed
+float64 scratch array (:class:`Staged`): its contiguous rows give the positions' bounds in two
+reductions and bound the normals in one dot product (float64 squares of narrower floats cannot
+overflow: no error state to set), and one subtraction rebases positions and normals together
+into the lanes. Buffers and their views are reused per thread with their addresses kept; the
+launch's unchanged arguments are not set again (kernels.launch).
 """
 
 from __future__ import annotations
 
 import ctypes
+import math
 import threading
 
 import numpy as np
@@ -20,44 +23,56 @@ from . import arrays, kernels
 from . import precision as precision_tables
 from .reference import normalize_rows
 
-__all__ = ["Call", "position_bounds", "scratch"]
+__all__ = ["Call", "Staged", "has_huge_normal", "position_bounds", "scratch", "stage"]
 
-#: Calls with fewer vertices take their bounds from a transposed float64 copy of the positions
-#: (arrays.column_range's threshold for plain axis-0 reductions, below which those cost more).
+#: Calls with fewer vertices are staged (arrays.column_range's threshold for plain axis-0
+#: reductions, below which those cost more).
 SMALL_CALL = 4096
+#: Scratch views kept per thread and kind (shapes of calls seen; others are made again).
+_VIEWS_KEPT = 64
 
 _scratch = threading.local()
 
 
-def scratch(rows: int, columns: int, dtype, slot: str = "lanes") -> tuple[np.ndarray, int]:
-    """A (rows, columns) array of ``dtype`` reused by this thread from call to call, and its address.
+def _kept(name: str) -> dict:
+    """This thread's dictionary ``name`` of kept buffers or views."""
+    kept = getattr(_scratch, name, None)
+    if kept is None:
+        kept = {}
+        setattr(_scratch, name, kept)
+    return kept
+
+
+def _buffer(slot: str, dtype, size: int) -> np.ndarray:
+    """This thread's flat buffer of ``slot`` and ``dtype``, of at least ``size`` elements.
 
     Fresh arrays of megabytes cost their page faults on every call (1M vertices x 1 light: a
     third of the call); the kernel only reads the lanes during its (synchronous) launch.
-    ``slot`` separates buffers of one dtype that one call uses at once. The views of the
-    shapes asked for are kept too (making one is a quarter of a microsecond).
+    ``slot`` separates buffers of one dtype that one call uses at once.
     """
-    views = getattr(_scratch, "views", None)
-    if views is None:
-        views = _scratch.views = {}
-        _scratch.buffers = {}
-    view = views.get((slot, dtype, rows, columns))
-    if view is not None:
-        return view
-    buffers = _scratch.buffers
-    size = rows * columns
+    buffers = _kept("buffers")
     buffer = buffers.get((slot, dtype))
     if buffer is None or buffer.size < size:
         buffer = buffers[(slot, dtype)] = np.empty(size, dtype=dtype)
-        views.clear()  # views of the former buffers: dropped with them
-    if len(views) >= _VIEWS_KEPT:
-        views.clear()
-    view = views[(slot, dtype, rows, columns)] = (buffer[:size].reshape(rows, columns), buffer.ctypes.data)
+    return buffer
+
+
+def _view(kind: str, key: tuple, slot: str, dtype, size: int, make):
+    """This thread's kept ``make(buffer)`` for ``key``, made again when the buffer was replaced."""
+    views = _kept(kind)
+    view = views.get(key)
+    buffer = _buffer(slot, dtype, size)
+    if view is None or view.base is not buffer:
+        if len(views) >= _VIEWS_KEPT:
+            views.clear()
+        view = views[key] = make(buffer)
     return view
 
 
-#: Scratch views kept per thread (shapes of calls seen; more are made again).
-_VIEWS_KEPT = 64
+def scratch(rows: int, columns: int, dtype, slot: str = "lanes") -> tuple[np.ndarray, int]:
+    """A (rows, columns) array of ``dtype`` reused by this thread from call to call, and its address."""
+    buffer = _buffer(slot, dtype, rows * columns)
+    return buffer[: rows * columns].reshape(rows, columns), buffer.ctypes.data
 
 
 def address(array: np.ndarray) -> int:
@@ -65,59 +80,91 @@ def address(array: np.ndarray) -> int:
     return ctypes.addressof(ctypes.c_char.from_buffer(array))
 
 
-def position_bounds(positions: np.ndarray) -> tuple[list, list, np.ndarray | None]:
-    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach
-    them), and for a small call of floats the positions as a transposed (3, N) float64 scratch
-    array (this thread's: valid until its next call), else None.
+class Staged:
+    """A small call's positions and normals as one transposed (6, N) float64 scratch array.
 
-    A float64 copy holds every float exactly, so its bounds and its rebase are those of the
-    positions; integers keep arrays.column_range (their bounds stay exact integers).
+    Attributes:
+        base: the thread's buffer the rows live in.
+        rows: (6, N): positions in rows 0-2, normals in rows 3-5.
+        positions, normals: views of rows 0-2 and 3-5; normals_flat: the normals' rows as one
+            (3N,) view.
+    """
+
+    __slots__ = ("base", "rows", "positions", "normals", "normals_flat")
+
+    def __init__(self, buffer: np.ndarray, count: int):
+        self.base = buffer
+        self.rows = buffer[: 6 * count].reshape(6, count)
+        self.positions, self.normals = self.rows[0:3], self.rows[3:6]
+        self.normals_flat = buffer[3 * count : 6 * count]
+
+
+def stage(positions: np.ndarray, normals: np.ndarray) -> Staged | None:
+    """This thread's Staged copy of a small call's (N, 3) float positions and normals (valid
+    until its next call), or None (large calls, other dtypes).
+
+    float16, float32 and float64 convert to float64 exactly, so the copy's bounds, rebase and
+    narrowing are those of the arrays; integers and longer floats keep the general path.
     """
     count = positions.shape[0]
-    if count < SMALL_CALL and positions.dtype.kind == "f":
-        positions64, _ = scratch(3, count, np.float64, slot="positions64")
-        np.copyto(positions64, positions.T)
-        return np.minimum.reduce(positions64, axis=1).tolist(), np.maximum.reduce(positions64, axis=1).tolist(), positions64
+    if count >= SMALL_CALL or positions.dtype.char not in "efd" or normals.dtype.char not in "efd":
+        return None
+    staged = _view("staged", count, "staged", np.float64, 6 * count, lambda buffer: Staged(buffer, count))
+    np.copyto(staged.positions, positions.T)
+    np.copyto(staged.normals, normals.T)
+    return staged
+
+
+def position_bounds(positions: np.ndarray, staged: Staged | None) -> tuple[list, list]:
+    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach them)."""
+    if staged is not None:
+        rows = staged.positions
+        return np.minimum.reduce(rows, axis=1).tolist(), np.maximum.reduce(rows, axis=1).tolist()
     low, high = arrays.column_range(positions)
-    return low.tolist(), high.tolist(), None
+    return low.tolist(), high.tolist()
+
+
+def has_huge_normal(normals: np.ndarray, staged: Staged | None, limit: float) -> bool:
+    """arrays.has_huge_component(normals, limit), settled by the staged copy's sum of squares
+    when the normals are narrower than float64 (their float64 squares cannot overflow)."""
+    if staged is not None and normals.dtype.char != "d":
+        flat = staged.normals_flat
+        squares = float(np.dot(flat, flat))
+        if math.isfinite(squares) and math.sqrt(squares) <= limit:
+            return False
+    return arrays.has_huge_component(normals, limit)  # the exact check, and the error naming the row
 
 
 class LaneViews:
     """This thread's scratch lanes of one chunk shape, and the views a chunk fills.
 
     Attributes:
+        base: the thread's buffer the lanes live in.
         lanes: (rows, padded) array: positions (rows 0-2), normals (3-5), vertex colours (6-9).
         address: its first element's address.
         padding: the columns past the chunk's vertices (zeroed per chunk), or None.
-        positions, normals: the rows' views of the chunk's vertices.
+        vertices, positions, normals: views of rows 0-5, 0-2 and 3-5 for the chunk's vertices.
         shape, strides: the lanes as the kernel's (rows, groups) array of W-lane vectors.
     """
 
-    __slots__ = ("lanes", "address", "padding", "positions", "normals", "shape", "strides")
+    __slots__ = ("base", "lanes", "address", "padding", "vertices", "positions", "normals", "shape", "strides")
 
-    def __init__(self, np_scalar, rows: int, count: int, width: int):
+    def __init__(self, buffer: np.ndarray, rows: int, count: int, width: int):
         groups = -(-count // width)
         padded = groups * width
-        self.lanes, self.address = scratch(rows, padded, np_scalar)
+        self.base = buffer
+        self.lanes = buffer[: rows * padded].reshape(rows, padded)
+        self.address = buffer.ctypes.data
         self.padding = self.lanes[:, count:] if count < padded else None
-        self.positions = self.lanes[0:3, :count]
-        self.normals = self.lanes[3:6, :count]
+        self.vertices, self.positions, self.normals = self.lanes[0:6, :count], self.lanes[0:3, :count], self.lanes[3:6, :count]
         item = self.lanes.itemsize
         self.shape, self.strides = (rows, groups), (padded * item, width * item)
 
 
 def lane_views(np_scalar, rows: int, count: int, width: int) -> LaneViews:
     """This thread's LaneViews of a chunk shape (kept: a small call's slicing costs as much as its kernel)."""
-    kept = getattr(_scratch, "lane_views", None)
-    if kept is None:
-        kept = _scratch.lane_views = {}
-    views = kept.get((np_scalar, rows, count))
-    # views of a scratch buffer since replaced (grown) are not reused
-    if views is None or views.lanes.base is not _scratch.buffers[("lanes", np_scalar)]:
-        if len(kept) >= _VIEWS_KEPT:
-            kept.clear()
-        views = kept[(np_scalar, rows, count)] = LaneViews(np_scalar, rows, count, width)
-    return views
+    size = rows * -(-count // width) * width
+    return _view("lanes", (np_scalar, rows, count), "lanes", np_scalar, size, lambda buffer: LaneViews(buffer, rows, count, width))
 
 
 class Call:
@@ -128,27 +175,28 @@ class Call:
         kernel: its lanes kernel.
         packed: the call's constants (engine._Packed: constants, layout, points64).
         positions, normals: (N, 3) arrays of the call.
-        positions64: the positions as a transposed (3, N) float64 array (position_bounds), or None.
+        staged: their Staged copy (stage), or None.
         normalize_on_host: normals are normalized here (float64) before they are narrowed.
-        origin: the local origin (3,) positions are rebased on, in float64.
+        origin: the local origin (x, y, z) positions are rebased on, in float64.
         material_index, vertex_color: the call's optional arrays, or None.
         outputs: (colour, primary, secondary) arrays of whole lane groups, or None each.
         scale: the power of two rebased positions are multiplied by (fp16; else 1).
     """
 
-    __slots__ = ("key", "kernel", "packed", "positions", "positions64", "normals", "normalize_on_host", "origin", "scale",
+    __slots__ = ("key", "kernel", "packed", "positions", "staged", "normals", "normalize_on_host", "origin", "scale",
                  "material_index", "vertex_color", "outputs")
 
-    def __init__(self, key, kernel, packed, positions, positions64, normals, normalize_on_host, origin, material_index, vertex_color,
+    def __init__(self, key, kernel, packed, positions, staged, normals, normalize_on_host, origin, material_index, vertex_color,
                  outputs, scale=1.0):
         self.key = key
         self.kernel = kernel
         self.packed = packed
         self.positions = positions
-        self.positions64 = positions64
+        self.staged = staged
         self.normals = normals
         self.normalize_on_host = normalize_on_host
-        self.origin = np.array(origin)[:, None]
+        # a (6, 1) column: the origin, then zeros for the normals (n - 0 = n exactly, -0 included)
+        self.origin = np.array(origin + (0.0, 0.0, 0.0))[:, None]
         self.scale = scale
         self.material_index = material_index
         self.vertex_color = vertex_color
@@ -165,25 +213,30 @@ class Call:
         # the transposition are one pass. Padding is zero (a vertex at the origin without
         # a normal: finite), and its results land in the rows past N, dropped.
         views = lane_views(kernels.scalar_types(key.precision)[2], 10 if key.vertex_color else 6, count, width)
-        lanes = views.lanes
         if views.padding is not None:
             views.padding.fill(0)
-        # (iterating in the order of the (3, n) output, through the (n, 3) input's transposed
-        # view, is 2.5x faster than the other way round: measured in docs/performance-levers.md)
-        if self.positions64 is None:
-            source = self.positions[start:stop].T
+        staged = self.staged
+        whole = start == 0 and stop == self.positions.shape[0]
+        if staged is not None and self.scale == 1.0 and not self.normalize_on_host:
+            np.subtract(staged.rows if whole else staged.rows[:, start:stop], self.origin, out=views.vertices, casting="unsafe")
         else:
-            source = self.positions64 if start == 0 and stop == self.positions64.shape[1] else self.positions64[:, start:stop]
-        if self.scale == 1.0:
-            np.subtract(source, self.origin, out=views.positions, dtype=np.float64, casting="unsafe")
-        else:  # fp16: scaled to an extent of about 1 in float64 too (kernels.position_scale)
-            views.positions[...] = np.subtract(source, self.origin, dtype=np.float64) * self.scale
-        normals = self.normals[start:stop]
-        if self.normalize_on_host:
-            with np.errstate(under="ignore"):
-                normals = normalize_rows(np.asarray(normals, dtype=np.float64))  # the reference's rule
-        np.copyto(views.normals, normals.T, casting="unsafe")
+            # (iterating in the order of the (3, n) output, through the (n, 3) input's transposed
+            # view, is 2.5x faster than the other way round: measured in docs/performance-levers.md)
+            if staged is None:
+                source = self.positions[start:stop].T
+            else:
+                source = staged.positions if whole else staged.positions[:, start:stop]
+            if self.scale == 1.0:
+                np.subtract(source, self.origin[:3], out=views.positions, dtype=np.float64, casting="unsafe")
+            else:  # fp16: scaled to an extent of about 1 in float64 too (kernels.position_scale)
+                views.positions[...] = np.subtract(source, self.origin[:3], dtype=np.float64) * self.scale
+            normals = self.normals[start:stop]
+            if self.normalize_on_host:
+                with np.errstate(under="ignore"):
+                    normals = normalize_rows(np.asarray(normals, dtype=np.float64))  # the reference's rule
+            np.copyto(views.normals, normals.T, casting="unsafe")
         if key.vertex_color:
+            lanes = views.lanes
             colours = self.vertex_color[start:stop]
             limit = precision_tables.colour_limit(precision_tables.scalar_dtype(key.precision))
             lanes[9, :count] = 1.0
@@ -194,7 +247,7 @@ class Call:
         state.set_dim(groups)
         state.set_buffer(0, views.address, views.shape, views.strides)
         if key.indexed_material:
-            indices, indices_address = scratch(1, padded, np.int32)
+            indices, indices_address = scratch(1, padded, np.int32, slot="material_index")
             indices[0, count:] = 0
             indices[0, :count] = self.material_index[start:stop]
             state.set_buffer(1, indices_address, (groups,), (width * 4,))
