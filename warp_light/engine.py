@@ -260,6 +260,18 @@ def _out_dtype(out_dtype) -> np.dtype:
 _FLOAT32 = np.dtype(np.float32)
 
 
+def _limits(precision: str) -> tuple:
+    """(kernel output dtype, largest normal component, largest rebased coordinate) of a precision."""
+    limits = _LIMITS.get(precision)
+    if limits is None:
+        limits = _LIMITS[precision] = (precision_tables.output_dtype(precision), precision_tables.squared_length_limit(precision),
+                                       precision_tables.coordinate_limit(precision))
+    return limits
+
+
+_LIMITS: dict = {}
+
+
 def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_color, out_dtype):
     """run_plan on arrays whose shapes and dtypes are checked (finiteness is checked here)."""
     key = plan.key
@@ -267,7 +279,7 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     split = key.split
     count = positions.shape[0]
     out_dtype = _out_dtype(out_dtype)
-    kernel_dtype = precision_tables.output_dtype(precision)
+    kernel_dtype, normal_limit, coordinate_limit = _limits(precision)
     # whole lane groups are written: the rows past N are padding, returned as views of N rows
     padded = -(-count // plan.lane_width) * plan.lane_width
     primary = np.empty((padded, 4), dtype=kernel_dtype)
@@ -280,15 +292,16 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     (low_x, low_y, low_z), (high_x, high_y, high_z) = host_call.position_bounds(positions, staged)
     if not math.isfinite(low_x + low_y + low_z + high_x + high_y + high_z):  # NaN and Inf reach the bounds (or overflow it)
         arrays.check_finite_rows("positions", positions)
-    huge = host_call.has_huge_normal(normals, staged, precision_tables.squared_length_limit(precision))  # checks finiteness too
+    huge = host_call.has_huge_normal(normals, staged, normal_limit)  # checks finiteness too
     normalize_on_host = huge or precision == "fp16"
     if vertex_color is not None:
         arrays.check_finite_rows("vertex_color", vertex_color)
     # halves first: low + high overflows for coordinates beyond 9e307
     origin = (low_x * 0.5 + high_x * 0.5, low_y * 0.5 + high_y * 0.5, low_z * 0.5 + high_z * 0.5)
     extent = max(high_x - origin[0], high_y - origin[1], high_z - origin[2])
-    arrays.check_extent(extent, precision)
-    scale = precision_tables.position_scale(precision, extent)
+    if extent > coordinate_limit:
+        arrays.check_extent(extent, precision)  # raises, naming the limit
+    scale = precision_tables.position_scale(precision, extent) if precision == "fp16" else 1.0
 
     _init_warp()
     kernel = _kernel(plan)

@@ -201,7 +201,8 @@ class Call:
         self.material_index = material_index
         self.vertex_color = vertex_color
         # (argument index, array, address, row stride) of each output the kernel writes
-        self.outputs = [(index, out, address(out), out.strides[0]) for index, out in zip((7, 8, 9), outputs) if out is not None]
+        self.outputs = [(index, out, address(out), out.strides[0]) for index, out in ((7, outputs[0]), (8, outputs[1]), (9, outputs[2]))
+                        if out is not None]
 
     def run(self, start: int, stop: int) -> None:
         """Shade vertices [start, stop): start is a multiple of the lane width."""

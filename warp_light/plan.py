@@ -208,19 +208,12 @@ _recent_plans: dict = {}
 _RECENT_PLANS = 512
 
 
-_SEQUENCES = (list, tuple)
-_MODEL_OBJECTS = (Light, Material, LightModel)
+def _sequence_ids(values) -> tuple:
+    return tuple(map(id, values))
 
 
-def _ids(value):
-    if type(value) in _SEQUENCES:
-        return tuple(map(id, value))
-    if value is None or isinstance(value, _MODEL_OBJECTS):
-        return id(value)
-    return _UNCACHED
-
-
-_UNCACHED = object()
+#: How each argument type is identified (by type exactly: subclasses are planned uncached).
+_IDENTIFY = {Light: id, Material: id, LightModel: id, type(None): id, list: _sequence_ids, tuple: _sequence_ids}
 
 
 def _identity(lights, material, model, back_material, flags):
@@ -231,8 +224,13 @@ def _identity(lights, material, model, back_material, flags):
     others) but for the types of these two: back=1 must not find back=True's plan (it is an
     error), nor vertex_count=np.int64(5) vertex_count=5's.
     """
-    parts = (_ids(lights), _ids(material), _ids(model), _ids(back_material))
-    if _UNCACHED in parts or type(flags[0]) is not int:
+    identify = _IDENTIFY.get
+    try:
+        parts = (identify(type(lights))(lights), identify(type(material))(material), identify(type(model))(model),
+                 identify(type(back_material))(back_material))
+    except TypeError:  # an argument of another type (None is not callable)
+        return None
+    if type(flags[0]) is not int:
         return None
     # the thresholds are read for tests that change them
     return parts + flags + (type(flags[1]), BAKE_THRESHOLD, features.MAX_UNROLLED_LIGHTS)
