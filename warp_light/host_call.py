@@ -31,16 +31,15 @@ SMALL_CALL = 4096
 #: Scratch views kept per thread and kind (shapes of calls seen; others are made again).
 _VIEWS_KEPT = 64
 
-_scratch = threading.local()
+class _ThreadScratch(threading.local):
+    """One thread's buffers (by slot and dtype) and kept views (by kind, then shape)."""
+
+    def __init__(self):
+        self.buffers: dict = {}
+        self.views: dict = {"staged": {}, "lanes": {}}
 
 
-def _kept(name: str) -> dict:
-    """This thread's dictionary ``name`` of kept buffers or views."""
-    kept = getattr(_scratch, name, None)
-    if kept is None:
-        kept = {}
-        setattr(_scratch, name, kept)
-    return kept
+_scratch = _ThreadScratch()
 
 
 def _buffer(slot: str, dtype, size: int) -> np.ndarray:
@@ -50,22 +49,22 @@ def _buffer(slot: str, dtype, size: int) -> np.ndarray:
     third of the call); the kernel only reads the lanes during its (synchronous) launch.
     ``slot`` separates buffers of one dtype that one call uses at once.
     """
-    buffers = _kept("buffers")
+    buffers = _scratch.buffers
     buffer = buffers.get((slot, dtype))
     if buffer is None or buffer.size < size:
         buffer = buffers[(slot, dtype)] = np.empty(size, dtype=dtype)
     return buffer
 
 
-def _view(kind: str, key: tuple, slot: str, dtype, size: int, make):
-    """This thread's kept ``make(buffer)`` for ``key``, made again when the buffer was replaced."""
-    views = _kept(kind)
-    view = views.get(key)
+def _kept(views: dict, key, view, slot: str, dtype, size: int, make):
+    """``view`` when it is of this thread's current buffer (buffers only grow: then it is large
+    enough), else ``make(buffer)``, kept under ``key``."""
+    if view is not None and view.base is _scratch.buffers.get((slot, dtype)):
+        return view
     buffer = _buffer(slot, dtype, size)
-    if view is None or view.base is not buffer:
-        if len(views) >= _VIEWS_KEPT:
-            views.clear()
-        view = views[key] = make(buffer)
+    if len(views) >= _VIEWS_KEPT:
+        views.clear()
+    view = views[key] = make(buffer)
     return view
 
 
@@ -109,7 +108,8 @@ def stage(positions: np.ndarray, normals: np.ndarray) -> Staged | None:
     count = positions.shape[0]
     if count >= SMALL_CALL or positions.dtype.char not in "efd" or normals.dtype.char not in "efd":
         return None
-    staged = _view("staged", count, "staged", np.float64, 6 * count, lambda buffer: Staged(buffer, count))
+    views = _scratch.views["staged"]
+    staged = _kept(views, count, views.get(count), "staged", np.float64, 6 * count, lambda buffer: Staged(buffer, count))
     np.copyto(staged.positions, positions.T)
     np.copyto(staged.normals, normals.T)
     return staged
@@ -163,8 +163,10 @@ class LaneViews:
 
 def lane_views(np_scalar, rows: int, count: int, width: int) -> LaneViews:
     """This thread's LaneViews of a chunk shape (kept: a small call's slicing costs as much as its kernel)."""
-    size = rows * -(-count // width) * width
-    return _view("lanes", (np_scalar, rows, count), "lanes", np_scalar, size, lambda buffer: LaneViews(buffer, rows, count, width))
+    views = _scratch.views["lanes"]
+    key = (np_scalar, rows, count)
+    return _kept(views, key, views.get(key), "lanes", np_scalar, rows * -(-count // width) * width,
+                 lambda buffer: LaneViews(buffer, rows, count, width))
 
 
 class Call:
