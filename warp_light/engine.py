@@ -306,7 +306,7 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     _init_warp()
     kernel = _kernel(plan)
     packed = _plan_constants(plan, origin, scale)
-    outputs = (None, primary, secondary) if split else (primary, None, None)
+    outputs = ((8, primary), (9, secondary)) if split else ((7, primary),)  # kernel argument indices
     call = host_call.Call(key, kernel, packed, positions, staged, normals, normalize_on_host, origin, material_index,
                           vertex_color, outputs, scale=scale)
     if count < _settings.parallel_threshold:  # _chunk_bounds' single chunk, without building it

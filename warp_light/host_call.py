@@ -37,6 +37,8 @@ class _ThreadScratch(threading.local):
     def __init__(self):
         self.buffers: dict = {}
         self.views: dict = {"staged": {}, "lanes": {}}
+        # the origin column of this thread's call (Call): positions' origin, zeros for the normals
+        self.origin = np.zeros((6, 1))
 
 
 _scratch = _ThreadScratch()
@@ -181,7 +183,8 @@ class Call:
         normalize_on_host: normals are normalized here (float64) before they are narrowed.
         origin: the local origin (x, y, z) positions are rebased on, in float64.
         material_index, vertex_color: the call's optional arrays, or None.
-        outputs: (colour, primary, secondary) arrays of whole lane groups, or None each.
+        outputs: (kernel argument index, array of whole lane groups) of each output: 7 the
+            colour, 8 the primary and 9 the secondary colour.
         scale: the power of two rebased positions are multiplied by (fp16; else 1).
     """
 
@@ -197,14 +200,15 @@ class Call:
         self.staged = staged
         self.normals = normals
         self.normalize_on_host = normalize_on_host
-        # a (6, 1) column: the origin, then zeros for the normals (n - 0 = n exactly, -0 included)
-        self.origin = np.array(origin + (0.0, 0.0, 0.0))[:, None]
+        # a (6, 1) column: the origin, then zeros for the normals (n - 0 = n exactly, -0 included);
+        # this thread's, read by the chunks while the thread waits for them
+        self.origin = column = _scratch.origin
+        column[0, 0], column[1, 0], column[2, 0] = origin
         self.scale = scale
         self.material_index = material_index
         self.vertex_color = vertex_color
         # (argument index, array, address, row stride) of each output the kernel writes
-        self.outputs = [(index, out, address(out), out.strides[0]) for index, out in ((7, outputs[0]), (8, outputs[1]), (9, outputs[2]))
-                        if out is not None]
+        self.outputs = [(index, out, address(out), out.strides[0]) for index, out in outputs]
 
     def run(self, start: int, stop: int) -> None:
         """Shade vertices [start, stop): start is a multiple of the lane width."""
