@@ -49,24 +49,22 @@ def _buffer(slot: str, dtype, size: int) -> np.ndarray:
 
     Fresh arrays of megabytes cost their page faults on every call (1M vertices x 1 light: a
     third of the call); the kernel only reads the lanes during its (synchronous) launch.
-    ``slot`` separates buffers of one dtype that one call uses at once.
+    ``slot`` separates buffers of one dtype that one call uses at once. A buffer that grows
+    drops the thread's kept views (of the former buffers; views in use keep theirs alive).
     """
     buffers = _scratch.buffers
     buffer = buffers.get((slot, dtype))
     if buffer is None or buffer.size < size:
         buffer = buffers[(slot, dtype)] = np.empty(size, dtype=dtype)
+        for views in _scratch.views.values():
+            views.clear()
     return buffer
 
 
-def _kept(views: dict, key, view, slot: str, dtype, size: int, make):
-    """``view`` when it is of this thread's current buffer (buffers only grow: then it is large
-    enough), else ``make(buffer)``, kept under ``key``."""
-    if view is not None and view.base is _scratch.buffers.get((slot, dtype)):
-        return view
-    buffer = _buffer(slot, dtype, size)
+def _keep(views: dict, key, view):
     if len(views) >= _VIEWS_KEPT:
         views.clear()
-    view = views[key] = make(buffer)
+    views[key] = view
     return view
 
 
@@ -85,16 +83,14 @@ class Staged:
     """A small call's positions and normals as one transposed (6, N) float64 scratch array.
 
     Attributes:
-        base: the thread's buffer the rows live in.
         rows: (6, N): positions in rows 0-2, normals in rows 3-5.
         positions, normals: views of rows 0-2 and 3-5; normals_flat: the normals' rows as one
             (3N,) view.
     """
 
-    __slots__ = ("base", "rows", "positions", "normals", "normals_flat")
+    __slots__ = ("rows", "positions", "normals", "normals_flat")
 
     def __init__(self, buffer: np.ndarray, count: int):
-        self.base = buffer
         self.rows = buffer[: 6 * count].reshape(6, count)
         self.positions, self.normals = self.rows[0:3], self.rows[3:6]
         self.normals_flat = buffer[3 * count : 6 * count]
@@ -110,8 +106,10 @@ def stage(positions: np.ndarray, normals: np.ndarray) -> Staged | None:
     count = positions.shape[0]
     if count >= SMALL_CALL or positions.dtype.char not in "efd" or normals.dtype.char not in "efd":
         return None
-    views = _scratch.views["staged"]
-    staged = _kept(views, count, views.get(count), "staged", np.float64, 6 * count, lambda buffer: Staged(buffer, count))
+    staged = _scratch.views["staged"].get(count)
+    if staged is None:
+        buffer = _buffer("staged", np.float64, 6 * count)
+        staged = _keep(_scratch.views["staged"], count, Staged(buffer, count))
     np.copyto(staged.positions, positions.T)
     np.copyto(staged.normals, normals.T)
     return staged
@@ -141,20 +139,20 @@ class LaneViews:
     """This thread's scratch lanes of one chunk shape, and the views a chunk fills.
 
     Attributes:
-        base: the thread's buffer the lanes live in.
         lanes: (rows, padded) array: positions (rows 0-2), normals (3-5), vertex colours (6-9).
         address: its first element's address.
         padding: the columns past the chunk's vertices (zeroed per chunk), or None.
         vertices, positions, normals: views of rows 0-5, 0-2 and 3-5 for the chunk's vertices.
         shape, strides: the lanes as the kernel's (rows, groups) array of W-lane vectors.
+        width: W, the vertices of a lane group.
     """
 
-    __slots__ = ("base", "lanes", "address", "padding", "vertices", "positions", "normals", "shape", "strides")
+    __slots__ = ("width", "lanes", "address", "padding", "vertices", "positions", "normals", "shape", "strides")
 
     def __init__(self, buffer: np.ndarray, rows: int, count: int, width: int):
         groups = -(-count // width)
         padded = groups * width
-        self.base = buffer
+        self.width = width
         self.lanes = buffer[: rows * padded].reshape(rows, padded)
         self.address = buffer.ctypes.data
         self.padding = self.lanes[:, count:] if count < padded else None
@@ -163,12 +161,15 @@ class LaneViews:
         self.shape, self.strides = (rows, groups), (padded * item, width * item)
 
 
-def lane_views(np_scalar, rows: int, count: int, width: int) -> LaneViews:
+def lane_views(precision: str, rows: int, count: int) -> LaneViews:
     """This thread's LaneViews of a chunk shape (kept: a small call's slicing costs as much as its kernel)."""
-    views = _scratch.views["lanes"]
-    key = (np_scalar, rows, count)
-    return _kept(views, key, views.get(key), "lanes", np_scalar, rows * -(-count // width) * width,
-                 lambda buffer: LaneViews(buffer, rows, count, width))
+    key = (precision, rows, count)
+    views = _scratch.views["lanes"].get(key)
+    if views is None:
+        width = precision_tables.lane_width(precision)
+        buffer = _buffer("lanes", kernels.scalar_types(precision)[2], rows * -(-count // width) * width)
+        views = _keep(_scratch.views["lanes"], key, LaneViews(buffer, rows, count, width))
+    return views
 
 
 class Call:
@@ -213,13 +214,13 @@ class Call:
     def run(self, start: int, stop: int) -> None:
         """Shade vertices [start, stop): start is a multiple of the lane width."""
         key = self.key
-        width = precision_tables.lane_width(key.precision)
         count = stop - start
         # Structure of arrays, one row per component, padded to whole lane groups; the
         # rebase (in float64, then narrowed: precision stays where the vertices are) and
         # the transposition are one pass. Padding is zero (a vertex at the origin without
         # a normal: finite), and its results land in the rows past N, dropped.
-        views = lane_views(kernels.scalar_types(key.precision)[2], 10 if key.vertex_color else 6, count, width)
+        views = lane_views(key.precision, 10 if key.vertex_color else 6, count)
+        width = views.width
         if views.padding is not None:
             views.padding.fill(0)
         staged = self.staged
