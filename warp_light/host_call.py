@@ -31,6 +31,7 @@ SMALL_CALL = 4096
 #: Scratch views kept per thread and kind (shapes of calls seen; others are made again).
 _VIEWS_KEPT = 64
 
+
 class _ThreadScratch(threading.local):
     """One thread's buffers (by slot and dtype) and kept views (by kind, then shape)."""
 
@@ -68,8 +69,9 @@ def _keep(views: dict, key, view):
     return view
 
 
-def scratch(rows: int, columns: int, dtype, slot: str = "lanes") -> tuple[np.ndarray, int]:
-    """A (rows, columns) array of ``dtype`` reused by this thread from call to call, and its address."""
+def scratch(rows: int, columns: int, dtype, slot: str) -> tuple[np.ndarray, int]:
+    """A (rows, columns) array of ``dtype`` reused by this thread from call to call (``slot``: its
+    use, one buffer each), and its address."""
     buffer = _buffer(slot, dtype, rows * columns)
     return buffer[: rows * columns].reshape(rows, columns), buffer.ctypes.data
 
