@@ -4,7 +4,7 @@ A call is planned once from the model objects (plan.plan_call: the feature key, 
 kept, the baked exponents) and run (:func:`run_plan`): the arrays are validated, the
 per-call constants packed on the host (kernels.pack_constants), positions rebased on a local
 origin in float64 before they are narrowed to the kernel's precision, and the plan's kernel
-launched.
+launched (the host side of a call, per-thread scratch included: warp_light.host_call).
 
 Both cores: one Warp CPU launch runs on one thread but releases the GIL, so large calls are
 split into contiguous chunks launched from a persistent thread pool (``os.cpu_count()``
