@@ -319,7 +319,9 @@ def lane_helpers(precision: str, width: int, rsqrt: bool = False):
         # lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED get n . h in float64 (then narrowed)
         dots = lanes(n_dot_h)
         lengths = lanes(half_length)
-        for j in range(wp.static(width)):
+        # a loop over the lanes, not W unrolled copies of the float64 half vector (bounds
+        # that are not compile-time constants, else Warp unrolls it): the rare path stays small
+        for j in range(point64 * 0, point64 * 0 + wp.static(width)):
             if squared[j] < wp.static(redo):
                 half = half_vector64(points64, point64, positional, wp.vec3d(wp.float64(px[j]), wp.float64(py[j]), wp.float64(pz[j])), local_viewer)
                 normal = wp.vec3d(wp.float64(nx[j]), wp.float64(ny[j]), wp.float64(nz[j]))
