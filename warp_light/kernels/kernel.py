@@ -14,7 +14,7 @@ from ..features import FeatureKey
 from ..plan import CallPlan
 from ..precision import lane_width
 from . import layout as L
-from .lanes import lane_helpers, lane_types, output_type, scalar_types
+from .lanes import constant_loader, lane_helpers, lane_types, output_type, scalar_types
 from .light_term import light_term_function
 
 __all__ = ["MODULE_OPTIONS", "kernel_for"]
@@ -68,6 +68,7 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
     stored, lanes, int_lanes = lane_types(key.precision, width)
     h = lane_helpers(key.precision, width, key.approx.rsqrt)
     widen, normalize3, gather, finish = h["widen"], h["normalize3"], h["gather"], h["finish"]
+    load = constant_loader(key.precision)  # constants[offset] without Warp's index arithmetic
     indexed = key.indexed_material
     key_part = (key.precision, key.local_viewer, key.vertex_color, indexed, key.approx)
     shininess_exponent, spot_exponents = exponents if exponents is not None else (None, (None,) * len(key.lights))
@@ -119,7 +120,7 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
             uniform_shininess = wp.static(h["all_equal"])(shininess)
             rows = product_rows
         else:
-            shininess = constants[material_offset + wp.static(L.SHININESS)]
+            shininess = load(constants, material_offset + wp.static(L.SHININESS))
             uniform_shininess = True
             rows = product_base
 
@@ -135,7 +136,7 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
             if wp.static(indexed):
                 alpha = gather(constants, material_rows, wp.static(L.ALPHA))
             else:
-                alpha = lanes(constants[material_offset + wp.static(L.ALPHA)])
+                alpha = lanes(load(constants, material_offset + wp.static(L.ALPHA)))
 
         # e_cm + a_cm * a_cs; colour sums are accumulated in the wide type (see the module docstring)
         red = lanes()
@@ -150,17 +151,17 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
                     green = gather(constants, material_rows, wp.static(L.BASE) + 1)
                     blue = gather(constants, material_rows, wp.static(L.BASE) + 2)
                 else:
-                    red = lanes(constants[material_offset + wp.static(L.BASE)])
-                    green = lanes(constants[material_offset + wp.static(L.BASE) + 1])
-                    blue = lanes(constants[material_offset + wp.static(L.BASE) + 2])
+                    red = lanes(load(constants, material_offset + wp.static(L.BASE)))
+                    green = lanes(load(constants, material_offset + wp.static(L.BASE) + 1))
+                    blue = lanes(load(constants, material_offset + wp.static(L.BASE) + 2))
             if wp.static(key.vertex_color and key.global_ambient):
-                red = red + rr * constants[wp.static(L.SCENE_AMBIENT)]
-                green = green + rg * constants[wp.static(L.SCENE_AMBIENT) + 1]
-                blue = blue + rb * constants[wp.static(L.SCENE_AMBIENT) + 2]
+                red = red + rr * load(constants, wp.static(L.SCENE_AMBIENT))
+                green = green + rg * load(constants, wp.static(L.SCENE_AMBIENT) + 1)
+                blue = blue + rb * load(constants, wp.static(L.SCENE_AMBIENT) + 2)
 
-        ex = lanes(constants[wp.static(L.VIEWER)])  # the infinite viewer's direction
-        ey = lanes(constants[wp.static(L.VIEWER) + 1])
-        ez = lanes(constants[wp.static(L.VIEWER) + 2])
+        ex = lanes(load(constants, wp.static(L.VIEWER)))  # the infinite viewer's direction
+        ey = lanes(load(constants, wp.static(L.VIEWER) + 1))
+        ez = lanes(load(constants, wp.static(L.VIEWER) + 2))
         if wp.static(key.local_viewer):
             ex, ey, ez = normalize3(ex - px, ey - py, ez - pz)
 

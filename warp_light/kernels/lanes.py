@@ -21,6 +21,7 @@ from .layout import VIEWER64
 
 __all__ = [
     "HALF_VECTOR_REDO_SQUARED",
+    "constant_loader",
     "lane_helpers",
     "lane_types",
     "output_type",
@@ -141,6 +142,37 @@ def _rsqrt_function(precision: str):
     return approx_rsqrt_float64
 
 
+# --------------------------------------------------------------------------------------
+# Unchecked loads of the packed constants
+
+
+@functools.cache
+def constant_loader(precision: str):
+    """The wp.func ``load(constants, offset) -> wide``: ``constants[offset]`` without Warp's indexing.
+
+    Warp's ``array[i]`` wraps negative indices and multiplies by the array's run-time stride:
+    about five integer instructions per load, which clang's SLP vectorizer partly packs into
+    vector shuffles; a light reads about 20 constants per lane group. Unchecked, the fp32 light
+    loop (1M x 8 spotlights) has 408 instructions instead of 455, and llvm-mca puts it at 185
+    cycles per iteration instead of 221 (docs/performance-levers.md). The packed constants are
+    one contiguous 1-D array the engine builds from pack_constants, and every offset the
+    kernels compute is inside it, so the element is ``data[offset]``.
+    """
+    # Warp reads a native function's return type only under the decorator syntax, so these
+    # two are named by hand: one per wide type, the whole of their cache key.
+    if scalar_types(precision)[1] is wp.float32:
+
+        @wp.func_native("return constants.data[offset];")
+        def load_constant_float32(constants: wp.array(dtype=wp.float32), offset: int) -> wp.float32: ...
+
+        return load_constant_float32
+
+    @wp.func_native("return constants.data[offset];")
+    def load_constant_float64(constants: wp.array(dtype=wp.float64), offset: int) -> wp.float64: ...
+
+    return load_constant_float64
+
+
 @functools.cache
 def _normalize_rsqrt(precision: str):
     wide = scalar_types(precision)[1]
@@ -176,6 +208,7 @@ def lane_helpers(precision: str, width: int, rsqrt: bool = False):
     half_max = wide(_HALF_MAX)
     approx_normalize = _normalize_rsqrt(precision) if rsqrt else scalar_helpers(precision)["normalize_or_zero"]
     name = functools.partial(warp_function, cache_key=("lanes", precision, width, rsqrt))
+    load = constant_loader(precision)
 
     @name
     def widen(values: stored) -> lanes:
@@ -258,7 +291,7 @@ def lane_helpers(precision: str, width: int, rsqrt: bool = False):
         # per-lane constants (indexed materials)
         result = lanes()
         for j in range(wp.static(width)):
-            result[j] = constants[rows[j] + offset]
+            result[j] = load(constants, rows[j] + offset)
         return result
 
     @name

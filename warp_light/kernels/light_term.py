@@ -15,7 +15,7 @@ from ..features import LightBits
 from ..model import ZERO_LENGTH_SQUARED
 from ..precision import precise_half_vector
 from . import layout as L
-from .lanes import HALF_VECTOR_REDO_SQUARED, lane_helpers, lane_types, scalar_types, warp_function
+from .lanes import HALF_VECTOR_REDO_SQUARED, constant_loader, lane_helpers, lane_types, scalar_types, warp_function
 from .powers import lane_power, lane_power_baked
 
 __all__ = ["light_term_function"]
@@ -36,6 +36,7 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
     _, lanes, int_lanes = lane_types(precision, width)
     h = lane_helpers(precision, width, approx.rsqrt)
     normalize3, dot3, gather = h["normalize3"], h["dot3"], h["gather"]
+    load = constant_loader(precision)  # constants[offset] without Warp's index arithmetic
     spot_power, _ = lane_power(precision, width, approx.power, "spot")
     specular_power, specular_power_per_lane = lane_power(precision, width, approx.power, "specular")
     cutoff = approx.cutoff is not None  # skip a light where att * spot < the threshold
@@ -67,14 +68,14 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
     ):
         zero = lanes(wide(0.0))
         # VP_pli, att_i and "the vertex is at the light" (which makes spot_i = 1).
-        lx = lanes(constants[geometry + wp.static(L.POINT)])
-        ly = lanes(constants[geometry + wp.static(L.POINT) + 1])
-        lz = lanes(constants[geometry + wp.static(L.POINT) + 2])
+        lx = lanes(load(constants, geometry + wp.static(L.POINT)))
+        ly = lanes(load(constants, geometry + wp.static(L.POINT) + 1))
+        lz = lanes(load(constants, geometry + wp.static(L.POINT) + 2))
         attenuation = lanes(wide(1.0))
         distance_squared = lanes(wide(1.0))
         is_positional = wp.static(not only_directional)
         if wp.static(mixed):
-            is_positional = constants[geometry + wp.static(L.IS_DIRECTIONAL)] == wide(0.0)
+            is_positional = load(constants, geometry + wp.static(L.IS_DIRECTIONAL)) == wide(0.0)
         if wp.static(bits.positional):
             if is_positional:
                 dx = lx - px
@@ -84,22 +85,22 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
                 lx, ly, lz = normalize3(dx, dy, dz)
                 if wp.static(bits.attenuation):
                     distance = wp.static(h["sqrt"])(distance_squared)
-                    k0 = constants[geometry + wp.static(L.ATTENUATION)]
-                    k1 = constants[geometry + wp.static(L.ATTENUATION) + 1]
-                    k2 = constants[geometry + wp.static(L.ATTENUATION) + 2]
+                    k0 = load(constants, geometry + wp.static(L.ATTENUATION))
+                    k1 = load(constants, geometry + wp.static(L.ATTENUATION) + 1)
+                    k2 = load(constants, geometry + wp.static(L.ATTENUATION) + 2)
                     attenuation = wp.static(h["reciprocal_floored"])(lanes(k0) + k1 * distance + k2 * distance_squared)
 
         spot = lanes(wide(1.0))
         if wp.static(bits.spot):
-            ax = constants[geometry + wp.static(L.SPOT_AXIS)]
-            ay = constants[geometry + wp.static(L.SPOT_AXIS) + 1]
-            az = constants[geometry + wp.static(L.SPOT_AXIS) + 2]
+            ax = load(constants, geometry + wp.static(L.SPOT_AXIS))
+            ay = load(constants, geometry + wp.static(L.SPOT_AXIS) + 1)
+            az = load(constants, geometry + wp.static(L.SPOT_AXIS) + 2)
             spot_dot = wp.max(-(lx * ax + ly * ay + lz * az), zero)
             if wp.static(baked_spot):
                 powered = wp.static(spot_baked)(spot_dot)
             else:
-                powered = wp.static(spot_power)(constants, spot_dot, constants[geometry + wp.static(L.SPOT_EXPONENT)])
-            spot = wp.static(h["select_at_least"])(spot_dot, constants[geometry + wp.static(L.COS_CUTOFF)], powered)
+                powered = wp.static(spot_power)(constants, spot_dot, load(constants, geometry + wp.static(L.SPOT_EXPONENT)))
+            spot = wp.static(h["select_at_least"])(spot_dot, load(constants, geometry + wp.static(L.COS_CUTOFF)), powered)
             if is_positional:  # at the light: spot_i = 1
                 spot = wp.static(h["select_below"])(distance_squared, wp.static(tiny), lanes(wide(1.0)), spot)
         scale = wp.cw_mul(attenuation, spot)
@@ -114,9 +115,9 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
                 ag = gather(constants, rows, products + wp.static(L.AMBIENT_PRODUCT) + 1)
                 ab = gather(constants, rows, products + wp.static(L.AMBIENT_PRODUCT) + 2)
             else:
-                ar = lanes(constants[rows + products + wp.static(L.AMBIENT_PRODUCT)])
-                ag = lanes(constants[rows + products + wp.static(L.AMBIENT_PRODUCT) + 1])
-                ab = lanes(constants[rows + products + wp.static(L.AMBIENT_PRODUCT) + 2])
+                ar = lanes(load(constants, rows + products + wp.static(L.AMBIENT_PRODUCT)))
+                ag = lanes(load(constants, rows + products + wp.static(L.AMBIENT_PRODUCT) + 1))
+                ab = lanes(load(constants, rows + products + wp.static(L.AMBIENT_PRODUCT) + 2))
             if wp.static(vertex_color):
                 ar = wp.cw_mul(rr, ar)
                 ag = wp.cw_mul(rg, ag)
@@ -127,9 +128,9 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
                 dg = gather(constants, rows, products + wp.static(L.DIFFUSE_PRODUCT) + 1)
                 db = gather(constants, rows, products + wp.static(L.DIFFUSE_PRODUCT) + 2)
             else:
-                dr = lanes(constants[rows + products + wp.static(L.DIFFUSE_PRODUCT)])
-                dg = lanes(constants[rows + products + wp.static(L.DIFFUSE_PRODUCT) + 1])
-                db = lanes(constants[rows + products + wp.static(L.DIFFUSE_PRODUCT) + 2])
+                dr = lanes(load(constants, rows + products + wp.static(L.DIFFUSE_PRODUCT)))
+                dg = lanes(load(constants, rows + products + wp.static(L.DIFFUSE_PRODUCT) + 1))
+                db = lanes(load(constants, rows + products + wp.static(L.DIFFUSE_PRODUCT) + 2))
             if wp.static(vertex_color):
                 dr = wp.cw_mul(rr, dr)
                 dg = wp.cw_mul(rg, dg)
@@ -143,9 +144,9 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
         sb = zero
         if wp.static(bits.specular):
             # A directional light with the infinite viewer has a constant (unit) half vector.
-            hx = constants[geometry + wp.static(L.HALF)]
-            hy = constants[geometry + wp.static(L.HALF) + 1]
-            hz = constants[geometry + wp.static(L.HALF) + 2]
+            hx = load(constants, geometry + wp.static(L.HALF))
+            hy = load(constants, geometry + wp.static(L.HALF) + 1)
+            hz = load(constants, geometry + wp.static(L.HALF) + 2)
             n_dot_h = wp.max(nx * hx + ny * hy + nz * hz, zero)
             half_length = lanes(hx * hx + hy * hy + hz * hz)  # > 0: the half vector has a direction
             if wp.static(local_viewer) or is_positional:
@@ -184,9 +185,9 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
                 sg = wp.cw_mul(weight, gather(constants, rows, products + wp.static(L.SPECULAR_PRODUCT) + 1))
                 sb = wp.cw_mul(weight, gather(constants, rows, products + wp.static(L.SPECULAR_PRODUCT) + 2))
             else:
-                sr = weight * constants[rows + products + wp.static(L.SPECULAR_PRODUCT)]
-                sg = weight * constants[rows + products + wp.static(L.SPECULAR_PRODUCT) + 1]
-                sb = weight * constants[rows + products + wp.static(L.SPECULAR_PRODUCT) + 2]
+                sr = weight * load(constants, rows + products + wp.static(L.SPECULAR_PRODUCT))
+                sg = weight * load(constants, rows + products + wp.static(L.SPECULAR_PRODUCT) + 1)
+                sb = weight * load(constants, rows + products + wp.static(L.SPECULAR_PRODUCT) + 2)
         ar = wp.cw_mul(scale, ar)
         ag = wp.cw_mul(scale, ag)
         ab = wp.cw_mul(scale, ab)
