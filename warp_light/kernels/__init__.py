@@ -10,7 +10,7 @@ Lanes: each thread shades W consecutive vertices (precision.lane_width: 16 for f
 for fp64; a code-generation parameter), held in fixed-length Warp vectors
 (``wp.types.vector(W, ...)``) on structure-of-arrays inputs, so that clang vectorizes across
 vertices. Per-lane operations that Warp has no vector form for (sqrt, division, selects) are
-small functions unrolled over the lanes. Built with ``-march=native`` at ``-O3``
+small functions looping over the lanes (clang unrolls them). Built with ``-march=native`` at ``-O3``
 (kernel.MODULE_OPTIONS; Warp 1.19's default CPU flags limit the SLP vectorizer's depth and it
 compiles at -O2, which kept the lanes scalar). Measured levers: docs/performance-levers.md.
 
@@ -46,8 +46,9 @@ sums) runs in the *wide* type:
   (exact) float32 position and float64 copies of the light points and viewer
   (pack_points64), for the lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED (1/16; when any lane
   of the group needs it): 1.25e-5 there (the former everywhere-float64 kernel: 1.8e-5), and
-  2.4e-6 on 1M random vertices x 8 spotlights as before. Cost there: about 20% of the
-  kernel's time, for 0.05% of the vertex-lights redone (the test and branch cost most).
+  2.4e-6 on 1M random vertices x 8 spotlights as before. Cost there: 3-5% of the kernel's
+  time since the redo loops over the lanes (it was about 20% as 16 unrolled float64 copies,
+  which were most of the fp32 kernel's code), for 0.05% of the vertex-lights redone.
 * fp16: half vertex data, float32 arithmetic. Half overflows at 65504 and cannot hold the
   2^-126 zero-length threshold, so distances, squared distances, attenuation and powers
   could not be half anyway; summed in half, many small contributions drift (1000 lights of

@@ -24,7 +24,8 @@ __all__ = ["MODULE_OPTIONS", "kernel_for"]
 #: 1.19's default CPU flags (-mllvm=-slp-recursion-max-depth=4, -O2) keep them scalar.
 #: max_unroll 1: Warp writes the per-lane loops (``for j in range(wp.static(width))``) as C++
 #: loops instead of W copies of their body; clang unrolls and vectorizes them itself into the
-#: same machine code (objdump), from half the C++ (fp32: 4217 -> 2070 lines), in less time.
+#: same machine code (objdump), from half the C++ (fp32: 4217 -> 2070 lines), in less time
+#: (docs/performance-levers.md, issue 15).
 MODULE_OPTIONS = {
     "cpu_compiler_flags": "-march=native -mllvm=-inline-threshold=9000 -mllvm=-inline-cold-callsite-threshold=3000",
     "optimization_level": 3,

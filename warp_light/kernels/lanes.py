@@ -2,10 +2,10 @@
 
 A lane holds one value per vertex of a kernel thread (W = precision.lane_width vertices),
 in a fixed-length Warp vector, so that clang vectorizes across vertices. Per-lane operations
-that Warp has no vector form for (sqrt, division, selects) are small functions unrolled over
-the lanes. Every Warp function here is named after its factory's cache key (``warp_function``,
-the same digest as CallPlan.kernel_name): Warp keys functions by name, and two
-specialisations must never share one.
+that Warp has no vector form for (sqrt, division, selects) are small functions looping over
+the lanes (kernel.MODULE_OPTIONS: clang unrolls them). Every Warp function here is named
+after its factory's cache key (``warp_function``, the same digest as CallPlan.kernel_name):
+Warp keys functions by name, and two specialisations must never share one.
 """
 
 
