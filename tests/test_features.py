@@ -171,8 +171,9 @@ def test_switched_off_terms_are_not_compiled():
     plain = small_plan([wl.Light(position=(1, 2, 3, 1))])
     spot = small_plan([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)])
     spot_specular = small_plan([wl.Light(position=(1, 2, 3, 1), spot_cutoff=30.0)], SHINY)
-    # (the lanes kernel calls pow once per lane of its vectors: the plan's lane width)
-    counts = [generated_source(plan).count("wp::pow(") / plan.lane_width for plan in (plain, spot, spot_specular)]
+    # (one wp::pow per power: Warp writes the kernel's per-lane loops as C++ loops, not one
+    # copy per lane; kernels.MODULE_OPTIONS' max_unroll)
+    counts = [generated_source(plan).count("wp::pow(") for plan in (plain, spot, spot_specular)]
     assert counts == [0, 1, 2]
 
 
