@@ -164,6 +164,19 @@ def test_plan_chunks_covers_the_range_in_order():
         plan_chunks(list(range(5)), 0, 1)
 
 
+@pytest.mark.parametrize("frames, workers", [(2100, 2), (5633, 2), (1001, 2), (4000, 3), (999, 1)])
+def test_default_chunks_are_at_most_the_maximum_and_a_multiple_of_the_workers(frames, workers):
+    """More frames than ``workers`` chunks of DEFAULT_MAX_CHUNK: the fewest equal chunks whose count is a
+    multiple of the workers (5 chunks of 500, 500, 500, 500, 100 on 2 workers would leave one waiting)."""
+    from warp_light.distributed.chunks import DEFAULT_MAX_CHUNK
+
+    runs = plan_chunks(list(range(frames)), None, workers)
+    sizes = [stop - start for start, stop in runs]
+    assert runs[0][0] == 0 and runs[-1][1] == frames and all(a[1] == b[0] for a, b in zip(runs, runs[1:]))
+    assert max(sizes) <= DEFAULT_MAX_CHUNK and max(sizes) - min(sizes) <= 1
+    assert len(runs) % workers == 0 and len(runs) == workers * -(-frames // (workers * DEFAULT_MAX_CHUNK))
+
+
 def test_import_warp_light_does_not_import_dask():
     code = "import sys, warp_light; warp_light.shade_file; print(any(m == 'dask' or m.startswith(('dask.', 'distributed')) for m in sys.modules))"
     output = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True,
@@ -301,6 +314,26 @@ def test_in_process_chunks_equal_one_process_with_other_arguments(scenes, tmp_pa
     output = str(tmp_path / "here.lit.usda")
     shade_files([scene], output, chunk=2, **arguments)
     assert read_bytes(output) == read_bytes(expected)
+
+
+def test_a_small_job_with_local_workers_never_starts_them(scenes, tmp_path):
+    """The probe's second frame already shows a 3-frame job cannot gain: no cluster is started."""
+    messages = []
+    output = str(tmp_path / "small.lit.usda")
+    summary = shade_files([scenes["moving"]], output, frames="1:3", workers=2, warn=messages.append)
+    assert summary.in_process and summary.cluster is None
+    assert any("too small to gain" in message for message in messages)
+    assert read_bytes(output) == read_bytes(reference(scenes["moving"], tmp_path, frames="1:3"))
+
+
+def test_local_workers_start_while_the_probe_runs(scenes, tmp_path):
+    """``workers=N`` (what ``--workers N`` runs): the cluster is started (and its workers warmed)
+    in the background, used, closed; the output is one process's."""
+    output = str(tmp_path / "local.lit.usda")
+    summary = shade_files([scenes["moving"]], output, frames=FRAMES, workers=1, chunk=4, force_workers=True)
+    assert not summary.in_process and summary.workers == 1 and summary.chunks == 4
+    assert summary.cluster["start"] > 0 and summary.cluster["warm"] > 0 and summary.cluster["waited"] >= 0
+    assert read_bytes(output) == read_bytes(reference(scenes["moving"], tmp_path, frames=FRAMES))
 
 
 def test_a_small_job_says_so_and_runs_in_process(scenes, client, tmp_path):

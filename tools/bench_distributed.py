@@ -6,15 +6,20 @@ date, tables). Run: ``python tools/bench_distributed.py`` (about 5 minutes on 2 
 
 * **Animation**: a moving 4,902-vertex shiny sphere over a static floor under 64 point lights
   (the lights make a frame's cost shading rather than the output's size), as many frames as make
-  one process take ``--seconds`` (default 60; calibrated on a few frames first), as .usdc.
+  one process take ``--seconds`` (default 70, so that it is at least 60 with margin: the cost of
+  a frame is the slope between a short and a longer run, and when the measured one process is
+  short of 0.9 x the target the scene is scaled and measured again), as .usdc.
 * **Asset folder**: static files of an 80k-vertex sphere and a floor under 16 lights, as many
   as make one process take a quarter of ``--seconds`` (or ``--files``), one frame each.
 
-Each is run in one process (``shade_file`` / a loop of it), then with ``shade_files`` on a
-``LocalCluster`` of W = 1, 2, 4 worker processes (forced: the small-job check is off), one
-chunk per worker by default. Reported: wall time, speedup and efficiency (one process's time /
-(W x the workers' time)), the cluster's start, a worker's first task (imports, kernel cache),
-each chunk's fixed cost (stage open, priming, the first frame's static meshes) and the join.
+Each is run in one process (``shade_file`` / a loop of it), then with ``shade_files(workers=W)``
+for W = 1, 2, 4 local worker processes (forced: the small-job check is off), as
+``warp-light shade --workers W`` runs it: the job starts its cluster while the driver runs the
+probe chunk. Reported: wall time (everything, the cluster's start included), speedup and
+efficiency (one process's time / (W x the workers' time)), the cluster's start and its
+workers' warm-up (imports; both overlap the probe) and how long the driver still waited for
+them, each chunk's fixed cost (stage open, priming, the first frame's static meshes) and the
+join (reading the chunks, writing the output).
 The projection for N machines uses those measured costs and is labelled as one.
 """
 
@@ -94,28 +99,36 @@ def build_asset(path: str, index: int, segments: int, rings: int, lights: int = 
     return path
 
 
-def start_cluster(workers: int):
-    """(client, cluster, seconds to start, seconds of a first task importing the shading modules)."""
-    import distributed
+def calibrated_animation(directory: str, target: float, segments: int, rings: int) -> tuple[int, float, str]:
+    """(frames, one process's seconds, scene) for an animation whose one-process run takes about
+    ``target`` seconds, and at least 0.9 x ``target``.
 
-    started = time.perf_counter()
-    cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=50)
-    client = distributed.Client(cluster)
-    client.wait_for_workers(workers)
-    start_seconds = time.perf_counter() - started
-    started = time.perf_counter()
-
-    def first_task():
-        import warp
-
-        import warp_light.distributed.tasks  # noqa: F401
-
-        warp.config.quiet = True  # no banner per worker
-        warp.init()
-
-    client.run(first_task)
-    return client, cluster, start_seconds, time.perf_counter() - started
+    A frame's cost is the slope between a short and a five times longer run (their difference
+    leaves out the stage open, the first frame's static meshes and the kernels' loading, which
+    a few frames' mean would spread over every frame: 8 frames overestimated it by a third);
+    a measured one process short of 0.9 x the target scales the frames and is measured again.
+    """
+    short, long = (8, 40) if target < 10 else (40, 200)
+    seconds = {}
+    for count in (short, long):
+        scene = build_animation(os.path.join(directory, f"calibrate{count}.usdc"), count, segments, rings)
+        output = os.path.join(directory, f"calibrate{count}.lit.usdc")
+        wl.shade_file(scene, output, frames=f"1:{count}")  # compiles or loads the kernels
+        seconds[count] = bench.seconds(lambda: wl.shade_file(scene, output, frames=f"1:{count}"))
+    per_frame = max((seconds[long] - seconds[short]) / (long - short), seconds[long] / long / 4, 1e-5)
+    fixed = max(0.0, seconds[short] - per_frame * short)
+    frames = max(24, min(40000, math.ceil((target - fixed) / per_frame)))
+    for attempt in range(3):
+        say(f"animation: {frames} frames of {segments * (rings - 1) + 2} + 1681 vertices (a frame {per_frame * 1e3:.2f} ms, "
+            f"{fixed:.2f} s besides)")
+        scene = build_animation(os.path.join(directory, f"animation{attempt}.usdc"), frames, segments, rings)
+        output = os.path.join(directory, "animation.lit.usdc")
+        one_process = bench.seconds(lambda: wl.shade_file(scene, output, frames=f"1:{frames}"))
+        say(f"animation: one process {one_process:.1f} s")
+        if one_process >= 0.9 * target or frames == 40000:
+            return frames, one_process, scene
+        frames = min(40000, math.ceil(frames * target / one_process))
+    return frames, one_process, scene
 
 
 def chunk_costs(summary) -> tuple[float, float]:
@@ -135,23 +148,25 @@ def chunk_costs(summary) -> tuple[float, float]:
 
 def run_case(name: str, inputs: list[str], output, frames: str | None, one_process: float, worker_counts, results: list) -> None:
     for workers in worker_counts:
-        say(f"{name}: starting {workers} worker(s)")
-        client, cluster, start_seconds, first_task_seconds = start_cluster(workers)
-        try:
-            say(f"{name}: shading on {workers} worker(s)")
-            started = time.perf_counter()
-            summary = shade_files(inputs, output, frames=frames, client=client, force_workers=True)
-            wall = time.perf_counter() - started
-        finally:
-            client.close()
-            cluster.close()
+        say(f"{name}: {workers} worker(s)")
+        started = time.perf_counter()
+        summary = shade_files(inputs, output, frames=frames, workers=workers, force_workers=True)
+        wall = time.perf_counter() - started
         fixed, steady = chunk_costs(summary)
+        cluster = summary.cluster or {}
+        probe = summary.chunk_records[0]
         results.append({
-            "case": name, "workers": workers, "wall": wall, "start": start_seconds, "first_task": first_task_seconds,
+            "case": name, "workers": workers, "wall": wall, "start": cluster.get("start") or 0.0,
+            "warm": cluster.get("warm") or 0.0, "waited": cluster.get("waited") or 0.0,
+            "probe": probe.get("shade_seconds", probe["seconds"]), "probe_frames": len(probe.get("frame_seconds") or [1]),
             "speedup": one_process / wall, "efficiency": one_process / (workers * wall), "chunks": summary.chunks,
             "chunk_fixed": fixed, "steady_frame": steady, "join": summary.join_seconds, "frames": summary.frames,
+            "join_write": sum((record.get("steps") or {}).get("write", 0.0) for record in summary.join_records),
         })
-        say(f"{name}: {workers} worker(s): {wall:.1f} s (one process {one_process:.1f} s), start {start_seconds:.1f} s")
+        steps = ", ".join(f"{key} {value:.2f} s" for key, value in (summary.join_records[0].get("steps") or {}).items())
+        say(f"{name}: {workers} worker(s): {wall:.1f} s (one process {one_process:.1f} s), cluster start {results[-1]['start']:.1f} s "
+            f"+ warm {results[-1]['warm']:.1f} s (waited {results[-1]['waited']:.1f} s after the probe), "
+            f"join {summary.join_seconds:.2f} s ({steps or 'one step'})")
 
 
 def projection(result: dict, frames: int, probe_frames: int, probe_seconds: float, cores: int) -> list[tuple[int, int, float]]:
@@ -159,7 +174,7 @@ def projection(result: dict, frames: int, probe_frames: int, probe_seconds: floa
     rows = []
     for machines in (1, 2, 4, 8, 16, 32):
         workers = machines * cores
-        seconds = (probe_seconds + result["start"] + result["first_task"] + result["chunk_fixed"]
+        seconds = (probe_seconds + result["waited"] + result["chunk_fixed"]
                    + result["steady_frame"] * (frames - probe_frames) / workers + result["join"])
         rows.append((machines, workers, seconds))
     return rows
@@ -168,12 +183,12 @@ def projection(result: dict, frames: int, probe_frames: int, probe_seconds: floa
 def main(argv: list[str] | None = None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--quick", action="store_true", help="a few seconds per step (a smoke test)")
-    parser.add_argument("--seconds", type=float, default=None, help="one process's target time on the animation (default 60, quick 3)")
+    parser.add_argument("--seconds", type=float, default=None, help="one process's target time on the animation (default 70, quick 3)")
     parser.add_argument("--files", type=int, default=None, help="asset files (default: one process takes a quarter of --seconds)")
     parser.add_argument("--workers", default="1,2,4", help="worker counts (default 1,2,4)")
     parser.add_argument("--output", default=None, help="the report (default docs/distributed.md; quick: none unless given)")
     args = parser.parse_args(argv)
-    target = args.seconds or (3.0 if args.quick else 60.0)
+    target = args.seconds or (3.0 if args.quick else 70.0)
     worker_counts = [int(w) for w in args.workers.split(",")]
     segments, rings = (40, 20) if args.quick else (100, 50)
     asset_segments, asset_rings = (60, 30) if args.quick else (400, 200)
@@ -181,24 +196,7 @@ def main(argv: list[str] | None = None) -> int:
     machine = bench.machine_description(("numpy", "warp", "dask"))
     results: list[dict] = []
     with tempfile.TemporaryDirectory(prefix="bench_distributed_") as directory:
-        # calibrate: the time of a steady frame in one process
-        scene = os.path.join(directory, "calibrate.usda")
-        build_animation(scene, 8, segments, rings)
-        wl.shade_file(scene, os.path.join(directory, "calibrate.lit.usdc"), frames="1:8")  # compiles the kernels
-        calibration = bench.seconds(lambda: wl.shade_file(scene, os.path.join(directory, "calibrate.lit.usdc"), frames="1:8"))
-        frames = max(24, min(20000, math.ceil(target / max(calibration / 8, 1e-4))))
-        say(f"animation: {frames} frames of {segments * (rings - 1) + 2} + 1681 vertices "
-            f"(calibrated {calibration / 8 * 1e3:.1f} ms/frame)")
-        scene = build_animation(os.path.join(directory, "animation.usdc"), frames, segments, rings)
-        output_file = os.path.join(directory, "animation.lit.usdc")
-        say("animation: one process")
-        one_process = bench.seconds(lambda: wl.shade_file(scene, output_file, frames=f"1:{frames}"))
-        say(f"animation: one process {one_process:.1f} s")
-        # the probe (first chunk, run by the driver) as shade_files sizes it
-        from warp_light.distributed.job import probe_size
-
-        probe_frames = probe_size(frames, None)
-        probe_seconds = one_process * probe_frames / frames
+        frames, one_process, scene = calibrated_animation(directory, target, segments, rings)
         run_case("animation", [scene], os.path.join(directory, "workers.lit.usdc"), f"1:{frames}", one_process, worker_counts,
                  results)
 
@@ -228,20 +226,25 @@ def main(argv: list[str] | None = None) -> int:
         f"Animation: {frames} frames of {segments * (rings - 1) + 2 + 1681} vertices under 64 lights, one process "
         f"{one_process:.1f} s. Asset folder: {file_count} files of {asset_segments * (asset_rings - 1) + 2 + 961} vertices "
         f"under 16 lights, one process "
-        f"{files_one_process:.1f} s. Wall times include the probe chunk run by the driver and the join, not the cluster's start "
-        "(its own column). Efficiency = one process / (workers x wall).",
+        f"{files_one_process:.1f} s. Wall times are the whole `shade_files(workers=W)` call, as `warp-light shade --workers W` "
+        "runs it: the probe chunk run by the driver, the cluster's start and its workers' warm-up (both while the probe runs; "
+        "*waited*: how long the driver still waited for them after it), the chunks and the join (*of which write*: "
+        "`usd.write.write_output`, the write one process makes too). Efficiency = one process / (workers x wall).",
         "",
-        "| case | workers | chunks | wall (s) | speedup | efficiency | cluster start (s) | first task (s) | fixed per chunk (s) | join (s) |",
-        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| case | workers | chunks | wall (s) | speedup | efficiency | probe (s) | cluster start (s) | warm-up (s) | waited (s) "
+        "| fixed per chunk (s) | join (s) | of which write (s) |",
+        "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
         lines.append(f"| {r['case']} | {r['workers']} | {r['chunks']} | {r['wall']:.1f} | {r['speedup']:.2f}x | {r['efficiency']:.2f} | "
-                     f"{r['start']:.2f} | {r['first_task']:.2f} | {r['chunk_fixed']:.2f} | {r['join']:.2f} |")
+                     f"{r['probe']:.2f} | {r['start']:.2f} | {r['warm']:.2f} | {r['waited']:.2f} | {r['chunk_fixed']:.2f} | "
+                     f"{r['join']:.2f} | {r['join_write']:.2f} |")
     cores = machine["cores"] or 1
+    probe_seconds, probe_frames = reference_run["probe"], reference_run["probe_frames"]
     lines += [
         "",
-        f"Fixed costs: per worker, the cluster start ({statistics.median(r['start'] for r in results):.2f} s median) and its first "
-        f"task's imports and kernel-cache loads ({statistics.median(r['first_task'] for r in results):.2f} s); per chunk, the stage "
+        f"Fixed costs: per worker, the cluster start ({statistics.median(r['start'] for r in results):.2f} s median) and its "
+        f"imports ({statistics.median(r['warm'] for r in results):.2f} s), overlapping the probe; per chunk, the stage "
         f"open, the priming frame and its first frame's static meshes ({statistics.median(r['chunk_fixed'] for r in animation):.2f} s "
         f"on the animation); a steady frame {reference_run['steady_frame'] * 1e3:.1f} ms on {reference_run['workers']} worker(s).",
         "",
@@ -249,8 +252,8 @@ def main(argv: list[str] | None = None) -> int:
         "`engine.Parallelism`): the animation's frames use one core in one process, the assets' spheres all of them.",
         "",
         f"**Projection, not a measurement**: N machines of {cores} cores, one worker per core, one chunk per worker, from the "
-        f"{reference_run['workers']}-worker run's measured costs: probe ({probe_seconds:.1f} s) + cluster start + first task + "
-        "fixed per chunk + steady frame x frames / workers + join. It assumes the input and output on a shared file system "
+        f"{reference_run['workers']}-worker run's measured costs: probe ({probe_seconds:.1f} s, {probe_frames} frames) + "
+        "the wait for the workers after it + fixed per chunk + steady frame x frames / workers + join. It assumes the input and output on a shared file system "
         "as fast as the local disk, and a join that does not grow with the machines (the stitched join writes the whole "
         "output in one process: it is the floor).",
         "",

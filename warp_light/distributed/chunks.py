@@ -95,8 +95,9 @@ def plan_chunks(times: Sequence[float] | None, chunk: int | None, workers: int, 
     Args:
         times: the range (None: the default time, one chunk).
         chunk: time codes per chunk (None: an equal share per worker, so that each worker
-            opens the stage once and reuses its static reads over its frames; at most
-            ``DEFAULT_MAX_CHUNK``).
+            opens the stage once and reuses its static reads over its frames; when that is
+            more than ``DEFAULT_MAX_CHUNK``, the fewest equal chunks of at most that many whose
+            count is a multiple of ``workers``, so that no worker waits alone for a last one).
         workers: the number of workers sharing the range.
         first: the size of the first chunk (the probe that measures the job), if different.
     """
@@ -109,10 +110,16 @@ def plan_chunks(times: Sequence[float] | None, chunk: int | None, workers: int, 
         runs.append((0, first))
         start = first
     remaining = count - start
-    size = chunk if chunk is not None else min(DEFAULT_MAX_CHUNK, max(1, math.ceil(remaining / max(1, workers))))
-    while start < count:
-        runs.append((start, min(count, start + size)))
-        start += size
+    if chunk is not None:
+        while start < count:
+            runs.append((start, min(count, start + chunk)))
+            start += chunk
+        return runs
+    workers = max(1, workers)
+    rounds = max(1, math.ceil(remaining / (workers * DEFAULT_MAX_CHUNK)))  # chunks per worker
+    parts = min(remaining, workers * rounds)  # sizes differ by at most one frame
+    bounds = [start - (-remaining * part // parts) for part in range(parts + 1)] if parts else [start]  # the larger first
+    runs.extend(zip(bounds[:-1], bounds[1:]))
     return runs
 
 

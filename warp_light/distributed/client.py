@@ -8,8 +8,10 @@ from __future__ import annotations
 
 import contextlib
 import os
+import threading
+import time as _clock
 
-__all__ = ["require_dask", "connect", "worker_count", "CONNECT_SECONDS"]
+__all__ = ["require_dask", "connect", "worker_count", "warm_worker", "BackgroundCluster", "CONNECT_SECONDS"]
 
 #: How long connecting to a scheduler may take before the job fails (seconds).
 CONNECT_SECONDS = 30
@@ -64,3 +66,68 @@ def connect(workers: int | None = None, scheduler: str | None = None, client=Non
 def worker_count(client) -> int:
     """The number of workers the client's scheduler has now (at least 1)."""
     return max(1, len(client.scheduler_info(n_workers=-1).get("workers", {})))
+
+
+def warm_worker() -> None:
+    """What a worker's first chunk would import first (pxr, Warp, the pipeline): run on each
+    worker while the driver runs the probe, so that the first chunks do not wait for it."""
+    import warp_light.distributed.tasks  # noqa: F401  (pxr, numpy, the pipeline)
+    import warp_light.engine  # noqa: F401  (Warp)
+
+
+class BackgroundCluster:
+    """A local cluster (``connect(workers=)``) started in a thread, its workers warmed
+    (``warm_worker``), while this process runs the probe chunk.
+
+    Attributes:
+        workers: the worker processes asked for.
+        start_seconds: from the start to the workers' being up (None until then).
+        warm_seconds: the warm-up on the workers after that (None until then).
+    """
+
+    def __init__(self, workers: int):
+        require_dask()
+        if workers < 1:
+            raise ValueError(f"workers: need at least 1, got {workers}")
+        self.workers = workers
+        self.start_seconds: float | None = None
+        self.warm_seconds: float | None = None
+        self._stack = connect(workers=workers)
+        self._client = None
+        self._error: BaseException | None = None
+        self._begun = _clock.perf_counter()
+        self._thread = threading.Thread(target=self._start, name="warp-light-cluster-start", daemon=True)
+        self._thread.start()
+
+    def _start(self) -> None:
+        try:
+            client = self._stack.__enter__()
+            self._client = client
+            self.start_seconds = _clock.perf_counter() - self._begun
+            started = _clock.perf_counter()
+            client.run(warm_worker)
+            self.warm_seconds = _clock.perf_counter() - started
+        except BaseException as error:  # raised by client()
+            self._error = error
+
+    def elapsed(self) -> float:
+        """Seconds since the start began."""
+        return _clock.perf_counter() - self._begun
+
+    @property
+    def ready(self) -> bool:
+        return not self._thread.is_alive()
+
+    def client(self):
+        """The cluster's ``Client``, once its workers are up and warmed (waits for them)."""
+        self._thread.join()
+        if self._error is not None:
+            raise self._error
+        return self._client
+
+    def close(self) -> None:
+        """Close the cluster (after its start has finished)."""
+        self._thread.join()
+        if self._client is not None:
+            self._client = None
+            self._stack.__exit__(None, None, None)

@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 import os
 import statistics as _statistics
+import threading
 import time as _clock
 import uuid
 from dataclasses import dataclass, field
@@ -67,6 +68,12 @@ class DistributedSummary:
         estimate: the probe's estimate (seconds in one process, on the workers), if made.
         files: the number of inputs; join_seconds: the joins' own times summed.
         chunk_records: each chunk's record (``tasks.run_chunk``), in order (for benchmarks).
+        join_records: each output's join record: ``join``, ``seconds``, ``steps`` (the stitched
+            join's seconds per step: read, write, remove).
+        cluster: the local cluster this job started (None: none): seconds of its ``start``
+            (to its workers' being up) and ``warm`` (``client.warm_worker``), both overlapping
+            the probe, and how long the driver ``waited`` for them after it (None: not used,
+            the job ran in this process).
     """
 
     output: str
@@ -89,6 +96,8 @@ class DistributedSummary:
     files: int = 1
     join_seconds: float = 0.0
     chunk_records: list[dict] = field(default_factory=list, repr=False)
+    join_records: list[dict] = field(default_factory=list, repr=False)
+    cluster: dict | None = None
 
     @property
     def engine_calls(self) -> int:
@@ -117,10 +126,15 @@ class DistributedSummary:
                 f"first chunk)")
 
 
+#: The probe's share of the range: it runs alone (the workers start meanwhile), so it is small.
+PROBE_SHARE = 1 / 50
+
+
 def probe_size(frames: int, chunk: int | None) -> int:
     """Time codes of the first chunk, which is run in this process to measure the job:
-    a twentieth of the range, at least 2 (a steady frame after the first), at most a chunk."""
-    size = max(2, math.ceil(frames / 20))
+    a fiftieth of the range (about a local cluster's start on a job of a minute), at least 2
+    (a steady frame after the first), at most a chunk."""
+    size = max(2, math.ceil(frames * PROBE_SHARE))
     if chunk is not None:
         size = min(size, chunk)
     return min(frames, size)
@@ -170,27 +184,29 @@ def _merge_remaining(job: FileJob) -> None:
     job.chunks = [probe, merged]
 
 
-def _estimate(record: dict, jobs: list[FileJob], workers: int, starting: bool) -> tuple[float, float]:
-    """(one process, workers) seconds for everything after the probe, from the probe's record."""
+def _estimate(record: dict, jobs: list[FileJob], workers: int, start_seconds: float) -> tuple[float, float]:
+    """(one process, workers) seconds for everything after the probe, from the probe's record
+    (or the first frames of it: ``frame_seconds``, ``open_seconds``), ``start_seconds`` the
+    part of the workers' start still to wait for."""
     frame_seconds = record["frame_seconds"]
-    total = record.get("shade_seconds", record["seconds"])
+    opened = record.get("open_seconds", 0.0)
+    total = record.get("shade_seconds", record.get("seconds", opened + sum(frame_seconds)))
     steady = _statistics.median(frame_seconds[1:]) if len(frame_seconds) > 1 else total
     # a chunk's own cost: the stage open (as first opened: this process may hold it already),
     # its first frame beyond a steady one (the static meshes), and a priming frame
-    opened = record.get("open_seconds", 0.0)
     fixed = opened + max(0.0, frame_seconds[0] - steady) + steady if frame_seconds else total
     remaining_frames = sum(spec.frame_count for spec in jobs[0].chunks[1:])
     one_process = steady * remaining_frames + total * (len(jobs) - 1)
     chunk_count = sum(len(job.chunks) for job in jobs) - 1
     per_worker_chunks = math.ceil(chunk_count / max(1, workers)) if chunk_count else 0
-    distributed = ((WORKER_START_SECONDS if starting else 0.0) + (fixed + TASK_SECONDS) * per_worker_chunks
+    distributed = (start_seconds + (fixed + TASK_SECONDS) * per_worker_chunks
                    + one_process / max(1, workers))
     return one_process, distributed
 
 
-def _run_local(spec: ChunkSpec) -> dict:
+def _run_local(spec: ChunkSpec, on_frame=None) -> dict:
     try:
-        return run_chunk(spec)
+        return run_chunk(spec, on_frame)
     except ChunkFailed as error:
         raise UsdInputError(str(error)) from None
 
@@ -202,13 +218,24 @@ def _join_task(job: FileJob, records: list[dict], join: str, primvar: str, flatt
     warnings: list[str] = []
     stage = open_cached(job.input)
     chosen = choose_join(join, records, job.output, flatten, job.frames)
+    steps = {}
     if chosen == "clips":
         join_clips(job, records, stage, primvar=primvar, preview_material=preview_material, warn=warnings.append,
                    output_provenance=output_provenance)
     else:
-        join_stitched(job, records, stage, primvar=primvar, flatten=flatten, preview_material=preview_material,
-                      warn=warnings.append, output_provenance=output_provenance)
-    return {"join": chosen, "seconds": _clock.perf_counter() - started, "warnings": warnings}
+        steps = join_stitched(job, records, stage, primvar=primvar, flatten=flatten, preview_material=preview_material,
+                              warn=warnings.append, output_provenance=output_provenance)
+    return {"join": chosen, "seconds": _clock.perf_counter() - started, "steps": steps, "warnings": warnings}
+
+
+def _warm_quietly(client) -> None:
+    """``client.warm_worker`` on every worker of a running cluster (a failure shows in the chunks)."""
+    from .client import warm_worker
+
+    try:
+        client.run(warm_worker)
+    except Exception:  # noqa: BLE001  (a worker that cannot import fails its chunk with the reason)
+        pass
 
 
 def _progress_bar(total: int, enabled: bool):
@@ -263,7 +290,7 @@ def run_jobs(
     task_options = options.replace(warn=None)
     wants_workers = workers is not None or scheduler is not None or client is not None
 
-    from .client import connect, require_dask, worker_count
+    from .client import BackgroundCluster, connect, require_dask, worker_count
 
     if wants_workers:
         require_dask()
@@ -275,23 +302,49 @@ def run_jobs(
     else:
         active = None
         planned_workers = workers or 1
+    local: BackgroundCluster | None = None  # a local cluster, started while the probe runs
+    waited = 0.0
     try:
         _plan(jobs, task_options, primvar, chunk, planned_workers)
         specs = [spec for job in jobs for spec in job.chunks]
         for job in jobs:
             remove_stale(chunk_directory(job.output), {spec.path for spec in job.chunks})
+        starts_local = workers is not None and len(specs) > 1
+        warming = None
+        if active is not None and len(specs) > 1:  # a running cluster: its workers import while the probe runs
+            warming = threading.Thread(target=_warm_quietly, args=(active,), name="warp-light-warm-workers", daemon=True)
+            warming.start()
+        if starts_local and (force_workers or len(jobs) > 1):
+            local = BackgroundCluster(workers)  # nothing to decide first (several files: their first is the probe)
+
+        def start_when_worth_it(frame_seconds: list[float], open_seconds: float) -> None:
+            """After the probe's second frame (a steady one), start the local cluster if the
+            job looks big enough to gain from it; the decision after the probe stands."""
+            nonlocal local
+            if local is None and len(frame_seconds) == 2:
+                guess = _estimate({"frame_seconds": frame_seconds, "open_seconds": open_seconds}, jobs, planned_workers,
+                                  WORKER_START_SECONDS)
+                if guess[1] < GAIN_MARGIN * guess[0]:
+                    local = BackgroundCluster(workers)
+
         records: dict[str, dict] = {}
         bar = _progress_bar(len(specs), progress)
         with bar:
             probe = specs[0]
-            records[probe.path] = _run_local(probe)
+            records[probe.path] = _run_local(probe, start_when_worth_it if starts_local and local is None else None)
             bar.update()
+            if warming is not None:
+                warming.join()
             estimate = None
             run_here = not wants_workers or len(specs) == 1
             if wants_workers and len(specs) == 1:
                 emit("the job is one chunk (one file, one time): nothing to share among workers; it ran in this process")
             if wants_workers and len(specs) > 1:
-                estimate = _estimate(records[probe.path], jobs, planned_workers, starting=active is None)
+                if active is not None or (local is not None and local.ready):
+                    to_start = 0.0
+                else:
+                    to_start = WORKER_START_SECONDS - (local.elapsed() if local is not None else 0.0)
+                estimate = _estimate(records[probe.path], jobs, planned_workers, max(0.0, to_start))
                 if estimate[1] >= GAIN_MARGIN * estimate[0] and not force_workers:
                     emit(f"the job is too small to gain from {planned_workers} worker(s): about {estimate[0]:.1f} s in one "
                          f"process against {estimate[1]:.1f} s on the workers (estimated from the first chunk); running in "
@@ -311,11 +364,16 @@ def run_jobs(
                                      output_provenance) for job in jobs]
             else:
                 if active is None:
-                    stack = connect(workers=workers)
-                    active = stack.__enter__()
+                    if local is None:
+                        local = BackgroundCluster(workers)
+                    waiting = _clock.perf_counter()
+                    active = local.client()
+                    waited = _clock.perf_counter() - waiting
                 used_workers = worker_count(active)
                 joined = _run_on_cluster(active, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance)
     finally:
+        if local is not None:
+            local.close()
         if stack is not None:
             stack.__exit__(None, None, None)
     for job in jobs:
@@ -325,7 +383,10 @@ def run_jobs(
     for result in joined:
         for message in result["warnings"]:
             emit(message)
-    return _summary(jobs, records, joined, used_workers, run_here, estimate, _clock.perf_counter() - started)
+    summary = _summary(jobs, records, joined, used_workers, run_here, estimate, _clock.perf_counter() - started)
+    if local is not None:
+        summary.cluster = {"start": local.start_seconds, "warm": local.warm_seconds, "waited": None if run_here else waited}
+    return summary
 
 
 def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance) -> list[dict]:
@@ -390,5 +451,5 @@ def _summary(jobs, records, joined, workers, in_process, estimate, seconds) -> D
         one_process_seconds=seconds if in_process or estimate is None else (
             first.get("shade_seconds", first["seconds"]) + estimate[0] + sum(r["seconds"] for r in joined)),
         in_process=in_process, estimate=estimate, files=len(jobs), join_seconds=sum(r["seconds"] for r in joined),
-        chunk_records=[records[spec.path] for job in jobs for spec in job.chunks],
+        chunk_records=[records[spec.path] for job in jobs for spec in job.chunks], join_records=list(joined),
     )

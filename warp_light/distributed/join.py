@@ -24,6 +24,7 @@ from __future__ import annotations
 
 import json
 import os
+import time as _clock
 
 import numpy as np
 from pxr import Gf, Sdf, Usd, UsdGeom, Vt
@@ -115,18 +116,25 @@ def _settings(output_provenance, job: FileJob, records: list[dict]) -> tuple[dic
 
 
 def join_stitched(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: str, flatten: bool,
-                  preview_material: bool, warn=None, keep_chunks: bool = False, output_provenance=None) -> None:
+                  preview_material: bool, warn=None, keep_chunks: bool = False, output_provenance=None) -> dict:
     """Write the file's output from its chunks exactly as one process would, then remove the chunks.
 
     ``output_provenance(input, viewer=)`` gives the (layer settings, provenance) one process
     writes into customLayerData (``pipeline.shade``'s), or None for none.
+
+    Returns:
+        Seconds per step: ``read`` (the chunks' values), ``write`` (``write_output``), ``remove``.
     """
+    started = _clock.perf_counter()
     meshes = collect_meshes(job, records, primvar)
+    read = _clock.perf_counter()
     layer_settings, provenance = _settings(output_provenance, job, records)
     usd_write.write_output(stage, meshes, job.output, primvar=primvar, flatten=flatten, frames=job.frame_range,
                            preview_material=preview_material, warn=warn, layer_settings=layer_settings, provenance=provenance)
+    written = _clock.perf_counter()
     if not keep_chunks:
         remove_chunks(job)
+    return {"read": read - started, "write": written - read, "remove": _clock.perf_counter() - written}
 
 
 def remove_chunks(job: FileJob) -> None:

@@ -103,8 +103,14 @@ def _check_interpolation(entry: dict, interpolation: str, spec: ChunkSpec, path:
         )
 
 
-def run_chunk(spec: ChunkSpec) -> dict:
+def run_chunk(spec: ChunkSpec, on_frame=None) -> dict:
     """Shade a chunk and write its file, or reuse the file if its provenance matches.
+
+    Args:
+        spec: the chunk.
+        on_frame: called after each shaded frame with the frames' seconds so far and the
+            stage's first open's seconds (the driver's probe decides there whether to start
+            the workers).
 
     Returns:
         The chunk's record (``chunk`` of its customLayerData) plus ``seconds`` (this call's
@@ -155,6 +161,8 @@ def run_chunk(spec: ChunkSpec) -> dict:
                 light_paths.update(result.lights)
                 vertices += result.point_count
             frame_seconds.append(_clock.perf_counter() - frame_started)
+            if on_frame is not None:
+                on_frame(frame_seconds, _STAGE_OPEN_SECONDS.get(spec.input, 0.0))
     except UsdInputError as error:
         where = "the default time" if current is None else f"time {current:g}"
         raise ChunkFailed(f"{error} (at {where})") from None
