@@ -404,7 +404,7 @@ def test_bad_input_fails_the_job_naming_file_and_frame_and_a_rerun_reuses_chunks
     chunk_dir = tmp_path / "bad.lit.chunks"
     done = {name: os.stat(chunk_dir / name) for name in os.listdir(chunk_dir)}
     assert "chunk_00000.usdc" in done and "chunk_00003.usdc" not in done  # frames 9-12 failed
-    assert all(name.startswith("chunk_") and name.endswith(".usdc") for name in done)
+    assert sorted(done) == sorted(name for stem in {n.split(".")[0] for n in done} for name in (f"{stem}.usdc", f"{stem}.colors.npy"))
     with pytest.raises(UsdInputError):
         shade_files([scene], output, frames=FRAMES, client=client, chunk=4, force_workers=True)
     for name, status in done.items():  # reused, not rewritten (a rewrite is a new file: os.replace)
@@ -443,6 +443,35 @@ def test_run_chunk_records_provenance_and_reuses_its_file(scenes, tmp_path):
     assert chunk_metadata(spec.path)["digest"] != ""
     other = ChunkSpec(**{**spec.__dict__, "options": ShadeOptions(precision="fp64")})
     assert not run_chunk(other)["reused"]
+
+
+def test_the_sidecar_holds_the_chunk_files_values_and_a_damaged_one_is_not_used(scenes, tmp_path):
+    """The stitched join reads a chunk's values from its memory-mapped sidecar: the same arrays,
+    bit for bit, as the chunk file's samples; a reused chunk whose sidecar does not match its
+    record loses it and is read from the chunk file."""
+    from warp_light.distributed.tasks import read_chunk_values, sidecar_path
+
+    spec = ChunkSpec(input=os.path.abspath(scenes["moving"]), path=str(tmp_path / "c" / "chunk_00001.usdc"), index=1,
+                     times=(5.0, 6.0, 7.0, 8.0), prime=4.0, range_frames=12, options=ShadeOptions())
+    record = run_chunk(spec)
+    mapped = read_chunk_values(spec.path, record, "displayColor")
+    assert {mesh: list(samples) for mesh, samples in mapped.items()} == {
+        entry["path"]: entry["times"] for entry in record["meshes"] if entry["times"]}
+    assert "/World/Mover" in mapped and all(not colors.flags.owndata and not colors.flags.writeable
+                                            for colors, _ in mapped["/World/Mover"].values())
+    from_layer = read_chunk_values(spec.path, {"meshes": record["meshes"]}, "displayColor")  # no sidecar named: the .usdc
+    for mesh, samples in from_layer.items():
+        for time, (colors, opacity) in samples.items():
+            assert colors.dtype == mapped[mesh][time][0].dtype and np.array_equal(colors, mapped[mesh][time][0]), (mesh, time)
+            assert colors.tobytes() == mapped[mesh][time][0].tobytes() and opacity.tobytes() == mapped[mesh][time][1].tobytes()
+    del mapped
+    with open(sidecar_path(spec.path), "r+b") as handle:  # one value changed, the size kept
+        handle.seek(-4, os.SEEK_END)
+        handle.write(np.float32(0.125).tobytes())
+    again = run_chunk(spec)
+    assert again["reused"] and not os.path.exists(sidecar_path(spec.path))
+    values = read_chunk_values(spec.path, again, "displayColor")
+    assert all(np.array_equal(values[mesh][time][0], from_layer[mesh][time][0]) for mesh in from_layer for time in from_layer[mesh])
 
 
 def test_bad_arguments(scenes, tmp_path):

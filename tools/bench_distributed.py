@@ -166,7 +166,9 @@ def run_case(name: str, inputs: list[str], output, frames: str | None, one_proce
         steps = ", ".join(f"{key} {value:.2f} s" for key, value in (summary.join_records[0].get("steps") or {}).items())
         say(f"{name}: {workers} worker(s): {wall:.1f} s (one process {one_process:.1f} s), cluster start {results[-1]['start']:.1f} s "
             f"+ warm {results[-1]['warm']:.1f} s (waited {results[-1]['waited']:.1f} s after the probe), "
-            f"join {summary.join_seconds:.2f} s ({steps or 'one step'})")
+            f"join {summary.join_seconds:.2f} s ({steps or 'one step'}; CPU "
+            f"{sum(record.get('cpu_seconds', 0.0) for record in summary.join_records):.2f} s), chunks' CPU / wall "
+            f"{sum(r.get('cpu_seconds', 0.0) for r in summary.chunk_records):.1f} / {sum(r['seconds'] for r in summary.chunk_records):.1f} s")
 
 
 def projection(result: dict, frames: int, probe_frames: int, probe_seconds: float, cores: int) -> list[tuple[int, int, float]]:

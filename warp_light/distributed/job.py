@@ -213,8 +213,10 @@ def _run_local(spec: ChunkSpec, on_frame=None) -> dict:
 
 def _join_task(job: FileJob, records: list[dict], join: str, primvar: str, flatten: bool, preview_material: bool,
                output_provenance=None) -> dict:
-    """Join one file's chunks (on a worker or here); returns the join chosen, seconds, warnings."""
+    """Join one file's chunks (on a worker or here); returns the join chosen, seconds (wall and
+    this process's CPU), the stitched join's seconds per step, warnings."""
     started = _clock.perf_counter()
+    cpu_started = _clock.process_time()
     warnings: list[str] = []
     stage = open_cached(job.input)
     chosen = choose_join(join, records, job.output, flatten, job.frames)
@@ -225,7 +227,8 @@ def _join_task(job: FileJob, records: list[dict], join: str, primvar: str, flatt
     else:
         steps = join_stitched(job, records, stage, primvar=primvar, flatten=flatten, preview_material=preview_material,
                               warn=warnings.append, output_provenance=output_provenance)
-    return {"join": chosen, "seconds": _clock.perf_counter() - started, "steps": steps, "warnings": warnings}
+    return {"join": chosen, "seconds": _clock.perf_counter() - started, "cpu_seconds": _clock.process_time() - cpu_started,
+            "steps": steps, "warnings": warnings}
 
 
 def _warm_quietly(client) -> None:

@@ -32,10 +32,10 @@ from pxr import Gf, Sdf, Usd, UsdGeom, Vt
 from ..usd import write as usd_write
 from ..usd.stage import UsdInputError, Viewer
 from .chunks import FileJob, chunk_directory
-from .tasks import as_vt_array, primvar_names, read_chunk_values
+from .tasks import as_vt_array, primvar_names, read_chunk_values, sidecar_path
 
 __all__ = ["last_viewer", "CLIP_THRESHOLD_BYTES", "JOINS", "stitched_bytes", "choose_join", "collect_meshes", "join_stitched", "join_clips",
-           "MANIFEST_NAME", "remove_chunks", "remove_stale"]
+           "MANIFEST_NAME", "remove_chunks", "remove_sidecars", "remove_stale"]
 
 #: ``join="auto"`` writes value clips when the stitched output would be larger than this.
 CLIP_THRESHOLD_BYTES = 1 << 30
@@ -126,19 +126,28 @@ def join_stitched(job: FileJob, records: list[dict], stage: Usd.Stage, *, primva
         Seconds per step: ``read`` (the chunks' values), ``write`` (``write_output``), ``remove``.
     """
     started = _clock.perf_counter()
-    meshes = collect_meshes(job, records, primvar)
+    meshes = collect_meshes(job, records, primvar)  # views of the memory-mapped sidecars
     read = _clock.perf_counter()
     layer_settings, provenance = _settings(output_provenance, job, records)
     usd_write.write_output(stage, meshes, job.output, primvar=primvar, flatten=flatten, frames=job.frame_range,
                            preview_material=preview_material, warn=warn, layer_settings=layer_settings, provenance=provenance)
+    del meshes  # the maps, before their files go
     written = _clock.perf_counter()
     if not keep_chunks:
         remove_chunks(job)
     return {"read": read - started, "write": written - read, "remove": _clock.perf_counter() - written}
 
 
+def remove_sidecars(job: FileJob) -> None:
+    """Remove the file's chunk sidecars (the value clips do not use them)."""
+    for spec in job.chunks:
+        if os.path.exists(sidecar_path(spec.path)):
+            os.unlink(sidecar_path(spec.path))
+
+
 def remove_chunks(job: FileJob) -> None:
-    """Remove the file's chunk files and their directory (if nothing else is in it)."""
+    """Remove the file's chunk files, their sidecars and their directory (if nothing else is in it)."""
+    remove_sidecars(job)
     for spec in job.chunks:
         if os.path.exists(spec.path):
             os.unlink(spec.path)
@@ -284,12 +293,14 @@ def join_clips(job: FileJob, records: list[dict], stage: Usd.Stage, *, primvar: 
         }
         layer.GetPrimAtPath(root).SetInfo("clips", clips)
     usd_write.save_atomically(layer, job.output)
+    remove_sidecars(job)
 
 
 def remove_stale(directory: str, keep: set[str]) -> None:
-    """Remove chunk files of an earlier, differently chunked run (not in ``keep``)."""
+    """Remove chunk files of an earlier, differently chunked run (not in ``keep``), and their sidecars."""
     if not os.path.isdir(directory):
         return
+    keep = keep | {sidecar_path(path) for path in keep}
     for name in os.listdir(directory):
         path = os.path.join(directory, name)
         if name.startswith("chunk_") and path not in keep and os.path.isfile(path):

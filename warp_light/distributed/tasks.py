@@ -11,17 +11,29 @@ time codes as *inherited* (their values are the time code before's).
 ``customLayerData["warpLight"]`` holds ``provenance`` and its ``digest`` (``chunks.py``) and
 ``chunk``: the JSON of what the join needs (meshes in order, interpolations, time codes
 present and inherited, digests of each primvar's first and last value and whether it is
-constant within the chunk, vertices, lights, warnings).
+constant within the chunk, vertices, lights, warnings, the sidecar).
 
-The file is written atomically (``usd.write.save_atomically``): a task killed mid-write
-leaves no chunk file, and a rerun shades that chunk again.
+Beside it, the chunk's **sidecar** (``chunk_NNNNN.colors.npy``, ``sidecar_path``) holds the
+same values as one raw float32 array, each sample's colours then its opacity, in the order its
+``chunk["sidecar"]["blocks"]`` lists (mesh, time codes, rows per time code). The stitched join
+memory-maps it (``read_chunk_values``): no value is copied or decoded to read a chunk back
+(reading the .usdc's samples made 6,000 frames of a 4,902-vertex mesh cost seconds, most of
+it in allocating fresh memory for two copies of every array, which a virtual machine's
+first touch of a page makes slow). The value clips use the .usdc (and remove the sidecars).
+The sidecar's size and sha256 are in the chunk record, under the .usdc's provenance digest: a
+reused chunk's sidecar that does not match is removed, and its values are read from the .usdc.
+
+Both files are written atomically (``usd.write.save_atomically``, the sidecar first): a task
+killed mid-write leaves no chunk file, and a rerun shades that chunk again.
 """
 
 from __future__ import annotations
 
 import hashlib
+import io
 import json
 import os
+import tempfile
 import time as _clock
 from collections import OrderedDict
 
@@ -37,6 +49,7 @@ from ..usd.stage import UsdInputError
 from .chunks import ChunkSpec, input_signature, provenance, provenance_digest
 
 __all__ = ["ChunkFailed", "run_chunk", "chunk_metadata", "read_chunk_values", "primvar_names", "open_cached", "as_vt_array",
+           "sidecar_path", "sidecar_intact", "write_sidecar", "SIDECAR_SUFFIX",
            "write_chunk_layer"]
 
 #: Stages kept open per worker process (a worker running several chunks of a file opens it once).
@@ -79,6 +92,80 @@ def _digest(values: np.ndarray) -> str:
     return hashlib.blake2b(repr(values.shape).encode() + np.ascontiguousarray(values).tobytes(), digest_size=16).hexdigest()
 
 
+#: The sidecar of a chunk file: its stem + this.
+SIDECAR_SUFFIX = ".colors.npy"
+
+
+def sidecar_path(chunk_path: str) -> str:
+    """The sidecar beside a chunk file (chunk_00001.usdc -> chunk_00001.colors.npy)."""
+    return os.path.splitext(chunk_path)[0] + SIDECAR_SUFFIX
+
+
+def _file_sha256(path: str) -> str:
+    digest = hashlib.sha256()
+    with open(path, "rb") as handle:
+        for block in iter(lambda: handle.read(1 << 22), b""):
+            digest.update(block)
+    return digest.hexdigest()
+
+
+def sidecar_intact(chunk_path: str, chunk: dict) -> bool:
+    """The chunk's sidecar exists and has the size and sha256 its record names."""
+    record = chunk.get("sidecar")
+    path = sidecar_path(chunk_path)
+    if not record or not os.path.isfile(path) or os.path.getsize(path) != record["bytes"]:
+        return False
+    return _file_sha256(path) == record["sha256"]
+
+
+def write_sidecar(spec: ChunkSpec, meshes: dict, values: dict) -> dict:
+    """The chunk's values as one raw float32 .npy (atomically); returns its record: bytes,
+    sha256 and blocks ([mesh, [time codes], [[colour rows, opacity rows] per time code]])."""
+    blocks, arrays = [], []
+    for path in meshes:
+        samples = values.get(path)
+        if not samples:
+            continue
+        blocks.append([path, list(samples), [[int(c.shape[0]), int(o.shape[0])] for c, o in samples.values()]])
+        for colors, opacity in samples.values():
+            arrays += [np.ascontiguousarray(colors, dtype=np.float32), np.ascontiguousarray(opacity, dtype=np.float32)]
+    target = sidecar_path(spec.path)
+    os.makedirs(os.path.dirname(target), exist_ok=True)
+    descriptor, temporary = tempfile.mkstemp(prefix=f".{os.path.basename(target)}.", suffix=".npy", dir=os.path.dirname(target))
+    digest = hashlib.sha256()
+    try:
+        with os.fdopen(descriptor, "wb") as handle:
+            size = sum(a.size for a in arrays)
+            header = io.BytesIO()
+            np.lib.format.write_array_header_1_0(header, {"descr": "<f4", "fortran_order": False, "shape": (size,)})
+            for block in (header.getvalue(), *(memoryview(a).cast("B") for a in arrays)):
+                handle.write(block)
+                digest.update(block)
+        os.replace(temporary, target)
+    except BaseException:
+        if os.path.exists(temporary):
+            os.unlink(temporary)
+        raise
+    return {"bytes": os.path.getsize(target), "sha256": digest.hexdigest(), "blocks": blocks}
+
+
+def _sidecar_values(chunk_path: str, record: dict) -> dict[str, dict]:
+    """mesh -> {time -> (colors (N, 3), opacity (N,))}: views of the memory-mapped sidecar."""
+    flat = np.load(sidecar_path(chunk_path), mmap_mode="r")
+    result: dict[str, dict] = {}
+    offset = 0
+    for path, times, rows in record["blocks"]:
+        samples = result.setdefault(path, {})
+        for time, (color_rows, opacity_rows) in zip(times, rows):
+            colors = flat[offset:offset + 3 * color_rows].reshape(color_rows, 3)
+            offset += 3 * color_rows
+            samples[time] = (colors, flat[offset:offset + opacity_rows])
+            offset += opacity_rows
+    if offset != flat.size:
+        raise OSError(f"chunk {chunk_path}: its sidecar holds {flat.size} values, its record {offset}")
+    return result
+
+
 def chunk_metadata(path: str) -> dict | None:
     """The ``customLayerData["warpLight"]`` of a chunk file, or None when there is none readable."""
     if not os.path.isfile(path):
@@ -114,12 +201,15 @@ def run_chunk(spec: ChunkSpec, on_frame=None) -> dict:
 
     Returns:
         The chunk's record (``chunk`` of its customLayerData) plus ``seconds`` (this call's
-        wall time), ``reused`` (the file was already there) and ``pid``/``host``.
+        wall time), ``cpu_seconds`` (this process's CPU time meanwhile: on shared cores it says
+        what the wall time would be alone), ``reused`` (the file was already there) and
+        ``pid``/``host``.
 
     Raises:
         ChunkFailed: bad input; the message names the file and the time code.
     """
     started = _clock.perf_counter()
+    cpu_started = _clock.process_time()
     try:
         stage = open_cached(spec.input)
     except UsdInputError as error:
@@ -128,7 +218,10 @@ def run_chunk(spec: ChunkSpec, on_frame=None) -> dict:
     digest = provenance_digest(record)
     existing = chunk_metadata(spec.path)
     if existing is not None and existing["digest"] == digest:
-        return _returned(existing["chunk"], started, reused=True)
+        sidecar = sidecar_path(spec.path)
+        if os.path.exists(sidecar) and not sidecar_intact(spec.path, existing["chunk"]):
+            os.unlink(sidecar)  # the join reads the chunk file's samples instead
+        return _returned(existing["chunk"], started, cpu_started, reused=True)
 
     warnings: list[str] = []
     options = spec.options.replace(warn=once_each(warnings.append))
@@ -195,15 +288,17 @@ def run_chunk(spec: ChunkSpec, on_frame=None) -> dict:
         "statistics": {"engine_calls": statistics.engine_calls, "mesh_shadings": statistics.mesh_shadings,
                        "meshes_reused": statistics.meshes_reused, "mesh_reads": statistics.mesh_reads},
     }
+    chunk["sidecar"] = write_sidecar(spec, meshes, values)  # first: a chunk file means its sidecar is whole
     write_chunk_layer(spec, meshes, values, chunk, record, digest)
-    return _returned(chunk, started, reused=False)
+    return _returned(chunk, started, cpu_started, reused=False)
 
 
-def _returned(chunk: dict, started: float, reused: bool) -> dict:
+def _returned(chunk: dict, started: float, cpu_started: float, reused: bool) -> dict:
     import socket
 
     result = dict(chunk)
-    result.update(seconds=_clock.perf_counter() - started, reused=reused, pid=os.getpid(), host=socket.gethostname())
+    result.update(seconds=_clock.perf_counter() - started, cpu_seconds=_clock.process_time() - cpu_started, reused=reused,
+                  pid=os.getpid(), host=socket.gethostname())
     return result
 
 
@@ -240,7 +335,12 @@ def as_vt_array(array: np.ndarray, part: int):
 
 
 def read_chunk_values(path: str, chunk: dict, primvar: str) -> dict[str, dict]:
-    """A chunk file's values: mesh path -> {time (None: default) -> (colors (N, 3), opacity (N,))}."""
+    """A chunk file's values: mesh path -> {time (None: default) -> (colors (N, 3), opacity (N,))}:
+    read-only views of its memory-mapped sidecar when it has one (``chunk["sidecar"]``), else
+    read from the chunk file's samples (for the meshes ``chunk["meshes"]`` lists)."""
+    if chunk.get("sidecar") and os.path.isfile(sidecar_path(path)):
+        wanted = {entry["path"] for entry in chunk["meshes"] if entry["times"]}
+        return {mesh: samples for mesh, samples in _sidecar_values(path, chunk["sidecar"]).items() if mesh in wanted}
     color_name, opacity_name = primvar_names(primvar)
     layer = Sdf.Layer.OpenAsAnonymous(path)
     if layer is None:
