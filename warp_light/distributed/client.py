@@ -54,7 +54,7 @@ def connect(workers: int | None = None, scheduler: str | None = None, client=Non
     if workers is None or workers < 1:
         raise ValueError(f"workers: need at least 1, got {workers}")
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=40)
+                                       silence_logs=50)  # not the workers' heartbeat errors while it closes
     opened = distributed.Client(cluster)
     try:
         yield opened
@@ -95,6 +95,7 @@ class BackgroundCluster:
         self._stack = connect(workers=workers)
         self._client = None
         self._error: BaseException | None = None
+        self._closing = threading.Lock()
         self._begun = _clock.perf_counter()
         self._thread = threading.Thread(target=self._start, name="warp-light-cluster-start", daemon=True)
         self._thread.start()
@@ -126,8 +127,9 @@ class BackgroundCluster:
         return self._client
 
     def close(self) -> None:
-        """Close the cluster (after its start has finished)."""
+        """Close the cluster (after its start has finished; again: nothing, once the first close is done)."""
         self._thread.join()
-        if self._client is not None:
-            self._client = None
-            self._stack.__exit__(None, None, None)
+        with self._closing:
+            if self._client is not None:
+                self._client = None
+                self._stack.__exit__(None, None, None)

@@ -373,7 +373,18 @@ def run_jobs(
                     active = local.client()
                     waited = _clock.perf_counter() - waiting
                 used_workers = worker_count(active)
-                joined = _run_on_cluster(active, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance)
+                # one file on a cluster of our own: this process joins while the cluster closes (a second)
+                join_here = local is not None and len(jobs) == 1
+                joined = _run_on_cluster(active, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance,
+                                         join_here=join_here)
+                if join_here:
+                    closing = threading.Thread(target=local.close, name="warp-light-cluster-close", daemon=True)
+                    closing.start()
+                    try:
+                        joined = [_join_task(jobs[0], [records[s.path] for s in jobs[0].chunks], join, primvar, flatten,
+                                             preview_material, output_provenance)]
+                    finally:
+                        closing.join()
     finally:
         if local is not None:
             local.close()
@@ -392,8 +403,10 @@ def run_jobs(
     return summary
 
 
-def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance) -> list[dict]:
-    """Run the chunks not yet recorded; each file's join is submitted as soon as its chunks are done."""
+def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_material, output_provenance,
+                    join_here: bool = False) -> list[dict] | None:
+    """Run the chunks not yet recorded; each file's join is submitted as soon as its chunks are
+    done (``join_here``: none is, None is returned: the caller joins)."""
     from distributed import as_completed
 
     futures = {}
@@ -405,6 +418,8 @@ def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_
     joins: dict[int, object] = {}
 
     def submit_ready_joins():
+        if join_here:
+            return
         for number, job in enumerate(jobs):
             if number not in joins and all(spec.path in records for spec in job.chunks):
                 joins[number] = client.submit(_join_task, job, [records[s.path] for s in job.chunks], join, primvar, flatten,
@@ -421,7 +436,7 @@ def _run_on_cluster(client, jobs, records, bar, join, primvar, flatten, preview_
                 raise UsdInputError(str(error)) from None
             bar.update()
             submit_ready_joins()
-        return client.gather([joins[number] for number in range(len(jobs))])
+        return None if join_here else client.gather([joins[number] for number in range(len(jobs))])
     except BaseException:
         client.cancel(list(futures) + list(joins.values()))
         raise
