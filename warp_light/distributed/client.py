@@ -53,8 +53,10 @@ def connect(workers: int | None = None, scheduler: str | None = None, client=Non
         return
     if workers is None or workers < 1:
         raise ValueError(f"workers: need at least 1, got {workers}")
+    # no dashboard; the scheduler's HTTP endpoints on a free port (not a warning when 8787 is taken);
+    # the workers' logs below CRITICAL silenced (not their heartbeat errors while the cluster closes)
     cluster = distributed.LocalCluster(n_workers=workers, threads_per_worker=1, processes=True, dashboard_address=None,
-                                       silence_logs=50)  # not the workers' heartbeat errors while it closes
+                                       scheduler_kwargs={"dashboard_address": ":0"}, silence_logs=50)
     opened = distributed.Client(cluster)
     try:
         yield opened

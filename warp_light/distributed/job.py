@@ -354,6 +354,8 @@ def run_jobs(
                          f"this process (force_workers / --force-workers uses them anyway)")
                     run_here = True
             if run_here:
+                if local is not None:  # started for nothing: it closes while the rest runs here
+                    threading.Thread(target=local.close, name="warp-light-cluster-close", daemon=True).start()
                 if len(jobs) == 1:
                     _merge_remaining(jobs[0])
                     bar.total = len(jobs[0].chunks)
