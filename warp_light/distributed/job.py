@@ -6,12 +6,15 @@
    kernel cache on disk, which local workers share). From its time per frame and fixed cost
    the job's time in one process and on the workers is estimated; when the workers would not
    gain (``GAIN_MARGIN``), that is said (a warning) and the rest runs here too, unless
-   ``force_workers``.
+   ``force_workers``. A local cluster starts meanwhile, in a thread
+   (``client.BackgroundCluster``): after the probe's second frame if that frame's estimate
+   gains (at once when forced or for several files), so the probe hides its start.
 3. The other chunks run as Dask tasks (``tasks.run_chunk``); a worker lost mid-task has its
    task rerun elsewhere by the scheduler (a chunk file is written atomically, so a half-done
    task leaves nothing). Bad input fails the job with the chunk's one-line error naming the
    file, prim and time code; the chunk files already written stay and a rerun reuses them.
-4. Each file's chunks are joined (``join.py``; on a worker when there is a cluster).
+4. Each file's chunks are joined (``join.py``): by this process while a local cluster of one
+   file's job closes; on a worker as soon as the file's chunks are done otherwise.
 """
 
 from __future__ import annotations
