@@ -131,6 +131,12 @@ def calibrated_animation(directory: str, target: float, segments: int, rings: in
     return frames, one_process, scene
 
 
+def ratio(value: float) -> str:
+    """A speedup or efficiency: two decimals, two significant digits below 0.1 (a quick run's
+    tiny asset files on workers give 0.004, which two decimals would show as 0.00)."""
+    return f"{value:.2f}" if value >= 0.1 else f"{value:.2g}"
+
+
 def chunk_costs(summary) -> tuple[float, float]:
     """(median fixed seconds per chunk, median seconds per steady frame) from the chunk records."""
     fixed, steady = [], []
@@ -238,7 +244,7 @@ def main(argv: list[str] | None = None) -> int:
         "|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for r in results:
-        lines.append(f"| {r['case']} | {r['workers']} | {r['chunks']} | {r['wall']:.1f} | {r['speedup']:.2f}x | {r['efficiency']:.2f} | "
+        lines.append(f"| {r['case']} | {r['workers']} | {r['chunks']} | {r['wall']:.1f} | {ratio(r['speedup'])}x | {ratio(r['efficiency'])} | "
                      f"{r['probe']:.2f} | {r['start']:.2f} | {r['warm']:.2f} | {r['waited']:.2f} | {r['chunk_fixed']:.2f} | "
                      f"{r['join']:.2f} | {r['join_write']:.2f} |")
     cores = machine["cores"] or 1
