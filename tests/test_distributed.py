@@ -316,14 +316,29 @@ def test_in_process_chunks_equal_one_process_with_other_arguments(scenes, tmp_pa
     assert read_bytes(output) == read_bytes(expected)
 
 
-def test_a_small_job_with_local_workers_never_starts_them(scenes, tmp_path):
-    """The probe's second frame already shows a 3-frame job cannot gain: no cluster is started."""
+@pytest.mark.parametrize("frames", ["1:3", "1:600"])
+def test_a_small_job_with_local_workers_never_starts_them(scenes, tmp_path, frames):
+    """A 3-frame job (its probe too short to start anything) or 600 cheap frames (the probe's
+    first steady frames show they cannot gain): no cluster is started."""
     messages = []
     output = str(tmp_path / "small.lit.usda")
-    summary = shade_files([scenes["moving"]], output, frames="1:3", workers=2, warn=messages.append)
+    summary = shade_files([scenes["moving"]], output, frames=frames, workers=2, warn=messages.append)
     assert summary.in_process and summary.cluster is None
     assert any("too small to gain" in message for message in messages)
-    assert read_bytes(output) == read_bytes(reference(scenes["moving"], tmp_path, frames="1:3"))
+    assert read_bytes(output) == read_bytes(reference(scenes["moving"], tmp_path, frames=frames))
+
+
+def test_the_steady_frame_is_measured_while_no_cluster_starts():
+    """The probe's frames run while the workers start and import share the cores: one
+    process's estimate takes the frames that ran alone (when two or more did)."""
+    from warp_light.distributed.job import _alone_seconds, _steady_frame
+
+    record = {"frame_seconds": [0.5, 0.010, 0.012, 0.011, 0.030, 0.031, 0.029, 0.030], "open_seconds": 0.1,
+              "quiet_frames": [True, True, True, True, False, False, False, False], "shade_seconds": 0.8, "seconds": 0.8}
+    assert _steady_frame(record) == 0.011
+    assert _alone_seconds(record) == pytest.approx(0.1 + 0.5 + 7 * 0.011)
+    assert _steady_frame({**record, "quiet_frames": [True, True] + [False] * 6}) == 0.029  # one calm frame: the median of all 7
+    assert _steady_frame({**record, "quiet_frames": None}) == 0.029 and _alone_seconds({**record, "quiet_frames": None}) == 0.8
 
 
 def test_local_workers_start_while_the_probe_runs(scenes, tmp_path):
@@ -461,9 +476,10 @@ def test_the_sidecar_holds_the_chunk_files_values_and_a_damaged_one_is_not_used(
                                             for colors, _ in mapped["/World/Mover"].values())
     from_layer = read_chunk_values(spec.path, {"meshes": record["meshes"]}, "displayColor")  # no sidecar named: the .usdc
     for mesh, samples in from_layer.items():
-        for time, (colors, opacity) in samples.items():
-            assert colors.dtype == mapped[mesh][time][0].dtype and np.array_equal(colors, mapped[mesh][time][0]), (mesh, time)
-            assert colors.tobytes() == mapped[mesh][time][0].tobytes() and opacity.tobytes() == mapped[mesh][time][1].tobytes()
+        for time_code, (colors, opacity) in samples.items():
+            expected_colors, expected_opacity = mapped[mesh][time_code]
+            assert colors.dtype == expected_colors.dtype and np.array_equal(colors, expected_colors), (mesh, time_code)
+            assert colors.tobytes() == expected_colors.tobytes() and opacity.tobytes() == expected_opacity.tobytes()
     del mapped
     with open(sidecar_path(spec.path), "r+b") as handle:  # one value changed, the size kept
         handle.seek(-4, os.SEEK_END)
@@ -471,7 +487,7 @@ def test_the_sidecar_holds_the_chunk_files_values_and_a_damaged_one_is_not_used(
     again = run_chunk(spec)
     assert again["reused"] and not os.path.exists(sidecar_path(spec.path))
     values = read_chunk_values(spec.path, again, "displayColor")
-    assert all(np.array_equal(values[mesh][time][0], from_layer[mesh][time][0]) for mesh in from_layer for time in from_layer[mesh])
+    assert all(np.array_equal(values[mesh][t][0], from_layer[mesh][t][0]) for mesh in from_layer for t in from_layer[mesh])
 
 
 def test_bad_arguments(scenes, tmp_path):

@@ -62,9 +62,10 @@ class DistributedSummary:
         chunks: chunks in the job; ``chunks_reused``: of those, reused from an earlier run.
         joins: "stitch" or "clips" per output.
         one_process_seconds: one process's time for the job, estimated from the first
-            chunk (run alone in this process before the workers start: its time plus the
-            estimate for the rest, ``estimate[0]``, plus the joins' time, the one process's
-            write); the wall time when the job ran in this process.
+            chunk (run in this process, its steady frame from the frames that ran before the
+            workers' start: its time alone, ``_alone_seconds``, plus the estimate for the rest,
+            ``estimate[0]``, plus the joins' time, the one process's write); the wall time when
+            the job ran in this process.
         chunk_seconds: the chunks' own times summed (on busy workers sharing cores, more than
             one process would take; a reused chunk counts its check only).
         in_process: the job ran in this process (too small to gain, or no workers).
@@ -132,6 +133,12 @@ class DistributedSummary:
 #: The probe's share of the range: it runs alone (the workers start meanwhile), so it is small.
 PROBE_SHARE = 1 / 50
 
+#: A local cluster starts once the probe has this many steady frames (or QUIET_SECONDS of
+#: them) measured with nothing else running: the workers' start and imports then share the
+#: cores with the probe, and its later frames would overstate one process's time.
+QUIET_FRAMES = 8
+QUIET_SECONDS = 0.5
+
 
 def probe_size(frames: int, chunk: int | None) -> int:
     """Time codes of the first chunk, which is run in this process to measure the job:
@@ -187,6 +194,29 @@ def _merge_remaining(job: FileJob) -> None:
     job.chunks = [probe, merged]
 
 
+def _steady_frame(record: dict) -> float | None:
+    """The probe's steady frame (the median after its first), from the frames that ran while
+    no cluster was starting (``quiet_frames``) when at least two did; None: one frame only."""
+    frame_seconds = record["frame_seconds"]
+    steady = frame_seconds[1:]
+    quiet = record.get("quiet_frames")
+    if quiet:
+        calm = [seconds for seconds, alone in zip(frame_seconds[1:], quiet[1:]) if alone]
+        if len(calm) >= 2:
+            steady = calm
+    return _statistics.median(steady) if steady else None
+
+
+def _alone_seconds(record: dict) -> float:
+    """The probe's time as it would have run alone: its open, first frame and steady frames."""
+    steady = _steady_frame(record)
+    total = record.get("shade_seconds", record["seconds"])
+    if steady is None or not record.get("quiet_frames"):
+        return total
+    frame_seconds = record["frame_seconds"]
+    return min(total, record.get("open_seconds", 0.0) + frame_seconds[0] + steady * (len(frame_seconds) - 1))
+
+
 def _estimate(record: dict, jobs: list[FileJob], workers: int, start_seconds: float) -> tuple[float, float]:
     """(one process, workers) seconds for everything after the probe, from the probe's record
     (or the first frames of it: ``frame_seconds``, ``open_seconds``), ``start_seconds`` the
@@ -194,7 +224,8 @@ def _estimate(record: dict, jobs: list[FileJob], workers: int, start_seconds: fl
     frame_seconds = record["frame_seconds"]
     opened = record.get("open_seconds", 0.0)
     total = record.get("shade_seconds", record.get("seconds", opened + sum(frame_seconds)))
-    steady = _statistics.median(frame_seconds[1:]) if len(frame_seconds) > 1 else total
+    steady = _steady_frame(record)
+    steady = total if steady is None else steady
     # a chunk's own cost: the stage open (as first opened: this process may hold it already),
     # its first frame beyond a steady one (the static meshes), and a priming frame
     fixed = opened + max(0.0, frame_seconds[0] - steady) + steady if frame_seconds else total
@@ -316,28 +347,39 @@ def run_jobs(
         for job in jobs:
             remove_stale(chunk_directory(job.output), {spec.path for spec in job.chunks})
         starts_local = workers is not None and len(specs) > 1
+        quiet: list[bool] = []  # per probe frame: no cluster was starting while it ran
+        starting = False
         warming = None
         if active is not None and len(specs) > 1:  # a running cluster: its workers import while the probe runs
             warming = threading.Thread(target=_warm_quietly, args=(active,), name="warp-light-warm-workers", daemon=True)
             warming.start()
-        if starts_local and (force_workers or len(jobs) > 1):
-            local = BackgroundCluster(workers)  # nothing to decide first (several files: their first is the probe)
+        if starts_local and len(jobs) > 1:
+            local = BackgroundCluster(workers)  # several files: the probe is the first file's one frame
+            starting = True
 
         def start_when_worth_it(frame_seconds: list[float], open_seconds: float) -> None:
-            """After the probe's second frame (a steady one), start the local cluster if the
-            job looks big enough to gain from it; the decision after the probe stands."""
-            nonlocal local
-            if local is None and len(frame_seconds) == 2:
+            """Once the probe has QUIET_FRAMES steady frames (or QUIET_SECONDS of them) measured
+            alone, start the local cluster if they say the job gains (or it is forced); the
+            decision after the probe stands."""
+            nonlocal local, starting
+            quiet.append(not starting)
+            if starting and local.ready:
+                starting = False
+            steady = frame_seconds[1:]
+            if local is None and (len(steady) >= QUIET_FRAMES or (len(steady) >= 2 and sum(steady) >= QUIET_SECONDS)):
                 guess = _estimate({"frame_seconds": frame_seconds, "open_seconds": open_seconds}, jobs, planned_workers,
                                   WORKER_START_SECONDS)
-                if guess[1] < GAIN_MARGIN * guess[0]:
+                if force_workers or guess[1] < GAIN_MARGIN * guess[0]:
                     local = BackgroundCluster(workers)
+                    starting = True
 
         records: dict[str, dict] = {}
         bar = _progress_bar(len(specs), progress)
         with bar:
             probe = specs[0]
             records[probe.path] = _run_local(probe, start_when_worth_it if starts_local and local is None else None)
+            if quiet:
+                records[probe.path]["quiet_frames"] = quiet
             bar.update()
             if warming is not None:
                 warming.join()
@@ -472,7 +514,7 @@ def _summary(jobs, records, joined, workers, in_process, estimate, seconds) -> D
         outputs=[job.output for job in jobs], workers=workers, chunks=sum(len(job.chunks) for job in jobs), chunks_reused=reused,
         joins=[result["join"] for result in joined], chunk_seconds=chunk_seconds,
         one_process_seconds=seconds if in_process or estimate is None else (
-            first.get("shade_seconds", first["seconds"]) + estimate[0] + sum(r["seconds"] for r in joined)),
+            _alone_seconds(first) + estimate[0] + sum(r["seconds"] for r in joined)),
         in_process=in_process, estimate=estimate, files=len(jobs), join_seconds=sum(r["seconds"] for r in joined),
         chunk_records=[records[spec.path] for job in jobs for spec in job.chunks], join_records=list(joined),
     )
