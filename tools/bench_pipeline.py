@@ -143,9 +143,32 @@ def _mesh_prims(stage: Usd.Stage):
     return [prim for prim in Usd.PrimRange(stage.GetPseudoRoot(), predicate) if prim.IsA(UsdGeom.Mesh)]
 
 
-def floor(input_path: str, output_path: str, times=None, varying: str | None = None) -> None:
+def floor_colours(input_path: str, times=None) -> list[list[np.ndarray]]:
+    """The values the floor writes, made before it is timed (numpy's random numbers are not
+    usd-core's work): per mesh, one (N, 3) float32 array per time written (one for a single
+    time), every array distinct, as shade_file's colours are when they change every frame (a
+    crate file stores equal arrays once: the same array at every time would be a far smaller
+    write than shade_file's)."""
+    stage = Usd.Stage.Open(input_path, Usd.Stage.LoadAll)
+    default = Usd.TimeCode.Default() if not times else Usd.TimeCode(times[0])
+    generator = np.random.default_rng(0)
+    values = []
+    for prim in _mesh_prims(stage):
+        points = UsdGeom.Mesh(prim).GetPointsAttr().Get(default)
+        count = 0 if points is None else len(points)
+        values.append([generator.random((count, 3), dtype=np.float32) for _ in range(len(times) if times else 1)])
+    return values
+
+
+def floor(input_path: str, output_path: str, times=None, varying: str | None = None, colours=None) -> None:
     """What usd-core alone needs (module docstring); over ``times``, only what varies is read
-    again per time (``varying`` "points": the points; "light": the lights' transforms)."""
+    again per time (``varying`` "points": the points; "light": the lights' transforms).
+
+    Args:
+        colours: ``floor_colours(input_path, times)``, made before the timing (made here when None).
+    """
+    if colours is None:
+        colours = floor_colours(input_path, times)
     stage = Usd.Stage.Open(input_path, Usd.Stage.LoadAll)
     layer = Sdf.Layer.CreateNew(output_path)
     meshes = []
@@ -161,8 +184,6 @@ def floor(input_path: str, output_path: str, times=None, varying: str | None = N
             np.asarray(normals)
         np.asarray(cache.GetLocalToWorldTransform(prim))
         meshes.append((prim.GetPath(), mesh, 0 if points is None else len(points)))
-    colours = {count: Vt.Vec3fArray.FromNumpy(np.random.default_rng(count).random((count, 3), dtype=np.float32))
-               for count in {count for _, _, count in meshes}}  # values made outside the timed writes would be fairer; kept simple
     with Sdf.ChangeBlock():
         specs = []
         for path, _, count in meshes:
@@ -170,11 +191,11 @@ def floor(input_path: str, output_path: str, times=None, varying: str | None = N
             spec.specifier = Sdf.SpecifierOver
             specs.append(Sdf.AttributeSpec(spec, "primvars:displayColor", Sdf.ValueTypeNames.Color3fArray))
         if not times:
-            for attribute, (_, _, count) in zip(specs, meshes):
-                attribute.default = colours[count]
+            for attribute, values in zip(specs, colours):
+                attribute.default = Vt.Vec3fArray.FromNumpy(values[0])
         else:
             lights = [prim for prim in stage.Traverse() if prim.HasAPI(UsdLux.LightAPI)]
-            for time_code in times:
+            for frame, time_code in enumerate(times):
                 if varying == "points":
                     for _, mesh, _ in meshes:
                         np.asarray(mesh.GetPointsAttr().Get(time_code))
@@ -182,8 +203,8 @@ def floor(input_path: str, output_path: str, times=None, varying: str | None = N
                     frame_cache = UsdGeom.XformCache(time_code)
                     for light in lights:
                         np.asarray(frame_cache.GetLocalToWorldTransform(light))
-                for attribute, (_, _, count) in zip(specs, meshes):
-                    layer.SetTimeSample(attribute.path, float(time_code), colours[count])
+                for attribute, values in zip(specs, colours):
+                    layer.SetTimeSample(attribute.path, float(time_code), Vt.Vec3fArray.FromNumpy(values[frame]))
     layer.Save()
 
 
@@ -253,6 +274,7 @@ def measure(name: str, kind: str, path: Path, work: Path, rounds: int, frames=No
     output, floor_output = work / f"{name}.lit{extension}", work / f"{name}.floor{extension}"
     times = None if frames is None else [float(t) for t in range(1, frames + 1)]
     summaries = []
+    colours = floor_colours(str(path), times)
 
     def shade():
         summaries.append(wl.shade_file(str(path), str(output), frames=times, warn=_quiet))
@@ -260,7 +282,7 @@ def measure(name: str, kind: str, path: Path, work: Path, rounds: int, frames=No
     try:
         shade()  # warm: kernels compiled, files cached
         samples = bench.interleaved_rounds(
-            {"shade_file": shade, "floor": lambda: floor(str(path), str(floor_output), times, varying)}, rounds)
+            {"shade_file": shade, "floor": lambda: floor(str(path), str(floor_output), times, varying, colours)}, rounds)
     except Exception as error:  # an asset warp-light refuses is reported, not fatal
         row.error = " ".join(str(error).split())[:160]
         return row
@@ -303,13 +325,14 @@ def memory_child(mode: str, input_path: str, output_path: str) -> dict:
             wl.shade_file(str(small), str(Path(directory) / "warm.lit.usdc"), warn=_quiet, **options)
         else:
             floor(str(small), str(Path(directory) / "warm.floor.usdc"))
+    colours = None if mode.startswith("shade_file") else floor_colours(input_path)  # made before the peak is reset
     resettable = bench.reset_peak_rss()
     baseline = bench.status_kib("VmRSS") * 1024 if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     started = time.perf_counter()
     if mode.startswith("shade_file"):
         wl.shade_file(input_path, output_path, warn=_quiet, **options)
     else:
-        floor(input_path, output_path)
+        floor(input_path, output_path, colours=colours)
     seconds = time.perf_counter() - started
     peak = bench.status_kib("VmHWM") * 1024 if resettable else resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024
     return {"baseline": baseline, "peak": peak, "seconds": seconds, "output_bytes": os.path.getsize(output_path)}
@@ -457,7 +480,9 @@ def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, mac
         "## Frames",
         "",
         "Over the frame range, the floor reads what varies only (points, or the lights' transforms) and writes "
-        "one colour time sample per mesh and frame; shade_file reuses what does not vary (pipeline/frames.py).",
+        "one colour time sample per mesh and frame, each a distinct array as shade_file's are (crate stores equal "
+        "arrays once); shade_file reuses what does not vary (pipeline/frames.py). The floor's values are made "
+        "before it is timed: it pays usd-core's conversions (`Vt.Vec3fArray.FromNumpy`) and writes only.",
         "",
         *table(frames),
         "",
@@ -487,12 +512,28 @@ def readme_section(rows: list[Row], machine: dict) -> str:
 # --------------------------------------------------------------------------------------
 
 
+#: The workloads ``--only`` chooses from: the 1M-vertex scene, the sample scenes, the assets, the two
+#: 100-frame animations, the 10M-vertex peak memory and the output-format costs.
+WORKLOADS = ("scene", "samples", "assets", "light", "points", "memory", "formats")
+
+
+def _workloads(text: str) -> frozenset:
+    names = frozenset(name.strip() for name in text.split(",") if name.strip())
+    unknown = sorted(names - set(WORKLOADS))
+    if unknown or not names:
+        raise argparse.ArgumentTypeError(f"unknown workload(s) {', '.join(unknown) or text!r}; choose from {', '.join(WORKLOADS)}")
+    return names
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(prog="bench_pipeline", description=__doc__.split("\n\n")[0])
     parser.add_argument("--quick", action="store_true", help="small sizes (seconds): for checking the tool, not for numbers")
     parser.add_argument("--rounds", type=int, default=None, help="timing rounds (default 5, quick 1)")
     parser.add_argument("--out", type=Path, default=REPO / "docs" / "pipeline.md", help="the report (default docs/pipeline.md)")
     parser.add_argument("--no-memory", action="store_true", help="skip the 10M-vertex peak-memory run")
+    parser.add_argument("--only", type=_workloads, default=None, metavar="NAME[,NAME]",
+                        help=f"run only these workloads, of {', '.join(WORKLOADS)} (for A/B timings; the report then "
+                             "holds only them)")
     parser.add_argument("--readme", action=argparse.BooleanOptionalAction, default=None,
                         help="put the headline into README.md (default: on for a full run to docs/pipeline.md)")
     parser.add_argument("--memory-child", nargs=3, metavar=("MODE", "INPUT", "OUTPUT"), help=argparse.SUPPRESS)
@@ -510,31 +551,41 @@ def main(argv: list[str] | None = None) -> int:
     memory, memory_vertices = None, 0
     with tempfile.TemporaryDirectory() as directory:
         work = Path(directory)
+        wanted = arguments.only or frozenset(WORKLOADS)
+        if arguments.no_memory:
+            wanted = wanted - {"memory"}
         side = 20 if quick else 250  # 16 meshes of 242^2 ... 257^2: 996,344 vertices
-        big = make_grid_scene(work / "grid16.usdc", 16, side)
-        rows.append(measure(f"16 meshes, {sum(s * s for s in mesh_sides(16, side)):,} vertices", "scene", big, work, rounds))
-        for scene in sorted(SCENES.glob("*.usda")) if not quick else sorted(SCENES.glob("*.usda"))[:1]:
-            if not scene.name.endswith(".lit.usda"):
-                rows.append(measure(scene.stem, "sample", scene, work, rounds))
-        for asset in ASSET_ROOTS[: 1 if quick else None]:
-            if (ASSETS / asset).is_file():
-                rows.append(measure(Path(asset).stem, "asset", ASSETS / asset, work, rounds))
+        if "scene" in wanted:
+            big = make_grid_scene(work / "grid16.usdc", 16, side)
+            rows.append(measure(f"16 meshes, {sum(s * s for s in mesh_sides(16, side)):,} vertices", "scene", big, work, rounds))
+        if "samples" in wanted:
+            for scene in sorted(SCENES.glob("*.usda")) if not quick else sorted(SCENES.glob("*.usda"))[:1]:
+                if not scene.name.endswith(".lit.usda"):
+                    rows.append(measure(scene.stem, "sample", scene, work, rounds))
+        if "assets" in wanted:
+            for asset in ASSET_ROOTS[: 1 if quick else None]:
+                if (ASSETS / asset).is_file():
+                    rows.append(measure(Path(asset).stem, "asset", ASSETS / asset, work, rounds))
         frame_count, frame_side = (4, 8) if quick else (100, 64)
         for varying in ("light", "points"):
+            if varying not in wanted:
+                continue
             scene = make_grid_scene(work / f"frames_{varying}.usdc", 16, frame_side, frames=frame_count, animate=varying)
             label = "one light moves" if varying == "light" else "points animated"
             rows.append(measure(f"{label}, {sum(s * s for s in mesh_sides(16, frame_side)):,} vertices", "frames", scene, work, max(1, rounds // 2),
                                 frames=frame_count, varying=varying))
-        if not arguments.no_memory:
+        if "memory" in wanted:
             memory_side = 30 if quick else 791  # 16 meshes of 783^2 ... 798^2: 10,003,000 vertices
             memory_vertices = sum(s * s for s in mesh_sides(16, memory_side))
             large = make_grid_scene(work / "grid16_large.usdc", 16, memory_side)
             memory = measure_memory(large, work)
-        formats = format_costs([1_000, 10_000] if quick else [10_000, 100_000, 1_000_000], work, rounds)
+        formats = None
+        if "formats" in wanted:
+            formats = format_costs([1_000, 10_000] if quick else [10_000, 100_000, 1_000_000], work, rounds)
     machine = bench.machine_description(("numpy", "warp", "pxr"))
     write_report(rows, memory, memory_vertices, machine, rounds, arguments.out, quick, formats)
     default_out = arguments.out.resolve() == (REPO / "docs" / "pipeline.md").resolve()
-    if arguments.readme or (arguments.readme is None and default_out and not quick):
+    if arguments.readme or (arguments.readme is None and default_out and not quick and arguments.only is None):
         if not bench.rewrite_marked_section(README, README_SECTION, readme_section(rows, machine), "tools/bench_pipeline.py"):
             print(f"README.md has no {README_SECTION} markers: not updated", file=sys.stderr)
     print("\n".join(table(rows)))
