@@ -33,6 +33,7 @@ class FrameReuse:
         self._dependence = TimeDependence(stage) if enabled else None
         self.lights_vary = self._dependence.lights() if enabled else True
         self.cameras_vary = self._dependence.cameras() if enabled else True
+        self.visibility_varies = self._dependence.visibility() if enabled else True
         self._reads: dict[str, MeshRead] = {}
         self._static: dict[str, bool] = {}
         self._previous: dict[str, tuple] = {}
@@ -46,6 +47,15 @@ class FrameReuse:
     def read(self, path: str) -> MeshRead | None:
         """The static mesh's read, if it was read at an earlier frame."""
         return self._reads.get(path)
+
+    def prim_static(self, prim: Usd.Prim) -> bool:
+        """Nothing of the prim (its attributes, its ancestors') may vary: a light read at one frame holds at all."""
+        return self.enabled and not self._dependence.with_ancestors(prim)
+
+    def materials_static(self, prim: Usd.Prim, material_paths) -> bool:
+        """Nothing the mesh's materials read may vary (``TimeDependence.materials``): a mesh whose
+        geometry alone varies keeps its materials from frame to frame."""
+        return self.enabled and not self._dependence.materials(prim, material_paths)
 
     def keep_read(self, prim: Usd.Prim, entry: MeshRead) -> None:
         """Keep a mesh's read for the next frames if nothing it depends on may vary."""

@@ -14,6 +14,7 @@ The choices (docs/usd-to-gl.md, "Viewer", "Light-model settings", "Lights"):
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import Callable
 
 from pxr import Usd, UsdGeom
 
@@ -48,6 +49,7 @@ class Scene:
         default_light: the headlight of a stage without lights, or None.
         xform_cache: the transform cache at this time.
         material_cache: shared by every mesh (and frame): each Material is mapped once per time.
+        light_prims: the stage's prims with UsdLux's LightAPI (``usd.lights.light_prims``).
     """
 
     file: str
@@ -57,6 +59,7 @@ class Scene:
     default_light: Light | None
     xform_cache: UsdGeom.XformCache
     material_cache: dict = field(default_factory=dict)
+    light_prims: list | None = None
 
 
 @dataclass
@@ -93,20 +96,37 @@ def as_input_error(error: Exception, file: str, prim: str | None = None) -> UsdI
     return UsdInputError(message, file=file, prim=prim)
 
 
-def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn: Warn, material_cache: dict | None = None) -> Scene:
+def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn: Warn, material_cache: dict | None = None,
+               previous: Scene | None = None, static: Callable[[Usd.Prim], bool] | None = None,
+               viewer: usd_stage.Viewer | None = None) -> Scene:
     """The viewer, light model and lights at ``time``.
+
+    Args:
+        previous, static: over frames, the scene at an earlier time, and a test of whether
+            nothing of a prim (its attributes, its ancestors') can vary: its lights whose prims
+            are static are taken as they are, the others read again.
+        viewer: the viewer, when it is known not to vary (else it is found at ``time``).
 
     Raises:
         UsdInputError: a bad camera, light or light-model setting.
     """
     file = usd_stage.stage_file(stage)
     xform_cache = UsdGeom.XformCache(time)
-    viewer = usd_stage.find_viewer(stage, time, xform_cache, options.camera, warn=options.note_sink())
+    if viewer is None:
+        viewer = usd_stage.find_viewer(stage, time, xform_cache, options.camera, warn=options.note_sink())
+    kept = {} if previous is None or static is None else {light.path: light for light in previous.scene_lights}
+
+    def static_light(prim: Usd.Prim) -> usd_lights.SceneLight | None:
+        light = kept.get(str(prim.GetPath()))
+        return light if light is not None and static(prim) else None
+
     try:
         settings = dict(usd_materials.read_light_model_settings(stage, warn=warn) or {})
         falloff = options.falloff or settings.get("falloff")  # the option, else the layer's, else per light
-        light_prims = usd_lights.light_prims(stage)  # one traversal for both
-        scene_lights = usd_lights.read_lights(stage, time, xform_cache, falloff=falloff, warn=warn, prims=light_prims)
+        # one traversal for both (over frames, the previous scene's: activation cannot vary)
+        light_prims = previous.light_prims if previous is not None and previous.light_prims is not None else usd_lights.light_prims(stage)
+        scene_lights = usd_lights.read_lights(stage, time, xform_cache, falloff=falloff, warn=warn, prims=light_prims,
+                                              previous=static_light if kept else None)
         dome_ambient = usd_lights.read_scene_ambient(stage, time, warn=warn, prims=light_prims)
     except (ValueError, TypeError) as error:
         raise as_input_error(error, file) from None
@@ -128,7 +148,8 @@ def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn
     if not scene_lights and dome_ambient is None and options.default_light:
         warn(f"{file}: the stage has no lights; using a default headlight from the viewer (--no-default-light turns it off)")
         default_light = usd_lights.default_headlight(viewer.direction)
-    return Scene(file, viewer, model, scene_lights, default_light, xform_cache, {} if material_cache is None else material_cache)
+    return Scene(file, viewer, model, scene_lights, default_light, xform_cache, {} if material_cache is None else material_cache,
+                 light_prims)
 
 
 def _bounds(inputs: MeshInputs) -> MeshBounds:
@@ -137,13 +158,15 @@ def _bounds(inputs: MeshInputs) -> MeshBounds:
 
 
 def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool,
-              normals: bool = True, previous: usd_stage.MeshGeometry | None = None, use_textures: bool = True) -> MeshRead | None:
+              normals: bool = True, previous: usd_stage.MeshGeometry | None = None, use_textures: bool = True,
+              materials: usd_materials.MeshMaterials | None = None) -> MeshRead | None:
     """One mesh's geometry, materials and engine inputs, or None for a skipped mesh (warned).
 
     ``normals=False`` (no light reaches the mesh) reads no normals; ``previous`` (the mesh's read
     at an earlier frame) lets ``usd.stage.read_mesh`` read only what varies. The materials
     include the per-vertex colours of textures and primvar readers (``usd.vertex_material``;
-    textures only with ``use_textures``).
+    textures only with ``use_textures``); ``materials`` (the mesh's at an earlier frame, when
+    nothing they read may vary) are taken as they are instead.
 
     Raises:
         UsdInputError: bad geometry or materials, naming the file, the prim and the attribute.
@@ -151,6 +174,9 @@ def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene
     geometry = usd_stage.read_mesh(stage, prim, time, scene.xform_cache, warn=warn, normals=normals, previous=previous)
     if geometry is None:
         return None
+    if materials is not None:
+        inputs = mesh_inputs(geometry, materials, scene.viewer, scene.file)
+        return MeshRead(geometry, materials, inputs, _bounds(inputs) if specialize else None, scene.viewer)
     try:
         topology = geometry.topology
         mesh_materials = usd_materials.read_mesh_materials(

@@ -93,12 +93,15 @@ class StageShader:
         self.material_cache: dict = {}
         self.reuse = FrameReuse(stage, options.specialize and frames > 1)
         self._scene: Scene | None = None
-        self._previous_geometry: dict = {}
+        self._previous_reads: dict = {}  # a varying mesh's read at the last frame: its next read reuses what does not vary
         self.note = options.note_sink()
         self._eye_noted = False
         for message in usd_materials.materialx_warnings(stage):  # once per stage
             self.warn(f"{usd_stage.stage_file(stage)}: {message}")
         self._batch_arrays: dict = {}  # the last frame's batches' arrays (batching.engine_calls)
+        self._drawn_prims: list | None = None  # the meshes drawn, when they cannot change over the frames
+        self._candidates_scene: Scene | None = None
+        self._candidates: dict = {}  # mesh path -> light_candidates, for _candidates_scene
         #: wall seconds per stage over every time shaded: "scene" (viewer, lights), "read" (meshes:
         #: geometry, materials, engine inputs), "plan" (culling, jobs), "batch" (engine calls
         #: made), "shade" (the engine), "assemble" (colours per mesh); "textures" is the part of
@@ -116,19 +119,42 @@ class StageShader:
         return None if self._scene is None else self._scene.viewer
 
     def scene(self, time: Usd.TimeCode) -> Scene:
-        """The scene inputs at ``time``; lights and viewer are read again only if they may vary."""
+        """The scene inputs at ``time``; the lights and the viewer that may vary are read again, the others kept."""
         if self._scene is None or self.reuse.scene_varies:
-            self._scene = read_scene(self.stage, time, self.options, self.warn, self.material_cache)
+            previous = self._scene if self.reuse.enabled else None  # over frames: what cannot vary is kept
+            self._scene = read_scene(
+                self.stage, time, self.options, self.warn, self.material_cache, previous=previous,
+                static=None if previous is None else self.reuse.prim_static,
+                viewer=previous.viewer if previous is not None and not self.reuse.cameras_vary else None,
+            )
         else:
             self._scene.xform_cache = UsdGeom.XformCache(time)
         return self._scene
 
-    def _needs_normals(self, scene: Scene, prim: Usd.Prim) -> bool:
+    def _needs_normals(self, candidates: list) -> bool:
         """False when no light reaches the mesh (its colours are emission and ambient only), unless
         its read is kept over frames while the lights may change (a light may appear later)."""
         if self.reuse.enabled and self.reuse.lights_vary:
             return True
-        return any(reaches for _, _, reaches in light_candidates(scene, str(prim.GetPath())))
+        return any(reaches for _, _, reaches in candidates)
+
+    def _mesh_prims(self, time: Usd.TimeCode) -> list[Usd.Prim]:
+        """The meshes drawn at ``time``; over frames, found once when no visibility may vary."""
+        if self._drawn_prims is not None:
+            return self._drawn_prims
+        prims = list(usd_stage.iter_mesh_prims(self.stage, time, purposes=self.options.purposes, warn=self.warn))
+        if self.reuse.enabled and not self.reuse.visibility_varies:
+            self._drawn_prims = prims
+        return prims
+
+    def _light_candidates(self, scene: Scene, path: str) -> list:
+        """``light_candidates`` of a mesh, made once per scene read (light linking is the lights')."""
+        if self._candidates_scene is not scene:
+            self._candidates_scene, self._candidates = scene, {}
+        candidates = self._candidates.get(path)
+        if candidates is None:
+            candidates = self._candidates[path] = light_candidates(scene, path)
+        return candidates
 
     def plans(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> tuple[Scene, list[MeshPlan]]:
         """Every mesh's plan at ``time`` (inputs read, lights culled, jobs made)."""
@@ -136,21 +162,26 @@ class StageShader:
         scene = self.scene(time)
         started = self._timed("scene", started)
         plans = []
-        for prim in usd_stage.iter_mesh_prims(self.stage, time, purposes=self.options.purposes, warn=self.warn):
-            entry = self.reuse.read(str(prim.GetPath()))
+        for prim in self._mesh_prims(time):
+            path = str(prim.GetPath())
+            candidates = self._light_candidates(scene, path)
+            entry = self.reuse.read(path)
             if entry is not None:
                 entry.follow_viewer(scene, self.options.specialize)
             else:
                 self.statistics.mesh_reads += 1
-                path = str(prim.GetPath())
-                entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize, self._needs_normals(scene, prim),
-                                  previous=self._previous_geometry.get(path), use_textures=self.options.textures)
-                if self.reuse.enabled and entry is not None:  # a varying mesh: its next read reuses what does not vary
-                    self._previous_geometry[path] = entry.geometry
+                previous = self._previous_reads.get(path)
+                materials = None
+                if previous is not None and self.reuse.materials_static(prim, previous.mesh_materials.material_paths):
+                    materials = previous.mesh_materials  # only its geometry varies (points animated)
+                entry = read_mesh(self.stage, prim, time, scene, self.warn, self.options.specialize, self._needs_normals(candidates),
+                                  previous=None if previous is None else previous.geometry, use_textures=self.options.textures,
+                                  materials=materials)
+                if self.reuse.enabled and entry is not None:
+                    self._previous_reads[path] = entry
                 if entry is not None:
                     self.reuse.keep_read(prim, entry)
             if entry is not None:
-                candidates = light_candidates(scene, entry.geometry.path)
                 light_paths = tuple(path for path, _, reaches in candidates if reaches)
                 plans.append(MeshPlan(entry.geometry, entry.mesh_materials, entry.inputs, light_paths, candidates, entry.bounds))
             if on_mesh is not None:

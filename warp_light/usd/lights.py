@@ -398,6 +398,7 @@ def read_lights(
     falloff: str | None = None,
     warn: Warn = warnings.warn,
     prims: list[Usd.Prim] | None = None,
+    previous: Callable[[Usd.Prim], SceneLight | None] | None = None,
 ) -> list[SceneLight]:
     """The stage's active, visible lights as world-space GL lights (DomeLights excluded).
 
@@ -414,6 +415,8 @@ def read_lights(
             once per GL-mapped light whose colour exceeds 1 where distance cannot dim it
             (directional, or constant attenuation: colour / k0 > 1).
         prims: ``light_prims(stage)``, when the caller has it (else traversed here).
+        previous: over frames, the light's ``SceneLight`` as read at an earlier time when
+            nothing it depends on can vary (it is then taken as is), else None.
 
     Returns:
         One ``SceneLight`` per light, in stage traversal order.
@@ -428,6 +431,10 @@ def read_lights(
     for prim in light_prims(stage) if prims is None else prims:
         kind = str(prim.GetTypeName())
         if kind in _DOME_KINDS:
+            continue
+        kept = None if previous is None else previous(prim)
+        if kept is not None:
+            lights.append(kept)
             continue
         if kind != _DISTANT_KIND and kind not in _POSITIONAL_KINDS:
             warn(f"{prim.GetPath()}: {kind or 'a prim with LightAPI'} has no GL equivalent; skipped")

@@ -12,7 +12,13 @@ from typing import Callable, Iterable
 
 from pxr import Usd, UsdGeom, UsdLux
 
-__all__ = ["TimeDependence", "time_key", "is_time_sampled", "opening_time"]
+__all__ = ["TimeDependence", "GEOMETRY_ATTRIBUTES", "time_key", "is_time_sampled", "opening_time"]
+
+#: A mesh's attributes that only its geometry reads (``usd.stage.read_mesh``), never its materials:
+#: a mesh whose points alone are animated keeps its materials over the frames.
+GEOMETRY_ATTRIBUTES = frozenset({
+    "points", "normals", "primvars:normals", "primvars:normals:indices", "extent", "velocities", "accelerations",
+})
 
 
 class TimeDependence:
@@ -27,6 +33,7 @@ class TimeDependence:
         self._prims: dict[str, bool] = {}
         self._chains: dict[str, bool] = {}
         self._subtrees: dict[str, bool] = {}
+        self._materials: dict[str, bool] = {}
 
     def _own(self, prim: Usd.Prim) -> bool:
         path = str(prim.GetPath())
@@ -57,6 +64,19 @@ class TimeDependence:
             or any(self.subtree(path) for path in material_paths)
         )
 
+    def materials(self, prim: Usd.Prim, material_paths: Iterable[str]) -> bool:
+        """What the mesh's materials read may vary: one of its attributes other than the ones
+        only its geometry reads (``GEOMETRY_ATTRIBUTES``), a GeomSubset or a bound Material's
+        network. (The materials read no ancestor: primvars are not inherited here.)"""
+        path = str(prim.GetPath())
+        if path not in self._materials:
+            self._materials[path] = (
+                any(attribute.ValueMightBeTimeVarying() for attribute in prim.GetAttributes()
+                    if attribute.GetName() not in GEOMETRY_ATTRIBUTES)
+                or any(self._own(child) for child in prim.GetChildren())
+            )
+        return self._materials[path] or any(self.subtree(path) for path in material_paths)
+
     def _of_type(self, test: Callable[[Usd.Prim], bool]) -> bool:
         traversal = Usd.PrimRange.Stage(self.stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
         return any(self.with_ancestors(prim) for prim in traversal if test(prim))
@@ -65,9 +85,19 @@ class TimeDependence:
         """Some light (a prim with UsdLux's LightAPI), or one of its ancestors, may vary."""
         return self._of_type(lambda prim: prim.HasAPI(UsdLux.LightAPI))
 
+    def visibility(self) -> bool:
+        """Some prim's visibility may vary: which meshes are drawn may change from time to time
+        (purposes are uniform and activation is not time-varying)."""
+        traversal = Usd.PrimRange.Stage(self.stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
+        return any(_might_vary(prim.GetAttribute(UsdGeom.Tokens.visibility)) for prim in traversal)
+
     def cameras(self) -> bool:
         """Some camera, or one of its ancestors, may vary."""
         return self._of_type(lambda prim: prim.IsA(UsdGeom.Camera))
+
+
+def _might_vary(attribute: Usd.Attribute) -> bool:
+    return bool(attribute) and attribute.ValueMightBeTimeVarying()
 
 
 def time_key(time) -> float | None:
