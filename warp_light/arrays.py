@@ -88,7 +88,9 @@ def has_huge_component(normals: np.ndarray, limit: float) -> bool:
         return False  # integers are finite, and were never normalized on the host
     flat = normals.reshape(-1)
     with np.errstate(over="ignore", invalid="ignore"):  # an overflow or NaN is handled below, not warned about
-        squares = float(np.dot(flat, flat))
+        # einsum, not np.dot: OpenBLAS threads a dot of more than 10,000 elements, and with the
+        # other core busy one of 187,500 took ~11 ms instead of 0.06 ms (the pipeline's calls)
+        squares = float(np.einsum("i,i->", flat, flat))
     if math.isfinite(squares) and math.sqrt(squares) <= limit:
         return False
     low, high = value_range(normals)
