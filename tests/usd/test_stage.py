@@ -337,9 +337,26 @@ def test_a_read_at_another_time_equals_a_fresh_read(topology_varies, normals_var
     np.testing.assert_array_equal(again.points[:, 2], [5.0] * 4)
     for name in ("points", "face_vertex_counts", "face_vertex_indices", "normals"):
         np.testing.assert_array_equal(getattr(again, name), getattr(fresh, name))
-    reused = not (topology_varies or normals_vary)
-    assert (again.face_vertex_indices is first.face_vertex_indices) == reused  # taken, not read again
-    assert (again.normals is first.normals) == reused
+    # the topology is taken (not read again) whenever it cannot vary, also when the normals are read again
+    assert (again.face_vertex_indices is first.face_vertex_indices) == (not topology_varies)
+    assert (again.normals is first.normals) == (not (topology_varies or normals_vary))
+
+
+@pytest.mark.parametrize("scheme", ["catmullClark", "bilinear"])
+def test_computed_normals_of_animated_points_are_those_of_a_fresh_read_on_the_kept_topology(scheme):
+    stage = Usd.Stage.CreateInMemory()
+    mesh = UsdGeom.Mesh.Define(stage, "/M")
+    mesh.GetSubdivisionSchemeAttr().Set(scheme)
+    mesh.GetDoubleSidedAttr().Set(True)
+    mesh.GetFaceVertexCountsAttr().Set([3, 3]), mesh.GetFaceVertexIndicesAttr().Set([0, 1, 2, 0, 2, 3])
+    mesh.GetPointsAttr().Set([(0, 0, 0), (1, 0, 0), (1, 1, 0), (0, 1, 0)], 1.0)
+    mesh.GetPointsAttr().Set([(0, 0, 0), (1, 0, 1), (1, 1, 0), (0, 1, -1)], 2.0)  # folded: new normals
+    first = _at(stage, "/M", 1.0)
+    again, fresh = _at(stage, "/M", 2.0, previous=first), _at(stage, "/M", 2.0)
+    assert again.face_vertex_indices is first.face_vertex_indices  # not read again
+    for name in ("points", "normals", "face_normals"):
+        np.testing.assert_array_equal(getattr(again, name), getattr(fresh, name))
+    assert not np.array_equal(again.normals, first.normals)
 
 
 def test_a_moved_transform_carries_reused_normals_again():

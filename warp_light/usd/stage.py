@@ -281,6 +281,7 @@ class _Reusable:
     matrix: np.ndarray  # the (4, 4) world transform it was read with
     topology: bool  # faceVertexCounts, faceVertexIndices, holeIndices cannot vary
     normals: bool  # the normals used are authored and cannot vary (they do not depend on the points)
+    transform: bool = False  # the world transform cannot vary (no transform of the prim or an ancestor may)
 
 
 def _might_vary(attribute: Usd.Attribute) -> bool:
@@ -290,6 +291,15 @@ def _might_vary(attribute: Usd.Attribute) -> bool:
 def _normals_might_vary(mesh: UsdGeom.Mesh) -> bool:
     prim = mesh.GetPrim()
     return any(_might_vary(prim.GetAttribute(name)) for name in ("primvars:normals", "primvars:normals:indices", "normals"))
+
+
+def _transform_might_vary(prim: Usd.Prim) -> bool:
+    """The prim's world transform may vary: its own or an ancestor's transform might."""
+    while prim and not prim.IsPseudoRoot():
+        if prim.IsA(UsdGeom.Xformable) and UsdGeom.Xformable(prim).TransformMightBeTimeVarying():
+            return True
+        prim = prim.GetParent()
+    return False
 
 
 def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
@@ -447,29 +457,20 @@ def read_mesh(
         if not (reusable.topology and previous.normals_source != "unused" and points.shape[0] == previous.point_count):
             reusable = None
     if reusable is not None:
-        return _read_again(stage, prim, mesh, time, xform_cache, points, previous, normals)
-    # int32 as stored (USD's int[]): no copies, half the memory of int64 on a 10M-vertex scene
-    counts = _read_array(stage, counts_attribute, time, np.int32, None)
-    indices = _read_array(stage, indices_attribute, time, np.int32, None)
-    if points.shape[0] == 0 or counts.shape[0] == 0:
-        warn(f"{stage_file(stage)}: {prim.GetPath()}: skipped, the mesh has no {'points' if points.shape[0] == 0 else 'faces'}")
-        return None
-    if counts.min() < 0:
-        bad = int(np.argwhere(counts < 0)[0, 0])
-        raise _fail(stage, prim, counts_attribute.GetName(), f"face {bad} has a negative vertex count {int(counts[bad])}")
-    if int(counts.sum()) != indices.shape[0]:
-        raise _fail(
-            stage, prim, counts_attribute.GetName(),
-            f"the counts add up to {int(counts.sum())} but faceVertexIndices has {indices.shape[0]} entries",
-        )
-    if indices.shape[0] and (indices.min() < 0 or indices.max() >= points.shape[0]):
-        out_of_range = (indices < 0) | (indices >= points.shape[0])
-        bad = int(np.argwhere(out_of_range)[0, 0])
-        raise _fail(
-            stage, prim, indices_attribute.GetName(),
-            f"entry {bad} is {int(indices[bad])}, out of range [0, {points.shape[0]}) of points",
-        )
-
+        again = _read_again(stage, prim, xform_cache, points, previous, normals)
+        if again is not None:
+            return again
+        # normals (or facing) that depend on the points or the transform: computed again, on the
+        # previous read's topology (checked then; it cannot vary)
+        counts, indices = previous.face_vertex_counts, previous.face_vertex_indices
+    else:
+        # int32 as stored (USD's int[]): no copies, half the memory of int64 on a 10M-vertex scene
+        counts = _read_array(stage, counts_attribute, time, np.int32, None)
+        indices = _read_array(stage, indices_attribute, time, np.int32, None)
+        if points.shape[0] == 0 or counts.shape[0] == 0:
+            warn(f"{stage_file(stage)}: {prim.GetPath()}: skipped, the mesh has no {'points' if points.shape[0] == 0 else 'faces'}")
+            return None
+        _check_topology(stage, prim, counts_attribute, indices_attribute, counts, indices, points.shape[0])
     matrix = world_matrix(xform_cache, prim)
     reason = overflow_reason(matrix)
     if reason is not None:
@@ -482,14 +483,14 @@ def read_mesh(
     left_handed = mesh.GetOrientationAttr().Get(time) == UsdGeom.Tokens.leftHanded
     double_sided = bool(mesh.GetDoubleSidedAttr().Get(time))
     scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time) or UsdGeom.Tokens.catmullClark)
-    holes = _hole_faces(stage, mesh, time, counts.shape[0])
+    holes = previous.hole_faces if reusable is not None else _hole_faces(stage, mesh, time, counts.shape[0])
 
     def geometry(normal_values, interpolation, source, face_normals):
         reusable = None
         if previous is not None or _might_vary(points_attribute):  # a frame range: say what another time may take
             topology_static = not any(_might_vary(a) for a in (counts_attribute, indices_attribute, mesh.GetHoleIndicesAttr()))
             normals_static = source in ("normals", "primvars:normals") and not _normals_might_vary(mesh)
-            reusable = _Reusable(matrix, topology_static, normals_static)
+            reusable = _Reusable(matrix, topology_static, normals_static, not _transform_might_vary(prim))
         return MeshGeometry(
             path=str(prim.GetPath()), points=world_points, face_vertex_counts=counts, face_vertex_indices=indices,
             normals=normal_values, normals_interpolation=interpolation, normals_source=source, face_normals=face_normals,
@@ -538,25 +539,42 @@ def read_mesh(
     return geometry(_to_world_normals(sums, to_world_normal), "vertex", "smooth", face_normals)
 
 
-def _read_again(stage, prim, mesh, time, xform_cache, points, previous: MeshGeometry, normals: bool) -> MeshGeometry:
-    """``read_mesh`` at another time of a mesh whose topology cannot vary: the topology (checked
-    at the first read) and, under the same transform, authored normals that cannot vary are the
-    previous read's; the points, and whatever depends on them, are new."""
+def _check_topology(stage, prim, counts_attribute, indices_attribute, counts: np.ndarray, indices: np.ndarray, point_count: int) -> None:
+    """Counts that add up to the indices, indices within the points (one-line errors otherwise)."""
+    if counts.min() < 0:
+        bad = int(np.argwhere(counts < 0)[0, 0])
+        raise _fail(stage, prim, counts_attribute.GetName(), f"face {bad} has a negative vertex count {int(counts[bad])}")
+    if int(counts.sum()) != indices.shape[0]:
+        raise _fail(
+            stage, prim, counts_attribute.GetName(),
+            f"the counts add up to {int(counts.sum())} but faceVertexIndices has {indices.shape[0]} entries",
+        )
+    if indices.shape[0] and (indices.min() < 0 or indices.max() >= point_count):
+        out_of_range = (indices < 0) | (indices >= point_count)
+        bad = int(np.argwhere(out_of_range)[0, 0])
+        raise _fail(
+            stage, prim, indices_attribute.GetName(),
+            f"entry {bad} is {int(indices[bad])}, out of range [0, {point_count}) of points",
+        )
+
+
+def _read_again(stage, prim, xform_cache, points, previous: MeshGeometry, normals: bool) -> MeshGeometry | None:
+    """``read_mesh`` at another time of a mesh whose topology cannot vary, when its normals can be
+    the previous read's (authored, cannot vary, same transform, not doubleSided): only the
+    points are new. None otherwise (``read_mesh`` then computes the normals on the previous
+    read's topology)."""
     reusable = previous.reusable
-    matrix = world_matrix(xform_cache, prim)
-    same_transform = bool(np.array_equal(matrix, reusable.matrix))
-    if not same_transform:
-        reason = overflow_reason(matrix)
-        if reason is not None:
-            raise _fail_transform(stage, prim, reason)
+    if reusable.transform:  # checked at the first read
+        matrix, same_transform = reusable.matrix, True
+    else:
+        matrix = world_matrix(xform_cache, prim)
+        same_transform = bool(np.array_equal(matrix, reusable.matrix))
+    if not (normals and reusable.normals and same_transform and not previous.double_sided):
+        return None
     world_points = transform_points(points, matrix)
     if may_overflow(points, matrix) and not np.isfinite(world_points).all():
         bad = int(np.argmin(np.isfinite(world_points).all(axis=1)))
         raise _fail_transform(stage, prim, f"the world transform carries points[{bad}] {points[bad].tolist()} beyond float64's range")
-    if not (normals and reusable.normals and same_transform and not previous.double_sided):
-        # normals (or facing) that depend on the points or the transform: the full computation,
-        # with the previous read's topology (what it would read again is what it read)
-        return _with_topology(stage, prim, time, xform_cache, normals, previous)
     return MeshGeometry(
         path=previous.path, points=world_points, face_vertex_counts=previous.face_vertex_counts,
         face_vertex_indices=previous.face_vertex_indices, normals=previous.normals,
@@ -565,12 +583,3 @@ def _read_again(stage, prim, mesh, time, xform_cache, points, previous: MeshGeom
         handedness_flipped=previous.handedness_flipped, hole_faces=previous.hole_faces,
         subdivision_scheme=previous.subdivision_scheme, reusable=reusable,
     )
-
-
-def _with_topology(stage, prim, time, xform_cache, normals, previous):
-    """A full read (no reuse): the simple, always-right path for what depends on the points."""
-    return read_mesh(stage, prim, time, xform_cache, warn=_no_warning, normals=normals, previous=None)
-
-
-def _no_warning(_message: str) -> None:
-    pass
