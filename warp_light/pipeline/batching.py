@@ -317,12 +317,13 @@ def engine_calls(jobs: list[Job], options: ShadeOptions, batch_arrays: dict | No
         if not options.batching or vertices >= BATCH_JOB_LIMIT:
             groups[position] = [job]
             continue
-        group, total = filling.get(job.plan.batch_key, (None, 0))
+        batch_key = job.plan.batch_key  # once: it is made anew at each access
+        group, total = filling.get(batch_key, (None, 0))
         if group is None or total + vertices > BATCH_VERTEX_LIMIT:
             group, total = ("batch", position), 0
             groups[group] = []
         groups[group].append(job)
-        filling[job.plan.batch_key] = (group, total + vertices)
+        filling[batch_key] = (group, total + vertices)
     fresh = None if batch_arrays is None else {}
     calls = [_call_of(members, options, batch_arrays, fresh) for members in groups.values()]
     if batch_arrays is not None:

@@ -100,8 +100,7 @@ class StageShader:
             self.warn(f"{usd_stage.stage_file(stage)}: {message}")
         self._batch_arrays: dict = {}  # the last frame's batches' arrays (batching.engine_calls)
         self._drawn_prims: list | None = None  # the meshes drawn, when they cannot change over the frames
-        self._candidates_scene: Scene | None = None
-        self._candidates: dict = {}  # mesh path -> light_candidates, for _candidates_scene
+        self._reaches: dict = {}  # (id(SceneLight), mesh path) -> (the light, whether it reaches the mesh)
         #: wall seconds per stage over every time shaded: "scene" (viewer, lights), "read" (meshes:
         #: geometry, materials, engine inputs), "plan" (culling, jobs), "batch" (engine calls
         #: made), "shade" (the engine), "assemble" (colours per mesh); "textures" is the part of
@@ -148,12 +147,18 @@ class StageShader:
         return prims
 
     def _light_candidates(self, scene: Scene, path: str) -> list:
-        """``light_candidates`` of a mesh, made once per scene read (light linking is the lights')."""
-        if self._candidates_scene is not scene:
-            self._candidates_scene, self._candidates = scene, {}
-        candidates = self._candidates.get(path)
-        if candidates is None:
-            candidates = self._candidates[path] = light_candidates(scene, path)
+        """``light_candidates`` of a mesh; whether a light reaches it (light linking) is decided
+        once per light object and mesh: over frames, again only for a light read again."""
+        if scene.default_light is not None:
+            return light_candidates(scene, path)
+        if len(self._reaches) > 1 << 16:  # the lights of many frames ago
+            self._reaches.clear()
+        candidates = []
+        for light in scene.scene_lights:
+            entry = self._reaches.get((id(light), path))
+            if entry is None or entry[0] is not light:  # the entry holds the light: its id is not reused meanwhile
+                entry = self._reaches[(id(light), path)] = (light, usd_lights.light_reaches(light, path))
+            candidates.append((light.path, light.light, entry[1]))
         return candidates
 
     def plans(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> tuple[Scene, list[MeshPlan]]:
