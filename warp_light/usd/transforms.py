@@ -120,13 +120,24 @@ def may_overflow(points: np.ndarray, matrix: np.ndarray) -> bool:
     |p @ M3 + t| <= max|p| * max column sum of |M3| + max|t| per coordinate."""
     if points.shape[0] == 0:
         return False
-    gain = float(np.abs(matrix[:3, :3]).sum(axis=0).max())
-    shift = float(np.abs(matrix[3, :3]).max())
+    gain, shift = _gain_and_shift(matrix.tobytes())
     if points.dtype.kind == "f" and points.dtype.itemsize < 8:  # float32 (USD's points): bounded by the type
-        if float(np.finfo(points.dtype).max) * gain + shift < 1e300:
+        if _TYPE_MAXIMUM[points.dtype.itemsize] * gain + shift < 1e300:
             return False  # no pass over the points
     largest = float(max(abs(float(points.max())), abs(float(points.min()))))
     return not largest * gain + shift < 1e300
+
+
+#: The largest finite value of float16 and float32 (by item size).
+_TYPE_MAXIMUM = {2: float(np.finfo(np.float16).max), 4: float(np.finfo(np.float32).max)}
+
+
+@functools.lru_cache(maxsize=4096)
+def _gain_and_shift(matrix_bytes: bytes) -> tuple[float, float]:
+    """(max column sum of |M3|, max |t|) of a (4, 4) float64 matrix given as bytes (cached: over
+    frames a mesh meets the same transform again)."""
+    matrix = np.frombuffer(matrix_bytes, dtype=np.float64).reshape(4, 4)
+    return float(np.abs(matrix[:3, :3]).sum(axis=0).max()), float(np.abs(matrix[3, :3]).max())
 
 
 def unit_axis(matrix: np.ndarray, axis: int, sign: float = 1.0) -> tuple[float, float, float] | None:
