@@ -69,6 +69,7 @@ class MeshPlan:
     bounds: MeshBounds | None  # None when not specializing (no culling)
     cull: CullResult | None = None
     jobs: list[Job] = field(default_factory=list)
+    reuse_signature: object = None  # what its colours depend on over frames (frames.FrameReuse), made once
 
     @property
     def kept_paths(self) -> tuple[str, ...]:

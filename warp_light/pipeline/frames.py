@@ -84,11 +84,13 @@ class FrameReuse:
         if not self.enabled or path not in self._reads:
             return None
         previous = self._previous.get(path)
-        if previous is not None and previous[0] == self._signature(plan, scene):
+        plan.reuse_signature = signature = self._signature(plan, scene)  # keep_result takes it (same frame, same scene)
+        if previous is not None and previous[0] == signature:
             return previous[1]
         return None
 
     def keep_result(self, plan: MeshPlan, scene: Scene, result) -> None:
         """Keep a static mesh's colours for the next frames."""
         if self.enabled and plan.geometry.path in self._reads:
-            self._previous[plan.geometry.path] = (self._signature(plan, scene), result)
+            signature = plan.reuse_signature if plan.reuse_signature is not None else self._signature(plan, scene)
+            self._previous[plan.geometry.path] = (signature, result)
