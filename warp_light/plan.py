@@ -77,11 +77,12 @@ class CallPlan:
         """The name of the Warp kernel the engine launches for this plan (stable across processes)."""
         return _kernel_name(self.key, self.lane_width, self.exponents)
 
-    @property
+    @functools.cached_property
     def batch_key(self) -> Hashable:
         """Equal for plans that may run as one call (``merge_plans``): the same kernel but for
         the material mode (merged materials are selected per vertex) and the baked exponents
-        (decided for the merged call), the same lights and the same light model."""
+        (decided for the merged call), the same lights and the same light model. Made once
+        per plan (batching reads it per mesh and frame; ``replace`` builds a new key)."""
         return (replace(self.key, indexed_material=False), self.lights, self.model)
 
     def __str__(self) -> str:
