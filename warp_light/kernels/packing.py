@@ -9,6 +9,7 @@ for a pulled-in light.
 
 from __future__ import annotations
 
+import functools
 import math
 
 import numpy as np
@@ -47,18 +48,47 @@ def pack_constants(
     """
     np_wide = wide_dtype(key.precision)
     limit = point_limit(np_wide)
+    wide_max = float(np.finfo(np_wide).max)
+    template, layout, positional, points = _origin_free_constants(key, tuple(lights), tuple(materials), model)
+    values = template.copy()
+    if model.local_viewer:
+        viewer, _ = _rebased_point(model.viewer_position, origin, scale, limit)
+        values[L.VIEWER : L.VIEWER + 3] = _stored_like_positions(viewer, key.precision)
+    # what depends on the origin and the scale: the positional lights' points, and their
+    # attenuation unless it is the template's (unit scale, not pulled in)
+    for index, (rebased, pulled_by) in zip(positional, _rebased_points(points, origin, scale, limit)):
+        block = layout.light(index)
+        values[block + L.POINT : block + L.POINT + 3] = _stored_like_positions(rebased, key.precision)
+        if pulled_by or scale != 1.0:
+            values[block + L.ATTENUATION : block + L.ATTENUATION + 3] = _packed_attenuation(
+                lights[index].attenuation, pulled_by, scale, wide_max)
+
+    with np.errstate(over="ignore"):  # (only the unused attenuation of a directional light can overflow)
+        constants = values.astype(np_wide)
+    if key.approx.power == "table":  # power tables appended; exponents become their offsets
+        shininess_slots = [layout.material(m) + L.SHININESS for m in range(len(materials))]
+        spot_slots = [layout.light(i) + L.SPOT_EXPONENT for i in range(len(lights))]
+        constants = _approx.attach_power_tables(constants, shininess_slots + spot_slots)
+    return constants, layout
+
+
+@functools.lru_cache(maxsize=256)
+def _origin_free_constants(
+    key: FeatureKey, lights: tuple[Light, ...], materials: tuple[Material, ...], model: LightModel
+) -> tuple[np.ndarray, ConstantLayout, tuple[int, ...], tuple]:
+    """(float64 values, layout, indices of the positional lights, their points): every constant of a call
+    but those that depend on its origin and scale (the local viewer, the positional lights'
+    points and attenuation), which pack_constants writes into a copy. Cached: a scene's
+    meshes each have an origin of their own but share their lights and materials."""
+    np_wide = wide_dtype(key.precision)
     colours = colour_limit(np_wide)
     wide_max = float(np.finfo(np_wide).max)
     layout = ConstantLayout(len(materials), len(lights))
     values = np.zeros(layout.size, dtype=np.float64)
 
     scene_ambient = model.ambient[:3]
-    if model.local_viewer:
-        viewer, _ = _rebased_point(model.viewer_position, origin, scale, limit)
-        viewer = _stored_like_positions(viewer, key.precision)
-    else:
-        viewer = model.viewer_direction
-    values[L.VIEWER : L.VIEWER + 3] = viewer
+    if not model.local_viewer:
+        values[L.VIEWER : L.VIEWER + 3] = model.viewer_direction
     values[L.SCENE_AMBIENT : L.SCENE_AMBIENT + 3] = scene_ambient
 
     for index, material in enumerate(materials):
@@ -71,23 +101,20 @@ def pack_constants(
         values[block + L.ALPHA] = _clip_colour([material.diffuse[3]], colours)[0]
         values[block + L.SHININESS] = min(material.shininess, wide_max)  # x^(huge) is 0 or 1 alike
 
+    positional = []
     for index, light in enumerate(lights):
         block = layout.light(index)
         if light.is_directional:
             vector = unit_vector(light.point)
-            half = unit_vector([v + e for v, e in zip(vector, model.viewer_direction)])
-            attenuation = light.attenuation  # unused: att = 1 for directional lights
-        else:
-            rebased, pulled_by = _rebased_point(light.point, origin, scale, limit)
-            vector = _stored_like_positions(rebased, key.precision)
-            half = (0.0, 0.0, 0.0)
-            attenuation = _packed_attenuation(light.attenuation, pulled_by, scale, wide_max)
-        values[block + L.POINT : block + L.POINT + 3] = vector
+            values[block + L.POINT : block + L.POINT + 3] = vector
+            values[block + L.HALF : block + L.HALF + 3] = unit_vector([v + e for v, e in zip(vector, model.viewer_direction)])
+            values[block + L.ATTENUATION : block + L.ATTENUATION + 3] = light.attenuation  # unused: att = 1
+        else:  # the point: pack_constants (the half vector stays 0); attenuation as at unit scale
+            positional.append(index)
+            values[block + L.ATTENUATION : block + L.ATTENUATION + 3] = _packed_attenuation(light.attenuation, 0.0, 1.0, wide_max)
         values[block + L.SPOT_AXIS : block + L.SPOT_AXIS + 3] = unit_vector(light.spot_direction)
         values[block + L.COS_CUTOFF] = light.spot_cos_cutoff
         values[block + L.SPOT_EXPONENT] = min(light.spot_exponent, wide_max)
-        values[block + L.ATTENUATION : block + L.ATTENUATION + 3] = attenuation
-        values[block + L.HALF : block + L.HALF + 3] = half
         values[block + L.IS_DIRECTIONAL] = 1.0 if light.is_directional else 0.0
 
     for m, material in enumerate(materials):
@@ -102,14 +129,8 @@ def pack_constants(
             values[block + L.AMBIENT_PRODUCT : block + L.AMBIENT_PRODUCT + 3] = _clip_colour(ambient, colours)
             values[block + L.DIFFUSE_PRODUCT : block + L.DIFFUSE_PRODUCT + 3] = _clip_colour(diffuse, colours)
             values[block + L.SPECULAR_PRODUCT : block + L.SPECULAR_PRODUCT + 3] = _clip_colour(specular, colours)
-
-    with np.errstate(over="ignore"):  # (only the unused attenuation of a directional light can overflow)
-        constants = values.astype(np_wide)
-    if key.approx.power == "table":  # power tables appended; exponents become their offsets
-        shininess_slots = [layout.material(m) + L.SHININESS for m in range(len(materials))]
-        spot_slots = [layout.light(i) + L.SPOT_EXPONENT for i in range(len(lights))]
-        constants = _approx.attach_power_tables(constants, shininess_slots + spot_slots)
-    return constants, layout
+    values.setflags(write=False)  # shared by every call of the key: pack_constants copies it
+    return values, layout, tuple(positional), tuple(lights[index].point for index in positional)
 
 
 def pack_points64(
@@ -129,12 +150,13 @@ def pack_points64(
         values[L.VIEWER64 : L.VIEWER64 + 3] = _rebased_point(model.viewer_position, origin, scale, limit)[0]
     else:
         values[L.VIEWER64 : L.VIEWER64 + 3] = model.viewer_direction
+    rebased_lights = _rebased_points([light.point for light in lights if not light.is_directional], origin, scale, limit)
     for index, light in enumerate(lights):
         offset = L.point64_offset(index)
         if light.is_directional:
             values[offset : offset + 3] = unit_vector(light.point)
         else:
-            values[offset : offset + 3] = _rebased_point(light.point, origin, scale, limit)[0]
+            values[offset : offset + 3] = next(rebased_lights)[0]
     return values
 
 
@@ -184,6 +206,46 @@ def _rebased_point(point, origin, scale: float, limit: float) -> tuple[tuple[flo
     pulled_in = tuple(c * (limit / mantissa_length) for c in mantissa)
     pulled_by = _ldexp(mantissa_length, exponent + 2) - _ldexp(limit, -scale_exponent)
     return pulled_in, (pulled_by if math.isfinite(pulled_by) else math.inf)  # type: ignore[return-value]
+
+
+#: Inputs and offsets whose quarters are normal floats (or zero), also once divided by their
+#: row's largest, and whose differences cannot overflow: there _rebased_point's mantissa and
+#: exponent steps are exact, and it returns
+#: (point - origin) * scale rounded once, as one float64 subtraction does.
+_NORMAL_LOW = 2.0**-1020
+_NORMAL_HIGH = 2.0**1020
+#: |rebased| <= sqrt(3) x its largest component; with this margin hypot's rounding cannot
+#: take a point the bound keeps past the limit.
+_LENGTH_BOUND = 1.75
+
+
+def _rebased_points(points, origin, scale: float, limit: float):
+    """``_rebased_point`` of each point (an iterator of its results, in order), in one numpy
+    pass when every point is in the range where that pass gives the same bits (no pull-in,
+    no overflow, no subnormal step, no point at the origin); else point by point. A call
+    shading many meshes under the same lights packs them once per mesh (bench_peers' 1000
+    meshes: 8 lights each call)."""
+    if not points:
+        return iter(())
+    given = np.array([point[:3] for point in points], dtype=np.float64)
+    at = np.array(origin[:3], dtype=np.float64)
+    with np.errstate(all="ignore"):
+        offsets = given - at
+        rebased = offsets * scale
+    inputs = np.abs(np.concatenate([given.ravel(), at]))
+    magnitudes, scaled = np.abs(offsets), np.abs(rebased)
+    exact = (
+        bool(((inputs == 0.0) | ((inputs >= _NORMAL_LOW) & (inputs < _NORMAL_HIGH))).all())
+        and bool(((magnitudes == 0.0) | (magnitudes >= 4.0 * _NORMAL_LOW)).all())
+        # _rebased_point scales a row by its largest component: no component may become subnormal
+        and bool(((magnitudes == 0.0) | (magnitudes >= magnitudes.max(axis=1, keepdims=True) * _NORMAL_LOW)).all())
+        and bool(((scaled == 0.0) | (scaled >= _NORMAL_LOW)).all())
+        and bool((scaled.max(axis=1) > 0.0).all())
+        and float(scaled.max()) * _LENGTH_BOUND <= limit
+    )
+    if exact:
+        return ((row, 0.0) for row in map(tuple, rebased.tolist()))
+    return (_rebased_point(point, origin, scale, limit) for point in points)
 
 
 def _clip_colour(values, limit: float) -> list[float]:
