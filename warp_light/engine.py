@@ -30,7 +30,7 @@ from typing import Sequence
 
 import numpy as np
 
-from . import arrays, host_call, kernels
+from . import arrays, header_cache, host_call, kernels
 from . import precision as precision_tables
 from .model import Light, LightModel, Material
 from .plan import CallPlan, plan_call
@@ -113,6 +113,7 @@ def _init_warp():
         for line in captured.read().decode(errors="replace").splitlines():
             if "CUDA driver" not in line:
                 print(line, file=sys.stderr)
+    header_cache.install()  # a new process's first compile reuses the precompiled Warp headers kept on disk
     _warp_ready = True
 
 
@@ -171,6 +172,7 @@ def _kernel(plan: CallPlan):
     if plan.kernel_name not in _loaded_kernels:
         # Load (compile or fetch from the cache) in this thread, before any pool thread launches.
         wp.load_module(kernel.module, device="cpu")
+        header_cache.save_new_headers()
         _loaded_kernels.add(plan.kernel_name)
     if len(_plan_kernels) >= 256:
         _plan_kernels.clear()
