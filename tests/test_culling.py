@@ -369,3 +369,49 @@ def test_unit_normal_bounds_are_kept_for_their_array_only():
     key = id(normals)
     del normals, other
     assert key not in culling._UNIT_ROWS_BOUNDS
+
+
+# --------------------------------------------------------------------------------------
+# Deferred bounds (the pipeline's): the same lights dropped, fewer parts computed
+
+
+@settings(max_examples=150, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+@given(scenes(), st.sampled_from(["fp16", "fp32", "fp64"]), st.booleans(), st.integers(0, 2**31))
+def test_deferred_bounds_drop_the_same_lights(scene, precision, unit_normals, seed):
+    """DeferredBounds (witnesses on every mesh size here) culls exactly as MeshBounds does: a
+    witness only ever keeps a light the bounds could not have culled."""
+    from warp_light import culling
+
+    points, normals, lights, material, back_facing = scene
+    if unit_normals:
+        normals = unit_rows(normals, np.random.default_rng(seed), 0.1)
+    eager = cull_lights(MeshBounds.from_arrays(points, normals, back_facing, unit_normals=unit_normals), lights, material, precision=precision)
+    limit = culling.WITNESS_VERTICES
+    culling.WITNESS_VERTICES = 1
+    try:
+        deferred = culling.DeferredBounds(points, normals, back_facing, unit_normals=unit_normals)
+        assert cull_lights(deferred, lights, material, precision=precision) == eager
+        assert cull_lights(deferred, lights, material, precision=precision) == eager  # its cached reasons
+    finally:
+        culling.WITNESS_VERTICES = limit
+    assert deferred.bounds() == MeshBounds.from_arrays(points, normals, back_facing, unit_normals=unit_normals)
+
+
+def test_deferred_bounds_compute_only_what_the_lights_need():
+    """A light that lights a big mesh is settled by a witness (no normal bounds); a spot that
+    misses it needs the box only; a light no geometric test applies to needs nothing."""
+    from warp_light.culling import DeferredBounds
+
+    points, normals = plane(size=10.0, count=101)  # 10,201 vertices facing +Z
+    lit = wl.Light(position=(0, 0, 5, 1))
+    missing = spot((50, 0, 5), (0, 0, -1), 10)
+    ambient_everywhere = wl.Light(position=(0, 0, -1, 0), ambient=(0.2, 0.2, 0.2))  # directional, from behind
+    untouched = DeferredBounds(points, normals)
+    assert cull_lights(untouched, [ambient_everywhere], GREY).kept_indices == (0,)
+    assert not {"low", "normal_low"} & set(vars(untouched))
+    bounds = DeferredBounds(points, normals)
+    result = cull_lights(bounds, [lit, missing], GREY, position_error=0.0)
+    assert result.kept_indices == (0,) and reasons(result) == {1: "outside-spot-cone"}
+    assert "low" in vars(bounds) and "normal_low" not in vars(bounds)
+    behind = wl.Light(position=(0, 0, -5, 1))
+    assert reasons(cull_lights(DeferredBounds(points, normals), [behind], GREY)) == {0: "behind-every-face"}

@@ -149,7 +149,7 @@ def spots_that_miss(quick: bool) -> Workload:
 def spots_that_miss_engine(quick: bool) -> Workload:
     """The same 8 spots on the same grid through the array API: culling + the kept light's kernel
     against every light evaluated (no USD reading in the time)."""
-    from warp_light.culling import MeshBounds, cull_lights
+    from warp_light.culling import DeferredBounds, cull_lights
 
     size = 60 if quick else 500
     xs = np.arange(size, dtype=np.float64)
@@ -173,7 +173,7 @@ def spots_that_miss_engine(quick: bool) -> Workload:
     def run(specialize: bool) -> None:
         if not specialize:
             return _array_api(wl.shade(positions, normals, lights, material, specialize=False))
-        kept = cull_lights(MeshBounds.from_arrays(positions, normals), lights, material).kept
+        kept = cull_lights(DeferredBounds(positions, normals), lights, material).kept  # as the pipeline culls
         return _array_api(wl.shade(positions, normals, list(kept), material))
 
     return Workload(

@@ -56,6 +56,7 @@ from .precision import epsilons, point_limit, wide_dtype
 __all__ = [
     "REASONS",
     "MeshBounds",
+    "DeferredBounds",
     "CullResult",
     "cull_lights",
     "position_error",
@@ -191,29 +192,134 @@ class MeshBounds:
         and that a float64 (N, 3) array is never written afterwards: its normal bounds are kept
         for it (weakly) and reused when the same array comes again (over frames).
         """
-        given = normals
         positions = _float_rows(positions)
-        normals = _float_rows(normals)
         if positions.shape[0] == 0:
             raise ValueError("positions: culling needs at least one vertex")
-        # min and max are exact in the input's own type: no float64 copy of the points
-        low, high = (part.astype(np.float64) for part in _column_range(positions))
-        center = (low + high) * 0.5
-        radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
-        if back_facing is not None:
-            normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
-        box = (_floats(low), _floats(high), _floats(center), radius)
-        if unit_normals:
-            # the bounds of an (N, 3) float64 array are kept for it (its rows are bounded as given)
-            owner = given if back_facing is None and isinstance(given, np.ndarray) and given.dtype == np.float64 and given.ndim == 2 else None
-            normal_part = _unit_rows_bounds(normals, owner)
-            if normal_part is not None:
-                return cls(*box, *normal_part)
-        normal_part = _normal_bounds(normals)
-        if normal_part is None:
-            zero = (0.0, 0.0, 0.0)
-            return cls(*box, zero, zero, zero, math.pi, False)
-        return cls(*box, *normal_part)
+        return cls(*_box_part(positions), *_normal_part(normals, back_facing, unit_normals))
+
+
+def _box_part(positions: np.ndarray) -> tuple:
+    """(low, high, center, radius) of (N, 3) float rows (N > 0)."""
+    # min and max are exact in the input's own type: no float64 copy of the points
+    low, high = (part.astype(np.float64) for part in _column_range(positions))
+    center = (low + high) * 0.5
+    radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
+    return (_floats(low), _floats(high), _floats(center), radius)
+
+
+def _normal_part(given, back_facing, unit_normals: bool) -> tuple:
+    """(normal_low, normal_high, normal_axis, normal_angle, has_normals) of the normals a mesh is
+    shaded with (``MeshBounds.from_arrays``' rules)."""
+    normals = _float_rows(given)
+    if back_facing is not None:
+        normals = np.where(np.asarray(back_facing, dtype=bool)[:, None], -normals, normals)
+    if unit_normals:
+        # the bounds of an (N, 3) float64 array are kept for it (its rows are bounded as given)
+        owner = given if back_facing is None and isinstance(given, np.ndarray) and given.dtype == np.float64 and given.ndim == 2 else None
+        normal_part = _unit_rows_bounds(normals, owner)
+        if normal_part is not None:
+            return normal_part
+    normal_part = _normal_bounds(normals)
+    if normal_part is None:
+        zero = (0.0, 0.0, 0.0)
+        return (zero, zero, zero, math.pi, False)
+    return normal_part
+
+
+#: Meshes with at least this many vertices look for a witness (a sampled vertex a light
+#: provably reaches) before bounding: a witness settles a light without any pass over the
+#: mesh, and below this size the bounds cost less than the samples' tests.
+WITNESS_VERTICES = 4096
+
+#: Vertices sampled (evenly over the rows) for the witnesses.
+WITNESS_SAMPLES = 32
+
+#: A witness must clear its test by this much (a cosine; float64 errs by ~1e-15 here), so that
+#: the bounds, which contain the witness, could not have culled the light either.
+_WITNESS_MARGIN = 1e-9
+
+
+class DeferredBounds:
+    """A mesh's ``MeshBounds``, computed only as far as culling needs them.
+
+    ``cull_lights`` accepts it in place of a ``MeshBounds`` and drops exactly the same lights.
+    The box (``low``, ``high``, ``center``, ``radius``) is computed on first access and the
+    normal bounds on theirs; a light that is black, linked away or that no geometric test
+    applies to (a cutoff of 180 degrees with a non-zero ambient product, a directional light
+    with one) reads neither. For a mesh of at least ``WITNESS_VERTICES`` vertices, a light
+    that lights a sampled vertex (inside its cone, or in front of its normal) is settled by
+    that witness: the bounds contain the vertex, so they could not have culled the light,
+    and a light that lights the mesh needs no normal bounds at all.
+
+    Args:
+        positions, normals, back_facing, unit_normals: as ``MeshBounds.from_arrays``; the
+            arrays are read, never written, and must not change while the bounds live.
+    """
+
+    _BOX = ("low", "high", "center", "radius")
+    _NORMALS = ("normal_low", "normal_high", "normal_axis", "normal_angle", "has_normals")
+
+    def __init__(self, positions, normals, back_facing=None, *, unit_normals: bool = False):
+        self._positions = _float_rows(positions)
+        if self._positions.shape[0] == 0:
+            raise ValueError("positions: culling needs at least one vertex")
+        self._normals, self._back_facing, self._unit_normals = normals, back_facing, unit_normals
+        self._samples = None
+        #: _reason's results for these bounds (a light meets the same mesh again over frames)
+        self.reasons: dict = {}
+
+    def __getattr__(self, name):  # only for attributes not yet set: the parts, on first access
+        if name in DeferredBounds._BOX:
+            self.__dict__.update(zip(DeferredBounds._BOX, _box_part(self._positions)))
+        elif name in DeferredBounds._NORMALS:
+            self.__dict__.update(zip(DeferredBounds._NORMALS, _normal_part(self._normals, self._back_facing, self._unit_normals)))
+        else:
+            raise AttributeError(name)
+        return self.__dict__[name]
+
+    def bounds(self) -> MeshBounds:
+        """The complete ``MeshBounds``."""
+        return MeshBounds(*(getattr(self, name) for name in DeferredBounds._BOX + DeferredBounds._NORMALS))
+
+    def _sampled(self):
+        """(points, normals) of the sampled vertices, float64 (k, 3), normals as shaded; None for a small mesh."""
+        if self._samples is None:
+            count = self._positions.shape[0]
+            if count < WITNESS_VERTICES:
+                self._samples = ()
+            else:
+                rows = np.linspace(0, count - 1, WITNESS_SAMPLES).astype(np.intp)
+                normals = np.asarray(_float_rows(self._normals)[rows], dtype=np.float64)
+                if self._back_facing is not None:
+                    normals = np.where(np.asarray(self._back_facing, dtype=bool)[rows, None], -normals, normals)
+                self._samples = (np.asarray(self._positions[rows], dtype=np.float64), normals)
+        return self._samples or None
+
+    def in_spot_cone(self, light: Light, axis) -> bool:
+        """Some sampled vertex is inside a positional spotlight's cone (spot_dot >= cos(cutoff) + margin)."""
+        samples = self._sampled()
+        if samples is None:
+            return False
+        with np.errstate(all="ignore"):  # NaN or overflow: no witness, the bounds decide
+            offsets = samples[0] - np.asarray(light.point[:3], dtype=np.float64)
+            lengths = np.sqrt((offsets * offsets).sum(axis=1))
+            along = offsets @ np.asarray(axis, dtype=np.float64)
+            return bool((along > (light.spot_cos_cutoff + _WITNESS_MARGIN) * lengths).any())
+
+    def faced_by(self, light: Light) -> bool:
+        """Some sampled vertex faces the light (n . VP > margin x |n| |VP|)."""
+        samples = self._sampled()
+        if samples is None:
+            return False
+        points, normals = samples
+        with np.errstate(all="ignore"):
+            if light.is_directional:
+                towards = np.asarray(unit_vector(light.point, 0.0), dtype=np.float64)[None, :]
+            else:
+                towards = np.asarray(light.point[:3], dtype=np.float64) - points
+            facing = (normals * towards).sum(axis=1)
+            lengths = np.sqrt((normals * normals).sum(axis=1) * (towards * towards).sum(axis=1))
+            return bool((facing > _WITNESS_MARGIN * lengths).any())
 
 
 def _float_rows(rows) -> np.ndarray:
@@ -292,6 +398,22 @@ def _normal_bounds(normals: np.ndarray) -> tuple | None:
     return (_floats(np.min(lows, axis=0)), _floats(np.max(highs, axis=0)), _floats(axis), angle, True)
 
 
+def _row_dots(rows: np.ndarray, vector: np.ndarray) -> np.ndarray:
+    """rows @ vector for (N, 3) rows, a block of rows at a time: OpenBLAS threads a product of
+    a few hundred thousand rows, and with the other core busy its threads' wake-up costs
+    milliseconds (250,000 rows: 14 ms against 0.35 ms in one thread, measured under load)."""
+    if rows.shape[0] <= _DOT_BLOCK:
+        return rows @ vector
+    out = np.empty(rows.shape[0], dtype=np.result_type(rows.dtype, vector.dtype))
+    for start in range(0, rows.shape[0], _DOT_BLOCK):
+        np.matmul(rows[start:start + _DOT_BLOCK], vector, out=out[start:start + _DOT_BLOCK])
+    return out
+
+
+#: Rows per product in ``_row_dots`` (OpenBLAS runs 40,000 rows in one thread).
+_DOT_BLOCK = 32768
+
+
 #: Normal bounds of unit rows by the id of the array they were taken from (weakly held: an entry
 #: goes with its array), so that a mesh whose normals do not change over frames (only its points
 #: are animated) is not bounded again.
@@ -314,7 +436,7 @@ def _unit_rows_bounds(normals: np.ndarray, owner: np.ndarray | None) -> tuple | 
     if not np.abs(mean).max() > 0.0:
         return None
     axis = _unit(mean)
-    cosines = normals @ axis
+    cosines = _row_dots(normals, axis)
     widest_row = int(np.argmin(cosines))
     # a zero row has a cosine of exactly 0; a unit row almost never has (exactly perpendicular)
     if cosines[widest_row] <= 0.0 and (cosines == 0.0).any():
@@ -375,8 +497,10 @@ def _cosine_bound(upper: float, nearest: float, farthest: float) -> float:
 class _Geometry:
     """A mesh's bounds with the rounding margins of one light applied."""
 
-    def __init__(self, bounds: MeshBounds, point, precision: str, position_error: float):
+    def __init__(self, bounds: MeshBounds, point, precision: str, position_error: float | None):
         _, wide_epsilon = precision_epsilons(precision)
+        if position_error is None:  # cull_lights' default, for deferred bounds
+            position_error = _default_position_error(precision, 2.0 * bounds.radius)
         scene_size = _norm(_sub(point, bounds.center)) + bounds.radius
         # positions err by position_error, the light's rebased point by its size x eps_wide
         margin = position_error + 4.0 * wide_epsilon * scene_size + _AT_LIGHT_DISTANCE
@@ -402,6 +526,8 @@ def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, positio
     axis = unit_vector(light.spot_direction, 0.0)
     if light.is_directional:
         return max(-_dot(unit_vector(light.point, 0.0), axis), 0.0) < threshold
+    if isinstance(bounds, DeferredBounds) and bounds.in_spot_cone(light, axis):
+        return False  # a vertex is lit: the bounds, which contain it, could not cull the light
     point = light.point
     geometry = _Geometry(bounds, point, precision, position_error)
     if geometry.contains_light or geometry.too_far:
@@ -419,6 +545,8 @@ def _outside_spot_cone(light: Light, bounds: MeshBounds, precision: str, positio
 
 
 def _behind_every_face(light: Light, bounds: MeshBounds, precision: str, position_error: float) -> bool:
+    if isinstance(bounds, DeferredBounds) and bounds.faced_by(light):
+        return False  # a vertex faces the light (so some normal is not zero)
     if not bounds.has_normals:
         return True  # every normal is zero: n . VP = 0 everywhere
     scalar_epsilon, wide_epsilon = precision_epsilons(precision)
@@ -461,7 +589,8 @@ def cull_lights(
 
     Args:
         bounds: the mesh's bounds (``MeshBounds.from_arrays`` of the engine's positions and
-            the normals it shades with).
+            the normals it shades with), or a ``DeferredBounds`` of them (the same lights
+            dropped; only the parts the lights' tests need are computed).
         lights: the candidate lights.
         materials: the mesh's material(s) (every material its vertices may use).
         has_vertex_color: the mesh is shaded with vertex colours (GL_COLOR_MATERIAL).
@@ -481,20 +610,31 @@ def cull_lights(
     lights = tuple(lights)
     if reaches is not None and len(reaches) != len(lights):
         raise ValueError(f"reaches must have one entry per light ({len(lights)}), got {len(reaches)}")
-    if position_error is None:
+    deferred = isinstance(bounds, DeferredBounds)
+    if position_error is not None:
+        position_error = float(position_error)
+    elif not deferred:  # (deferred bounds: decided where a geometric test needs it, from the box)
         position_error = _default_position_error(precision, 2.0 * bounds.radius)
     kept, kept_indices, dropped = [], [], []
     for index, light in enumerate(lights):
         if reaches is not None and not reaches[index]:
             reason = "light-linking"
+        elif deferred:  # its own cache: the global one would keep the mesh's arrays alive
+            key = (light, materials, has_vertex_color, precision, position_error, float(length_error))
+            reason = bounds.reasons.get(key, _UNKNOWN)
+            if reason is _UNKNOWN:
+                reason = bounds.reasons[key] = _reason.__wrapped__(light, bounds, *key[1:])
         else:
-            reason = _reason(light, bounds, materials, has_vertex_color, precision, float(position_error), float(length_error))
+            reason = _reason(light, bounds, materials, has_vertex_color, precision, position_error, float(length_error))
         if reason is None:
             kept.append(light)
             kept_indices.append(index)
         else:
             dropped.append((index, reason))
     return CullResult(tuple(kept), tuple(kept_indices), tuple(dropped))
+
+
+_UNKNOWN = object()
 
 
 @functools.lru_cache(maxsize=8192)

@@ -18,7 +18,7 @@ from typing import Callable
 
 from pxr import Usd, UsdGeom
 
-from ..culling import MeshBounds
+from ..culling import DeferredBounds
 from ..model import Light, LightModel
 from ..usd import lights as usd_lights
 from ..usd import materials as usd_materials
@@ -74,7 +74,7 @@ class MeshRead:
     geometry: usd_stage.MeshGeometry
     mesh_materials: usd_materials.MeshMaterials
     inputs: MeshInputs
-    bounds: MeshBounds | None
+    bounds: DeferredBounds | None
     viewer: usd_stage.Viewer
 
     def follow_viewer(self, scene: Scene, specialize: bool) -> None:
@@ -152,9 +152,10 @@ def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn
                  light_prims)
 
 
-def _bounds(inputs: MeshInputs) -> MeshBounds:
-    # MeshInputs.normals are unit or zero already: no normalized copy for the normal bounds
-    return MeshBounds.from_arrays(inputs.positions, inputs.normals, inputs.back_facing, unit_normals=True)
+def _bounds(inputs: MeshInputs) -> DeferredBounds:
+    # computed as far as culling needs them (a light that lights the mesh needs no normal
+    # bounds); MeshInputs.normals are unit or zero already: no normalized copy for them
+    return DeferredBounds(inputs.positions, inputs.normals, inputs.back_facing, unit_normals=True)
 
 
 def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool,
