@@ -514,3 +514,94 @@ def test_alpha_blend_sort_test_takes_its_textured_opacity_from_the_texture():
         assert material.specular == approx((0.04, 0.04, 0.04, 1.0))  # metallic 0, ior fallback 1.5
         assert material.shininess == 0.0  # roughness 1
     assert warnings_seen == []
+
+
+# --- Materials built from the same specs ----------------------------------------------------
+
+_COPIES = """#usda 1.0
+def Scope "Proto" {
+    def Material "M" {
+        token outputs:surface.connect = </Proto/M/Surface.outputs:surface>
+        def Shader "Surface" {
+            uniform token info:id = "UsdPreviewSurface"
+            color3f inputs:diffuseColor.connect = </Proto/M/Tex.outputs:rgb>
+            float inputs:roughness = 0.5
+            token outputs:surface
+        }
+        def Shader "Tex" {
+            uniform token info:id = "UsdUVTexture"
+            asset inputs:file = @%s@
+            float2 inputs:st.connect = </Proto/M/Reader.outputs:result>
+            float4 inputs:fallback = (0.125, 0.25, 0.5, 1)
+            float3 outputs:rgb
+        }
+        def Shader "Reader" {
+            uniform token info:id = "UsdPrimvarReader_float2"
+            string inputs:varname = "st"
+            float2 outputs:result
+        }
+    }
+}
+def Xform "A" (references = </Proto>) {
+}
+def Xform "B" (references = </Proto>) {
+}
+def Xform "C" (references = </Proto>) {
+    over "M" {
+        over "Surface" {
+            float inputs:roughness = 0.9
+        }
+    }
+}
+"""
+
+
+def _copies_stage(texture_file):
+    layer = Sdf.Layer.CreateAnonymous(".usda")
+    layer.ImportFromString(_COPIES % texture_file)
+    stage = Usd.Stage.Open(layer)
+    meshes = []
+    for name in "ABC":
+        mesh = UsdGeom.Mesh.Define(stage, f"/{name}/Mesh")
+        mesh.CreatePointsAttr([(0, 0, 0), (1, 0, 0), (0, 1, 0)])
+        mesh.CreateFaceVertexCountsAttr([3])
+        mesh.CreateFaceVertexIndicesAttr([0, 1, 2])
+        UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(UsdShade.Material(stage.GetPrimAtPath(f"/{name}/M")))
+        meshes.append(mesh.GetPrim())
+    return stage, meshes
+
+
+def test_materials_from_the_same_specs_are_walked_once_and_map_alike(tmp_path):
+    """/A/M and /B/M come from one prototype (the same specs: /A and /B reference /Proto): the
+    second takes the first's surface inputs with its own paths; /C/M overrides an input
+    (other specs): its own walk."""
+    from PIL import Image
+
+    from warp_light.usd import preview_surface
+
+    texture = tmp_path / "spec.png"
+    Image.new("RGB", (2, 2), (51, 102, 204)).save(texture)
+    stage, meshes = _copies_stage(texture)
+    cache, seen = {}, []
+    found = [read_mesh_materials(mesh, DEFAULT, warn=seen.append, cache=cache).materials[0] for mesh in meshes]
+    assert seen == []
+    first, second, third = found
+    assert second == first and third.shininess != first.shininess
+    entries = {key[1]: entry for key, entry in cache.items() if isinstance(key, tuple) and key and key[0] == "surface inputs"}
+    assert entries["/B/M"].same_as == "/A/M" and entries["/A/M"].same_as is None and entries["/C/M"].same_as is None
+    moved = entries["/B/M"]
+    assert str(moved.shader.GetPath()) == "/B/M/Surface"
+    assert {source.node for source in moved.sources.values()} == {"/B/M/Tex"}
+    assert {source.texture.node for source in moved.sources.values()} == {"/B/M/Tex"}
+    assert preview_surface._subtree_fingerprint(stage.GetPrimAtPath("/A/M"), cache) is not None
+
+
+def test_materials_from_the_same_specs_each_warn_with_their_own_paths(tmp_path):
+    """A walk that warns is not reused: each copy warns, naming its own nodes."""
+    stage, meshes = _copies_stage(tmp_path / "missing.png")
+    cache, seen = {}, []
+    for mesh in meshes[:2]:
+        read_mesh_materials(mesh, DEFAULT, warn=seen.append, cache=cache)
+    assert len(seen) == 2
+    assert "/A/M/Tex" in seen[0] and "/B/M" not in seen[0]
+    assert "/B/M/Tex" in seen[1] and "/A/M" not in seen[1]

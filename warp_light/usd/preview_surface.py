@@ -19,7 +19,7 @@ The "Materials" section of docs/usd-to-gl.md:
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
@@ -338,6 +338,8 @@ class SurfaceInputs:
         values, sources, problems: ``_preview_surface_inputs`` of a UsdPreviewSurface (None,
             {} and () for another shader or none).
         messages: the warnings reading it gave (repaired texture inputs, unreadable files).
+        same_as: the path of the Material built from the same specs this was taken from
+            (``_same_specs_entry``), or None: its GL material is that one's too.
     """
 
     shader: UsdShade.Shader | None
@@ -345,6 +347,7 @@ class SurfaceInputs:
     sources: dict
     problems: tuple
     messages: tuple
+    same_as: str | None = None
 
 
 def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, cache: dict | None = None) -> SurfaceInputs:
@@ -356,6 +359,10 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
     key = ("surface inputs", str(material_prim.GetPath()), time_key(time), use_textures)
     if cache is not None and key in cache:
         return cache[key]
+    entry = _same_specs_entry(material_prim, key, cache) if cache is not None else None
+    if entry is not None:
+        cache[key] = entry
+        return entry
     shader = _surface_shader(material_prim)
     if shader is None or shader.GetShaderId() != _PREVIEW_SURFACE_ID:
         entry = SurfaceInputs(shader, None, {}, (), ())
@@ -367,6 +374,93 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
     if cache is not None:
         cache[key] = entry
     return entry
+
+
+# Materials built from the same specs (a wheel asset referenced four times: each copy's Material
+# and shaders compose from the very same prim specs) have the same shader network value by value;
+# it is walked once and the copies take its result with their own paths.
+
+_SPECS = "material specs"  # cache key: (own specs, time key, use_textures) -> [(path, prim), ...] walked
+_SUBTREES = "material subtrees"  # cache key: {path: fingerprint or None}
+
+
+def _prim_specs(prim: Usd.Prim) -> tuple:
+    """The prim's spec stack: (layer, spec path, layer offset) strongest first."""
+    return tuple((spec.layer.identifier, spec.path, offset.offset, offset.scale) for spec, offset in prim.GetPrimStackWithLayerOffsets())
+
+
+def _subtree_fingerprint(material_prim: Usd.Prim, cache: dict):
+    """The spec stacks of the Material and every prim under it (paths relative to it), or None
+    when its values may come from elsewhere: a connection or relationship leaving the subtree,
+    or value clips. Two Materials with equal fingerprints compose every attribute alike."""
+    path = str(material_prim.GetPath())
+    known = cache.setdefault(_SUBTREES, {})
+    if path in known:
+        return known[path]
+    root = material_prim.GetPath()
+    parts = []
+    if _clipped(material_prim.GetParent(), known):  # clips authored on an ancestor reach the Material too
+        known[path] = None
+        return None
+    for prim in Usd.PrimRange(material_prim, Usd.TraverseInstanceProxies()):
+        if prim.HasAuthoredMetadata("clips") or prim.HasAuthoredMetadata("clipSets") or any(
+                relationship.HasAuthoredTargets() for relationship in prim.GetAuthoredRelationships()) or any(
+                not target.HasPrefix(root) for attribute in prim.GetAuthoredAttributes() if attribute.HasAuthoredConnections()
+                for target in attribute.GetConnections()):
+            known[path] = None
+            return None
+        parts.append((str(prim.GetPath().MakeRelativePath(root)), _prim_specs(prim)))
+    known[path] = fingerprint = tuple(parts)
+    return fingerprint
+
+
+def _clipped(prim: Usd.Prim, known: dict) -> bool:
+    """Value clips are authored on ``prim`` or an ancestor (memoized in ``known`` by ("clips", path))."""
+    if not prim or prim.IsPseudoRoot():
+        return False
+    key = ("clips", str(prim.GetPath()))
+    if key not in known:
+        known[key] = prim.HasAuthoredMetadata("clips") or prim.HasAuthoredMetadata("clipSets") or _clipped(prim.GetParent(), known)
+    return known[key]
+
+
+def _same_specs_entry(material_prim: Usd.Prim, key: tuple, cache: dict) -> SurfaceInputs | None:
+    """The SurfaceInputs of a Material already walked that is built from the same specs, moved to
+    ``material_prim``'s paths; None when there is none, or when that one's walk warned (its
+    messages name its own nodes: the copy is walked, and warns with its own paths)."""
+    _, path, time, use_textures = key
+    walked = cache.setdefault(_SPECS, {}).setdefault((_prim_specs(material_prim), time, use_textures), [])
+    found = None
+    for other_path, other_prim in walked:
+        other = cache.get(("surface inputs", other_path, time, use_textures))
+        if other is None or other.values is None or other.messages or other.problems:
+            continue
+        fingerprint = _subtree_fingerprint(material_prim, cache)
+        if fingerprint is None:
+            break
+        if _subtree_fingerprint(other_prim, cache) == fingerprint:
+            found = _moved(other, Sdf.Path(other_path), material_prim.GetPath(), material_prim.GetStage())
+            break
+    walked.append((path, material_prim))
+    return found
+
+
+def _moved(entry: SurfaceInputs, source: Sdf.Path, target: Sdf.Path, stage: Usd.Stage) -> SurfaceInputs:
+    """``entry`` of the Material at ``source`` as the Material at ``target`` (same specs) has it:
+    the same values, its nodes' paths under ``target`` (messages name them), fresh texture state."""
+
+    def move(node: str) -> str:
+        return str(Sdf.Path(node).ReplacePrefix(source, target))
+
+    def moved_source(input_source: InputSource) -> InputSource:
+        texture = input_source.texture
+        if texture is not None:
+            texture = replace(texture, node=move(texture.node), _warned=set(), _constant=[])
+        return replace(input_source, node=move(input_source.node), texture=texture)
+
+    shader = UsdShade.Shader(stage.GetPrimAtPath(move(str(entry.shader.GetPath()))))
+    sources = {name: moved_source(input_source) for name, input_source in entry.sources.items()}
+    return SurfaceInputs(shader, dict(entry.values), sources, (), (), same_as=entry.same_as or str(source))
 
 
 def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True,
@@ -396,13 +490,19 @@ def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn,
     if entry.values is None:
         warn(f"{where}: surface shader {shader.GetPath()} is {shader.GetShaderId()!r}, not {_PREVIEW_SURFACE_ID}; GL's default material")
         return _apply_gl_overrides(material_prim, time, Material())
+    key = ("gl material", time_key(time), use_textures)
+    if entry.same_as is not None and cache is not None and (entry.same_as, *key) in cache:
+        return cache[(entry.same_as, *key)]  # the same specs, gl:* overrides included; that one did not warn
     # one line per material: read_mesh_materials forwards only a material's first warning
     messages = list(entry.messages)
     if entry.problems:
         messages.append(f"{where}: " + "; ".join(entry.problems))
     if messages:
         warn("; ".join(dict.fromkeys(messages)))
-    return _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(entry.values))
+    material = _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(entry.values))
+    if cache is not None and not messages:
+        cache[(where, *key)] = material
+    return material
 
 
 def materialx_warnings(stage: Usd.Stage) -> list[str]:
