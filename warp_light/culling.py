@@ -228,8 +228,9 @@ def _normal_part(given, back_facing, unit_normals: bool) -> tuple:
 
 #: Meshes with at least this many vertices look for a witness (a sampled vertex a light
 #: provably reaches) before bounding: a witness settles a light without any pass over the
-#: mesh, and below this size the bounds cost less than the samples' tests.
-WITNESS_VERTICES = 4096
+#: mesh; below this size the bounds cost about what the samples' tests do (measured: the
+#: plans of the sample scenes and the car kit are fastest from 256 on, against 1024 and 4096).
+WITNESS_VERTICES = 256
 
 #: Vertices sampled (evenly over the rows) for the witnesses.
 WITNESS_SAMPLES = 32
