@@ -351,13 +351,13 @@ def test_cone_edge_with_approximate_normalization():
 def test_unit_normal_bounds_are_kept_for_their_array_only():
     """The same normals array (a static mesh's, over frames) is bounded once; another array,
     or the same one facing back, is bounded afresh; an entry goes with its array."""
-    from warp_light import culling
+    from warp_light import bounds
 
     rng = np.random.default_rng(11)
     points = rng.normal(size=(200, 3))
     normals = unit_rows(np.array([0.0, 0.0, 1.0]) + rng.normal(size=(200, 3)) * 0.3, rng, 0.0)
     first = MeshBounds.from_arrays(points, normals, unit_normals=True)
-    assert id(normals) in culling._UNIT_ROWS_BOUNDS
+    assert id(normals) in bounds._UNIT_ROWS_BOUNDS
     moved = MeshBounds.from_arrays(points + 1.0, normals, unit_normals=True)  # points animated: new box, same normal bounds
     np.testing.assert_allclose(moved.low, np.array(first.low) + 1.0, rtol=0, atol=1e-15)
     assert (moved.normal_low, moved.normal_high, moved.normal_axis, moved.normal_angle) == (
@@ -368,7 +368,7 @@ def test_unit_normal_bounds_are_kept_for_their_array_only():
     assert MeshBounds.from_arrays(points, normals, facing, unit_normals=True).normal_axis == pytest.approx(tuple(-np.array(first.normal_axis)), abs=1e-15)
     key = id(normals)
     del normals, other
-    assert key not in culling._UNIT_ROWS_BOUNDS
+    assert key not in bounds._UNIT_ROWS_BOUNDS
 
 
 # --------------------------------------------------------------------------------------
