@@ -417,13 +417,18 @@ def cull_lights(
 _UNKNOWN = object()
 
 
+#: features.light_bits of a light and a mesh's materials: meshes sharing materials (a scene of
+#: many small meshes and a few looks) meet the same pairs (frozen model objects only).
+_light_bits = functools.lru_cache(maxsize=4096)(light_bits)
+
+
 @functools.lru_cache(maxsize=8192)
 def _reason(light: Light, bounds: MeshBounds, materials: tuple[Material, ...], has_vertex_color: bool, precision: str,
             position_error: float, length_error: float) -> str | None:
     """Why one light is dropped (``REASONS`` but light linking), or None: a function of frozen
     model objects and floats only, cached, since over frames a static mesh meets the same lights
     again (100 frames of 16 meshes and 4 lights, one moving: 6,400 tests, 4,800 of them repeats)."""
-    bits = light_bits(light, materials, has_vertex_color)
+    bits = _light_bits(light, materials, has_vertex_color)
     if bits is None:
         return "black"
     if _outside_spot_cone(light, bounds, precision, position_error, length_error):
