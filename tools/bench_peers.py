@@ -30,8 +30,10 @@ from __future__ import annotations
 
 import argparse
 import ctypes
+import glob
 import json
 import os
+import shutil
 import statistics
 import subprocess
 import sys
@@ -952,7 +954,12 @@ def cold_start(scenes: list[Path], log=print) -> list[dict]:
             environment = dict(os.environ, WARP_CACHE_PATH=str(Path(directory) / "cache"), PYTHONPATH=str(REPO))
             command = [sys.executable, "-m", "warp_light", "shade", str(scene), "-o", str(Path(directory) / "out.usda")]
             seconds = []
-            for _ in range(2):  # empty cache, then the cache the first run filled
+            # empty cache; then the cache the first run filled; then its kernels removed but Warp's
+            # precompiled headers kept (warp_light.header_cache): a machine that compiled before
+            for run in range(3):
+                if run == 2:
+                    for module in glob.glob(str(Path(directory) / "cache" / "**" / "wp_*"), recursive=True):
+                        shutil.rmtree(module, ignore_errors=True)
                 start = time.perf_counter()
                 completed = subprocess.run(command, capture_output=True, text=True, env=environment)
                 seconds.append(time.perf_counter() - start)
@@ -961,8 +968,10 @@ def cold_start(scenes: list[Path], log=print) -> list[dict]:
             listed = subprocess.run([sys.executable, "-m", "warp_light", "warmup", str(scene)], capture_output=True, text=True,
                                     env=environment)
             kernels = sum(1 for line in listed.stdout.splitlines() if line.strip())
-        rows.append({"scene": scene.name, "kernels": kernels, "first_seconds": seconds[0], "second_seconds": seconds[1]})
-        log(f"  cold start {scene.name}: {kernels} kernel(s), first run {seconds[0]:.2f} s, second {seconds[1]:.2f} s")
+        rows.append({"scene": scene.name, "kernels": kernels, "first_seconds": seconds[0], "second_seconds": seconds[1],
+                     "headers_kept_seconds": seconds[2]})
+        log(f"  cold start {scene.name}: {kernels} kernel(s), first run {seconds[0]:.2f} s, second {seconds[1]:.2f} s, "
+            f"new kernels with headers kept {seconds[2]:.2f} s")
     return rows
 
 
@@ -971,11 +980,19 @@ def cold_start_lines(rows: list[dict]) -> list[str]:
         return []
     lines = ["## First run of each sample scene on an empty kernel cache", "",
              "`warp-light shade SCENE` in a fresh process with an empty temporary Warp kernel cache (WARP_CACHE_PATH),"
-             " then again with the cache it filled; `warp-light warmup SCENE` compiles the same kernels ahead of time.", "",
-             "| scene | distinct kernels | first run (empty cache) | second run (cached) | compile per kernel |", "|---|---:|---:|---:|---:|"]
+             " then again with the cache it filled, then once more with its kernels removed but Warp's precompiled"
+             " headers kept (`warp_light.header_cache`: what a scene's new kernels cost on a machine that compiled any"
+             " warp-light kernel before; the headers are built once per machine and Warp version)."
+             " `warp-light warmup SCENE` compiles the same kernels ahead of time.", "",
+             "| scene | distinct kernels | first run (empty cache) | second run (cached) | compile per kernel, empty cache |"
+             " new kernels, headers kept | compile per kernel, headers kept |", "|---|---:|---:|---:|---:|---:|---:|"]
     for row in rows:
-        per_kernel = (row["first_seconds"] - row["second_seconds"]) / max(row["kernels"], 1)
-        lines.append(f"| {row['scene']} | {row['kernels']} | {row['first_seconds']:.2f} s | {row['second_seconds']:.2f} s | {per_kernel:.2f} s |")
+        count = max(row["kernels"], 1)
+        per_kernel = (row["first_seconds"] - row["second_seconds"]) / count
+        kept = row.get("headers_kept_seconds")
+        kept_cells = "– | –" if kept is None else f"{kept:.2f} s | {(kept - row['second_seconds']) / count:.2f} s"
+        lines.append(f"| {row['scene']} | {row['kernels']} | {row['first_seconds']:.2f} s | {row['second_seconds']:.2f} s |"
+                     f" {per_kernel:.2f} s | {kept_cells} |")
     return lines + [""]
 
 
