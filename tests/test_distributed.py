@@ -589,3 +589,52 @@ def test_a_worker_killed_mid_task_reruns_elsewhere_with_the_same_result(tmp_path
     finally:
         client.close()
         cluster.close()
+
+
+def _sampled_attributes(path: str) -> int:
+    layer = Sdf.Layer.OpenAsAnonymous(path)
+    return sum(1 for attribute in _attribute_specs(layer) if layer.ListTimeSamplesForPath(attribute.path) or attribute.HasDefaultValue())
+
+
+def _attribute_specs(layer):
+    found = []
+    layer.Traverse(Sdf.Path.absoluteRootPath, lambda path: found.append(layer.GetAttributeAtPath(path)) if path.IsPropertyPath() else None)
+    return [attribute for attribute in found if attribute]
+
+
+def test_a_stitched_jobs_chunks_keep_their_samples_in_the_sidecar_only_and_a_lost_one_is_shaded_again(scenes, client, tmp_path):
+    """Once the probe shows the join will be stitched, the other chunk files carry no samples (the
+    join reads their sidecars); the output is still one process's bytes, and a rerun whose
+    sidecar went missing shades that chunk again instead of reusing an empty file. Value clips
+    keep the samples in the chunk files (they are the clips)."""
+    from warp_light.distributed.tasks import sidecar_path
+
+    scene = str(tmp_path / "moving.usda")
+    shutil.copy(scenes["moving"], scene)
+    expected = str(tmp_path / "one.usda")
+    wl.shade_file(scene, expected, frames=FRAMES)
+    output = str(tmp_path / "moving.lit.usda")
+    keep = dict(frames=FRAMES, client=client, chunk=4, force_workers=True)
+    # the chunks as the job plans them (a stitched join removes the chunk files afterwards)
+    from warp_light.distributed import job as job_module
+
+    jobs = [job_module.file_job(scene, output, [float(t) for t in range(1, 13)], False)]
+    job_module._plan(jobs, ShadeOptions(), "displayColor", 4, 2)
+    probe = run_chunk(jobs[0].chunks[0])
+    job_module._decide_stitched_early(jobs, "auto", False, probe)
+    assert jobs[0].join == "stitch"
+    later = jobs[0].chunks[1]
+    assert jobs[0].chunks[0].layer_samples and not later.layer_samples
+    record = run_chunk(later)
+    assert record["layer_samples"] is False and _sampled_attributes(later.path) == 0
+    assert os.path.isfile(sidecar_path(later.path))
+    os.unlink(sidecar_path(later.path))
+    again = run_chunk(later)  # the values were only in the sidecar: shaded again, not reused
+    assert not again["reused"] and os.path.isfile(sidecar_path(later.path))
+    clips = [job_module.file_job(scene, output, [float(t) for t in range(1, 13)], False)]
+    job_module._plan(clips, ShadeOptions(), "displayColor", 4, 2)
+    job_module._decide_stitched_early(clips, "clips", False, probe)
+    assert clips[0].join is None and all(spec.layer_samples for spec in clips[0].chunks)
+    shade_files([scene], output, join="auto", **keep)
+    with open(output, "rb") as produced, open(expected, "rb") as wanted:
+        assert produced.read() == wanted.read()

@@ -45,6 +45,10 @@ class ChunkSpec:
         range_frames: the number of time codes of the whole range (reuse needs several).
         options: the run's options (without a warning sink: warnings are returned).
         primvar: the colour primvar's name.
+        layer_samples: the chunk file holds the chunk's samples as well as its sidecar (value
+            clips are the chunk files, so they need them); False when the job is known to be
+            stitched, which reads the sidecar only (writing the samples was about 0.37 s of a
+            480-frame chunk of 6,583 vertices).
     """
 
     input: str
@@ -55,6 +59,7 @@ class ChunkSpec:
     range_frames: int
     options: ShadeOptions
     primvar: str = "displayColor"
+    layer_samples: bool = True
 
     @property
     def frame_count(self) -> int:
@@ -71,6 +76,10 @@ class FileJob:
     time_is_default: bool
     single_time: bool  # shade_file(time=...): written as a default value, no frame range
     chunks: list[ChunkSpec] = field(default_factory=list)
+    #: "stitch" when that join was known before the chunks after the probe ran (they then
+    #: write their samples to their sidecars only: ``ChunkSpec.layer_samples``); None: chosen
+    #: at the join (``join.choose_join``)
+    join: str | None = None
 
     @property
     def frames(self) -> int:
@@ -168,6 +177,7 @@ def provenance(spec: ChunkSpec, signature: list[list]) -> dict:
         "times": None if spec.times is None else list(spec.times),
         "prime": spec.prime,
         "range_frames": spec.range_frames,
+        "layer_samples": spec.layer_samples,
         "versions": tool_versions(),
     }
 

@@ -25,7 +25,7 @@ import statistics as _statistics
 import threading
 import time as _clock
 import uuid
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Sequence
 
 from ..pipeline.batching import ShadeStatistics
@@ -33,7 +33,7 @@ from ..pipeline.options import ShadeOptions, once_each
 from ..usd import write as usd_write
 from ..usd.stage import UsdInputError
 from .chunks import ChunkSpec, FileJob, chunk_directory, plan_chunks
-from .join import JOINS, choose_join, join_clips, join_stitched, remove_stale
+from .join import CLIP_THRESHOLD_BYTES, JOINS, choose_join, join_clips, join_stitched, remove_stale, stitched_bytes
 from .tasks import ChunkFailed, open_cached, run_chunk
 
 __all__ = ["DistributedSummary", "shade_distributed", "run_jobs", "file_job", "GAIN_MARGIN", "WORKER_START_SECONDS", "TASK_SECONDS",
@@ -190,8 +190,30 @@ def _merge_remaining(job: FileJob) -> None:
     probe, rest = job.chunks[0], job.chunks[1:]
     times = tuple(t for spec in rest for t in spec.times)
     merged = ChunkSpec(input=rest[0].input, path=rest[0].path, index=1, times=times, prime=rest[0].prime,
-                       range_frames=rest[0].range_frames, options=rest[0].options, primvar=rest[0].primvar)
+                       range_frames=rest[0].range_frames, options=rest[0].options, primvar=rest[0].primvar,
+                       layer_samples=rest[0].layer_samples)
     job.chunks = [probe, merged]
+
+
+def _decide_stitched_early(jobs: list[FileJob], join: str, flatten: bool, probe: dict) -> None:
+    """Mark the files whose join is known to be stitched once the probe has run, and let their
+    chunks still to run write their samples to their sidecars only (the stitched join reads
+    nothing else; value clips are the chunk files themselves, so they keep their samples).
+
+    Known: ``join="stitch"``, ``flatten``, a file of one chunk or one frame (``choose_join``
+    stitches those), or ``join="auto"`` on the probe's file when its output, estimated from the
+    probe's rows per frame over the whole range, is under half of CLIP_THRESHOLD_BYTES.
+    """
+    if join == "clips":
+        return
+    for number, job in enumerate(jobs):
+        known = join == "stitch" or flatten or len(job.chunks) < 2 or job.frames < 2
+        if not known and number == 0 and probe.get("times"):
+            estimate = stitched_bytes([probe], job.output) * job.frames / len(probe["times"])
+            known = 2 * estimate < CLIP_THRESHOLD_BYTES
+        if known:
+            job.join = "stitch"
+            job.chunks = [spec if spec.index == 0 and number == 0 else replace(spec, layer_samples=False) for spec in job.chunks]
 
 
 def _steady_frame(record: dict) -> float | None:
@@ -253,7 +275,7 @@ def _join_task(job: FileJob, records: list[dict], join: str, primvar: str, flatt
     cpu_started = _clock.process_time()
     warnings: list[str] = []
     stage = open_cached(job.input)
-    chosen = choose_join(join, records, job.output, flatten, job.frames)
+    chosen = job.join or choose_join(join, records, job.output, flatten, job.frames)
     steps = {}
     if chosen == "clips":
         join_clips(job, records, stage, primvar=primvar, preview_material=preview_material, warn=warnings.append,
@@ -381,6 +403,8 @@ def run_jobs(
             if quiet:
                 records[probe.path]["quiet_frames"] = quiet
             bar.update()
+            _decide_stitched_early(jobs, join, flatten, records[probe.path])
+            specs = [spec for job in jobs for spec in job.chunks]
             if warming is not None:
                 warming.join()
             estimate = None

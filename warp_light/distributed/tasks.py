@@ -219,9 +219,13 @@ def run_chunk(spec: ChunkSpec, on_frame=None) -> dict:
     existing = chunk_metadata(spec.path)
     if existing is not None and existing["digest"] == digest:
         sidecar = sidecar_path(spec.path)
-        if os.path.exists(sidecar) and not sidecar_intact(spec.path, existing["chunk"]):
-            os.unlink(sidecar)  # the join reads the chunk file's samples instead
-        return _returned(existing["chunk"], started, cpu_started, reused=True)
+        if sidecar_intact(spec.path, existing["chunk"]):
+            return _returned(existing["chunk"], started, cpu_started, reused=True)
+        if os.path.exists(sidecar):
+            os.unlink(sidecar)
+        if spec.layer_samples:  # the join reads the chunk file's samples instead
+            return _returned(existing["chunk"], started, cpu_started, reused=True)
+        # else the values are nowhere but in the lost sidecar: the chunk is shaded again
 
     warnings: list[str] = []
     options = spec.options.replace(warn=once_each(warnings.append))
@@ -282,6 +286,7 @@ def run_chunk(spec: ChunkSpec, on_frame=None) -> dict:
         "warnings": warnings,
         # the viewer of the last scene read (as ``StageShader.viewer``): the output's provenance names it
         "viewer": None if shader.viewer is None else {"camera": shader.viewer.camera},
+        "layer_samples": spec.layer_samples,
         "frame_seconds": frame_seconds,
         "open_seconds": _STAGE_OPEN_SECONDS.get(spec.input, 0.0),
         "shade_seconds": _clock.perf_counter() - started,
@@ -309,7 +314,7 @@ def write_chunk_layer(spec: ChunkSpec, meshes: dict, values: dict, chunk: dict, 
     layer.customLayerData = {"warpLight": {"provenance": json.dumps(record, sort_keys=True), "digest": digest,
                                            "chunk": json.dumps(chunk)}}
     for path, entry in meshes.items():
-        samples = values.get(path)
+        samples = values.get(path) if spec.layer_samples else None  # else in the sidecar only
         if not samples:
             continue
         prim_spec = Sdf.CreatePrimInLayer(layer, Sdf.Path(path))
@@ -341,6 +346,8 @@ def read_chunk_values(path: str, chunk: dict, primvar: str) -> dict[str, dict]:
     if chunk.get("sidecar") and os.path.isfile(sidecar_path(path)):
         wanted = {entry["path"] for entry in chunk["meshes"] if entry["times"]}
         return {mesh: samples for mesh, samples in _sidecar_values(path, chunk["sidecar"]).items() if mesh in wanted}
+    if not chunk.get("layer_samples", True):
+        raise OSError(f"chunk {path}: its sidecar is missing and the chunk file holds no samples (run the job again)")
     color_name, opacity_name = primvar_names(primvar)
     layer = Sdf.Layer.OpenAsAnonymous(path)
     if layer is None:
