@@ -48,6 +48,8 @@ def test_quick_run_writes_the_report(tmp_path):
     rounding = ratio * (0.05 / shade + 0.15 / work)
     assert textures == 0.0  # the grid scene has no texture
     assert shade > 0 and floor > 0 and abs(ratio - shade / work) <= rounding + 0.01 * ratio + 0.01
+    issue_ratio = float(cells[11])  # textures not counted apart: shade / (floor + engine)
+    assert abs(issue_ratio - shade / (floor + engine)) <= rounding + 0.01 * issue_ratio + 0.01
     if bench_pipeline.ASSET_ROOTS:  # shared/assets beside the clone: the quick run's asset has textures
         first = Path(bench_pipeline.ASSET_ROOTS[0]).stem
         asset = [cell.strip() for cell in next(line for line in text.splitlines() if line.startswith(f"| {first} |")).strip("|").split("|")]

@@ -237,6 +237,12 @@ class Row:
         work = self.floor + self.engine + self.textures
         return self.shade_file / work if work > 0 else float("nan")
 
+    @property
+    def issue_ratio(self) -> float:
+        """shade_file / (floor + engine): issue 14's own figure, the textures' decode included in shade_file."""
+        work = self.floor + self.engine
+        return self.shade_file / work if work > 0 else float("nan")
+
 
 def _output_extension(path: Path) -> str:
     """The same format out as in: .usda for text, .usdc for binary (a .usdz package writes .usdc)."""
@@ -404,16 +410,18 @@ def _size(count: int) -> str:
 
 def table(rows: list[Row]) -> list[str]:
     lines = [
-        "| workload | in | meshes | vertices | lights | frames | shade_file ms | floor ms | engine ms | textures ms | ratio |",
-        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+        "| workload | in | meshes | vertices | lights | frames | shade_file ms | floor ms | engine ms | textures ms | ratio |"
+        " ratio, textures not counted apart |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
     ]
     for row in rows:
         if row.error:
-            lines.append(f"| {row.name} | .{row.input_format} | | | | | refused: {row.error} | | | | |")
+            lines.append(f"| {row.name} | .{row.input_format} | | | | | refused: {row.error} | | | | | |")
             continue
         lines.append(
             f"| {row.name} | .{row.input_format} | {row.meshes} | {row.vertices:,} | {row.lights} | {row.frames} | "
             f"{_ms(row.shade_file)} | {_ms(row.floor)} | {_ms(row.engine)} | {_ms(row.textures)} | **{row.ratio:.2f}** |"
+            f" {row.issue_ratio:.2f} |"
         )
     return lines
 
@@ -462,7 +470,9 @@ def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, mac
         "world transforms and writes one colour primvar per mesh as overs into a new layer of the same format; the "
         "engine's time is the `ShadeStatistics.engine_seconds` of the same shade_file runs; textures is their "
         "`timings[\"textures\"]`: decoding each texture file (Pillow, once per call) and averaging its images, shading "
-        "work the floor does not do, counted apart like the engine's. Nothing is cached across calls: each round "
+        "work the floor does not do, counted apart like the engine's. The last column is the issue's own formula, "
+        "shade_file / (floor + engine), with the textures' decode inside shade_file (it differs only for textured "
+        "assets). Nothing is cached across calls: each round "
         "decodes its textures again. Same format in and out (a .usdz package writes .usdc).",
         "",
         "## One time",
