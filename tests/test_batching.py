@@ -8,6 +8,7 @@ from pxr import Usd, UsdGeom, UsdLux
 
 from warp_light.pipeline import ShadeStatistics, batching, shade_stage, stage_engine_calls
 from warp_light.reference import shade_reference
+from warp_light.usd import author
 
 
 
@@ -16,20 +17,12 @@ def quiet(message: str) -> None:
 
 
 def grid(stage, path, size, x):
-    """A size x size grid of points in z = 0 (quads, +Z vertex normals): size^2 vertices."""
-    xs = np.arange(size, dtype=np.float64) / max(size - 1, 1)
-    gx, gy = np.meshgrid(xs, xs)
-    points = np.column_stack([gx.ravel() + x, gy.ravel(), np.zeros(gx.size)])
-    rows = np.arange(size - 1)
-    corner = (rows[:, None] * size + rows[None, :]).ravel()
-    mesh = UsdGeom.Mesh.Define(stage, path)
-    mesh.GetPointsAttr().Set([tuple(p) for p in points])
-    mesh.GetFaceVertexCountsAttr().Set([4] * corner.size)
-    mesh.GetFaceVertexIndicesAttr().Set(np.column_stack([corner, corner + 1, corner + size + 1, corner + size]).ravel().tolist())
-    mesh.GetNormalsAttr().Set([(0, 0, 1)] * points.shape[0])
-    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
-    mesh.CreateSubdivisionSchemeAttr(UsdGeom.Tokens.none)
-    return points
+    """A size x size grid of points in z = 0, a unit square from (x, 0) (quads, +Z vertex
+    normals, subdivisionScheme none): size^2 vertices."""
+    arrays = author.grid_xy(size, size, spacing=1.0 / max(size - 1, 1), origin=(x, 0.0, 0.0))
+    mesh = author.define_mesh(stage, path, arrays.points, arrays.face_vertex_counts, arrays.face_vertex_indices)
+    author.set_normals(mesh, arrays.normals, UsdGeom.Tokens.vertex)
+    return arrays.points
 
 
 def grids(sizes):

@@ -18,6 +18,7 @@ import warp_light as wl
 from warp_light import engine
 from warp_light.pipeline import ShadeOptions, ShadeStatistics, inspect_stage, shade_file, shade_stage, stage_engine_calls
 from warp_light.reference import shade_reference
+from warp_light.usd import author
 from warp_light.usd.author import define_preview_material
 
 REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -28,21 +29,15 @@ def quiet(message: str) -> None:
 
 
 def grid(stage, path, size, *, x=0.0, z=0.0, material=None):
-    """A size x size grid of points in the plane z (quads, +Z vertex normals): size^2 vertices."""
-    xs = np.arange(size, dtype=np.float64) / max(size - 1, 1)
-    gx, gy = np.meshgrid(xs, xs)
-    points = np.column_stack([gx.ravel() + x, gy.ravel(), np.full(gx.size, z)])
-    rows = np.arange(size - 1)
-    corner = (rows[:, None] * size + rows[None, :]).ravel()
-    mesh = UsdGeom.Mesh.Define(stage, path)
-    mesh.GetPointsAttr().Set([tuple(p) for p in points])
-    mesh.GetFaceVertexCountsAttr().Set([4] * corner.size)
-    mesh.GetFaceVertexIndicesAttr().Set(np.column_stack([corner, corner + 1, corner + size + 1, corner + size]).ravel().tolist())
-    mesh.GetNormalsAttr().Set([(0, 0, 1)] * points.shape[0])
-    mesh.SetNormalsInterpolation(UsdGeom.Tokens.vertex)
+    """A size x size grid of points in the plane z, a unit square from (x, 0) (quads, +Z
+    vertex normals; subdivisionScheme unauthored): size^2 vertices."""
+    arrays = author.grid_xy(size, size, spacing=1.0 / max(size - 1, 1), origin=(x, 0.0, z))
+    mesh = author.define_mesh(stage, path, arrays.points, arrays.face_vertex_counts, arrays.face_vertex_indices,
+                              subdivision_scheme=None)
+    author.set_normals(mesh, arrays.normals, UsdGeom.Tokens.vertex)
     if material is not None:
         UsdShade.MaterialBindingAPI.Apply(mesh.GetPrim()).Bind(material)
-    return mesh, points
+    return mesh, arrays.points
 
 
 def preview(stage, path, diffuse):
