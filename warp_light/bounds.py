@@ -11,6 +11,8 @@ import weakref
 
 import numpy as np
 
+from .arrays import column_range
+
 def _floats(vector) -> tuple[float, float, float]:
     return (float(vector[0]), float(vector[1]), float(vector[2]))
 
@@ -20,11 +22,11 @@ _REDUCE_BLOCK = 256
 
 
 def _column_reduce(ufunc: np.ufunc, rows: np.ndarray) -> np.ndarray:
-    """``ufunc`` (minimum, maximum, add) over the rows of a C-ordered (N, 3) float array, per column.
+    """``ufunc`` (here np.add: the unit rows' sums; minima and maxima are arrays.column_range)
+    over the rows of a C-ordered (N, 3) float array, per column.
 
     numpy's axis-0 reduction of an (N, 3) array is many times slower than a flat one, and a
-    transposed copy costs a fresh array: blocks of rows are reduced as long rows instead
-    (no copy; NaN propagates through minimum and maximum as through min and max)."""
+    transposed copy costs a fresh array: blocks of rows are reduced as long rows instead (no copy)."""
     rows = np.ascontiguousarray(rows)
     count, columns = rows.shape
     full = count // _REDUCE_BLOCK * _REDUCE_BLOCK
@@ -35,11 +37,6 @@ def _column_reduce(ufunc: np.ufunc, rows: np.ndarray) -> np.ndarray:
     if full < count:
         parts.append(ufunc.reduce(rows[full:], axis=0))
     return parts[0] if len(parts) == 1 else ufunc(parts[0], parts[1])
-
-
-def _column_range(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-    """Per-column (min, max) of an (N, 3) array."""
-    return _column_reduce(np.minimum, rows), _column_reduce(np.maximum, rows)
 
 
 def _unit_columns(columns: np.ndarray) -> np.ndarray:
@@ -80,7 +77,7 @@ def _angle(a, b) -> float:
 def _box_part(positions: np.ndarray) -> tuple:
     """(low, high, center, radius) of (N, 3) float rows (N > 0)."""
     # min and max are exact in the input's own type: no float64 copy of the points
-    low, high = (part.astype(np.float64) for part in _column_range(positions))
+    low, high = (part.astype(np.float64) for part in column_range(positions))
     center = (low + high) * 0.5
     radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
     return (_floats(low), _floats(high), _floats(center), radius)
@@ -143,7 +140,7 @@ def _normal_bounds(normals: np.ndarray) -> tuple | None:
             inverse = 1.0 / np.sqrt(squared)
             units = rows * inverse[:, None]
             total += _column_reduce(np.add, units)
-            low, high = _column_range(units)
+            low, high = column_range(units)
             blocks.append((start, inverse, None))
         else:
             columns = _unit_columns(np.ascontiguousarray(rows.T))
@@ -225,7 +222,7 @@ def _unit_rows_bounds(normals: np.ndarray, owner: np.ndarray | None) -> tuple | 
     if cosines[widest_row] <= 0.0 and (cosines == 0.0).any():
         return None
     angle = min(_angle(normals[widest_row], axis) + 1e-7, math.pi)
-    normal_low, normal_high = _column_range(normals)
+    normal_low, normal_high = column_range(normals)
     result = (_floats(normal_low), _floats(normal_high), _floats(axis), angle, True)
     if owner is not None:
         _UNIT_ROWS_BOUNDS[key] = (weakref.ref(owner, lambda _, key=key: _UNIT_ROWS_BOUNDS.pop(key, None)), result)
