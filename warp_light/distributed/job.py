@@ -33,7 +33,7 @@ from ..pipeline.options import ShadeOptions, once_each
 from ..usd import write as usd_write
 from ..usd.stage import UsdInputError
 from .chunks import ChunkSpec, FileJob, chunk_directory, plan_chunks
-from .join import CLIP_THRESHOLD_BYTES, JOINS, choose_join, join_clips, join_stitched, remove_stale, stitched_bytes
+from .join import JOINS, choose_join, join_clips, join_for, join_stitched, remove_stale, stitched_bytes
 from .tasks import ChunkFailed, open_cached, run_chunk
 
 __all__ = ["DistributedSummary", "shade_distributed", "run_jobs", "file_job", "GAIN_MARGIN", "WORKER_START_SECONDS", "TASK_SECONDS",
@@ -200,18 +200,15 @@ def _decide_stitched_early(jobs: list[FileJob], join: str, flatten: bool, probe:
     chunks still to run write their samples to their sidecars only (the stitched join reads
     nothing else; value clips are the chunk files themselves, so they keep their samples).
 
-    Known: ``join="stitch"``, ``flatten``, a file of one chunk or one frame (``choose_join``
-    stitches those), or ``join="auto"`` on the probe's file when its output, estimated from the
-    probe's rows per frame over the whole range, is under half of CLIP_THRESHOLD_BYTES.
+    Known: ``join_for`` (choose_join's rule) says "stitch" before any size is known, or, on the
+    probe's file, with the output estimated from the probe's rows per frame over the whole
+    range, doubled for a margin (a file whose size no chunk has shown yet keeps its samples).
     """
-    if join == "clips":
-        return
+    probe_frames = len(probe.get("times") or ())
     for number, job in enumerate(jobs):
-        known = join == "stitch" or flatten or len(job.chunks) < 2 or job.frames < 2
-        if not known and number == 0 and probe.get("times"):
-            estimate = stitched_bytes([probe], job.output) * job.frames / len(probe["times"])
-            known = 2 * estimate < CLIP_THRESHOLD_BYTES
-        if known:
+        measured = number == 0 and probe_frames > 0
+        estimate = 2 * stitched_bytes([probe], job.output) * job.frames / probe_frames if measured else math.inf
+        if join_for(join, flatten, len(job.chunks), job.frames, lambda: estimate) == "stitch":
             job.join = "stitch"
             job.chunks = [spec if spec.index == 0 and number == 0 else replace(spec, layer_samples=False) for spec in job.chunks]
 

@@ -34,7 +34,7 @@ from ..usd.stage import UsdInputError, Viewer
 from .chunks import FileJob, chunk_directory
 from .tasks import as_vt_array, primvar_names, read_chunk_values, sidecar_path
 
-__all__ = ["last_viewer", "CLIP_THRESHOLD_BYTES", "JOINS", "stitched_bytes", "choose_join", "collect_meshes", "join_stitched", "join_clips",
+__all__ = ["last_viewer", "CLIP_THRESHOLD_BYTES", "JOINS", "stitched_bytes", "choose_join", "join_for", "collect_meshes", "join_stitched", "join_clips",
            "MANIFEST_NAME", "remove_chunks", "remove_sidecars", "remove_stale"]
 
 #: ``join="auto"`` writes value clips when the stitched output would be larger than this.
@@ -65,12 +65,19 @@ def stitched_bytes(records: list[dict], output: str) -> int:
 def choose_join(join: str, records: list[dict], output: str, flatten: bool, frames: int) -> str:
     """"stitch" or "clips" for ``join`` ("auto": clips above CLIP_THRESHOLD_BYTES, not with
     ``flatten``, which asks for one self-contained file, nor for a single chunk)."""
+    return join_for(join, flatten, len(records), frames, lambda: stitched_bytes(records, output))
+
+
+def join_for(join: str, flatten: bool, chunks: int, frames: int, output_bytes) -> str:
+    """choose_join's rule, given the chunk count and a callable giving the stitched output's
+    size (called only when ``join`` is "auto" and the size decides): also what the job asks
+    before the chunks run, with a size estimated from its probe."""
     if join not in JOINS:
         raise ValueError(f"join must be one of {', '.join(JOINS)}, got {join!r}")
-    if flatten or len(records) < 2 or frames < 2:
+    if flatten or chunks < 2 or frames < 2:
         return "stitch"
     if join == "auto":
-        return "clips" if stitched_bytes(records, output) > CLIP_THRESHOLD_BYTES else "stitch"
+        return "clips" if output_bytes() > CLIP_THRESHOLD_BYTES else "stitch"
     return join
 
 
