@@ -37,7 +37,8 @@ class MeshInputs:
     Attributes:
         interpolation: "vertex" (rows = points) or "faceVarying" (rows = face corners).
         positions: (N, 3) float64 world positions.
-        normals: (N, 3) float64 unit world normals (zero where undefined).
+        normals: (N, 3) world normals: unit float64 (zero where undefined), or authored ones
+            as stored when ``MeshGeometry.unit_normals`` is False (the engine normalizes them).
         material: one Material, or the list that ``material_index`` selects from.
         material_index: (N,) int64 per-row index into ``material``, or None.
         vertex_color: (N, 3|4) float64 GL_COLOR_MATERIAL colours, or None.

@@ -14,7 +14,9 @@ This module is the "Meshes" and "Viewer" part of the USD-to-GL contract (docs/us
   local space (as usdview does) honouring ``orientation``, then carried to world
   space by the inverse transpose (here ``sign(det) * cofactor(M)``, which equals
   ``|det| * inverse(M)^T`` and stays defined for a singular M), then normalized. A zero-area
-  face or a singular transform gives a zero normal, never NaN.
+  face or a singular transform gives a zero normal, never NaN. Authored normals under a
+  translation or a uniform scale keep their directions: they are passed as stored, and
+  normalized by the engine (GL_NORMALIZE, the same zero-length rule).
 * Viewer: the camera named by the caller, else the stage's first ``UsdGeom.Camera`` in
   traversal order, else GL's default eye (the world origin, looking down -Z, orthographic).
   The infinite-viewer direction is the camera's +Z axis in world space.
@@ -214,9 +216,10 @@ class MeshGeometry:
         points: (P, 3) float64 world positions.
         face_vertex_counts: (F,) int32 vertices per face (as USD stores them).
         face_vertex_indices: (C,) int32 point index of each face corner ("face-vertex").
-        normals: unit world normals, (P, 3) for "vertex" or (C, 3) for "faceVarying"
+        normals: world normals, (P, 3) for "vertex" or (C, 3) for "faceVarying": unit float64
             (zero where undefined: zero-area face, singular transform, hole face; all zero
-            when read with ``normals=False``).
+            when read with ``normals=False``), except authored normals under a translation or
+            a uniform scale, which are the authored array as stored (``unit_normals`` False).
         normals_interpolation: "vertex" or "faceVarying".
         normals_source: "primvars:normals", "normals", "faceted", "smooth", or "unused"
             (``read_mesh(normals=False)``: no light reaches the mesh).
@@ -245,6 +248,9 @@ class MeshGeometry:
     #: what another time may reuse (``read_mesh(previous=...)``): None, or the world transform
     #: and which of topology and normals cannot vary over time
     reusable: "_Reusable | None" = None
+    #: False when ``normals`` are authored ones as stored (a translation or uniform scale keeps
+    #: their directions): not normalized, read-only; the engine normalizes every normal
+    unit_normals: bool = True
 
     @property
     def point_count(self) -> int:
@@ -321,7 +327,28 @@ def _to_world_normals(local: np.ndarray, to_world_normal: np.ndarray) -> np.ndar
     """Unit world normals of (N, 3) local ones (a new float64 array; ``local`` is not changed)."""
     if _is_positive_scalar(to_world_normal):  # translations, rotations-free uniform scales: no product needed
         return _normalize_rows(np.array(local, dtype=np.float64))
-    return _normalize_rows(np.matmul(local, to_world_normal))  # float32 rows widen inside the product
+    return _normalize_rows(_times_matrix(local, to_world_normal))
+
+
+def _authored_world_normals(values: np.ndarray, to_world_normal: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(world normals, unit) of authored (N, 3) normals.
+
+    Under a translation or a uniform scale (a positive scalar normal matrix) the world normals
+    have the authored directions: the authored array is returned as stored (float32, read-only;
+    no copy), not normalized (unit False). The engine normalizes every normal (GL_NORMALIZE,
+    with the zero-length rule of ``_normalize_rows``), so the colours are those of the
+    normalized rows; normalizing here in float64 first only cost three passes over the mesh
+    and a float64 copy. Other transforms: the normals are carried and normalized (unit True).
+    """
+    if values.dtype.kind == "f" and _is_positive_scalar(to_world_normal):
+        return values, False
+    return _to_world_normals(values, to_world_normal), True
+
+
+def _times_matrix(rows: np.ndarray, matrix3: np.ndarray) -> np.ndarray:
+    """(N, 3) float64 ``rows @ matrix3``: the float32 rows widened first, so that the product is
+    float64's matrix product (numpy's mixed-type matmul of (N, 3) rows runs ~5x slower)."""
+    return np.matmul(np.asarray(rows, dtype=np.float64), matrix3)
 
 
 def _is_positive_scalar(matrix3: np.ndarray) -> bool:
@@ -485,7 +512,7 @@ def read_mesh(
     scheme = str(mesh.GetSubdivisionSchemeAttr().Get(time) or UsdGeom.Tokens.catmullClark)
     holes = previous.hole_faces if reusable is not None else _hole_faces(stage, mesh, time, counts.shape[0])
 
-    def geometry(normal_values, interpolation, source, face_normals):
+    def geometry(normal_values, unit_normals, interpolation, source, face_normals):
         reusable = None
         if previous is not None or _might_vary(points_attribute):  # a frame range: say what another time may take
             topology_static = not any(_might_vary(a) for a in (counts_attribute, indices_attribute, mesh.GetHoleIndicesAttr()))
@@ -495,12 +522,12 @@ def read_mesh(
             path=str(prim.GetPath()), points=world_points, face_vertex_counts=counts, face_vertex_indices=indices,
             normals=normal_values, normals_interpolation=interpolation, normals_source=source, face_normals=face_normals,
             double_sided=double_sided, handedness_flipped=bool(left_handed != mirrored), hole_faces=holes,
-            subdivision_scheme=scheme, reusable=reusable,
+            subdivision_scheme=scheme, reusable=reusable, unit_normals=unit_normals,
         )
 
     if not normals:  # no light reaches the mesh: same colours whatever the normals (and facing)
         face_normals = np.zeros((counts.shape[0], 3)) if double_sided else None
-        return geometry(np.zeros((points.shape[0], 3)), "vertex", "unused", face_normals)
+        return geometry(np.zeros((points.shape[0], 3)), True, "vertex", "unused", face_normals)
 
     to_world_normal = normal_matrix(matrix)
     authored = None
@@ -520,23 +547,25 @@ def read_mesh(
     if authored is not None:
         values, interpolation, source = authored
         if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
-            return geometry(_to_world_normals(values, to_world_normal), "vertex", source, face_normals)
+            return geometry(*_authored_world_normals(values, to_world_normal), "vertex", source, face_normals)
         if interpolation == UsdGeom.Tokens.constant:
             unit = _to_world_normals(values, to_world_normal)
-            return geometry(np.repeat(unit, points.shape[0], axis=0), "vertex", source, face_normals)
+            return geometry(np.repeat(unit, points.shape[0], axis=0), True, "vertex", source, face_normals)
         corner_face = topology.corner_faces(counts)
-        corner_normals = _to_world_normals(expand_to_corners(values, interpolation, indices, corner_face), to_world_normal)
+        corner_normals, unit = _authored_world_normals(expand_to_corners(values, interpolation, indices, corner_face), to_world_normal)
         if holes is not None:
+            if not corner_normals.flags.writeable:  # faceVarying normals as stored
+                corner_normals = corner_normals.copy()
             corner_normals[holes[corner_face]] = 0.0
-        return geometry(corner_normals, "faceVarying", source, face_normals)
+        return geometry(corner_normals, unit, "faceVarying", source, face_normals)
     if scheme in _FLAT_SCHEMES:  # each corner takes its face's normal
-        return geometry(np.repeat(face_normals, counts, axis=0), "faceVarying", "faceted", face_normals)
+        return geometry(np.repeat(face_normals, counts, axis=0), True, "faceVarying", "faceted", face_normals)
     if local_points is None:
         local_points = np.asarray(points, dtype=np.float64)
     sums = topology.smooth_point_normals(local_points, counts, indices, holes)
     if left_handed:
         sums = np.negative(sums, out=sums)
-    return geometry(_to_world_normals(sums, to_world_normal), "vertex", "smooth", face_normals)
+    return geometry(_to_world_normals(sums, to_world_normal), True, "vertex", "smooth", face_normals)
 
 
 def _check_topology(stage, prim, counts_attribute, indices_attribute, counts: np.ndarray, indices: np.ndarray, point_count: int) -> None:
@@ -581,5 +610,5 @@ def _read_again(stage, prim, xform_cache, points, previous: MeshGeometry, normal
         normals_interpolation=previous.normals_interpolation, normals_source=previous.normals_source,
         face_normals=previous.face_normals, double_sided=previous.double_sided,
         handedness_flipped=previous.handedness_flipped, hole_faces=previous.hole_faces,
-        subdivision_scheme=previous.subdivision_scheme, reusable=reusable,
+        subdivision_scheme=previous.subdivision_scheme, reusable=reusable, unit_normals=previous.unit_normals,
     )
