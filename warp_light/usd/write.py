@@ -37,6 +37,8 @@ This module is the "Output" part of the USD-to-GL contract (docs/usd-to-gl.md):
 
 from __future__ import annotations
 
+import ctypes
+import functools
 import os
 import tempfile
 import warnings
@@ -56,6 +58,7 @@ __all__ = [
     "check_output_path",
     "write_settings",
     "default_output_extension",
+    "float_vt_array",
     "SETTINGS_KEY",
     "PROVENANCE_KEY",
 ]
@@ -105,6 +108,46 @@ class MeshColors:
         return all(
             sample[k].shape == first[k].shape and np.array_equal(sample[k], first[k]) for sample in values[1:] for k in parts
         )
+
+
+def float_vt_array(vt_type, values: np.ndarray):
+    """A ``Vt.Vec3fArray`` or ``Vt.FloatArray`` holding float32 ``values`` ((N, 3) or (N,)).
+
+    ``FromNumpy`` converts element by element (about 8 ms for 1M colours); a new Vt array
+    (value-initialized, its storage its own and not yet shared) is filled here by one numpy
+    copy into that storage instead (about 0.6 ms), where ``_direct_fill_works`` has checked that
+    usd-core exposes the storage itself; elsewhere ``FromNumpy``.
+    """
+    values = np.asarray(values, dtype=np.float32)
+    if not _direct_fill_works():
+        return vt_type.FromNumpy(np.ascontiguousarray(values))
+    array = vt_type(values.shape[0])
+    if values.size:
+        _storage(array, values.size).reshape(values.shape)[...] = values  # strided rows too: one copy
+    return array
+
+
+def _storage(array, size: int) -> np.ndarray:
+    """A writable flat float32 view of a new (unshared) float Vt array's storage: usd-core's
+    buffer view is read-only, since a shared Vt array's storage must not change; this one's
+    is not shared until it is assigned, and it lives while ``array`` does (the caller's)."""
+    address = np.asarray(array).__array_interface__["data"][0]
+    return np.ctypeslib.as_array((ctypes.c_float * size).from_address(address))
+
+
+@functools.cache
+def _direct_fill_works() -> bool:
+    """Whether a Vt array filled through ``_storage`` reads back the values (usd-core's own
+    indexing) for both array types: once per process."""
+    try:
+        colours = Vt.Vec3fArray(2)
+        _storage(colours, 6)[...] = np.arange(1, 7, dtype=np.float32)
+        alphas = Vt.FloatArray(2)
+        _storage(alphas, 2)[...] = (0.25, 0.5)
+        return (colours[0] == Gf.Vec3f(1, 2, 3) and colours[1] == Gf.Vec3f(4, 5, 6)
+                and tuple(alphas) == (0.25, 0.5) and np.asarray(colours).tolist() == [[1, 2, 3], [4, 5, 6]])
+    except Exception:  # noqa: BLE001 - any failure: the conversion usd-core offers
+        return False
 
 
 def opacity_primvar_name(color_primvar: str) -> str:
@@ -208,7 +251,9 @@ def _author_primvar(
 
 def _is_opaque(mesh: MeshColors) -> bool:
     """Every opacity of every sample is 1 (GL's alpha, exactly)."""
-    return all(bool((sample[1] == 1.0).all()) for sample in mesh.samples.values())
+    # the extremes: two reductions, no (N,) mask (NaN fails both comparisons)
+    return all(sample[1].size == 0 or (float(sample[1].min()) == 1.0 and float(sample[1].max()) == 1.0)
+               for sample in mesh.samples.values())
 
 
 def _author_opaque(prim_spec: Sdf.PrimSpec, name: str, input_prim: Usd.Prim | None) -> None:
@@ -275,14 +320,14 @@ def build_layer(
             input_prim = stage.GetPrimAtPath(path) or None
             _author_primvar(
                 layer, prim_spec, color_name, Sdf.ValueTypeNames.Color3fArray, mesh, 0,
-                lambda value: Vt.Vec3fArray.FromNumpy(np.ascontiguousarray(value[0], dtype=np.float32)), input_prim,
+                lambda value: float_vt_array(Vt.Vec3fArray, value[0]), input_prim,
             )
             if _is_opaque(mesh):
                 _author_opaque(prim_spec, opacity_name, input_prim)
             else:
                 _author_primvar(
                     layer, prim_spec, opacity_name, Sdf.ValueTypeNames.FloatArray, mesh, 1,
-                    lambda value: Vt.FloatArray.FromNumpy(np.ascontiguousarray(value[1], dtype=np.float32)), input_prim,
+                    lambda value: float_vt_array(Vt.FloatArray, value[1]), input_prim,
                 )
     if preview_material:
         _add_preview_material(stage, layer, meshes, primvar, warn)
