@@ -77,7 +77,12 @@ def _angle(a, b) -> float:
 def _box_part(positions: np.ndarray) -> tuple:
     """(low, high, center, radius) of (N, 3) float rows (N > 0)."""
     # min and max are exact in the input's own type: no float64 copy of the points
-    low, high = (part.astype(np.float64) for part in column_range(positions))
+    return _box_of_range(*column_range(positions))
+
+
+def _box_of_range(low, high) -> tuple:
+    """(low, high, center, radius) of the per-column extremes of some rows."""
+    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
     center = (low + high) * 0.5
     radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
     return (_floats(low), _floats(high), _floats(center), radius)

@@ -48,7 +48,7 @@ from typing import Sequence
 
 import numpy as np
 
-from .bounds import _angle, _box_part, _float_rows, _normal_part
+from .bounds import _angle, _box_of_range, _box_part, _float_rows, _normal_part
 from .features import light_bits
 from .model import Light, Material, unit_vector
 from .precision import epsilons, point_limit, wide_dtype
@@ -161,16 +161,20 @@ class DeferredBounds:
     Args:
         positions, normals, back_facing, unit_normals: as ``MeshBounds.from_arrays``; the
             arrays are read, never written, and must not change while the bounds live.
+        box: the positions' per-column (low, high), when the caller knows them exactly
+            (``usd.stage.MeshGeometry.world_box``): the box then takes no pass over them.
     """
 
     _BOX = ("low", "high", "center", "radius")
     _NORMALS = ("normal_low", "normal_high", "normal_axis", "normal_angle", "has_normals")
 
-    def __init__(self, positions, normals, back_facing=None, *, unit_normals: bool = False):
+    def __init__(self, positions, normals, back_facing=None, *, unit_normals: bool = False, box=None):
         self._positions = _float_rows(positions)
         if self._positions.shape[0] == 0:
             raise ValueError("positions: culling needs at least one vertex")
         self._normals, self._back_facing, self._unit_normals = normals, back_facing, unit_normals
+        if box is not None:
+            self.__dict__.update(zip(DeferredBounds._BOX, _box_of_range(*box)))
         self._samples = None
         #: _reason's results for these bounds (a light meets the same mesh again over frames)
         self.reasons: dict = {}

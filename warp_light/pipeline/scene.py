@@ -81,7 +81,7 @@ class MeshRead:
         """Re-decide a two-sided mesh's facing for the scene's viewer, if it moved."""
         if self.inputs.back_facing is not None and self.viewer != scene.viewer:
             self.inputs = mesh_inputs(self.geometry, self.mesh_materials, scene.viewer, scene.file)
-            self.bounds = _bounds(self.inputs, self.geometry.unit_normals) if specialize else None
+            self.bounds = _bounds(self.inputs, self.geometry) if specialize else None
             self.viewer = scene.viewer
 
 
@@ -152,11 +152,12 @@ def read_scene(stage: Usd.Stage, time: Usd.TimeCode, options: ShadeOptions, warn
                  light_prims)
 
 
-def _bounds(inputs: MeshInputs, unit_normals: bool) -> DeferredBounds:
+def _bounds(inputs: MeshInputs, geometry: usd_stage.MeshGeometry) -> DeferredBounds:
     # computed as far as culling needs them (a light that lights the mesh needs no normal
     # bounds); normals that are unit or zero already (MeshGeometry.unit_normals) need no
-    # normalized copy for them
-    return DeferredBounds(inputs.positions, inputs.normals, inputs.back_facing, unit_normals=unit_normals)
+    # normalized copy for them; the box of the points as read, when exact, when the rows are the points
+    box = geometry.world_box if inputs.positions is geometry.points else None
+    return DeferredBounds(inputs.positions, inputs.normals, inputs.back_facing, unit_normals=geometry.unit_normals, box=box)
 
 
 def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene, warn: Warn, specialize: bool,
@@ -178,7 +179,7 @@ def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene
         return None
     if materials is not None:
         inputs = mesh_inputs(geometry, materials, scene.viewer, scene.file)
-        return MeshRead(geometry, materials, inputs, _bounds(inputs, geometry.unit_normals) if specialize else None, scene.viewer)
+        return MeshRead(geometry, materials, inputs, _bounds(inputs, geometry) if specialize else None, scene.viewer)
     try:
         topology = geometry.topology
         mesh_materials = usd_materials.read_mesh_materials(
@@ -190,7 +191,7 @@ def read_mesh(stage: Usd.Stage, prim: Usd.Prim, time: Usd.TimeCode, scene: Scene
     except (ValueError, TypeError) as error:
         raise as_input_error(error, scene.file, geometry.path) from None
     inputs = mesh_inputs(geometry, mesh_materials, scene.viewer, scene.file)
-    return MeshRead(geometry, mesh_materials, inputs, _bounds(inputs, geometry.unit_normals) if specialize else None, scene.viewer)
+    return MeshRead(geometry, mesh_materials, inputs, _bounds(inputs, geometry) if specialize else None, scene.viewer)
 
 
 def light_candidates(scene: Scene, mesh_path: str) -> list[tuple[str, Light, bool]]:

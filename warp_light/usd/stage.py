@@ -36,9 +36,11 @@ from typing import Callable, Iterable, Iterator
 import numpy as np
 from pxr import Sdf, Tf, Usd, UsdGeom
 
+from ..arrays import column_range
 from . import topology
 from .primvars import MeshTopology, element_count, expand_to_corners
 from .transforms import (
+    authored_world_normals,
     determinant_sign,
     may_overflow,
     normal_matrix,
@@ -47,6 +49,8 @@ from .transforms import (
     transform_source,
     unit_axis,
     world_matrix,
+    world_normals,
+    world_point_box,
 )
 
 __all__ = [
@@ -61,9 +65,6 @@ __all__ = [
 ]
 
 Warn = Callable[[str], None]
-
-#: Squared lengths below this count as zero (the same threshold as warp_light.model).
-_ZERO_LENGTH_SQUARED = 2.0**-126
 
 
 class UsdInputError(ValueError):
@@ -251,6 +252,9 @@ class MeshGeometry:
     #: False when ``normals`` are authored ones as stored (a translation or uniform scale keeps
     #: their directions): not normalized, read-only; the engine normalizes every normal
     unit_normals: bool = True
+    #: (low, high) float64 per-column extremes of ``points``, when known exactly from the stored
+    #: points' (a transform without a linear part), else None: culling's box without a pass
+    world_box: tuple | None = None
 
     @property
     def point_count(self) -> int:
@@ -308,54 +312,6 @@ def _transform_might_vary(prim: Usd.Prim) -> bool:
     return False
 
 
-def _normalize_rows(vectors: np.ndarray) -> np.ndarray:
-    """Unit rows, in place; rows too short to have a direction become zero (no NaN)."""
-    length_squared = np.einsum("ij,ij->i", vectors, vectors)
-    has_direction = length_squared >= _ZERO_LENGTH_SQUARED
-    np.sqrt(length_squared, out=length_squared)
-    if has_direction.all():  # the common case: no masked passes
-        np.divide(1.0, length_squared, out=length_squared)
-    else:
-        np.divide(1.0, length_squared, out=length_squared, where=has_direction)
-        length_squared[~has_direction] = 0.0
-    for column in range(vectors.shape[1]):  # by columns: an (N, 3) * (N, 1) broadcast runs row by row
-        vectors[:, column] *= length_squared
-    return vectors
-
-
-def _to_world_normals(local: np.ndarray, to_world_normal: np.ndarray) -> np.ndarray:
-    """Unit world normals of (N, 3) local ones (a new float64 array; ``local`` is not changed)."""
-    if _is_positive_scalar(to_world_normal):  # translations, rotations-free uniform scales: no product needed
-        return _normalize_rows(np.array(local, dtype=np.float64))
-    return _normalize_rows(_times_matrix(local, to_world_normal))
-
-
-def _authored_world_normals(values: np.ndarray, to_world_normal: np.ndarray) -> tuple[np.ndarray, bool]:
-    """(world normals, unit) of authored (N, 3) normals.
-
-    Under a translation or a uniform scale (a positive scalar normal matrix) the world normals
-    have the authored directions: the authored array is returned as stored (float32, read-only;
-    no copy), not normalized (unit False). The engine normalizes every normal (GL_NORMALIZE,
-    with the zero-length rule of ``_normalize_rows``), so the colours are those of the
-    normalized rows; normalizing here in float64 first only cost three passes over the mesh
-    and a float64 copy. Other transforms: the normals are carried and normalized (unit True).
-    """
-    if values.dtype.kind == "f" and _is_positive_scalar(to_world_normal):
-        return values, False
-    return _to_world_normals(values, to_world_normal), True
-
-
-def _times_matrix(rows: np.ndarray, matrix3: np.ndarray) -> np.ndarray:
-    """(N, 3) float64 ``rows @ matrix3``: the float32 rows widened first, so that the product is
-    float64's matrix product (numpy's mixed-type matmul of (N, 3) rows runs ~5x slower)."""
-    return np.matmul(np.asarray(rows, dtype=np.float64), matrix3)
-
-
-def _is_positive_scalar(matrix3: np.ndarray) -> bool:
-    diagonal = matrix3[0, 0]
-    return bool(diagonal > 0.0 and (matrix3 == np.diag(np.full(3, diagonal))).all())
-
-
 def _fail(stage: Usd.Stage, prim: Usd.Prim, attribute: str | None, message: str) -> UsdInputError:
     return UsdInputError(message, file=stage_file(stage), prim=str(prim.GetPath()), attribute=attribute)
 
@@ -367,19 +323,37 @@ def _fail_transform(stage: Usd.Stage, prim: Usd.Prim, message: str) -> UsdInputE
     return _fail(stage, source, attribute, message)
 
 
-def _read_array(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode, dtype, width: int | None) -> np.ndarray:
-    """The attribute's array at ``time`` (empty if unset), finite-checked; ``dtype`` None keeps
-    the stored type (a view of the Vt array: float32 points are not copied)."""
+def _read_array(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode, dtype, width: int | None,
+                check_finite: bool = True) -> np.ndarray:
+    """The attribute's array at ``time`` (empty if unset), finite-checked (unless the caller
+    checks it); ``dtype`` None keeps the stored type (a view of the Vt array: float32 points are
+    not copied)."""
     value = attribute.Get(time)
     if value is None:
         return np.zeros((0, width) if width else (0,), dtype=dtype or np.float64)
     array = np.asarray(value)
     if width is not None:
         array = array.reshape(-1, width)
-    if array.dtype.kind == "f" and not np.isfinite(array).all():  # checked before widening: half the bytes
-        bad = int(np.argwhere((~np.isfinite(array.reshape(array.shape[0], -1))).any(axis=1))[0, 0])
-        raise _fail(stage, attribute.GetPrim(), attribute.GetName(), f"element {bad} is not finite ({array[bad].tolist()})")
+    if check_finite and array.dtype.kind == "f" and not np.isfinite(array).all():  # checked before widening: half the bytes
+        _fail_not_finite(stage, attribute, array)
     return array if dtype is None else array.astype(dtype, copy=False)
+
+
+def _fail_not_finite(stage: Usd.Stage, attribute: Usd.Attribute, array: np.ndarray):
+    bad = int(np.argwhere((~np.isfinite(array.reshape(array.shape[0], -1))).any(axis=1))[0, 0])
+    raise _fail(stage, attribute.GetPrim(), attribute.GetName(), f"element {bad} is not finite ({array[bad].tolist()})")
+
+
+def _read_points(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode) -> tuple[np.ndarray, tuple | None]:
+    """(points as stored, their per-column (low, high) or None when there are none), finite-checked
+    by that range (NaN and Inf reach the extremes): one pass that culling's box reuses."""
+    points = _read_array(stage, attribute, time, None, 3, False)  # positional: tests wrap _read_array(*args)
+    if points.shape[0] == 0:
+        return points, None
+    low, high = column_range(points)
+    if not (np.isfinite(low).all() and np.isfinite(high).all()):
+        _fail_not_finite(stage, attribute, points)
+    return points, (low, high)
 
 
 def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, topology: MeshTopology) -> tuple[np.ndarray, str, str] | None:
@@ -388,7 +362,7 @@ def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, 
     if primvar and primvar.HasAuthoredValue():
         attribute = primvar.GetAttr()
         interpolation = primvar.GetInterpolation()
-        values = _read_array(stage, attribute, time, None, 3)  # as stored: widened once, by _to_world_normals
+        values = _read_array(stage, attribute, time, None, 3)  # as stored: widened once, if at all, by world_normals
         if primvar.IsIndexed():
             indices = np.asarray(primvar.GetIndices(time), dtype=np.int64)
             if indices.size and (indices.min() < 0 or indices.max() >= values.shape[0]):
@@ -399,7 +373,7 @@ def _authored_normals(stage: Usd.Stage, mesh: UsdGeom.Mesh, time: Usd.TimeCode, 
     elif mesh.GetNormalsAttr().HasAuthoredValue():
         attribute = mesh.GetNormalsAttr()
         interpolation = mesh.GetNormalsInterpolation()
-        values = _read_array(stage, attribute, time, None, 3)  # as stored: widened once, by _to_world_normals
+        values = _read_array(stage, attribute, time, None, 3)  # as stored: widened once, if at all, by world_normals
         source = attribute.GetName()
     else:
         return None
@@ -477,14 +451,14 @@ def read_mesh(
     points_attribute = mesh.GetPointsAttr()
     counts_attribute = mesh.GetFaceVertexCountsAttr()
     indices_attribute = mesh.GetFaceVertexIndicesAttr()
-    points = _read_array(stage, points_attribute, time, None, 3)  # float32 as stored: widened where used
+    points, point_range = _read_points(stage, points_attribute, time)  # float32 as stored: widened where used
     reusable = None
     if previous is not None and previous.reusable is not None and previous.path == str(prim.GetPath()):
         reusable = previous.reusable
         if not (reusable.topology and previous.normals_source != "unused" and points.shape[0] == previous.point_count):
             reusable = None
     if reusable is not None:
-        again = _read_again(stage, prim, xform_cache, points, previous, normals)
+        again = _read_again(stage, prim, xform_cache, points, point_range, previous, normals)
         if again is not None:
             return again
         # normals (or facing) that depend on the points or the transform: computed again, on the
@@ -522,7 +496,7 @@ def read_mesh(
             path=str(prim.GetPath()), points=world_points, face_vertex_counts=counts, face_vertex_indices=indices,
             normals=normal_values, normals_interpolation=interpolation, normals_source=source, face_normals=face_normals,
             double_sided=double_sided, handedness_flipped=bool(left_handed != mirrored), hole_faces=holes,
-            subdivision_scheme=scheme, reusable=reusable, unit_normals=unit_normals,
+            subdivision_scheme=scheme, reusable=reusable, unit_normals=unit_normals, world_box=world_point_box(point_range, matrix),
         )
 
     if not normals:  # no light reaches the mesh: same colours whatever the normals (and facing)
@@ -540,19 +514,19 @@ def read_mesh(
         area_vectors = topology.face_area_vectors(local_points, counts, indices)
         if left_handed:
             area_vectors = np.negative(area_vectors, out=area_vectors)  # leftHanded: the front is clockwise
-        face_normals = _to_world_normals(area_vectors, to_world_normal)
+        face_normals = world_normals(area_vectors, to_world_normal)
         if holes is not None:
             face_normals[holes] = 0.0
 
     if authored is not None:
         values, interpolation, source = authored
         if interpolation in (UsdGeom.Tokens.vertex, UsdGeom.Tokens.varying):
-            return geometry(*_authored_world_normals(values, to_world_normal), "vertex", source, face_normals)
+            return geometry(*authored_world_normals(values, to_world_normal), "vertex", source, face_normals)
         if interpolation == UsdGeom.Tokens.constant:
-            unit = _to_world_normals(values, to_world_normal)
+            unit = world_normals(values, to_world_normal)
             return geometry(np.repeat(unit, points.shape[0], axis=0), True, "vertex", source, face_normals)
         corner_face = topology.corner_faces(counts)
-        corner_normals, unit = _authored_world_normals(expand_to_corners(values, interpolation, indices, corner_face), to_world_normal)
+        corner_normals, unit = authored_world_normals(expand_to_corners(values, interpolation, indices, corner_face), to_world_normal)
         if holes is not None:
             if not corner_normals.flags.writeable:  # faceVarying normals as stored
                 corner_normals = corner_normals.copy()
@@ -565,7 +539,7 @@ def read_mesh(
     sums = topology.smooth_point_normals(local_points, counts, indices, holes)
     if left_handed:
         sums = np.negative(sums, out=sums)
-    return geometry(_to_world_normals(sums, to_world_normal), True, "vertex", "smooth", face_normals)
+    return geometry(world_normals(sums, to_world_normal), True, "vertex", "smooth", face_normals)
 
 
 def _check_topology(stage, prim, counts_attribute, indices_attribute, counts: np.ndarray, indices: np.ndarray, point_count: int) -> None:
@@ -587,7 +561,7 @@ def _check_topology(stage, prim, counts_attribute, indices_attribute, counts: np
         )
 
 
-def _read_again(stage, prim, xform_cache, points, previous: MeshGeometry, normals: bool) -> MeshGeometry | None:
+def _read_again(stage, prim, xform_cache, points, point_range, previous: MeshGeometry, normals: bool) -> MeshGeometry | None:
     """``read_mesh`` at another time of a mesh whose topology cannot vary, when its normals can be
     the previous read's (authored, cannot vary, same transform, not doubleSided): only the
     points are new. None otherwise (``read_mesh`` then computes the normals on the previous
@@ -611,4 +585,5 @@ def _read_again(stage, prim, xform_cache, points, previous: MeshGeometry, normal
         face_normals=previous.face_normals, double_sided=previous.double_sided,
         handedness_flipped=previous.handedness_flipped, hole_faces=previous.hole_faces,
         subdivision_scheme=previous.subdivision_scheme, reusable=reusable, unit_normals=previous.unit_normals,
+        world_box=world_point_box(point_range, matrix),
     )

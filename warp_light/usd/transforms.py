@@ -22,6 +22,10 @@ from ..model import ZERO_LENGTH_SQUARED
 
 __all__ = [
     "world_matrix",
+    "world_normals",
+    "authored_world_normals",
+    "normalize_rows",
+    "world_point_box",
     "overflow_reason",
     "normal_matrix",
     "determinant_sign",
@@ -113,6 +117,66 @@ def transform_points(points: np.ndarray, matrix: np.ndarray) -> np.ndarray:
 
 
 _IDENTITY3 = np.eye(3)
+
+
+def normalize_rows(vectors: np.ndarray) -> np.ndarray:
+    """Unit rows, in place; rows too short to have a direction (squared length below 2^-126,
+    warp_light.model's threshold) become zero (no NaN)."""
+    length_squared = np.einsum("ij,ij->i", vectors, vectors)
+    has_direction = length_squared >= ZERO_LENGTH_SQUARED
+    np.sqrt(length_squared, out=length_squared)
+    if has_direction.all():  # the common case: no masked passes
+        np.divide(1.0, length_squared, out=length_squared)
+    else:
+        np.divide(1.0, length_squared, out=length_squared, where=has_direction)
+        length_squared[~has_direction] = 0.0
+    for column in range(vectors.shape[1]):  # by columns: an (N, 3) * (N, 1) broadcast runs row by row
+        vectors[:, column] *= length_squared
+    return vectors
+
+
+def world_normals(local: np.ndarray, to_world_normal: np.ndarray) -> np.ndarray:
+    """Unit world normals of (N, 3) local ones (a new float64 array; ``local`` is not changed).
+
+    Args:
+        to_world_normal: ``normal_matrix`` of the world transform.
+    """
+    if _is_positive_scalar(to_world_normal):  # translations, rotations-free uniform scales: no product needed
+        return normalize_rows(np.array(local, dtype=np.float64))
+    # float32 rows widened first: numpy's mixed-type matmul of (N, 3) rows runs ~5x slower
+    return normalize_rows(np.matmul(np.asarray(local, dtype=np.float64), to_world_normal))
+
+
+def authored_world_normals(values: np.ndarray, to_world_normal: np.ndarray) -> tuple[np.ndarray, bool]:
+    """(world normals, unit) of authored (N, 3) normals.
+
+    Under a translation or a uniform scale (a positive scalar normal matrix) the world normals
+    have the authored directions: the authored array is returned as stored (float32, read-only;
+    no copy), not normalized (unit False). The engine normalizes every normal (GL_NORMALIZE,
+    with the zero-length rule of ``normalize_rows``), so the colours are those of the
+    normalized rows; normalizing here in float64 first only cost a float64 copy and three
+    passes over the mesh. Other transforms: the normals are carried and normalized (unit True).
+    """
+    if values.dtype.kind == "f" and _is_positive_scalar(to_world_normal):
+        return values, False
+    return world_normals(values, to_world_normal), True
+
+
+def _is_positive_scalar(matrix3: np.ndarray) -> bool:
+    diagonal = matrix3[0, 0]
+    return bool(diagonal > 0.0 and (matrix3 == np.diag(np.full(3, diagonal))).all())
+
+
+def world_point_box(point_range: tuple | None, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """(low, high) float64 per-column extremes of ``transform_points(points, matrix)``, from the
+    stored points' per-column extremes ``point_range``, when the transform has no linear part
+    (a translation or none): rounding to nearest is monotonic, so fl(min p + t) is exactly the
+    minimum of the fl(p + t). None for other transforms (culling then reduces the world points)."""
+    if point_range is None or not (matrix[:3, :3] == _IDENTITY3).all():
+        return None
+    translation = matrix[3, :3]
+    with np.errstate(over="ignore", invalid="ignore"):  # as transform_points: beyond float64 is Inf
+        return (point_range[0].astype(np.float64) + translation, point_range[1].astype(np.float64) + translation)
 
 
 def may_overflow(points: np.ndarray, matrix: np.ndarray) -> bool:
