@@ -62,3 +62,26 @@ def test_the_assets_are_every_usd_file_of_shared_assets():
     files = sorted(str(path.relative_to(bench_pipeline.ASSETS)) for path in bench_pipeline.ASSETS.rglob("*")
                    if path.suffix in (".usd", ".usda", ".usdc", ".usdz"))
     assert sorted(bench_pipeline.ASSET_ROOTS) == files and len(files) >= 50
+
+
+def test_the_fair_floor_writes_as_many_colours_as_shade_file_with_its_interpolation(tmp_path):
+    """A doubleSided mesh is lit per face corner (faceVarying): the floor then writes a colour per
+    corner too, not one per point."""
+    import warp_light as wl
+
+    source = bench_pipeline.make_grid_scene(tmp_path / "grid.usdc", 2, 4)
+    stage = Usd.Stage.Open(str(source))
+    UsdGeom.Mesh(stage.GetPrimAtPath("/World/Mesh1")).GetDoubleSidedAttr().Set(True)
+    stage.GetRootLayer().Save()
+    wl.shade_file(str(source), str(tmp_path / "lit.usdc"), warn=lambda message: None)
+    shapes = bench_pipeline.written_shapes(str(tmp_path / "lit.usdc"))
+    sides = bench_pipeline.mesh_sides(2, 4)
+    corners = 4 * (sides[1] - 1) ** 2
+    assert shapes == {"/World/Mesh0": (sides[0] ** 2, "vertex"), "/World/Mesh1": (corners, "faceVarying")}
+    colours = bench_pipeline.floor_colours(str(source), None, shapes)
+    interpolations = bench_pipeline.floor_interpolations(str(source), shapes)
+    bench_pipeline.floor(str(source), str(tmp_path / "floor.usdc"), colours=colours, interpolations=interpolations)
+    layer = Sdf.Layer.FindOrOpen(str(tmp_path / "floor.usdc"))
+    written = layer.GetAttributeAtPath("/World/Mesh1.primvars:displayColor")
+    assert (len(written.default), written.GetInfo("interpolation")) == (corners, "faceVarying")
+    assert len(layer.GetAttributeAtPath("/World/Mesh0.primvars:displayColor").default) == sides[0] ** 2

@@ -3,7 +3,9 @@
 ``shade_file`` (kernels warm, the same format in and out) is timed against the *usd-core floor*
 measured in the same run: open the stage, read each mesh's points, topology and normals into
 numpy, compute world transforms, write one colour primvar per mesh as overs into a new layer
-of the same format. The engine's own time (``ShadeStatistics.engine_seconds`` of the same
+of the same format, with as many colours as shade_file writes for that mesh and its
+interpolation (``written_shapes`` of shade_file's output: faceVarying meshes get a colour per
+face corner). The engine's own time (``ShadeStatistics.engine_seconds`` of the same
 runs) is counted apart, because shading is the work itself, and so are the textures (the
 ``timings["textures"]`` of the same runs: decoding each texture file, once per run, and
 averaging its images, which the floor does not do): the figure of merit is
@@ -143,29 +145,71 @@ def _mesh_prims(stage: Usd.Stage):
     return [prim for prim in Usd.PrimRange(stage.GetPseudoRoot(), predicate) if prim.IsA(UsdGeom.Mesh)]
 
 
-def floor_colours(input_path: str, times=None) -> list[list[np.ndarray]]:
+def written_shapes(output_path: str, primvar: str = "primvars:displayColor") -> dict[str, tuple[int, str]]:
+    """Per mesh path, (element count, interpolation) of the colour primvar a shade_file output
+    holds (its default value, else its first time sample): what a fair floor writes."""
+    layer = Sdf.Layer.FindOrOpen(output_path)
+    layer.Reload()  # the file is rewritten each round: not the registry's older copy
+    shapes = {}
+
+    def visit(path):
+        if not path.IsPropertyPath() or path.name != primvar:
+            return
+        spec = layer.GetAttributeAtPath(path)
+        value = spec.default if spec.HasDefaultValue() else None
+        if value is None:
+            samples = layer.ListTimeSamplesForPath(path)
+            value = layer.QueryTimeSample(path, samples[0]) if samples else None
+        if value is not None:
+            shapes[str(path.GetPrimPath())] = (len(value), str(spec.GetInfo("interpolation") or "vertex"))
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return shapes
+
+
+def floor_colours(input_path: str, times=None, shapes: dict | None = None) -> list[list[np.ndarray]]:
     """The values the floor writes, made before it is timed (numpy's random numbers are not
     usd-core's work): per mesh, one (N, 3) float32 array per time written (one for a single
     time), every array distinct, as shade_file's colours are when they change every frame (a
     crate file stores equal arrays once: the same array at every time would be a far smaller
-    write than shade_file's)."""
+    write than shade_file's).
+
+    Args:
+        shapes: ``written_shapes`` of shade_file's output for the same input: N is then the
+            element count shade_file writes for the mesh (a face corner each when faceVarying,
+            e.g. the bunny's 36,600 corners against its 7,783 points); else (or for a mesh it
+            does not write) one colour per point.
+    """
     stage = Usd.Stage.Open(input_path, Usd.Stage.LoadAll)
     default = Usd.TimeCode.Default() if not times else Usd.TimeCode(times[0])
     generator = np.random.default_rng(0)
     values = []
     for prim in _mesh_prims(stage):
-        points = UsdGeom.Mesh(prim).GetPointsAttr().Get(default)
-        count = 0 if points is None else len(points)
+        shape = (shapes or {}).get(str(prim.GetPath()))
+        if shape is not None:
+            count = shape[0]
+        else:
+            points = UsdGeom.Mesh(prim).GetPointsAttr().Get(default)
+            count = 0 if points is None else len(points)
         values.append([generator.random((count, 3), dtype=np.float32) for _ in range(len(times) if times else 1)])
     return values
 
 
-def floor(input_path: str, output_path: str, times=None, varying: str | None = None, colours=None) -> None:
+def floor_interpolations(input_path: str, shapes: dict | None) -> list[str | None]:
+    """Per mesh of ``_mesh_prims`` (the floor's order), the interpolation shade_file writes, or None."""
+    stage = Usd.Stage.Open(input_path, Usd.Stage.LoadAll)
+    return [(shapes or {}).get(str(prim.GetPath()), (0, None))[1] for prim in _mesh_prims(stage)]
+
+
+def floor(input_path: str, output_path: str, times=None, varying: str | None = None, colours=None,
+          interpolations=None) -> None:
     """What usd-core alone needs (module docstring); over ``times``, only what varies is read
     again per time (``varying`` "points": the points; "light": the lights' transforms).
 
     Args:
         colours: ``floor_colours(input_path, times)``, made before the timing (made here when None).
+        interpolations: per mesh, the interpolation to author on its primvar (``floor_interpolations``:
+            shade_file's), or None (none authored).
     """
     if colours is None:
         colours = floor_colours(input_path, times)
@@ -190,6 +234,9 @@ def floor(input_path: str, output_path: str, times=None, varying: str | None = N
             spec = Sdf.CreatePrimInLayer(layer, path)
             spec.specifier = Sdf.SpecifierOver
             specs.append(Sdf.AttributeSpec(spec, "primvars:displayColor", Sdf.ValueTypeNames.Color3fArray))
+        for attribute, interpolation in zip(specs, interpolations or ()):
+            if interpolation is not None:  # as shade_file's primvar: a faceVarying one must say so
+                attribute.SetInfo(UsdGeom.Tokens.interpolation, interpolation)
         if not times:
             for attribute, values in zip(specs, colours):
                 attribute.default = Vt.Vec3fArray.FromNumpy(values[0])
@@ -280,15 +327,18 @@ def measure(name: str, kind: str, path: Path, work: Path, rounds: int, frames=No
     output, floor_output = work / f"{name}.lit{extension}", work / f"{name}.floor{extension}"
     times = None if frames is None else [float(t) for t in range(1, frames + 1)]
     summaries = []
-    colours = floor_colours(str(path), times)
 
     def shade():
         summaries.append(wl.shade_file(str(path), str(output), frames=times, warn=_quiet))
 
     try:
         shade()  # warm: kernels compiled, files cached
+        # a fair floor: per mesh as many colours as shade_file writes, with its interpolation
+        shapes = written_shapes(str(output))
+        colours, interpolations = floor_colours(str(path), times, shapes), floor_interpolations(str(path), shapes)
         samples = bench.interleaved_rounds(
-            {"shade_file": shade, "floor": lambda: floor(str(path), str(floor_output), times, varying, colours)}, rounds)
+            {"shade_file": shade, "floor": lambda: floor(str(path), str(floor_output), times, varying, colours, interpolations)},
+            rounds)
     except Exception as error:  # an asset warp-light refuses is reported, not fatal
         row.error = " ".join(str(error).split())[:160]
         return row
@@ -467,7 +517,9 @@ def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, mac
         "",
         "**ratio = shade_file / (usd-core floor + engine + textures)**, issue 14's figure (goal: at most "
         f"{GOAL}). The floor opens the stage, reads each mesh's points, topology and normals into numpy, computes "
-        "world transforms and writes one colour primvar per mesh as overs into a new layer of the same format; the "
+        "world transforms and writes one colour primvar per mesh as overs into a new layer of the same format (as many "
+        "colours as shade_file writes for the mesh, with its interpolation: a face corner each where shade_file's are "
+        "faceVarying); the "
         "engine's time is the `ShadeStatistics.engine_seconds` of the same shade_file runs; textures is their "
         "`timings[\"textures\"]`: decoding each texture file (Pillow, once per call) and averaging its images, shading "
         "work the floor does not do, counted apart like the engine's. The last column is the issue's own formula, "
