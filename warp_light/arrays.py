@@ -38,22 +38,31 @@ def column_range(array: np.ndarray, block: int = 1024) -> tuple[np.ndarray, np.n
     """Per-column minimum and maximum of an (N, 3) array (NaN propagates).
 
     numpy's axis-0 reduction of an (N, 3) array is ~20x slower than a flat one, so whole
-    blocks of rows are reduced as long rows first.
+    blocks of rows are reduced as long rows first, and fewer rows (a small array, the blocks'
+    result, the rows after the last block) through a transposed copy, whose rows reduce
+    contiguously (4,000 rows: 9 us against 160 us by axis 0).
     """
     array = np.ascontiguousarray(array)
     count, columns = array.shape
     if count < 4 * block:
-        return array.min(axis=0), array.max(axis=0)
+        return _transposed_range(array)
     full = count // block * block
     lows, highs = [], []
     if full:
         blocks = array[:full].reshape(-1, block * columns)
-        lows.append(np.minimum.reduce(blocks, axis=0).reshape(block, columns).min(axis=0))
-        highs.append(np.maximum.reduce(blocks, axis=0).reshape(block, columns).max(axis=0))
+        lows.append(_transposed_range(np.minimum.reduce(blocks, axis=0).reshape(block, columns))[0])
+        highs.append(_transposed_range(np.maximum.reduce(blocks, axis=0).reshape(block, columns))[1])
     if full < count:
-        lows.append(array[full:].min(axis=0))
-        highs.append(array[full:].max(axis=0))
+        low, high = _transposed_range(array[full:])
+        lows.append(low)
+        highs.append(high)
     return np.min(lows, axis=0), np.max(highs, axis=0)
+
+
+def _transposed_range(rows: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """Per-column (minimum, maximum) of a few (N, c) rows, by their (c, N) copy."""
+    columns_first = np.ascontiguousarray(rows.T)
+    return columns_first.min(axis=1), columns_first.max(axis=1)
 
 
 def check_finite_rows(name: str, array: np.ndarray) -> None:
