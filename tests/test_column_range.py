@@ -9,7 +9,7 @@ from warp_light.arrays import column_range
 
 
 @pytest.mark.parametrize("dtype", [np.float32, np.float64])
-@pytest.mark.parametrize("rows", [1, 2, 1023, 4095, 4096, 5000, 70_001])
+@pytest.mark.parametrize("rows", [1, 2, 1023, 4095, 5000, 16_383, 16_384, 70_001])
 def test_the_extremes_are_numpys_by_axis_zero(dtype, rows):
     values = np.random.default_rng(rows).standard_normal((rows, 3)).astype(dtype)
     low, high = column_range(values)
@@ -18,7 +18,7 @@ def test_the_extremes_are_numpys_by_axis_zero(dtype, rows):
     assert low.dtype == high.dtype == dtype
 
 
-@pytest.mark.parametrize("rows, bad_row", [(10, 3), (5000, 4999), (70_001, 70_000), (70_001, 12)])
+@pytest.mark.parametrize("rows, bad_row", [(10, 3), (5000, 4999), (16_384, 16_000), (70_001, 70_000), (70_001, 12)])
 def test_nan_and_inf_reach_the_extremes_of_their_column(rows, bad_row):
     values = np.zeros((rows, 3), dtype=np.float32)
     values[bad_row, 1] = np.nan

@@ -38,13 +38,13 @@ def column_range(array: np.ndarray, block: int = 1024) -> tuple[np.ndarray, np.n
     """Per-column minimum and maximum of an (N, 3) array (NaN propagates).
 
     numpy's axis-0 reduction of an (N, 3) array is ~20x slower than a flat one, so whole
-    blocks of rows are reduced as long rows first, and fewer rows (a small array, the blocks'
-    result, the rows after the last block) through a transposed copy, whose rows reduce
-    contiguously (4,000 rows: 9 us against 160 us by axis 0).
+    blocks of rows are reduced as long rows first, and fewer rows (an array of under 16 blocks,
+    the blocks' result, the rows after the last block) through a transposed copy, whose rows
+    reduce contiguously (4,000 rows: 9 us against 160 us by axis 0).
     """
     array = np.ascontiguousarray(array)
     count, columns = array.shape
-    if count < 4 * block:
+    if count < 16 * block:  # below ~20 blocks the transposed copy is the faster (5,000 rows: 9 us against 24 us)
         return _transposed_range(array)
     full = count // block * block
     lows, highs = [], []

@@ -81,11 +81,14 @@ def _box_part(positions: np.ndarray) -> tuple:
 
 
 def _box_of_range(low, high) -> tuple:
-    """(low, high, center, radius) of the per-column extremes of some rows."""
-    low, high = np.asarray(low, dtype=np.float64), np.asarray(high, dtype=np.float64)
-    center = (low + high) * 0.5
-    radius = 0.5 * math.hypot(*(high - low))  # the box's half diagonal: no pass over the points
-    return (_floats(low), _floats(high), _floats(center), radius)
+    """(low, high, center, radius) of the per-column extremes of some rows (3 numbers each).
+
+    Python floats: the same float64 operations as numpy's on 3-vectors, without their
+    per-call overhead (a mesh's box is made per frame)."""
+    low, high = _floats(low), _floats(high)
+    center = tuple((a + b) * 0.5 for a, b in zip(low, high))
+    radius = 0.5 * math.hypot(*(b - a for a, b in zip(low, high)))  # the box's half diagonal: no pass over the points
+    return (low, high, center, radius)
 
 
 def _normal_part(given, back_facing, unit_normals: bool) -> tuple:

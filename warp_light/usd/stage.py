@@ -29,6 +29,7 @@ attribute.
 from __future__ import annotations
 
 import functools
+import math
 import os
 from dataclasses import dataclass
 from typing import Callable, Iterable, Iterator
@@ -345,13 +346,14 @@ def _fail_not_finite(stage: Usd.Stage, attribute: Usd.Attribute, array: np.ndarr
 
 
 def _read_points(stage: Usd.Stage, attribute: Usd.Attribute, time: Usd.TimeCode) -> tuple[np.ndarray, tuple | None]:
-    """(points as stored, their per-column (low, high) or None when there are none), finite-checked
-    by that range (NaN and Inf reach the extremes): one pass that culling's box reuses."""
+    """(points as stored, their per-column (low, high) as lists of Python floats, or None when
+    there are none), finite-checked by that range (NaN and Inf reach the extremes): one pass
+    that culling's box reuses."""
     points = _read_array(stage, attribute, time, None, 3, False)  # positional: tests wrap _read_array(*args)
     if points.shape[0] == 0:
         return points, None
-    low, high = column_range(points)
-    if not (np.isfinite(low).all() and np.isfinite(high).all()):
+    low, high = (part.tolist() for part in column_range(points))
+    if not all(map(math.isfinite, low + high)):
         _fail_not_finite(stage, attribute, points)
     return points, (low, high)
 

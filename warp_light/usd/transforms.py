@@ -167,16 +167,17 @@ def _is_positive_scalar(matrix3: np.ndarray) -> bool:
     return bool(diagonal > 0.0 and (matrix3 == np.diag(np.full(3, diagonal))).all())
 
 
-def world_point_box(point_range: tuple | None, matrix: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """(low, high) float64 per-column extremes of ``transform_points(points, matrix)``, from the
-    stored points' per-column extremes ``point_range``, when the transform has no linear part
-    (a translation or none): rounding to nearest is monotonic, so fl(min p + t) is exactly the
-    minimum of the fl(p + t). None for other transforms (culling then reduces the world points)."""
+def world_point_box(point_range: tuple | None, matrix: np.ndarray) -> tuple[tuple, tuple] | None:
+    """(low, high) per-column extremes (Python floats: float64) of ``transform_points(points,
+    matrix)``, from the stored points' per-column extremes ``point_range`` (3 numbers each), when
+    the transform has no linear part (a translation or none): rounding to nearest is monotonic,
+    so fl(min p + t) is exactly the minimum of the fl(p + t) (a sum beyond float64 is Inf in
+    both). None for other transforms (culling then reduces the world points)."""
     if point_range is None or not (matrix[:3, :3] == _IDENTITY3).all():
         return None
-    translation = matrix[3, :3]
-    with np.errstate(over="ignore", invalid="ignore"):  # as transform_points: beyond float64 is Inf
-        return (point_range[0].astype(np.float64) + translation, point_range[1].astype(np.float64) + translation)
+    translation = matrix[3, :3].tolist()
+    low, high = point_range
+    return (tuple(float(v) + t for v, t in zip(low, translation)), tuple(float(v) + t for v, t in zip(high, translation)))
 
 
 def may_overflow(points: np.ndarray, matrix: np.ndarray) -> bool:
