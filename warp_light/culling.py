@@ -203,7 +203,8 @@ class DeferredBounds:
                 normals = np.asarray(_float_rows(self._normals)[rows], dtype=np.float64)
                 if self._back_facing is not None:
                     normals = np.where(np.asarray(self._back_facing, dtype=bool)[rows, None], -normals, normals)
-                self._samples = (np.asarray(self._positions[rows], dtype=np.float64), normals)
+                # the normals' squared lengths once: faced_by meets every light with them
+                self._samples = (np.asarray(self._positions[rows], dtype=np.float64), normals, np.einsum("ij,ij->i", normals, normals))
         return self._samples or None
 
     def in_spot_cone(self, light: Light, axis) -> bool:
@@ -213,7 +214,9 @@ class DeferredBounds:
             return False
         with np.errstate(all="ignore"):  # NaN or overflow: no witness, the bounds decide
             offsets = samples[0] - np.asarray(light.point[:3], dtype=np.float64)
-            lengths = np.sqrt((offsets * offsets).sum(axis=1))
+            # row dot products by einsum (half the time of (a * b).sum(axis=1) on 256 rows): a
+            # witness only keeps a light the bounds could not cull, and its margin absorbs rounding
+            lengths = np.sqrt(np.einsum("ij,ij->i", offsets, offsets))
             along = offsets @ np.asarray(axis, dtype=np.float64)
             return bool((along > (light.spot_cos_cutoff + _WITNESS_MARGIN) * lengths).any())
 
@@ -222,14 +225,16 @@ class DeferredBounds:
         samples = self._sampled()
         if samples is None:
             return False
-        points, normals = samples
+        points, normals, normal_squares = samples
         with np.errstate(all="ignore"):
             if light.is_directional:
-                towards = np.asarray(unit_vector(light.point, 0.0), dtype=np.float64)[None, :]
-            else:
+                direction = np.asarray(unit_vector(light.point, 0.0), dtype=np.float64)
+                facing = normals @ direction
+                lengths = np.sqrt(normal_squares * float(direction @ direction))
+            else:  # row dot products by einsum, as in_spot_cone
                 towards = np.asarray(light.point[:3], dtype=np.float64) - points
-            facing = (normals * towards).sum(axis=1)
-            lengths = np.sqrt((normals * normals).sum(axis=1) * (towards * towards).sum(axis=1))
+                facing = np.einsum("ij,ij->i", normals, towards)
+                lengths = np.sqrt(normal_squares * np.einsum("ij,ij->i", towards, towards))
             return bool((facing > _WITNESS_MARGIN * lengths).any())
 
 
