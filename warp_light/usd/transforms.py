@@ -143,8 +143,7 @@ def world_normals(local: np.ndarray, to_world_normal: np.ndarray) -> np.ndarray:
     """
     if _is_positive_scalar(to_world_normal):  # translations, rotations-free uniform scales: no product needed
         return normalize_rows(np.array(local, dtype=np.float64))
-    # float32 rows widened first: numpy's mixed-type matmul of (N, 3) rows runs ~5x slower
-    return normalize_rows(np.matmul(np.asarray(local, dtype=np.float64), to_world_normal))
+    return normalize_rows(np.matmul(local, to_world_normal))  # float32 rows widen inside the product
 
 
 def authored_world_normals(values: np.ndarray, to_world_normal: np.ndarray) -> tuple[np.ndarray, bool]:
