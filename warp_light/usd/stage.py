@@ -554,13 +554,21 @@ def _check_topology(stage, prim, counts_attribute, indices_attribute, counts: np
             stage, prim, counts_attribute.GetName(),
             f"the counts add up to {int(counts.sum())} but faceVertexIndices has {indices.shape[0]} entries",
         )
-    if indices.shape[0] and (indices.min() < 0 or indices.max() >= point_count):
+    if indices.shape[0] and _out_of_range(indices, point_count):
         out_of_range = (indices < 0) | (indices >= point_count)
         bad = int(np.argwhere(out_of_range)[0, 0])
         raise _fail(
             stage, prim, indices_attribute.GetName(),
             f"entry {bad} is {int(indices[bad])}, out of range [0, {point_count}) of points",
         )
+
+
+def _out_of_range(indices: np.ndarray, count: int) -> bool:
+    """Some index is outside [0, count): for int32 indices one pass, by their uint32 view, in
+    which a negative index is at least 2^31, beyond any count of int32-indexed points."""
+    if indices.dtype == np.int32:
+        return int(indices.view(np.uint32).max()) >= count
+    return bool(indices.min() < 0 or indices.max() >= count)
 
 
 def _read_again(stage, prim, xform_cache, points, point_range, previous: MeshGeometry, normals: bool) -> MeshGeometry | None:
