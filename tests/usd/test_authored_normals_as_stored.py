@@ -65,7 +65,7 @@ def test_normals_under_a_rotation_are_carried_and_normalized():
     np.testing.assert_allclose(geometry.normals, expected, rtol=0, atol=1e-15)
 
 
-@pytest.mark.parametrize("precision, tolerance", [("fp32", 2e-6), ("fp64", 6e-8)])  # fp64: float32 colours, half an ulp
+@pytest.mark.parametrize("precision, tolerance", [("fp16", 5e-3), ("fp32", 2e-6), ("fp64", 6e-8)])  # fp64: float32 colours, half an ulp; fp16: tests/test_engine.py's
 @pytest.mark.parametrize("specialize", [True, False])
 def test_colours_of_unnormalized_authored_normals_are_the_references(precision, tolerance, specialize):
     """The float64 reference on hand-made world arrays (it normalizes any length itself) and GL
