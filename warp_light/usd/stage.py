@@ -253,8 +253,9 @@ class MeshGeometry:
     #: False when ``normals`` are authored ones as stored (a translation or uniform scale keeps
     #: their directions): not normalized, read-only; the engine normalizes every normal
     unit_normals: bool = True
-    #: (low, high) float64 per-column extremes of ``points``, when known exactly from the stored
-    #: points' (a transform without a linear part), else None: culling's box without a pass
+    #: (low, high) per-column extremes of ``points`` (3-tuples of Python floats), when known
+    #: exactly from the stored points' (a transform without a linear part), else None:
+    #: culling's box without a pass over the world points
     world_box: tuple | None = None
 
     @property
