@@ -85,3 +85,28 @@ def test_the_fair_floor_writes_as_many_colours_as_shade_file_with_its_interpolat
     written = layer.GetAttributeAtPath("/World/Mesh1.primvars:displayColor")
     assert (len(written.default), written.GetInfo("interpolation")) == (corners, "faceVarying")
     assert len(layer.GetAttributeAtPath("/World/Mesh0.primvars:displayColor").default) == sides[0] ** 2
+
+
+def test_the_engine_column_comes_from_the_serial_runs_when_there_are_some(tmp_path, monkeypatch):
+    """With a serial variant (ShadeOptions.overlap=False once the pipeline overlaps; here any
+    option stands in for it), the engine's time is the median of those runs' engine seconds, not
+    of the default runs', and shade_file ms is still the default runs'."""
+    import warp_light as wl
+
+    calls = []
+    original = wl.shade_file
+
+    def recording(*args, **kwargs):
+        summary = original(*args, **kwargs)
+        calls.append(("serial" if "specialize" in kwargs else "default", summary.statistics.engine_seconds))
+        return summary
+
+    monkeypatch.setattr(bench_pipeline, "serial_options", lambda: {"specialize": False})
+    monkeypatch.setattr(wl, "shade_file", recording)
+    source = bench_pipeline.make_grid_scene(tmp_path / "grid.usdc", 2, 6)
+    row = bench_pipeline.measure("grid", "scene", source, tmp_path, rounds=3)
+    assert row.error is None
+    serial = [seconds for kind, seconds in calls if kind == "serial"][1:]  # the first one warms up
+    assert len(serial) == 3 and len([kind for kind, _ in calls if kind == "default"]) == 4
+    assert row.engine == float(np.median(serial))
+    assert (tmp_path / "grid.serial.usdc").is_file() and row.shade_file > 0

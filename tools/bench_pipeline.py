@@ -5,8 +5,9 @@ measured in the same run: open the stage, read each mesh's points, topology and 
 numpy, compute world transforms, write one colour primvar per mesh as overs into a new layer
 of the same format, with as many colours as shade_file writes for that mesh and its
 interpolation (``written_shapes`` of shade_file's output: faceVarying meshes get a colour per
-face corner). The engine's own time (``ShadeStatistics.engine_seconds`` of the same
-runs) is counted apart, because shading is the work itself, and so are the textures (the
+face corner). The engine's own time (``ShadeStatistics.engine_seconds`` of the same runs, or
+of serial ``overlap=False`` runs in the same rounds when the pipeline overlaps reading with
+shading: ``serial_options``) is counted apart, because shading is the work itself, and so are the textures (the
 ``timings["textures"]`` of the same runs: decoding each texture file, once per run, and
 averaging its images, which the floor does not do): the figure of merit is
 
@@ -37,6 +38,7 @@ interleaved rounds), medians of the rounds; the machine line says how loaded it 
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import json
 import os
 import resource
@@ -320,32 +322,51 @@ def normals_seconds(path: str, time=None) -> float:
 time_module = time.perf_counter
 
 
+def serial_options() -> dict:
+    """The shade_file keywords of the serial pipeline (``ShadeOptions.overlap`` False: no engine
+    call shares the cores with reading or writing), or {} when the pipeline has no such option."""
+    return {"overlap": False} if "overlap" in {field.name for field in dataclasses.fields(wl.ShadeOptions)} else {}
+
+
 def measure(name: str, kind: str, path: Path, work: Path, rounds: int, frames=None, varying=None) -> Row:
-    """shade_file and the floor on one input, interleaved rounds; medians."""
+    """shade_file and the floor on one input, interleaved rounds; medians.
+
+    The engine's time is taken from serial runs (``serial_options``) in the same rounds, when the
+    pipeline overlaps: an overlapped run's engine calls share the cores with reading, and their
+    wall time is not the engine's own (it grows, and would flatter the ratio)."""
     extension = _output_extension(path)
     row = Row(name, kind, path.suffix.lstrip("."), input_bytes=_layer_stack_bytes(path))
     output, floor_output = work / f"{name}.lit{extension}", work / f"{name}.floor{extension}"
+    serial_output = work / f"{name}.serial{extension}"
     times = None if frames is None else [float(t) for t in range(1, frames + 1)]
-    summaries = []
+    summaries, serial_summaries = [], []
+    serial = serial_options()
 
     def shade():
         summaries.append(wl.shade_file(str(path), str(output), frames=times, warn=_quiet))
 
+    def shade_serial():
+        serial_summaries.append(wl.shade_file(str(path), str(serial_output), frames=times, warn=_quiet, **serial))
+
     try:
         shade()  # warm: kernels compiled, files cached
+        runs = {"shade_file": shade}
+        if serial:
+            shade_serial()
+            runs["serial"] = shade_serial
         # a fair floor: per mesh as many colours as shade_file writes, with its interpolation
         shapes = written_shapes(str(output))
         colours, interpolations = floor_colours(str(path), times, shapes), floor_interpolations(str(path), shapes)
-        samples = bench.interleaved_rounds(
-            {"shade_file": shade, "floor": lambda: floor(str(path), str(floor_output), times, varying, colours, interpolations)},
-            rounds)
+        runs["floor"] = lambda: floor(str(path), str(floor_output), times, varying, colours, interpolations)
+        samples = bench.interleaved_rounds(runs, rounds)
     except Exception as error:  # an asset warp-light refuses is reported, not fatal
         row.error = " ".join(str(error).split())[:160]
         return row
     medians = bench.medians(samples)
     row.shade_file, row.floor = medians["shade_file"], medians["floor"]
     timed = summaries[1:]
-    row.engine = float(np.median([summary.statistics.engine_seconds for summary in timed]))
+    engine_runs = serial_summaries[1:] if serial else timed
+    row.engine = float(np.median([summary.statistics.engine_seconds for summary in engine_runs]))
     row.textures = float(np.median([summary.timings.get("textures", 0.0) for summary in timed]))
     row.timings = {stage: float(np.median([summary.timings.get(stage, 0.0) for summary in timed])) for stage in timed[0].timings}
     row.meshes, row.vertices, row.lights, row.frames = timed[0].meshes, timed[0].vertices, timed[0].lights, timed[0].frames
@@ -520,7 +541,11 @@ def write_report(rows: list[Row], memory: dict | None, memory_vertices: int, mac
         "world transforms and writes one colour primvar per mesh as overs into a new layer of the same format (as many "
         "colours as shade_file writes for the mesh, with its interpolation: a face corner each where shade_file's are "
         "faceVarying); the "
-        "engine's time is the `ShadeStatistics.engine_seconds` of the same shade_file runs; textures is their "
+        + ("engine's time is the `ShadeStatistics.engine_seconds` of serial shade_file runs (`overlap=False`, "
+           "interleaved in the same rounds: an overlapped run's engine calls share the cores with reading, so their "
+           "wall time is not the engine's own), while shade_file ms is the default, overlapped run; textures is the "
+           "default runs' " if serial_options() else
+           "engine's time is the `ShadeStatistics.engine_seconds` of the same shade_file runs; textures is their ") +
         "`timings[\"textures\"]`: decoding each texture file (Pillow, once per call) and averaging its images, shading "
         "work the floor does not do, counted apart like the engine's. The last column is the issue's own formula, "
         "shade_file / (floor + engine), with the textures' decode inside shade_file (it differs only for textured "
