@@ -15,6 +15,8 @@
 
 from __future__ import annotations
 
+import concurrent.futures
+import threading
 import time as _clock
 from dataclasses import dataclass, field
 from typing import Callable
@@ -31,7 +33,8 @@ from ..usd.stage import MeshGeometry
 from .options import ShadeOptions
 
 __all__ = ["Job", "MeshPlan", "EngineCall", "EngineCallRecord", "ShadeStatistics", "JobFailed", "plan_jobs",
-           "scene_position_error", "engine_calls", "run_calls", "split_rgba"]
+           "scene_position_error", "own_calls", "streamable", "engine_calls", "run_calls", "EngineStream", "split_rgba",
+           "STREAM_VERTICES"]
 
 
 @dataclass
@@ -127,10 +130,39 @@ def _take(array: np.ndarray | None, rows: np.ndarray | None) -> np.ndarray | Non
     return array if array is None or rows is None else array[rows]
 
 
+def _side_rows(plan: MeshPlan) -> list[int]:
+    """The rows of the mesh's jobs, one per side that has any (``plan_jobs``' sides)."""
+    back_facing = plan.inputs.back_facing
+    if back_facing is None:
+        return [plan.inputs.positions.shape[0]]
+    back = int(np.count_nonzero(back_facing))
+    return [rows for rows in (back_facing.shape[0] - back, back) if rows]
+
+
+def own_calls(plan: MeshPlan, options: ShadeOptions) -> bool:
+    """Every side of the mesh runs as an engine call of its own (not batching, or each side has
+    ``BATCH_JOB_LIMIT`` rows or more): its calls rebase on its own bounds, so culling allows
+    for its own rounding (position error None), whatever the other meshes (and the mesh can be
+    shaded as soon as it is read: ``pipeline.shader``'s overlap)."""
+    return not options.batching or all(rows >= BATCH_JOB_LIMIT for rows in _side_rows(plan))
+
+
+def streamable(plan: MeshPlan, options: ShadeOptions) -> bool:
+    """The mesh is shaded while the next meshes are read (``ShadeOptions.overlap``): its calls are
+    its own (``own_calls``) and each has ``STREAM_VERTICES`` rows or more (a smaller call costs
+    less than handing it to another thread)."""
+    sides = _side_rows(plan)
+    return bool(sides) and own_calls(plan, options) and all(rows >= STREAM_VERTICES for rows in sides)
+
+
 def scene_position_error(plans: list[MeshPlan], options: ShadeOptions) -> float | None:
-    """The rounding of positions culling must allow for: the diagonal of everything that may
-    share an engine call (all meshes when batching; None: each mesh's own, culling's default)."""
-    if not options.batching or not plans or plans[0].bounds is None:
+    """The rounding of positions culling must allow for in the meshes that may share an engine
+    call (not ``own_calls``): the diagonal of all of them when batching (None: each mesh's own,
+    culling's default, as for the meshes whose calls are their own)."""
+    if not options.batching:
+        return None
+    plans = [plan for plan in plans if not own_calls(plan, options)]
+    if not plans or plans[0].bounds is None:
         return None
     low = np.min([plan.bounds.low for plan in plans], axis=0)
     high = np.max([plan.bounds.high for plan in plans], axis=0)
@@ -296,6 +328,11 @@ def _as_rgba_rows(colors: np.ndarray) -> np.ndarray:
 #: (1M vertices in 16 meshes of 62,500: 38 ms and 48 MB of concatenation for the same engine time).
 BATCH_JOB_LIMIT = 16_384
 
+#: A mesh whose every job has at least this many vertices is shaded in the engine's feeder thread
+#: while the caller reads the next meshes (``EngineStream``): a call of 16,384 vertices x 4
+#: lights takes about 0.5 ms, ten times the cost of handing it to the thread.
+STREAM_VERTICES = BATCH_JOB_LIMIT
+
 #: A batch stops growing at this many vertices (the engine's own chunk, engine.MAX_AUTOMATIC_CHUNK):
 #: many small meshes never make one concatenated copy of the whole scene.
 BATCH_VERTEX_LIMIT = 1 << 20
@@ -383,6 +420,104 @@ def run_calls(calls: list[EngineCall], options: ShadeOptions, statistics: ShadeS
     if on_job is not None:
         calls.clear()
     return colors
+
+
+_feeder: "concurrent.futures.ThreadPoolExecutor | None" = None
+_feeder_lock = threading.Lock()
+
+
+def _feeder_thread():
+    """The one thread that runs streamed engine calls (each still splits into chunks on the
+    engine's own pool): made at the first large mesh streamed, then kept (idle, it costs nothing)."""
+    global _feeder
+    with _feeder_lock:
+        if _feeder is None:
+            _feeder = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="warp-light-feeder")
+        return _feeder
+
+
+def _timed_run(call: EngineCall) -> tuple[np.ndarray, float]:
+    started = _clock.perf_counter()
+    colors = call.run()
+    return colors, _clock.perf_counter() - started
+
+
+class EngineStream:
+    """Engine calls of single jobs run one after the other in a feeder thread, while the caller
+    goes on (reads the next meshes): the Warp launches release the GIL, so the engine's chunks
+    and the caller's reading share the two cores.
+
+    The caller collects the colours (``collect``, ``ran``) in its own thread: nothing of the
+    pipeline but the engine call runs in the feeder. What a call did (its record, or the
+    engine's error) is given back by ``ran`` where the serial path would have run it, so that
+    statistics and errors come in the serial order.
+
+    Args:
+        on_colors: ``on_colors(job, colors)``, called in the caller's thread (from ``collect``
+            or ``ran``) with each streamed job's (N, 4) colours, in submission order.
+    """
+
+    def __init__(self, on_colors: Callable[[Job, np.ndarray], None]):
+        self._on_colors = on_colors
+        self._pending: list[tuple[EngineCall, concurrent.futures.Future]] = []  # in submission order
+        self._outcomes: dict[int, tuple[Job, object]] = {}  # id(job) -> (job, record or the engine's error)
+        self._streamed: set[int] = set()
+
+    def submit(self, call: EngineCall) -> None:
+        """Run a single job's call in the feeder thread."""
+        if not self._pending and not self._streamed:
+            from .. import engine  # Warp is initialized in the caller's thread (it redirects stderr meanwhile)
+
+            engine._init_warp()
+        self._streamed.add(id(call.jobs[0]))
+        self._pending.append((call, _feeder_thread().submit(_timed_run, call)))
+
+    def streamed(self, job: Job) -> bool:
+        return id(job) in self._streamed
+
+    def collect(self, until: Job | None = None, everything: bool = False) -> None:
+        """Deliver the finished calls' colours, in submission order: those done already, or every
+        one up to ``until``'s call (waiting), or all (``everything``)."""
+        while self._pending:
+            call, future = self._pending[0]
+            if until is None and not everything and not future.done():
+                return
+            del self._pending[0]
+            job = call.jobs[0]
+            try:
+                colors, seconds = future.result()
+            except BaseException as error:  # given back by ran(), where the serial path would raise it
+                self._outcomes[id(job)] = (job, error)
+            else:
+                self._outcomes[id(job)] = (job, EngineCallRecord(call.plan.kernel_name, str(call.plan), call.vertex_count, seconds))
+                del call
+                self._on_colors(job, colors)
+                del colors
+            if until is not None and job is until:
+                return
+
+    def ran(self, job: Job) -> EngineCallRecord:
+        """What a streamed job's call did (waiting for it); the engine's error is raised here,
+        as a ``JobFailed`` for its ValueError or TypeError, as ``run_calls`` raises it."""
+        if id(job) not in self._outcomes:
+            self.collect(until=job)
+        _, outcome = self._outcomes.pop(id(job))
+        if isinstance(outcome, (ValueError, TypeError)):
+            raise JobFailed(job, outcome) from None
+        if isinstance(outcome, BaseException):
+            raise outcome
+        return outcome
+
+    def close(self) -> None:
+        """Cancel the calls not started, and wait for the one running (on errors: no engine call
+        outlives the frame)."""
+        for _, future in self._pending:
+            future.cancel()
+        for _, future in self._pending:
+            if not future.cancelled():
+                concurrent.futures.wait([future])
+        self._pending.clear()
+        self._outcomes.clear()
 
 
 def split_rgba(colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:

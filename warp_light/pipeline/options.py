@@ -54,6 +54,10 @@ class ShadeOptions:
             call (default); False: one call per mesh side (for comparisons: then culling and
             specialized kernels change no bit of the colours).
         approx: approximations "NAME[,NAME]" (warp_light.approx), or None for exact.
+        overlap: both cores in the pipeline (``pipeline.overlap``): a large frame's meshes are read
+            by the caller and a reader thread together, and over frames the next frame is read
+            while the engine shades the current one; False: all in the calling thread (for
+            comparisons: the same output, warnings and errors).
 
     Raises:
         ValueError: an unknown precision, falloff, purpose or approximation.
@@ -74,6 +78,7 @@ class ShadeOptions:
     approx: str | Approx | None = None
     textures: bool = True
     purposes: tuple[str, ...] | str | None = DEFAULT_PURPOSES
+    overlap: bool = True
 
     def __post_init__(self) -> None:
         object.__setattr__(self, "purposes", parse_purposes(self.purposes))  # ValueError naming a bad purpose

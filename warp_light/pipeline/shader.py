@@ -25,14 +25,19 @@ from ..usd.mesh_inputs import ENGINE_ARGUMENT_ATTRIBUTES
 from ..usd.stage import UsdInputError
 from .batching import (
     EngineCall,
+    EngineStream,
+    Job,
     JobFailed,
     MeshPlan,
     ShadeStatistics,
+    _call_of,
     engine_calls,
+    own_calls,
     plan_jobs,
     run_calls,
     scene_position_error,
     split_rgba,
+    streamable,
 )
 from .frames import FrameReuse
 from .options import ShadeOptions
@@ -161,12 +166,16 @@ class StageShader:
             candidates.append((light.path, light.light, entry[1]))
         return candidates
 
-    def plans(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> tuple[Scene, list[MeshPlan]]:
-        """Every mesh's plan at ``time`` (inputs read, lights culled, jobs made)."""
+    def plans(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None,
+              streaming: _Streaming | None = None) -> tuple[Scene, list[MeshPlan]]:
+        """Every mesh's plan at ``time`` (inputs read, lights culled, jobs made); with ``streaming``,
+        a large mesh is planned and its engine calls started as soon as it is read."""
         started = _clock.perf_counter()
         scene = self.scene(time)
         started = self._timed("scene", started)
         plans = []
+        if streaming is not None:
+            streaming.begin(scene, plans)
         for prim in self._mesh_prims(time):
             path = str(prim.GetPath())
             candidates = self._light_candidates(scene, path)
@@ -189,22 +198,33 @@ class StageShader:
             if entry is not None:
                 light_paths = tuple(path for path, _, reaches in candidates if reaches)
                 plans.append(MeshPlan(entry.geometry, entry.mesh_materials, entry.inputs, light_paths, candidates, entry.bounds))
+                if streaming is not None:
+                    streaming.read(len(plans) - 1)
             if on_mesh is not None:
                 on_mesh()
         started = self._timed("read", started)
+        if streaming is not None:  # the streamed meshes' planning and assembling are not reading
+            self.timings["read"] -= streaming.planning + streaming.assembling
+            self.timings["plan"] = self.timings.get("plan", 0.0) + streaming.planning
         # the part of read that decoding texture files and averaging their images took (the run's so far)
         self.timings["textures"] = usd_materials.texture_seconds(self.material_cache)
-        position_error = scene_position_error(plans, self.options)
+        streamed = set() if streaming is None else streaming.meshes
+        # the meshes whose calls are their own allow for their own rounding (None), whatever the others
+        position_error = scene_position_error([plan for index, plan in enumerate(plans) if index not in streamed], self.options)
         try:
             for index, plan in enumerate(plans):
-                plan_jobs(plan, index, scene.model, self.options, position_error)
+                if index in streamed:  # planned already; its error is raised in mesh order, as without streaming
+                    if index in streaming.failures:
+                        raise streaming.failures[index]
+                    continue
+                plan_jobs(plan, index, scene.model, self.options, None if own_calls(plan, self.options) else position_error)
         except JobFailed as failure:
             raise _engine_input_error(failure, scene.file) from None
-        self._note_default_eye(scene, plans)
+        self._note_default_eye(scene, plans, set() if streaming is None else streaming.two_sided)
         self._timed("plan", started)
         return scene, plans
 
-    def _note_default_eye(self, scene: Scene, plans: list[MeshPlan]) -> None:
+    def _note_default_eye(self, scene: Scene, plans: list[MeshPlan], two_sided_released: set) -> None:
         """Once: a stage without a camera whose colours depend on the viewer (local viewer,
         specular highlights, two-sided facing) is seen from GL's default eye."""
         if self._eye_noted or scene.viewer.camera is not None:
@@ -214,7 +234,7 @@ class StageShader:
             uses.append("the local viewer sits at the world origin")
         if any(job.key is not None and job.key.any_specular for plan in plans for job in plan.jobs):
             uses.append("specular highlights face +Z")
-        if any(plan.inputs.back_facing is not None for plan in plans):
+        if two_sided_released or any(plan.inputs is not None and plan.inputs.back_facing is not None for plan in plans):
             uses.append("two-sided meshes face +Z")
         if uses:
             self._eye_noted = True
@@ -239,19 +259,47 @@ class StageShader:
         return engine_calls([job for plan in plans for job in plan.jobs], self.options)
 
     def shade(self, time: Usd.TimeCode, on_mesh: Callable[[], None] | None = None) -> list[MeshShading]:
-        """Every mesh's colours at ``time``; static meshes whose inputs did not change are reused."""
-        scene, plans = self.plans(time, on_mesh)
+        """Every mesh's colours at ``time``; static meshes whose inputs did not change are reused.
+
+        With ``ShadeOptions.overlap``, one time and no reuse, a large mesh (``batching.streamable``)
+        is shaded in the engine's feeder thread while the next meshes are read (``_Streaming``):
+        the same colours, statistics, warnings and errors, in the same order."""
+        streaming = _Streaming(self) if self.options.overlap and not self.reuse.enabled else None
+        try:
+            return self._shade(time, on_mesh, streaming)
+        finally:
+            if streaming is not None:
+                streaming.stream.close()
+
+    def _finish(self, plan: MeshPlan, colors: np.ndarray, scene: Scene, warn, release: bool) -> MeshShading:
+        """A mesh's colours, once all its jobs have run: emission added, clamping warned about."""
+        self.statistics.mesh_shadings += 1
+        colors = _with_emission(colors, plan.inputs.emission)
+        saturated = usd_lights.clamp_warning(colors, plan.geometry.path)
+        if saturated is not None:
+            warn(f"{scene.file}: {saturated}")
+        result = _mesh_shading(plan, colors)
+        self.reuse.keep_result(plan, scene, result)
+        if release:
+            plan.release()
+        return result
+
+    def _shade(self, time: Usd.TimeCode, on_mesh, streaming: _Streaming | None) -> list[MeshShading]:
+        scene, plans = self.plans(time, on_mesh, streaming)
         results: list[MeshShading | None] = [None] * len(plans)
         jobs = []
         for index, plan in enumerate(plans):
-            previous = self.reuse.previous_result(plan, scene)
+            previous = self.reuse.previous_result(plan, scene) if self.reuse.enabled else None
             if previous is not None:
                 results[index] = previous
                 self.statistics.meshes_reused += 1
             else:
                 jobs.extend(plan.jobs)
         started = _clock.perf_counter()
-        calls = engine_calls(jobs, self.options, self._batch_arrays if self.reuse.enabled else None)
+        streamed = streaming is not None and bool(streaming.meshes)
+        calls = engine_calls([job for job in jobs if not streaming.stream.streamed(job)] if streamed else jobs, self.options,
+                             self._batch_arrays if self.reuse.enabled else None)
+        order = _serial_order(jobs, calls, streaming.stream) if streamed else None
         del jobs
         started = self._timed("batch", started)
         # each mesh's colours are assembled as soon as its last job has run; with nothing kept for
@@ -264,33 +312,47 @@ class StageShader:
         colors_per_mesh: dict[int, np.ndarray] = {}
         assembling = [0.0]
 
-        def assemble(job, colors: np.ndarray) -> None:
+        def assemble(job, colors: np.ndarray | None) -> None:
             begun = _clock.perf_counter()
-            if job.rows is None:
-                colors_per_mesh[job.mesh] = colors
-            else:
-                rows = plans[job.mesh].inputs.positions.shape[0]
-                colors_per_mesh.setdefault(job.mesh, np.zeros((rows, 4), dtype=np.float32))[job.rows] = colors
             pending[job.mesh] -= 1
-            if pending[job.mesh] == 0:
-                plan = plans[job.mesh]
-                self.statistics.mesh_shadings += 1
-                colors = _with_emission(colors_per_mesh.pop(job.mesh), plan.inputs.emission)
-                saturated = usd_lights.clamp_warning(colors, plan.geometry.path)
-                if saturated is not None:
-                    self.warn(f"{scene.file}: {saturated}")
-                results[job.mesh] = _mesh_shading(plan, colors)
-                self.reuse.keep_result(plan, scene, results[job.mesh])
-                if release:
-                    plan.release()
+            if colors is None:  # a streamed job: its mesh was assembled already, its warnings are given now
+                if pending[job.mesh] == 0:
+                    results[job.mesh], warnings = streaming.early.pop(job.mesh)
+                    for message in warnings:
+                        self.warn(message)
+            else:
+                if job.rows is None:
+                    colors_per_mesh[job.mesh] = colors
+                else:
+                    rows = plans[job.mesh].inputs.positions.shape[0]
+                    colors_per_mesh.setdefault(job.mesh, np.zeros((rows, 4), dtype=np.float32))[job.rows] = colors
+                if pending[job.mesh] == 0:
+                    results[job.mesh] = self._finish(plans[job.mesh], colors_per_mesh.pop(job.mesh), scene, self.warn, release)
             assembling[0] += _clock.perf_counter() - begun
 
         try:
-            run_calls(calls, self.options, self.statistics, on_job=assemble)
+            if order is None:
+                run_calls(calls, self.options, self.statistics, on_job=assemble)
+            else:  # the serial path's calls in its order: the streamed ones' outcomes, the others run now
+                del calls
+                drained = False
+                for position, item in enumerate(order):
+                    order[position] = None  # a batch's arrays go once it has run
+                    if isinstance(item, Job):
+                        self.statistics.calls.append(streaming.stream.ran(item))
+                        assemble(item, None)
+                        continue
+                    if not drained:  # the engine is never called from two threads at once
+                        streaming.stream.collect(everything=True)
+                        drained = True
+                    run_calls([item], self.options, self.statistics, on_job=assemble)
+                    del item
         except JobFailed as failure:
             raise _engine_input_error(failure, scene.file) from None
         now = _clock.perf_counter()
-        self.timings["shade"] = self.timings.get("shade", 0.0) + (now - started) - assembling[0]
+        if streaming is not None:
+            assembling[0] += streaming.assembling
+        self.timings["shade"] = self.timings.get("shade", 0.0) + (now - started) - assembling[0] + (0.0 if streaming is None else streaming.assembling)
         self.timings["assemble"] = self.timings.get("assemble", 0.0) + assembling[0]
         started = now
         for index, plan in enumerate(plans):
@@ -298,6 +360,76 @@ class StageShader:
                 results[index] = _mesh_shading(plan, np.zeros((0, 4), np.float32))
         self._timed("assemble", started)
         return results  # type: ignore[return-value]
+
+
+def _serial_order(jobs: list[Job], calls: list[EngineCall], stream: EngineStream) -> list:
+    """The streamed jobs (``Job``) and the other calls, in the order ``engine_calls(jobs)`` would
+    have made them all (a call where its first job is: a streamed job is a call of its own)."""
+    position = {id(job): index for index, job in enumerate(jobs)}
+    items = [(position[id(job)], job) for job in jobs if stream.streamed(job)]
+    items += [(position[id(call.jobs[0])], call) for call in calls]
+    items.sort(key=lambda item: item[0])
+    return [item for _, item in items]
+
+
+class _Streaming:
+    """One frame's streamed meshes (``StageShader.shade`` with ``overlap``): each large mesh is
+    planned as soon as it is read and its calls run in the feeder thread (``EngineStream``)
+    while the next meshes are read; finished calls are assembled in the caller's thread between
+    reads (their arrays then go), their warnings kept for the serial path's place.
+
+    Its planning errors are kept for their place in mesh order too (after every read), and once
+    one failed no call more is started."""
+
+    def __init__(self, shader: StageShader):
+        self.shader = shader
+        self.stream = EngineStream(self._colors)
+        self.meshes: set[int] = set()  # the streamed meshes' indices
+        self.failures: dict[int, JobFailed] = {}
+        self.two_sided: set[int] = set()  # streamed meshes with a back side (their inputs go early)
+        self.early: dict[int, tuple[MeshShading, list[str]]] = {}  # assembled meshes: colours, warnings to give
+        self.planning = self.assembling = 0.0
+        self._parts: dict[int, np.ndarray] = {}
+        self._left: dict[int, int] = {}
+
+    def begin(self, scene: Scene, plans: list[MeshPlan]) -> None:
+        self.scene, self.plans = scene, plans
+
+    def read(self, index: int) -> None:
+        """Mesh ``index`` was read: plan it and start its calls if it is large, then assemble what finished."""
+        begun = _clock.perf_counter()
+        options = self.shader.options
+        plan = self.plans[index]
+        if not self.failures and streamable(plan, options):
+            self.meshes.add(index)
+            if plan.inputs.back_facing is not None:
+                self.two_sided.add(index)
+            try:
+                plan_jobs(plan, index, self.scene.model, options, None)  # own calls: its own rounding
+            except JobFailed as failure:
+                self.failures[index] = failure
+            else:
+                self._left[index] = len(plan.jobs)
+                for job in plan.jobs:
+                    self.stream.submit(_call_of([job], options))
+        self.planning += _clock.perf_counter() - begun
+        self.stream.collect()
+
+    def _colors(self, job: Job, colors: np.ndarray) -> None:
+        begun = _clock.perf_counter()
+        plan = self.plans[job.mesh]
+        if job.rows is not None:
+            part = self._parts.get(job.mesh)
+            if part is None:
+                part = self._parts[job.mesh] = np.zeros((plan.inputs.positions.shape[0], 4), dtype=np.float32)
+            part[job.rows] = colors
+            colors = part
+        self._left[job.mesh] -= 1
+        if self._left[job.mesh] == 0:
+            self._parts.pop(job.mesh, None)
+            warnings: list[str] = []
+            self.early[job.mesh] = (self.shader._finish(plan, colors, self.scene, warnings.append, release=True), warnings)
+        self.assembling += _clock.perf_counter() - begun
 
 
 def _with_emission(colors: np.ndarray, emission: np.ndarray | None) -> np.ndarray:
