@@ -191,3 +191,89 @@ def test_without_batching_large_meshes_stream_and_small_ones_do_not(tmp_path, fe
     assert _records(overlapped.statistics) == _records(serial.statistics)
     assert overlapped_warnings == serial_warnings
     assert (tmp_path / "a.usdc").read_bytes() == (tmp_path / "b.usdc").read_bytes()
+
+
+# --------------------------------------------------------------------------------------
+# Frames: the next time is read while the engine shades this one
+
+
+def make_frames(path, *, bad_frame=None):
+    """Four frames: a grid whose points move, a static grid, a light that moves close to the
+    static grid from frame 2 (clamp warnings then), a mesh whose points are empty at frame 3 (a
+    read warning); ``bad_frame``: the moving grid's indices go out of range at that frame."""
+    stage = author.create_stage(str(path))
+    stage.SetStartTimeCode(1)
+    stage.SetEndTimeCode(4)
+    arrays = author.grid_xy(30, 30, spacing=1.0 / 29, origin=(0.0, 0.0, 0.0))
+    moving = author.define_mesh(stage, "/World/Moving", arrays.points, arrays.face_vertex_counts, arrays.face_vertex_indices)
+    author.set_normals(moving, arrays.normals, UsdGeom.Tokens.vertex)
+    for frame in range(1, 5):
+        points = arrays.points.copy()
+        points[:, 2] = 0.1 * frame * np.sin(3.0 * points[:, 0])
+        moving.GetPointsAttr().Set(points.astype(np.float32).tolist(), frame)
+    if bad_frame is not None:
+        indices = np.array(arrays.face_vertex_indices)
+        moving.GetFaceVertexIndicesAttr().Set(indices.tolist(), 1)
+        indices[5] = 10_000
+        moving.GetFaceVertexIndicesAttr().Set(indices.tolist(), bad_frame)
+    _grid(stage, "/World/Static", 20, 2.0)
+    vanishing = author.define_mesh(stage, "/World/Vanishing", [[5.0, 0.0, 0.0], [6.0, 0.0, 0.0], [5.0, 1.0, 0.0]], [3], [0, 1, 2])
+    for frame in range(1, 5):
+        vanishing.GetPointsAttr().Set([] if frame == 3 else [(5.0, 0.0, 0.0), (6.0, 0.0, 0.0), (5.0, 1.0, 0.0)], frame)
+    light = author.define_light(stage, "/World/Light", "SphereLight", intensity=1.0)
+    author.add_transform_ops(light, translate=(0.5, 0.5, 3.0))
+    bright = author.define_light(stage, "/World/Bright", "SphereLight", intensity=300.0)
+    translate = UsdGeom.Xformable(bright).AddTranslateOp()
+    for frame in range(1, 5):
+        translate.Set((2.5, 0.5, 20.0 if frame == 1 else 0.3), frame)
+    stage.GetRootLayer().Save()
+    return path
+
+
+def test_frames_overlapped_write_the_serial_bytes_statistics_and_warnings(tmp_path, monkeypatch):
+    threads: list[str] = []
+    delivered = batching._delivered
+
+    def spy(calls, options):
+        threads.append(threading.current_thread().name)
+        return delivered(calls, options)
+
+    monkeypatch.setattr(batching, "_delivered", spy)
+    scene = make_frames(tmp_path / "frames.usda")
+    serial, serial_warnings = _run(scene, tmp_path / "serial.usdc", False, frames="1:4")
+    assert threads == []
+    overlapped, overlapped_warnings = _run(scene, tmp_path / "overlapped.usdc", True, frames="1:4")
+    assert len(threads) == 3 and all(name.startswith("warp-light-feeder") for name in threads)  # the last frame: nothing to read meanwhile
+    assert (tmp_path / "serial.usdc").read_bytes() == (tmp_path / "overlapped.usdc").read_bytes()
+    assert _records(overlapped.statistics) == _records(serial.statistics)
+    for name in ("mesh_shadings", "meshes_reused", "mesh_reads"):
+        assert getattr(overlapped.statistics, name) == getattr(serial.statistics, name)
+    assert overlapped_warnings == serial_warnings
+    # frame 2's clamp warning (assembled after frame 3 was read) comes before frame 3's read warning
+    clamp = next(i for i, message in enumerate(serial_warnings) if "/World/Static" in message and "satur" in message)
+    skipped = next(i for i, message in enumerate(serial_warnings) if "Vanishing: skipped" in message)
+    assert clamp < skipped
+
+
+def test_frames_with_strict_raise_the_serial_first_warning(tmp_path):
+    scene = make_frames(tmp_path / "frames.usda")
+    messages = []
+    for overlap in (False, True):
+        with pytest.raises(UsdInputError) as raised:
+            shade_file(scene, tmp_path / "out.usdc", frames="1:4", strict=True, overlap=overlap)
+        messages.append(str(raised.value))
+        assert not (tmp_path / "out.usdc").exists()
+    assert messages[0] == messages[1] and "satur" in messages[0]  # frame 2's clamping, before frame 3's read
+
+
+def test_frames_a_later_frames_read_error_is_raised_once_in_order(tmp_path):
+    scene = make_frames(tmp_path / "frames.usda", bad_frame=3)
+    messages = []
+    for overlap in (False, True):
+        warnings: list[str] = []
+        with pytest.raises(UsdInputError) as raised:
+            shade_file(scene, tmp_path / "out.usdc", frames="1:4", warn=warnings.append, overlap=overlap)
+        messages.append((str(raised.value), warnings))
+        assert not (tmp_path / "out.usdc").exists()
+    assert messages[0] == messages[1] and "/World/Moving" in messages[0][0] and "faceVertexIndices" in messages[0][0]
+    assert any("satur" in message for message in messages[0][1])  # frame 2's warnings came first

@@ -33,7 +33,7 @@ from ..usd.stage import MeshGeometry
 from .options import ShadeOptions
 
 __all__ = ["Job", "MeshPlan", "EngineCall", "EngineCallRecord", "ShadeStatistics", "JobFailed", "plan_jobs",
-           "scene_position_error", "own_calls", "streamable", "engine_calls", "run_calls", "EngineStream", "split_rgba",
+           "scene_position_error", "own_calls", "streamable", "engine_calls", "run_calls", "EngineStream", "submit_calls", "split_rgba",
            "STREAM_VERTICES"]
 
 
@@ -440,6 +440,25 @@ def _timed_run(call: EngineCall) -> tuple[np.ndarray, float]:
     started = _clock.perf_counter()
     colors = call.run()
     return colors, _clock.perf_counter() - started
+
+
+def _delivered(calls: list[EngineCall], options: ShadeOptions) -> tuple[list, list, BaseException | None]:
+    statistics = ShadeStatistics()
+    delivered: list = []
+    try:
+        run_calls(calls, options, statistics, on_job=lambda job, colors: delivered.append((job, colors)))
+    except BaseException as error:  # given back with the colours before it
+        return delivered, statistics.calls, error
+    return delivered, statistics.calls, None
+
+
+def submit_calls(calls: list[EngineCall], options: ShadeOptions) -> concurrent.futures.Future:
+    """``run_calls`` of the calls in the feeder thread: a future of ((job, colours) delivered in
+    order, their records, the error that stopped them or None); it never raises itself."""
+    from .. import engine  # Warp is initialized in the caller's thread (it redirects stderr meanwhile)
+
+    engine._init_warp()
+    return _feeder_thread().submit(_delivered, calls, options)
 
 
 class EngineStream:

@@ -274,8 +274,7 @@ def shade_file(
         total = sum(1 for _ in usd_stage.iter_mesh_prims(stage, times[0], purposes=options.purposes)) if per_mesh and progress else len(times)
         bar = _progress_bar(total, "mesh" if per_mesh else "frame", progress, delay=_PROGRESS_DELAY if per_mesh else 0.0)
         with bar:
-            for time_code in times:
-                results = shader.shade(time_code, bar.update if per_mesh else None)
+            for time_code, results in shader.shade_times(times, bar.update if per_mesh else None):
                 if not per_mesh:
                     bar.update()
                 for result in results:

@@ -38,6 +38,7 @@ from .batching import (
     scene_position_error,
     split_rgba,
     streamable,
+    submit_calls,
 )
 from .frames import FrameReuse
 from .options import ShadeOptions
@@ -92,6 +93,12 @@ class StageShader:
 
     def __init__(self, stage: Usd.Stage, options: ShadeOptions, frames: int = 1, statistics: ShadeStatistics | None = None):
         self.stage = stage
+        self.frames = frames
+        # over frames, the next time's reading holds its warnings and notes back while the engine
+        # shades this one (shade_times): they are routed here, given in the serial order
+        self._route = _Route(options.warn) if options.overlap and frames > 1 and options.warn is not None else None
+        if self._route is not None:
+            options = options.replace(warn=self._route)
         self.options = options
         self.statistics = statistics if statistics is not None else ShadeStatistics()
         self.warn = options.warning_sink()
@@ -264,12 +271,44 @@ class StageShader:
         With ``ShadeOptions.overlap``, one time and no reuse, a large mesh (``batching.streamable``)
         is shaded in the engine's feeder thread while the next meshes are read (``_Streaming``):
         the same colours, statistics, warnings and errors, in the same order."""
-        streaming = _Streaming(self) if self.options.overlap and not self.reuse.enabled else None
+        streaming = _Streaming(self) if self.options.overlap and self.frames == 1 and not self.reuse.enabled else None
         try:
             return self._shade(time, on_mesh, streaming)
         finally:
             if streaming is not None:
                 streaming.stream.close()
+
+    def shade_times(self, times: list[Usd.TimeCode], on_mesh: Callable[[], None] | None = None):
+        """``(time, shade(time))`` for each time, in order (a generator).
+
+        With ``ShadeOptions.overlap`` over several times, the next time is read and planned in
+        this thread while the engine shades this one in the feeder thread (the Warp launches
+        release the GIL); the next time's warnings and errors are given after this time's
+        results were taken, where the serial path gives them."""
+        pipelined = self._route is not None and len(times) > 1
+        upcoming = None  # the next time's (scene, plans), made while the engine ran
+        for index, time in enumerate(times):
+            state: dict = {}
+            between = None
+            if pipelined and index + 1 < len(times):
+                def between(following=times[index + 1], state=state):
+                    self._route.held = []
+                    try:
+                        state["plans"] = self.plans(following, on_mesh)
+                    except BaseException as error:  # raised where the serial path raises it: after this time
+                        state["error"] = error
+                    finally:
+                        state["held"], self._route.held = self._route.held, None
+            if not pipelined:
+                yield time, self.shade(time, on_mesh)
+                continue
+            results = self._shade(time, on_mesh, None, planned=upcoming, between=between)
+            yield time, results
+            upcoming = state.get("plans")
+            for message in state.get("held", ()):
+                self._route.give(message)
+            if "error" in state:
+                raise state["error"]
 
     def _finish(self, plan: MeshPlan, colors: np.ndarray, scene: Scene, warn, release: bool) -> MeshShading:
         """A mesh's colours, once all its jobs have run: emission added, clamping warned about."""
@@ -284,8 +323,11 @@ class StageShader:
             plan.release()
         return result
 
-    def _shade(self, time: Usd.TimeCode, on_mesh, streaming: _Streaming | None) -> list[MeshShading]:
-        scene, plans = self.plans(time, on_mesh, streaming)
+    def _shade(self, time: Usd.TimeCode, on_mesh, streaming: _Streaming | None, planned: tuple | None = None,
+               between: Callable[[], None] | None = None) -> list[MeshShading]:
+        """shade(time); ``planned``: its plans, made already; ``between``: run while the engine
+        runs this time's calls in the feeder thread (or, with no call, before assembling)."""
+        scene, plans = planned if planned is not None else self.plans(time, on_mesh, streaming)
         results: list[MeshShading | None] = [None] * len(plans)
         jobs = []
         for index, plan in enumerate(plans):
@@ -330,8 +372,11 @@ class StageShader:
                     results[job.mesh] = self._finish(plans[job.mesh], colors_per_mesh.pop(job.mesh), scene, self.warn, release)
             assembling[0] += _clock.perf_counter() - begun
 
+        meanwhile = 0.0  # the seconds ``between`` took (not the engine's)
         try:
-            if order is None:
+            if between is not None:
+                meanwhile = _run_between(calls, self.options, self.statistics, assemble, between)
+            elif order is None:
                 run_calls(calls, self.options, self.statistics, on_job=assemble)
             else:  # the serial path's calls in its order: the streamed ones' outcomes, the others run now
                 del calls
@@ -352,7 +397,8 @@ class StageShader:
         now = _clock.perf_counter()
         if streaming is not None:
             assembling[0] += streaming.assembling
-        self.timings["shade"] = self.timings.get("shade", 0.0) + (now - started) - assembling[0] + (0.0 if streaming is None else streaming.assembling)
+        self.timings["shade"] = (self.timings.get("shade", 0.0) + (now - started) - assembling[0] - meanwhile
+                                 + (0.0 if streaming is None else streaming.assembling))
         self.timings["assemble"] = self.timings.get("assemble", 0.0) + assembling[0]
         started = now
         for index, plan in enumerate(plans):
@@ -360,6 +406,29 @@ class StageShader:
                 results[index] = _mesh_shading(plan, np.zeros((0, 4), np.float32))
         self._timed("assemble", started)
         return results  # type: ignore[return-value]
+
+
+def _run_between(calls: list[EngineCall], options: ShadeOptions, statistics: ShadeStatistics, assemble, between) -> float:
+    """Run the calls in the feeder thread while ``between()`` runs here, then assemble their
+    colours here, in call order (the records, and the engine's error after the colours of the
+    calls before it, as ``run_calls`` gives them); the seconds ``between`` took."""
+    future = submit_calls(calls, options) if calls else None
+    del calls
+    begun = _clock.perf_counter()
+    try:
+        between()
+    finally:
+        outcome = None if future is None else future.result()  # never raises: the engine's error is in it
+    meanwhile = _clock.perf_counter() - begun
+    if outcome is not None:
+        delivered, records, error = outcome
+        statistics.calls.extend(records)
+        for position, (job, colors) in enumerate(delivered):
+            delivered[position] = None  # type: ignore[call-overload]
+            assemble(job, colors)
+        if error is not None:
+            raise error
+    return meanwhile
 
 
 def _serial_order(jobs: list[Job], calls: list[EngineCall], stream: EngineStream) -> list:
@@ -370,6 +439,24 @@ def _serial_order(jobs: list[Job], calls: list[EngineCall], stream: EngineStream
     items += [(position[id(call.jobs[0])], call) for call in calls]
     items.sort(key=lambda item: item[0])
     return [item for _, item in items]
+
+
+class _Route:
+    """The run's warning sink over frames: passes each message on, or holds it (``held``, a
+    list) while the next time is read ahead of the serial path's order."""
+
+    def __init__(self, sink):
+        self.sink = sink
+        self.held: list[str] | None = None
+
+    def __call__(self, message: str) -> None:
+        if self.held is not None:
+            self.held.append(message)
+        else:
+            self.sink(message)
+
+    def give(self, message: str) -> None:
+        self.sink(message)
 
 
 class _Streaming:
