@@ -4,6 +4,16 @@ Reads the scene and every mesh (``scene``), culls and splits meshes into jobs wi
 plans and batches them into engine calls (``batching``), and over frames reuses what did not
 change (``frames``).
 
+Both cores (``ShadeOptions.overlap``, on by default): the engine's chunks already run on its
+two-thread pool, but reading, planning and assembling are Python in one thread. So the engine
+calls run in a feeder thread (``batching.EngineStream``, ``submit_calls``) while this thread goes
+on: for one time, each large mesh (``batching.streamable``: its calls its own, 16,384 rows or
+more) is planned and shaded as soon as it is read, while the next meshes are read; over frames,
+the next time is read and planned while the engine shades this one (``shade_times``). Small
+meshes and small files never start the thread. Warnings, statistics and errors are given back
+in the serial path's order (held, then replayed); an error in the feeder is raised in the
+caller; the feeder is idle again before an error leaves ``shade``.
+
 ``specialize=False`` turns off culling, specialized kernels, batching and reuse: the same
 colours bit for bit, except that a batch's own rebasing origin rounds float32 positions
 differently, within the engine's fp32 tolerance of 1e-5 (docs/specialization.md).
