@@ -428,8 +428,8 @@ def _run_between(calls: list[EngineCall], options: ShadeOptions, statistics: Sha
     try:
         between()
     finally:
+        meanwhile = _clock.perf_counter() - begun
         outcome = None if future is None else future.result()  # never raises: the engine's error is in it
-    meanwhile = _clock.perf_counter() - begun
     if outcome is not None:
         delivered, records, error = outcome
         statistics.calls.extend(records)
