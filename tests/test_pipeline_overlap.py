@@ -85,8 +85,9 @@ def test_overlapped_and_serial_paths_write_the_same_bytes(tmp_path, fed, extensi
     serial, serial_warnings = _run(scene, tmp_path / f"serial{extension}", False)
     assert fed == []
     overlapped, overlapped_warnings = _run(scene, tmp_path / f"overlapped{extension}", True)
-    # Large0, the sphere's two sides, Bright, Large1 ran in the feeder thread
-    assert len(fed) == 5 and all(name.startswith("warp-light-feeder") for name in fed)
+    # Large0, the sphere's two sides and Bright ran in the feeder thread; Large1, the last mesh,
+    # has nothing to overlap with: it runs where the serial path runs it
+    assert len(fed) == 4 and all(name.startswith("warp-light-feeder") for name in fed)
     assert (tmp_path / f"serial{extension}").read_bytes() == (tmp_path / f"overlapped{extension}").read_bytes()
     assert _records(overlapped.statistics) == _records(serial.statistics)
     for name in ("mesh_shadings", "meshes_reused", "mesh_reads"):
@@ -187,7 +188,7 @@ def test_without_batching_large_meshes_stream_and_small_ones_do_not(tmp_path, fe
     scene = make_scene(tmp_path / "scene.usdc")
     serial, serial_warnings = _run(scene, tmp_path / "a.usdc", False, batch=False)
     overlapped, overlapped_warnings = _run(scene, tmp_path / "b.usdc", True, batch=False)
-    assert len(fed) == 5
+    assert len(fed) == 4
     assert _records(overlapped.statistics) == _records(serial.statistics)
     assert overlapped_warnings == serial_warnings
     assert (tmp_path / "a.usdc").read_bytes() == (tmp_path / "b.usdc").read_bytes()

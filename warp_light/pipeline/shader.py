@@ -193,7 +193,8 @@ class StageShader:
         plans = []
         if streaming is not None:
             streaming.begin(scene, plans)
-        for prim in self._mesh_prims(time):
+        prims = self._mesh_prims(time)
+        for position, prim in enumerate(prims):
             path = str(prim.GetPath())
             candidates = self._light_candidates(scene, path)
             entry = self.reuse.read(path)
@@ -216,7 +217,7 @@ class StageShader:
                 light_paths = tuple(path for path, _, reaches in candidates if reaches)
                 plans.append(MeshPlan(entry.geometry, entry.mesh_materials, entry.inputs, light_paths, candidates, entry.bounds))
                 if streaming is not None:
-                    streaming.read(len(plans) - 1)
+                    streaming.read(len(plans) - 1, more=position + 1 < len(prims))
             if on_mesh is not None:
                 on_mesh()
         started = self._timed("read", started)
@@ -492,12 +493,13 @@ class _Streaming:
     def begin(self, scene: Scene, plans: list[MeshPlan]) -> None:
         self.scene, self.plans = scene, plans
 
-    def read(self, index: int) -> None:
-        """Mesh ``index`` was read: plan it and start its calls if it is large, then assemble what finished."""
+    def read(self, index: int, more: bool) -> None:
+        """Mesh ``index`` was read: plan it and start its calls if it is large and more meshes are
+        to be read (the last one has nothing to overlap with), then assemble what finished."""
         begun = _clock.perf_counter()
         options = self.shader.options
         plan = self.plans[index]
-        if not self.failures and streamable(plan, options):
+        if more and not self.failures and streamable(plan, options):
             self.meshes.add(index)
             if plan.inputs.back_facing is not None:
                 self.two_sided.add(index)
