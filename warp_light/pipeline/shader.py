@@ -306,8 +306,8 @@ class StageShader:
                     self._route.held = []
                     try:
                         state["plans"] = self.plans(following, on_mesh)
-                    except BaseException as error:  # raised where the serial path raises it: after this time
-                        state["error"] = error
+                    except Exception as error:  # raised where the serial path raises it: after this time
+                        state["error"] = error  # (an interrupt is not held: it leaves at once, the feeder awaited)
                     finally:
                         state["held"], self._route.held = self._route.held, None
             if not pipelined:
