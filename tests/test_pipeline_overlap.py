@@ -278,3 +278,31 @@ def test_frames_a_later_frames_read_error_is_raised_once_in_order(tmp_path):
         assert not (tmp_path / "out.usdc").exists()
     assert messages[0] == messages[1] and "/World/Moving" in messages[0][0] and "faceVertexIndices" in messages[0][0]
     assert any("satur" in message for message in messages[0][1])  # frame 2's warnings came first
+
+
+def test_a_forked_child_gets_its_own_feeder_thread(tmp_path):
+    """The parent's feeder thread does not survive a fork: a child that streams makes its own
+    (else its calls would wait forever in the parent's queue)."""
+    import multiprocessing
+
+    scene = make_scene(tmp_path / "scene.usdc")
+    shade_file(scene, tmp_path / "parent.usdc", warn=lambda message: None)
+    assert batching._feeder is not None
+    context = multiprocessing.get_context("fork")
+    child = context.Process(target=_shade_in_child, args=(scene, tmp_path / "child.usdc"))
+    child.start()
+    child.join(timeout=30)
+    stuck = child.is_alive()
+    if stuck:
+        child.kill()
+    assert not stuck and child.exitcode == 0
+    assert (tmp_path / "child.usdc").read_bytes() == (tmp_path / "parent.usdc").read_bytes()
+
+
+def _shade_in_child(scene, output):
+    from warp_light import engine
+
+    # the engine's own chunk pool is not made again after a fork (engine.py, not this test's
+    # subject): one worker runs the chunks in the calling thread, the feeder thread is the question
+    engine.configure(workers=1)
+    shade_file(scene, output, warn=lambda message: None)

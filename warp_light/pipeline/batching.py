@@ -16,6 +16,7 @@
 from __future__ import annotations
 
 import concurrent.futures
+import os
 import threading
 import time as _clock
 from dataclasses import dataclass, field
@@ -423,16 +424,19 @@ def run_calls(calls: list[EngineCall], options: ShadeOptions, statistics: ShadeS
 
 
 _feeder: "concurrent.futures.ThreadPoolExecutor | None" = None
+_feeder_pid: int | None = None
 _feeder_lock = threading.Lock()
 
 
 def _feeder_thread():
     """The one thread that runs streamed engine calls (each still splits into chunks on the
-    engine's own pool): made at the first large mesh streamed, then kept (idle, it costs nothing)."""
-    global _feeder
+    engine's own pool): made at the first large mesh streamed, then kept (idle, it costs nothing);
+    made again in a forked child (the parent's thread is not there: its queue would never run)."""
+    global _feeder, _feeder_pid
     with _feeder_lock:
-        if _feeder is None:
+        if _feeder is None or _feeder_pid != os.getpid():
             _feeder = concurrent.futures.ThreadPoolExecutor(max_workers=1, thread_name_prefix="warp-light-feeder")
+            _feeder_pid = os.getpid()
         return _feeder
 
 
