@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 from pxr import Usd, UsdGeom
 
-from warp_light.pipeline import ShadeStatistics, batching, shade_file, shade_stage
+from warp_light.pipeline import ShadeStatistics, batching, shade_file, shade_stage, shader
 from warp_light.usd import author
 from warp_light.usd.stage import UsdInputError
 
@@ -231,7 +231,13 @@ def make_frames(path, *, bad_frame=None):
     return path
 
 
-def test_frames_overlapped_write_the_serial_bytes_statistics_and_warnings(tmp_path, monkeypatch):
+@pytest.mark.parametrize("small_frames", [False, True])
+def test_frames_overlapped_write_the_serial_bytes_statistics_and_warnings(tmp_path, monkeypatch, small_frames):
+    """The next frame is read while the engine shades this one; a frame under
+    FRAME_OVERLAP_VERTICES (``small_frames``: this one's 1,303 vertices) starts no thread, its
+    next frame still read before this one's results are taken."""
+    if not small_frames:
+        monkeypatch.setattr(shader, "FRAME_OVERLAP_VERTICES", 0)
     threads: list[str] = []
     delivered = batching._delivered
 
@@ -244,7 +250,10 @@ def test_frames_overlapped_write_the_serial_bytes_statistics_and_warnings(tmp_pa
     serial, serial_warnings = _run(scene, tmp_path / "serial.usdc", False, frames="1:4")
     assert threads == []
     overlapped, overlapped_warnings = _run(scene, tmp_path / "overlapped.usdc", True, frames="1:4")
-    assert len(threads) == 3 and all(name.startswith("warp-light-feeder") for name in threads)  # the last frame: nothing to read meanwhile
+    if small_frames:
+        assert threads == []
+    else:  # the last frame: nothing to read meanwhile
+        assert len(threads) == 3 and all(name.startswith("warp-light-feeder") for name in threads)
     assert (tmp_path / "serial.usdc").read_bytes() == (tmp_path / "overlapped.usdc").read_bytes()
     assert _records(overlapped.statistics) == _records(serial.statistics)
     for name in ("mesh_shadings", "meshes_reused", "mesh_reads"):
@@ -256,7 +265,8 @@ def test_frames_overlapped_write_the_serial_bytes_statistics_and_warnings(tmp_pa
     assert clamp < skipped
 
 
-def test_frames_with_strict_raise_the_serial_first_warning(tmp_path):
+def test_frames_with_strict_raise_the_serial_first_warning(tmp_path, monkeypatch):
+    monkeypatch.setattr(shader, "FRAME_OVERLAP_VERTICES", 0)
     scene = make_frames(tmp_path / "frames.usda")
     messages = []
     for overlap in (False, True):
@@ -267,7 +277,8 @@ def test_frames_with_strict_raise_the_serial_first_warning(tmp_path):
     assert messages[0] == messages[1] and "satur" in messages[0]  # frame 2's clamping, before frame 3's read
 
 
-def test_frames_a_later_frames_read_error_is_raised_once_in_order(tmp_path):
+def test_frames_a_later_frames_read_error_is_raised_once_in_order(tmp_path, monkeypatch):
+    monkeypatch.setattr(shader, "FRAME_OVERLAP_VERTICES", 0)
     scene = make_frames(tmp_path / "frames.usda", bad_frame=3)
     messages = []
     for overlap in (False, True):

@@ -9,8 +9,8 @@ two-thread pool, but reading, planning and assembling are Python in one thread. 
 calls run in a feeder thread (``batching.EngineStream``, ``submit_calls``) while this thread goes
 on: for one time, each large mesh (``batching.streamable``: its calls its own, 16,384 rows or
 more) is planned and shaded as soon as it is read, while the next meshes are read; over frames,
-the next time is read and planned while the engine shades this one (``shade_times``). Small
-meshes and small files never start the thread. Warnings, statistics and errors are given back
+the next time is read and planned while the engine shades this one (``shade_times``; frames
+of ``FRAME_OVERLAP_VERTICES`` or more). Small meshes and small files never start the thread. Warnings, statistics and errors are given back
 in the serial path's order (held, then replayed); an error in the feeder is raised in the
 caller; the feeder is idle again before an error leaves ``shade``.
 
@@ -54,7 +54,13 @@ from .frames import FrameReuse
 from .options import ShadeOptions
 from .scene import Scene, light_candidates, read_mesh, read_scene
 
-__all__ = ["MeshShading", "StageShader"]
+__all__ = ["MeshShading", "StageShader", "FRAME_OVERLAP_VERTICES"]
+
+#: Over frames, a frame whose engine calls shade fewer vertices runs them in this thread before
+#: reading the next frame (no overlap): the engine's own ``parallel_threshold``, below which a
+#: call is one launch of about half a millisecond, as long as a few handoffs of the GIL between
+#: this thread's Python and the feeder's (each can wait up to the interpreter's switch interval).
+FRAME_OVERLAP_VERTICES = 20_000
 
 
 @dataclass
@@ -385,7 +391,12 @@ class StageShader:
 
         meanwhile = 0.0  # the seconds ``between`` took (not the engine's)
         try:
-            if between is not None:
+            if between is not None and sum(call.vertex_count for call in calls) < FRAME_OVERLAP_VERTICES:
+                run_calls(calls, self.options, self.statistics, on_job=assemble)  # a small frame: no thread
+                begun = _clock.perf_counter()
+                between()
+                meanwhile = _clock.perf_counter() - begun
+            elif between is not None:
                 meanwhile = _run_between(calls, self.options, self.statistics, assemble, between)
             elif order is None:
                 run_calls(calls, self.options, self.statistics, on_job=assemble)
