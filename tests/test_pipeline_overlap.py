@@ -195,7 +195,8 @@ def test_without_batching_large_meshes_stream_and_small_ones_do_not(tmp_path, fe
 
 
 # --------------------------------------------------------------------------------------
-# Frames: the next time is read while the engine shades this one
+# Frames: the next time is read while the engine shades this one (shader.OVERLAP_FRAMES, off by
+# default: these tests turn it on)
 
 
 def make_frames(path, *, bad_frame=None):
@@ -236,6 +237,7 @@ def test_frames_overlapped_write_the_serial_bytes_statistics_and_warnings(tmp_pa
     """The next frame is read while the engine shades this one; a frame under
     FRAME_OVERLAP_VERTICES (``small_frames``: this one's 1,303 vertices) starts no thread, its
     next frame still read before this one's results are taken."""
+    monkeypatch.setattr(shader, "OVERLAP_FRAMES", True)
     if not small_frames:
         monkeypatch.setattr(shader, "FRAME_OVERLAP_VERTICES", 0)
     threads: list[str] = []
@@ -266,6 +268,7 @@ def test_frames_overlapped_write_the_serial_bytes_statistics_and_warnings(tmp_pa
 
 
 def test_frames_with_strict_raise_the_serial_first_warning(tmp_path, monkeypatch):
+    monkeypatch.setattr(shader, "OVERLAP_FRAMES", True)
     monkeypatch.setattr(shader, "FRAME_OVERLAP_VERTICES", 0)
     scene = make_frames(tmp_path / "frames.usda")
     messages = []
@@ -278,6 +281,7 @@ def test_frames_with_strict_raise_the_serial_first_warning(tmp_path, monkeypatch
 
 
 def test_frames_a_later_frames_read_error_is_raised_once_in_order(tmp_path, monkeypatch):
+    monkeypatch.setattr(shader, "OVERLAP_FRAMES", True)
     monkeypatch.setattr(shader, "FRAME_OVERLAP_VERTICES", 0)
     scene = make_frames(tmp_path / "frames.usda", bad_frame=3)
     messages = []
@@ -317,3 +321,12 @@ def _shade_in_child(scene, output):
     # subject): one worker runs the chunks in the calling thread, the feeder thread is the question
     engine.configure(workers=1)
     shade_file(scene, output, warn=lambda message: None)
+
+
+def test_frames_by_default_start_no_thread(tmp_path, fed, monkeypatch):
+    threads: list[str] = []
+    delivered = batching._delivered
+    monkeypatch.setattr(batching, "_delivered", lambda calls, options: threads.append("fed") or delivered(calls, options))
+    monkeypatch.setattr(shader, "FRAME_OVERLAP_VERTICES", 0)
+    shade_file(make_frames(tmp_path / "frames.usda"), tmp_path / "out.usdc", frames="1:4", warn=lambda message: None)
+    assert threads == [] and fed == []

@@ -54,10 +54,10 @@ class ShadeOptions:
             call (default); False: one call per mesh side (for comparisons: then culling and
             specialized kernels change no bit of the colours).
         approx: approximations "NAME[,NAME]" (warp_light.approx), or None for exact.
-        overlap: both cores in the pipeline (``pipeline.overlap``): a large frame's meshes are read
-            by the caller and a reader thread together, and over frames the next frame is read
-            while the engine shades the current one; False: all in the calling thread (for
-            comparisons: the same output, warnings and errors).
+        overlap: both cores in the pipeline (``pipeline.shader``): at one time, a large mesh's
+            engine calls run in a feeder thread while the next meshes are read (over frames too
+            with ``shader.OVERLAP_FRAMES``, off: no gain measured); False: all in the calling
+            thread (for comparisons: the same output, statistics, warnings and errors).
 
     Raises:
         ValueError: an unknown precision, falloff, purpose or approximation.

@@ -8,9 +8,10 @@ Both cores (``ShadeOptions.overlap``, on by default): the engine's chunks alread
 two-thread pool, but reading, planning and assembling are Python in one thread. So the engine
 calls run in a feeder thread (``batching.EngineStream``, ``submit_calls``) while this thread goes
 on: for one time, each large mesh (``batching.streamable``: its calls its own, 16,384 rows or
-more) is planned and shaded as soon as it is read, while the next meshes are read; over frames,
-the next time is read and planned while the engine shades this one (``shade_times``; frames
-of ``FRAME_OVERLAP_VERTICES`` or more). Small meshes and small files never start the thread. Warnings, statistics and errors are given back
+more) is planned and shaded as soon as it is read, while the next meshes are read; over frames
+(with ``OVERLAP_FRAMES``, off by default: measured, no gain), the next time is read and planned
+while the engine shades this one (``shade_times``; frames of ``FRAME_OVERLAP_VERTICES`` or
+more). Small meshes and small files never start the thread. Warnings, statistics and errors are given back
 in the serial path's order (held, then replayed); an error in the feeder is raised in the
 caller; the feeder is idle again before an error leaves ``shade``.
 
@@ -54,7 +55,14 @@ from .frames import FrameReuse
 from .options import ShadeOptions
 from .scene import Scene, light_candidates, read_mesh, read_scene
 
-__all__ = ["MeshShading", "StageShader", "FRAME_OVERLAP_VERTICES"]
+__all__ = ["MeshShading", "StageShader", "OVERLAP_FRAMES", "FRAME_OVERLAP_VERTICES"]
+
+#: Over frames, read the next frame while the engine shades this one (``shade_times``). Off: on
+#: the 100-frame scenes of docs/pipeline.md (64,856 vertices a frame) it gained nothing (light
+#: moves 668 ms serial against 694 ms overlapped, points animated 1,002 against 1,033, medians of
+#: 10 interleaved rounds, load 3-5): a frame's call is short and its host side (Python, numpy)
+#: needs the GIL the next frame's planning holds, so the two take turns instead of overlapping.
+OVERLAP_FRAMES = False
 
 #: Over frames, a frame whose engine calls shade fewer vertices runs them in this thread before
 #: reading the next frame (no overlap): the engine's own ``parallel_threshold``, below which a
@@ -112,7 +120,7 @@ class StageShader:
         self.frames = frames
         # over frames, the next time's reading holds its warnings and notes back while the engine
         # shades this one (shade_times): they are routed here, given in the serial order
-        self._route = _Route(options.warn) if options.overlap and frames > 1 and options.warn is not None else None
+        self._route = _Route(options.warn) if OVERLAP_FRAMES and options.overlap and frames > 1 and options.warn is not None else None
         if self._route is not None:
             options = options.replace(warn=self._route)
         self.options = options
@@ -298,7 +306,7 @@ class StageShader:
     def shade_times(self, times: list[Usd.TimeCode], on_mesh: Callable[[], None] | None = None):
         """``(time, shade(time))`` for each time, in order (a generator).
 
-        With ``ShadeOptions.overlap`` over several times, the next time is read and planned in
+        With ``OVERLAP_FRAMES`` and ``ShadeOptions.overlap`` over several times, the next time is read and planned in
         this thread while the engine shades this one in the feeder thread (the Warp launches
         release the GIL); the next time's warnings and errors are given after this time's
         results were taken, where the serial path gives them."""
