@@ -13,7 +13,12 @@ more) is planned and shaded as soon as it is read, while the next meshes are rea
 while the engine shades this one (``shade_times``; frames of ``FRAME_OVERLAP_VERTICES`` or
 more). Small meshes and small files never start the thread. Warnings, statistics and errors are given back
 in the serial path's order (held, then replayed); an error in the feeder is raised in the
-caller; the feeder is idle again before an error leaves ``shade``.
+caller; the feeder is idle again before an error leaves ``shade``. Measured (tools/bench_pipeline's
+1M-vertex 16-mesh scene, in one process, serial and overlapped interleaved, load 2-5): 110-160 ms
+serial against 102-110 ms, the engine's 30 ms hidden but the reading slowed by sharing the
+cores; the 10M scene's peak fell from 2.00x to 1.83x its inputs and outputs (streamed meshes'
+arrays go before the rest is read). Batching the 16 meshes into one call instead (what
+``merge_plans`` could do) is slower: 41 ms of concatenation for the same engine time.
 
 ``specialize=False`` turns off culling, specialized kernels, batching and reuse: the same
 colours bit for bit, except that a batch's own rebasing origin rounds float32 positions
