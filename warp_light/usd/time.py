@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from typing import Callable, Iterable
 
-from pxr import Usd, UsdGeom, UsdLux
+from pxr import Sdf, Usd, UsdGeom, UsdLux
 
 __all__ = ["TimeDependence", "GEOMETRY_ATTRIBUTES", "time_key", "is_time_sampled", "opening_time"]
 
@@ -106,9 +106,46 @@ def time_key(time) -> float | None:
     return None if code.IsDefault() else code.GetValue()
 
 
+#: Prim-spec fields that bring value clips (their layers are opened lazily, so not among the used layers yet).
+_CLIP_FIELDS = ("clips", "clipSets")
+#: Attribute-spec field of a spline (``Sdf.Layer.ListAllTimeSamples`` does not list its knots).
+_SPLINE_FIELD = "spline"
+
+
+def _layer_may_animate(layer: Sdf.Layer) -> bool:
+    """The layer holds a time sample, a spline or value-clip metadata (else no value it
+    contributes can vary over time)."""
+    if layer.ListAllTimeSamples():
+        return True
+    found = []
+
+    def visit(path: Sdf.Path) -> None:
+        if found:
+            return
+        if path.IsPrimPath() or path.IsPrimVariantSelectionPath():
+            spec = layer.GetPrimAtPath(path)
+            if spec is not None and any(spec.HasInfo(name) for name in _CLIP_FIELDS):
+                found.append(path)
+        elif path.IsPropertyPath():
+            spec = layer.GetAttributeAtPath(path)
+            if spec is not None and spec.HasInfo(_SPLINE_FIELD):
+                found.append(path)
+
+    layer.Traverse(Sdf.Path.absoluteRootPath, visit)
+    return bool(found)
+
+
 def is_time_sampled(stage: Usd.Stage) -> bool:
     """Some attribute of the stage (instance proxies included) might vary over time: time
-    samples, splines or value clips (``ValueMightBeTimeVarying``)."""
+    samples, splines or value clips (``ValueMightBeTimeVarying``).
+
+    The common negative is answered from the layers alone: when no layer the stage uses holds
+    a time sample, a spline or clip metadata, no attribute can vary (exact: it needs no
+    composition). Otherwise each attribute is asked, since a stronger default hides weaker
+    samples and a single sample does not vary.
+    """
+    if not any(_layer_may_animate(layer) for layer in stage.GetUsedLayers()):
+        return False
     traversal = Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
     return any(attribute.ValueMightBeTimeVarying() for prim in traversal for attribute in prim.GetAttributes())
 
