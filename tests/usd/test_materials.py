@@ -571,13 +571,10 @@ def _copies_stage(texture_file):
     return stage, meshes
 
 
-def test_materials_from_the_same_specs_are_walked_once_and_map_alike(tmp_path):
+def test_materials_from_the_same_specs_map_alike_each_with_its_own_paths(tmp_path):
     """/A/M and /B/M come from one prototype (the same specs: /A and /B reference /Proto): the
-    second takes the first's surface inputs with its own paths; /C/M overrides an input
-    (other specs): its own walk."""
+    same GL material, each entry naming its own shader and nodes; /C/M overrides an input."""
     from PIL import Image
-
-    from warp_light.usd import preview_surface
 
     texture = tmp_path / "spec.png"
     Image.new("RGB", (2, 2), (51, 102, 204)).save(texture)
@@ -588,12 +585,11 @@ def test_materials_from_the_same_specs_are_walked_once_and_map_alike(tmp_path):
     first, second, third = found
     assert second == first and third.shininess != first.shininess
     entries = {key[1]: entry for key, entry in cache.items() if isinstance(key, tuple) and key and key[0] == "surface inputs"}
-    assert entries["/B/M"].same_as == "/A/M" and entries["/A/M"].same_as is None and entries["/C/M"].same_as is None
-    moved = entries["/B/M"]
-    assert str(moved.shader.GetPath()) == "/B/M/Surface"
-    assert {source.node for source in moved.sources.values()} == {"/B/M/Tex"}
-    assert {source.texture.node for source in moved.sources.values()} == {"/B/M/Tex"}
-    assert preview_surface._subtree_fingerprint(stage.GetPrimAtPath("/A/M"), cache) is not None
+    for name in "AB":
+        entry = entries[f"/{name}/M"]
+        assert str(entry.shader.GetPath()) == f"/{name}/M/Surface"
+        assert {source.node for source in entry.sources.values()} == {f"/{name}/M/Tex"}
+        assert {source.texture.node for source in entry.sources.values()} == {f"/{name}/M/Tex"}
 
 
 def test_materials_from_the_same_specs_each_warn_with_their_own_paths(tmp_path):

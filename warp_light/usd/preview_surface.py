@@ -19,7 +19,7 @@ The "Materials" section of docs/usd-to-gl.md:
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -142,8 +142,9 @@ def _source_of(attr: Usd.Attribute, warn: Warn, images: textures.ImageStore | No
         return InputSource("texture", node, node_id, output, texture=textures.read_uv_texture(shader, warn, images))
     if node_id in _PRIMVAR_READER_WIDTHS:
         width = _PRIMVAR_READER_WIDTHS[node_id]
-        varname = shader.GetInput("varname").Get() if shader.GetInput("varname") else None
-        fallback = shader.GetInput("fallback").Get() if shader.GetInput("fallback") else None
+        inputs = textures.shader_inputs(shader)
+        varname = inputs["varname"].Get() if "varname" in inputs else None
+        fallback = inputs["fallback"].Get() if "fallback" in inputs else None
         try:
             numbers = tuple(float(c) for c in fallback) if width > 1 else (float(fallback),)
         except (TypeError, ValueError):
@@ -155,21 +156,22 @@ def _source_of(attr: Usd.Attribute, warn: Warn, images: textures.ImageStore | No
 
 
 def _input_value(shader: UsdShade.Shader, name: str, time, warn: Warn = lambda message: None,
-                 images: textures.ImageStore | None = None) -> tuple[object, InputSource | None]:
+                 images: textures.ImageStore | None = None, inputs: dict | None = None) -> tuple[object, InputSource | None]:
     """(value, source) of a UsdPreviewSurface input.
 
     An input connected to a Material or NodeGraph interface input takes that input's value
     (source None); one connected to a shader output (through node graphs too) has that
     shader as its source, and the value is the input's own authored value, else the spec's
-    fallback (the caller may replace it, e.g. by a texture's mean).
+    fallback (the caller may replace it, e.g. by a texture's mean). ``inputs``:
+    ``textures.shader_inputs(shader)``, when known.
     """
     fallback = PREVIEW_SURFACE_FALLBACKS[name]
-    shader_input = shader.GetInput(name)
-    if not shader_input:
+    shader_input = (textures.shader_inputs(shader) if inputs is None else inputs).get(name)
+    if shader_input is None:
         return fallback, None
     own = shader_input.GetAttr().Get(time)
     own = fallback if own is None else own
-    if not shader_input.HasConnectedSource():
+    if not textures.is_connected(shader_input):
         return own, None
     producers = shader_input.GetValueProducingAttributes(shaderOutputsOnly=False)
     for attr in producers:
@@ -246,8 +248,9 @@ def _preview_surface_inputs(shader: UsdShade.Shader, time, *, use_textures: bool
     """
     where = str(shader.GetPath())
     values, sources, problems = {}, {}, []
+    inputs = textures.shader_inputs(shader)
     for name in PREVIEW_SURFACE_FALLBACKS:
-        value, source = _input_value(shader, name, time, warn, images)
+        value, source = _input_value(shader, name, time, warn, images, inputs)
         if source is not None:
             sources[name] = source
             if source.kind == "texture" and use_textures:
@@ -338,8 +341,6 @@ class SurfaceInputs:
         values, sources, problems: ``_preview_surface_inputs`` of a UsdPreviewSurface (None,
             {} and () for another shader or none).
         messages: the warnings reading it gave (repaired texture inputs, unreadable files).
-        same_as: the path of the Material built from the same specs this was taken from
-            (``_same_specs_entry``), or None: its GL material is that one's too.
     """
 
     shader: UsdShade.Shader | None
@@ -347,7 +348,6 @@ class SurfaceInputs:
     sources: dict
     problems: tuple
     messages: tuple
-    same_as: str | None = None
 
 
 def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, cache: dict | None = None) -> SurfaceInputs:
@@ -359,10 +359,6 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
     key = ("surface inputs", str(material_prim.GetPath()), time_key(time), use_textures)
     if cache is not None and key in cache:
         return cache[key]
-    entry = _same_specs_entry(material_prim, key, cache) if cache is not None else None
-    if entry is not None:
-        cache[key] = entry
-        return entry
     shader = _surface_shader(material_prim)
     if shader is None or shader.GetShaderId() != _PREVIEW_SURFACE_ID:
         entry = SurfaceInputs(shader, None, {}, (), ())
@@ -374,93 +370,6 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
     if cache is not None:
         cache[key] = entry
     return entry
-
-
-# Materials built from the same specs (a wheel asset referenced four times: each copy's Material
-# and shaders compose from the very same prim specs) have the same shader network value by value;
-# it is walked once and the copies take its result with their own paths.
-
-_SPECS = "material specs"  # cache key: (own specs, time key, use_textures) -> [(path, prim), ...] walked
-_SUBTREES = "material subtrees"  # cache key: {path: fingerprint or None}
-
-
-def _prim_specs(prim: Usd.Prim) -> tuple:
-    """The prim's spec stack: (layer, spec path, layer offset) strongest first."""
-    return tuple((spec.layer.identifier, spec.path, offset.offset, offset.scale) for spec, offset in prim.GetPrimStackWithLayerOffsets())
-
-
-def _subtree_fingerprint(material_prim: Usd.Prim, cache: dict):
-    """The spec stacks of the Material and every prim under it (paths relative to it), or None
-    when its values may come from elsewhere: a connection or relationship leaving the subtree,
-    or value clips. Two Materials with equal fingerprints compose every attribute alike."""
-    path = str(material_prim.GetPath())
-    known = cache.setdefault(_SUBTREES, {})
-    if path in known:
-        return known[path]
-    root = material_prim.GetPath()
-    parts = []
-    if _clipped(material_prim.GetParent(), known):  # clips authored on an ancestor reach the Material too
-        known[path] = None
-        return None
-    for prim in Usd.PrimRange(material_prim, Usd.TraverseInstanceProxies()):
-        if prim.HasAuthoredMetadata("clips") or prim.HasAuthoredMetadata("clipSets") or any(
-                relationship.HasAuthoredTargets() for relationship in prim.GetAuthoredRelationships()) or any(
-                not target.HasPrefix(root) for attribute in prim.GetAuthoredAttributes() if attribute.HasAuthoredConnections()
-                for target in attribute.GetConnections()):
-            known[path] = None
-            return None
-        parts.append((str(prim.GetPath().MakeRelativePath(root)), _prim_specs(prim)))
-    known[path] = fingerprint = tuple(parts)
-    return fingerprint
-
-
-def _clipped(prim: Usd.Prim, known: dict) -> bool:
-    """Value clips are authored on ``prim`` or an ancestor (memoized in ``known`` by ("clips", path))."""
-    if not prim or prim.IsPseudoRoot():
-        return False
-    key = ("clips", str(prim.GetPath()))
-    if key not in known:
-        known[key] = prim.HasAuthoredMetadata("clips") or prim.HasAuthoredMetadata("clipSets") or _clipped(prim.GetParent(), known)
-    return known[key]
-
-
-def _same_specs_entry(material_prim: Usd.Prim, key: tuple, cache: dict) -> SurfaceInputs | None:
-    """The SurfaceInputs of a Material already walked that is built from the same specs, moved to
-    ``material_prim``'s paths; None when there is none, or when that one's walk warned (its
-    messages name its own nodes: the copy is walked, and warns with its own paths)."""
-    _, path, time, use_textures = key
-    walked = cache.setdefault(_SPECS, {}).setdefault((_prim_specs(material_prim), time, use_textures), [])
-    found = None
-    for other_path, other_prim in walked:
-        other = cache.get(("surface inputs", other_path, time, use_textures))
-        if other is None or other.values is None or other.messages or other.problems:
-            continue
-        fingerprint = _subtree_fingerprint(material_prim, cache)
-        if fingerprint is None:
-            break
-        if _subtree_fingerprint(other_prim, cache) == fingerprint:
-            found = _moved(other, Sdf.Path(other_path), material_prim.GetPath(), material_prim.GetStage())
-            break
-    walked.append((path, material_prim))
-    return found
-
-
-def _moved(entry: SurfaceInputs, source: Sdf.Path, target: Sdf.Path, stage: Usd.Stage) -> SurfaceInputs:
-    """``entry`` of the Material at ``source`` as the Material at ``target`` (same specs) has it:
-    the same values, its nodes' paths under ``target`` (messages name them), fresh texture state."""
-
-    def move(node: str) -> str:
-        return str(Sdf.Path(node).ReplacePrefix(source, target))
-
-    def moved_source(input_source: InputSource) -> InputSource:
-        texture = input_source.texture
-        if texture is not None:
-            texture = replace(texture, node=move(texture.node), _warned=set(), _constant=[])
-        return replace(input_source, node=move(input_source.node), texture=texture)
-
-    shader = UsdShade.Shader(stage.GetPrimAtPath(move(str(entry.shader.GetPath()))))
-    sources = {name: moved_source(input_source) for name, input_source in entry.sources.items()}
-    return SurfaceInputs(shader, dict(entry.values), sources, (), (), same_as=entry.same_as or str(source))
 
 
 def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True,
@@ -490,19 +399,13 @@ def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn,
     if entry.values is None:
         warn(f"{where}: surface shader {shader.GetPath()} is {shader.GetShaderId()!r}, not {_PREVIEW_SURFACE_ID}; GL's default material")
         return _apply_gl_overrides(material_prim, time, Material())
-    key = ("gl material", time_key(time), use_textures)
-    if entry.same_as is not None and cache is not None and (entry.same_as, *key) in cache:
-        return cache[(entry.same_as, *key)]  # the same specs, gl:* overrides included; that one did not warn
     # one line per material: read_mesh_materials forwards only a material's first warning
     messages = list(entry.messages)
     if entry.problems:
         messages.append(f"{where}: " + "; ".join(entry.problems))
     if messages:
         warn("; ".join(dict.fromkeys(messages)))
-    material = _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(entry.values))
-    if cache is not None and not messages:
-        cache[(where, *key)] = material
-    return material
+    return _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(entry.values))
 
 
 def materialx_warnings(stage: Usd.Stage) -> list[str]:

@@ -226,13 +226,25 @@ class UVTexture:
         return np.where(finite[:, None], values, np.asarray(self.fallback))  # no coordinate, no texel
 
 
-def _input_value(shader: UsdShade.Shader, name: str, default):
+def shader_inputs(shader: UsdShade.Shader) -> dict[str, UsdShade.Input]:
+    """The shader's inputs by base name: those ``GetInput(name)`` finds (authored or built in),
+    in one call instead of one per name."""
+    return {shader_input.GetBaseName(): shader_input for shader_input in shader.GetInputs(onlyAuthored=False)}
+
+
+def is_connected(shader_input: UsdShade.Input) -> bool:
+    """``HasConnectedSource``, asked only when a connection is authored (none authored: none)."""
+    return shader_input.GetAttr().HasAuthoredConnections() and shader_input.HasConnectedSource()
+
+
+def _input_value(shader: UsdShade.Shader, name: str, default, inputs: dict | None = None):
     """An input's value: its own, or that of the Material/NodeGraph interface input it is
-    connected to (e.g. a primvar reader's varname from ``inputs:frame:stPrimvarName``)."""
-    shader_input = shader.GetInput(name)
-    if not shader_input:
+    connected to (e.g. a primvar reader's varname from ``inputs:frame:stPrimvarName``).
+    ``inputs``: ``shader_inputs(shader)``, when known."""
+    shader_input = (shader_inputs(shader) if inputs is None else inputs).get(name)
+    if shader_input is None:
         return default
-    if shader_input.HasConnectedSource():
+    if is_connected(shader_input):
         for attr in shader_input.GetValueProducingAttributes(shaderOutputsOnly=False):
             if UsdShade.Utils.GetType(attr.GetName()) != UsdShade.AttributeType.Output:
                 value = attr.Get()
@@ -244,7 +256,7 @@ def _input_value(shader: UsdShade.Shader, name: str, default):
 
 def _connected_shader(shader_input) -> UsdShade.Shader | None:
     """The shader whose output drives ``shader_input`` (through node graphs), or None."""
-    if not shader_input or not shader_input.HasConnectedSource():
+    if not shader_input or not is_connected(shader_input):
         return None
     for attr in shader_input.GetValueProducingAttributes(shaderOutputsOnly=True):
         return UsdShade.Shader(attr.GetPrim())
@@ -279,39 +291,41 @@ def _wrap(value, node: str, name: str, problems: list[str]) -> str:
 
 
 def _st_source(
-    shader: UsdShade.Shader, node: str, problems: list[str]
+    shader: UsdShade.Shader, node: str, problems: list[str], inputs: dict
 ) -> tuple[str | None, tuple[float, float], tuple[tuple[float, float], float, tuple[float, float]] | None]:
     """(primvar name, st where there is none, UsdTransform2d (scale, rotation, translation) or
-    None) from the node's inputs:st."""
-    st_input = shader.GetInput("st")
+    None) from the node's inputs:st (``inputs``: ``shader_inputs(shader)``)."""
+    st_input = inputs.get("st")
     default = (0.0, 0.0)
-    if not st_input:
+    if st_input is None:
         return None, default, None
     source = _connected_shader(st_input)
     if source is None:
-        return None, _float2(_input_value(shader, "st", default), default), None
+        return None, _float2(_input_value(shader, "st", default, inputs), default), None
     transform = None
     if str(source.GetShaderId() or "") == "UsdTransform2d":
         # UsdPreviewSurface spec: result = in x scale, rotated by rotation degrees
         # counter-clockwise about the origin, then translated
+        transform_inputs = shader_inputs(source)
         transform = (
-            _float2(_input_value(source, "scale", (1.0, 1.0)), (1.0, 1.0)),
-            float(_input_value(source, "rotation", 0.0)),
-            _float2(_input_value(source, "translation", default), default),
+            _float2(_input_value(source, "scale", (1.0, 1.0), transform_inputs), (1.0, 1.0)),
+            float(_input_value(source, "rotation", 0.0, transform_inputs)),
+            _float2(_input_value(source, "translation", default, transform_inputs), default),
         )
         if not math.isfinite(transform[1]):
             transform = (transform[0], 0.0, transform[2])
-        inner = _connected_shader(source.GetInput("in"))
+        inner = _connected_shader(transform_inputs.get("in"))
         if inner is None:
-            return None, _float2(_input_value(source, "in", default), default), transform
+            return None, _float2(_input_value(source, "in", default, transform_inputs), default), transform
         source = inner
     reader_id = str(source.GetShaderId() or "")
     if not reader_id.startswith("UsdPrimvarReader_float2"):
         problems.append(f"{node}: inputs:st is driven by {source.GetPath()} ({reader_id or 'no info:id'}), "
                         "not a UsdPrimvarReader_float2 (or a UsdTransform2d of one); sampling at (0, 0)")
         return None, default, None
-    varname = _input_value(source, "varname", "")
-    fallback = _float2(_input_value(source, "fallback", default), default)
+    reader_inputs = shader_inputs(source)
+    varname = _input_value(source, "varname", "", reader_inputs)
+    fallback = _float2(_input_value(source, "fallback", default, reader_inputs), default)
     return (str(varname) or None), fallback, transform
 
 
@@ -337,15 +351,16 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
     """
     node = str(shader.GetPath())
     problems: list[str] = []
-    asset = _input_value(shader, "file", Sdf.AssetPath(""))
+    inputs = shader_inputs(shader)
+    asset = _input_value(shader, "file", Sdf.AssetPath(""), inputs)
     file = asset.path if isinstance(asset, Sdf.AssetPath) else str(asset)
     resolved = asset.resolvedPath if isinstance(asset, Sdf.AssetPath) else ""
-    color_space = str(_input_value(shader, "sourceColorSpace", "auto"))
+    color_space = str(_input_value(shader, "sourceColorSpace", "auto", inputs))
     if color_space not in COLOR_SPACES:
         problems.append(f"{node}: inputs:sourceColorSpace = {color_space!r} is not one of {', '.join(COLOR_SPACES)}; using 'auto'")
         color_space = "auto"
-    st_primvar, st_value, st_transform = _st_source(shader, node, problems)
-    authored_s, authored_t = (_input_value(shader, name, "useMetadata") for name in ("wrapS", "wrapT"))
+    st_primvar, st_value, st_transform = _st_source(shader, node, problems, inputs)
+    authored_s, authored_t = (_input_value(shader, name, "useMetadata", inputs) for name in ("wrapS", "wrapT"))
     wrap_s, wrap_t = _wrap(authored_s, node, "wrapS", problems), _wrap(authored_t, node, "wrapT", problems)
     if st_primvar is None and str(authored_s) == str(authored_t) == "useMetadata":
         # A texture read at one constant st is one colour over the mesh: its texel there,
@@ -357,9 +372,9 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
         resolved=resolved or "",
         wrap_s=wrap_s,
         wrap_t=wrap_t,
-        scale=_float4(_input_value(shader, "scale", (1.0, 1.0, 1.0, 1.0)), (1.0, 1.0, 1.0, 1.0), node, "scale", problems),
-        bias=_float4(_input_value(shader, "bias", (0.0, 0.0, 0.0, 0.0)), (0.0, 0.0, 0.0, 0.0), node, "bias", problems),
-        fallback=_float4(_input_value(shader, "fallback", _DEFAULT_FALLBACK), _DEFAULT_FALLBACK, node, "fallback", problems),
+        scale=_float4(_input_value(shader, "scale", (1.0, 1.0, 1.0, 1.0), inputs), (1.0, 1.0, 1.0, 1.0), node, "scale", problems),
+        bias=_float4(_input_value(shader, "bias", (0.0, 0.0, 0.0, 0.0), inputs), (0.0, 0.0, 0.0, 0.0), node, "bias", problems),
+        fallback=_float4(_input_value(shader, "fallback", _DEFAULT_FALLBACK, inputs), _DEFAULT_FALLBACK, node, "fallback", problems),
         color_space=color_space,
         st_primvar=st_primvar,
         st_value=st_value,
