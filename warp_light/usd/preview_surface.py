@@ -134,8 +134,9 @@ _WIDTHS = {"diffuseColor": 3, "emissiveColor": 3, "specularColor": 3}  # the oth
 
 def _source_of(attr: Usd.Attribute, warn: Warn, images: textures.ImageStore | None = None) -> InputSource:
     """The InputSource of a shader output attribute (a texture's image decoded in ``images``)."""
-    shader = UsdShade.Shader(attr.GetPrim())
-    node = str(attr.GetPrim().GetPath())
+    prim = attr.GetPrim()
+    shader = UsdShade.Shader(prim)
+    node = str(prim.GetPath())
     node_id = str(shader.GetShaderId() or "") if shader else ""
     output = attr.GetBaseName()
     if node_id == _UV_TEXTURE_ID:
@@ -198,6 +199,10 @@ def _checked_input(where: str, name: str, value) -> object:
     return finite_number(where, attribute, value, minimum=0.0)  # ior
 
 
+#: ``_checked_input`` of each fallback: what an input that is not there reads as.
+_CHECKED_FALLBACKS = {name: _checked_input("fallback", name, value) for name, value in PREVIEW_SURFACE_FALLBACKS.items()}
+
+
 def _fit(picked: np.ndarray, width: int) -> np.ndarray:
     """(n, k) values brought to ``width`` columns (one channel is repeated, extra channels
     dropped, missing ones 0), as a connection between mismatched types reads them."""
@@ -250,6 +255,9 @@ def _preview_surface_inputs(shader: UsdShade.Shader, time, *, use_textures: bool
     values, sources, problems = {}, {}, []
     inputs = textures.shader_inputs(shader)
     for name in PREVIEW_SURFACE_FALLBACKS:
+        if name not in inputs:  # no such input: the spec's fallback (already a checked value)
+            values[name] = _CHECKED_FALLBACKS[name]
+            continue
         value, source = _input_value(shader, name, time, warn, images, inputs)
         if source is not None:
             sources[name] = source
@@ -317,19 +325,28 @@ def _surface_shader(material_prim: Usd.Prim) -> UsdShade.Shader | None:
 
 def _apply_gl_overrides(material_prim: Usd.Prim, time, material: Material) -> Material:
     """The gl:* custom attributes of the Material prim replace the mapped values (alpha kept)."""
+    present = gl_properties(material_prim)
+    if not present:
+        return material
     where = str(material_prim.GetPath())
     changes = {}
     for field_name, attribute in _GL_COLOR_OVERRIDES.items():
-        attr = material_prim.GetAttribute(attribute)
+        attr = material_prim.GetAttribute(attribute) if attribute in present else None
         value = attr.Get(time) if attr else None
         if value is not None:
             rgb = finite_triple(where, attribute, value)
             changes[field_name] = (*rgb, getattr(material, field_name)[3])
-    attr = material_prim.GetAttribute(_GL_SHININESS)
+    attr = material_prim.GetAttribute(_GL_SHININESS) if _GL_SHININESS in present else None
     value = attr.Get(time) if attr else None
     if value is not None:
         changes["shininess"] = finite_number(where, _GL_SHININESS, value, minimum=0.0)
     return material.replace(**changes) if changes else material
+
+
+def gl_properties(material_prim: Usd.Prim) -> frozenset:
+    """The names of the Material prim's properties in the gl: namespace (authored or built in),
+    in one call: most Materials have none, and then no gl:* attribute is asked for."""
+    return frozenset(name for name in material_prim.GetPropertyNames() if name.startswith("gl:"))
 
 
 @dataclass(frozen=True)

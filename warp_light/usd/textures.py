@@ -72,6 +72,9 @@ COLOR_SPACES = ("auto", "raw", "sRGB")
 OUTPUT_CHANNELS = {"rgb": (0, 1, 2), "rgba": (0, 1, 2, 3), "r": (0,), "g": (1,), "b": (2,), "a": (3,)}
 
 _DEFAULT_FALLBACK = (0.0, 0.0, 0.0, 1.0)
+_UNIT_SCALE = (1.0, 1.0, 1.0, 1.0)
+_NO_BIAS = (0.0, 0.0, 0.0, 0.0)
+_NO_ASSET = Sdf.AssetPath("")
 
 
 def _wrapped_index(index: np.ndarray, size: int, mode: str) -> tuple[np.ndarray, np.ndarray]:
@@ -272,6 +275,8 @@ def _float2(value, default: tuple[float, float]) -> tuple[float, float]:
 
 
 def _float4(value, default, node: str, name: str, problems: list[str]) -> tuple[float, float, float, float]:
+    if value is default:  # not authored: the (valid) default itself
+        return default
     try:
         values = tuple(float(c) for c in value)
     except TypeError:
@@ -352,7 +357,7 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
     node = str(shader.GetPath())
     problems: list[str] = []
     inputs = shader_inputs(shader)
-    asset = _input_value(shader, "file", Sdf.AssetPath(""), inputs)
+    asset = _input_value(shader, "file", _NO_ASSET, inputs)
     file = asset.path if isinstance(asset, Sdf.AssetPath) else str(asset)
     resolved = asset.resolvedPath if isinstance(asset, Sdf.AssetPath) else ""
     color_space = str(_input_value(shader, "sourceColorSpace", "auto", inputs))
@@ -372,8 +377,8 @@ def read_uv_texture(shader: UsdShade.Shader, warn: Callable[[str], None] | None 
         resolved=resolved or "",
         wrap_s=wrap_s,
         wrap_t=wrap_t,
-        scale=_float4(_input_value(shader, "scale", (1.0, 1.0, 1.0, 1.0), inputs), (1.0, 1.0, 1.0, 1.0), node, "scale", problems),
-        bias=_float4(_input_value(shader, "bias", (0.0, 0.0, 0.0, 0.0), inputs), (0.0, 0.0, 0.0, 0.0), node, "bias", problems),
+        scale=_float4(_input_value(shader, "scale", _UNIT_SCALE, inputs), _UNIT_SCALE, node, "scale", problems),
+        bias=_float4(_input_value(shader, "bias", _NO_BIAS, inputs), _NO_BIAS, node, "bias", problems),
         fallback=_float4(_input_value(shader, "fallback", _DEFAULT_FALLBACK, inputs), _DEFAULT_FALLBACK, node, "fallback", problems),
         color_space=color_space,
         st_primvar=st_primvar,

@@ -106,14 +106,23 @@ def _source_domain(mesh_prim: Usd.Prim, source: InputSource, time, topology) -> 
 
 
 def _evaluate(source: InputSource, primvar, domain: str, count: int, topology, warn: Warn) -> np.ndarray:
-    """(count, k) values of a source at the elements of ``domain`` (its output's k channels)."""
+    """(rows, k) values of a source at the elements of ``domain`` (its output's k channels):
+    ``count`` rows, or one when they are the same everywhere (no primvar, or a constant one:
+    every later step is elementwise, so that row stands for all of them)."""
+    uniform = primvar is None or primvar[1] == "constant"
+    rows, domain = (1, "constant") if uniform else (count, domain)
     if source.kind == "texture":
         st = None if primvar is None else textures.to_domain(primvar[0], primvar[1], domain, topology)
         # an unreadable file was reported by material_from_usd, which mapped this material first
-        return source.texture.sample(st, count, None)[:, list(_output_channels(source))]
+        return source.texture.sample(st, rows, None)[:, list(_output_channels(source))]
     if primvar is None:
-        return np.tile(np.asarray(source.fallback, dtype=np.float64), (count, 1))
+        return np.tile(np.asarray(source.fallback, dtype=np.float64), (rows, 1))
     return textures.to_domain(primvar[0], primvar[1], domain, topology)
+
+
+def _rows(values: np.ndarray, count: int) -> np.ndarray:
+    """(count, k) of one row that stands for all (``_evaluate``), or the values as they are."""
+    return np.repeat(values, count, axis=0) if len(values) != count else values
 
 
 def read_vertex_material(
@@ -176,16 +185,19 @@ def read_vertex_material(
     count = topology.count(domain)
     emission_varies = any("emissiveColor" in placed for placed in read)
 
+    # per material: its colours and emission on ``count`` rows, or on one row where they are
+    # the same on every element (elementwise from one-row sources: the same numbers)
     colors, emissions = [], []
     for material, entry, placed in zip(mesh_materials.materials, found, read):
-        color = np.tile(np.asarray(material.diffuse, dtype=np.float64), (count, 1))
-        emission = np.tile(np.asarray(material.emission[:3], dtype=np.float64), (count, 1))
         values = {name: _in_range(name, _fit(_evaluate(source, primvar, domain, count, topology, warn), _WIDTHS.get(name, 1)))
                   for name, (source, primvar) in placed.items()}
+        rows = max((len(value) for value in values.values()), default=1)
+        color = np.tile(np.asarray(material.diffuse, dtype=np.float64), (rows, 1))
+        emission = np.tile(np.asarray(material.emission[:3], dtype=np.float64), (rows, 1))
         if "diffuseColor" in values or "metallic" in values:
-            rgb = values.get("diffuseColor", np.tile(np.asarray(entry[0]["diffuseColor"], dtype=np.float64), (count, 1)))
+            rgb = values.get("diffuseColor", np.tile(np.asarray(entry[0]["diffuseColor"], dtype=np.float64), (rows, 1)))
             if entry[0]["useSpecularWorkflow"] == 0:
-                metallic = values.get("metallic", np.full((count, 1), entry[0]["metallic"]))
+                metallic = values.get("metallic", np.full((rows, 1), entry[0]["metallic"]))
                 rgb = rgb * (1.0 - metallic)
             color[:, :3] = rgb
         if "opacity" in values:
@@ -196,13 +208,16 @@ def read_vertex_material(
         emissions.append(emission)
 
     if per_face:
-        corner_face = np.repeat(np.arange(len(topology.face_vertex_counts)), topology.face_vertex_counts)
-        slot = np.asarray(mesh_materials.face_material)[corner_face]
-        rows = np.arange(count)
-        color = np.stack(colors)[slot, rows]
-        emission = np.stack(emissions)[slot, rows]
+        slot = np.asarray(mesh_materials.face_material)[topology.corner_face]
+        if all(len(color) == 1 for color in colors) and all(len(emission) == 1 for emission in emissions):
+            color = np.concatenate(colors)[slot]  # one row per material: picked per corner
+            emission = np.concatenate(emissions)[slot]
+        else:
+            rows = np.arange(count)
+            color = np.stack([_rows(color, count) for color in colors])[slot, rows]
+            emission = np.stack([_rows(emission, count) for emission in emissions])[slot, rows]
     else:
-        color, emission = colors[0], emissions[0]
+        color, emission = _rows(colors[0], count), _rows(emissions[0], count)
     if domain == "faceVarying":
         per_point = textures.collapse_to_vertex(np.concatenate([color, emission], axis=1), topology)
         if per_point is not None:
