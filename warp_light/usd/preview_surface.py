@@ -19,14 +19,14 @@ The "Materials" section of docs/usd-to-gl.md:
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Callable
 
 import numpy as np
 from pxr import Sdf, Usd, UsdShade
 
 from ..model import Material
-from . import textures
+from . import material_copies, textures
 from .time import time_key
 from .values import finite_number, finite_triple
 
@@ -373,9 +373,14 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
     (``usd.materials.read_mesh_materials``'s, one per run), where the GL material and the
     per-vertex sources (``usd.vertex_material``) both find it; its textures' images are
     decoded in the run's ``textures.image_store``."""
-    key = ("surface inputs", str(material_prim.GetPath()), time_key(time), use_textures)
+    path = str(material_prim.GetPath())
+    key = ("surface inputs", path, time_key(time), use_textures)
     if cache is not None and key in cache:
         return cache[key]
+    specs, entry = _copy_of(material_prim, key, cache) if cache is not None else (None, None)
+    if entry is not None:
+        cache[key] = entry
+        return entry
     shader = _surface_shader(material_prim)
     if shader is None or shader.GetShaderId() != _PREVIEW_SURFACE_ID:
         entry = SurfaceInputs(shader, None, {}, (), ())
@@ -386,7 +391,63 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
         entry = SurfaceInputs(shader, values, sources, tuple(problems), tuple(messages))
     if cache is not None:
         cache[key] = entry
+        copies = cache[_COPIES]
+        if specs is not None and specs not in copies and entry.values is not None and not entry.messages and not entry.problems:
+            # a walk that warned is not taken by copies: each warns, naming its own paths; whether
+            # its specs are portable is asked when a copy comes
+            copies[specs] = [path, entry, material_prim, None]
     return entry
+
+
+# Copies (usd.material_copies): a Material built from the same specs as one walked already takes
+# that one's SurfaceInputs with its own paths.
+
+_COPIES = "material copies"  # cache key: {(spec key, time key, use_textures): [path, SurfaceInputs, prim, portable]}
+_COPIES_ALLOWED = "material copies allowed"  # cache key: material_copies.stage_allows
+_CLIPPED = "material clips"  # cache key: material_copies.clipped's memo
+
+
+def _copy_of(material_prim: Usd.Prim, key: tuple, cache: dict) -> tuple[tuple | None, SurfaceInputs | None]:
+    """(the Material's spec key, or None when copies cannot be taken; the SurfaceInputs of a copy
+    walked already, moved to its paths, or None)."""
+    copies = cache.setdefault(_COPIES, {})
+    allowed = cache.get(_COPIES_ALLOWED)
+    if allowed is None:
+        allowed = cache[_COPIES_ALLOWED] = material_copies.stage_allows(material_prim.GetStage())
+    if not allowed or material_copies.clipped(material_prim, cache.setdefault(_CLIPPED, {})):
+        return None, None
+    specs = (material_copies.spec_key(material_prim), key[2], key[3])
+    walked = copies.get(specs)  # [path, SurfaceInputs, prim, portable or None (not asked yet)]
+    if walked is None:
+        return specs, None
+    if walked[3] is None:
+        walked[3] = material_copies.portable(walked[2])
+    return specs, _moved(walked[1], walked[0], key[1], material_prim.GetStage()) if walked[3] else None
+
+
+def _moved(entry: SurfaceInputs, source: str, target: str, stage: Usd.Stage) -> SurfaceInputs | None:
+    """``entry`` of the Material at ``source`` as its copy at ``target`` has it: the same values,
+    its nodes under ``target`` (warnings name them), fresh texture state; None if a node is not
+    under ``source`` (never, for a portable Material: then it is walked)."""
+    prefix = source + "/"
+
+    def move(node: str) -> str:
+        if not node.startswith(prefix):
+            raise LookupError(node)
+        return target + node[len(source):]
+
+    def moved_source(input_source: InputSource) -> InputSource:
+        texture = input_source.texture
+        if texture is not None:
+            texture = replace(texture, node=move(texture.node), _warned=set(), _constant=[])
+        return replace(input_source, node=move(input_source.node), texture=texture)
+
+    try:
+        shader = UsdShade.Shader(stage.GetPrimAtPath(move(str(entry.shader.GetPath()))))
+        sources = {name: moved_source(input_source) for name, input_source in entry.sources.items()}
+    except LookupError:
+        return None
+    return SurfaceInputs(shader, dict(entry.values), sources, (), ())
 
 
 def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True,
