@@ -120,12 +120,18 @@ def _bound_material(prim: Usd.Prim) -> Usd.Prim | None:
     return None
 
 
+#: The direct-binding relationships, all-purpose first (``MaterialBindingAPI.GetDirectBindingRel``'s names).
+_DIRECT_BINDINGS = tuple(
+    UsdShade.Tokens.materialBinding + ("" if purpose == UsdShade.Tokens.allPurpose else ":" + purpose)
+    for purpose in (UsdShade.Tokens.allPurpose, *_BINDING_PURPOSES)
+)
+
+
 def _warn_dangling_bindings(prim: Usd.Prim, warn: Warn) -> None:
     """One warning per direct binding of ``prim`` whose target is not a Material on the stage
     (ComputeBoundMaterial skips it: the mesh gets what else binds, or GL's default)."""
-    binding = UsdShade.MaterialBindingAPI(prim)
-    for purpose in (UsdShade.Tokens.allPurpose, *_BINDING_PURPOSES):
-        relationship = binding.GetDirectBindingRel(purpose)
+    for name in _DIRECT_BINDINGS:
+        relationship = prim.GetRelationship(name)  # GetDirectBindingRel without the API object
         if not relationship:
             continue
         for target in relationship.GetTargets():
