@@ -143,6 +143,28 @@ def _fold(coordinate: np.ndarray, size: int, mode: str) -> np.ndarray:
     return np.minimum(np.maximum(coordinate, -1.0), 2.0)  # clamp / black: past one texel outside, all alike
 
 
+def _fold_one(coordinate: float, mode: str) -> float:
+    """``_fold`` of one coordinate (a zero's sign may differ: the next step, ``* size - 0.5``,
+    gives the same number for both)."""
+    if mode == "repeat":
+        return coordinate - math.floor(coordinate)
+    if mode == "mirror":
+        return coordinate - 2.0 * math.floor(coordinate / 2.0)
+    return min(max(coordinate, -1.0), 2.0)
+
+
+def _wrapped_one(index: int, size: int, mode: str) -> tuple[int, bool]:
+    """``_wrapped_index`` of one integer texel coordinate."""
+    if mode == "repeat":
+        return index % size, True
+    if mode == "mirror":
+        period = index % (2 * size)
+        return (period if period < size else 2 * size - 1 - period), True
+    if mode == "clamp":
+        return min(max(index, 0), size - 1), True
+    return min(max(index, 0), size - 1), 0 <= index < size
+
+
 @dataclass(frozen=True)
 class UVTexture:
     """One UsdUVTexture node, read.
@@ -216,10 +238,42 @@ class UVTexture:
             if not self._constant:
                 key = (self.resolved, self.color_space, self.st_value, self.st_transform, self.wrap_s, self.wrap_t, self.scale,
                        self.bias, self.fallback)
-                st = np.asarray(self.st_value, dtype=np.float64).reshape(1, 2)
-                self._constant.append(self.images.constant_sample(key, lambda: self._sample(image, st)))
+                self._constant.append(self.images.constant_sample(key, lambda: self._sample_one(image)))
             return np.repeat(self._constant[0], count, axis=0)
         return self._sample(image, np.asarray(st, dtype=np.float64).reshape(-1, 2))
+
+    def _sample_one(self, image: DecodedImage) -> np.ndarray:
+        """``_sample`` at ``st_value`` alone, (1, 4): the same IEEE double operations in the same
+        order on Python floats (numpy's are elementwise, none fused), instead of some forty numpy
+        calls on one-element arrays; only the four texels are gathered by ``image.at``."""
+        s, t = self.st_value
+        if self.st_transform is not None:  # apply_transform2d on one point
+            (scale_s, scale_t), rotation, (move_s, move_t) = self.st_transform
+            s, t = s * scale_s, t * scale_t
+            angle = math.radians(rotation)
+            cos, sin = math.cos(angle), math.sin(angle)
+            s, t = cos * s - sin * t + move_s, sin * s + cos * t + move_t
+        if not (math.isfinite(s) and math.isfinite(t)):  # no coordinate, no texel
+            return np.asarray([self.fallback], dtype=np.float64)
+        height, width = image.height, image.width
+        x = _fold_one(s, self.wrap_s) * width - 0.5
+        y = _fold_one(t, self.wrap_t) * height - 0.5
+        x0, y0 = math.floor(x), math.floor(y)
+        fx, fy = x - x0, y - y0
+        taps = []  # (row, column, inside, wx, wy) in _bilinear's order
+        for dy, wy in ((0, 1.0 - fy), (1, fy)):
+            row, row_inside = _wrapped_one(y0 + dy, height, self.wrap_t)
+            for dx, wx in ((0, 1.0 - fx), (1, fx)):
+                column, column_inside = _wrapped_one(x0 + dx, width, self.wrap_s)
+                taps.append((row, column, row_inside and column_inside, wx, wy))
+        texels = image.at(np.asarray([tap[0] for tap in taps], dtype=np.int64), np.asarray([tap[1] for tap in taps], dtype=np.int64))
+        result = [0.0, 0.0, 0.0, 0.0]
+        for number, (_, _, inside, wx, wy) in enumerate(taps):
+            weight = wx * wy
+            for channel in range(4):
+                result[channel] += weight * float(texels[number, channel]) if inside else 0.0
+        values = [value * scale + bias for value, scale, bias in zip(result, self.scale, self.bias)]
+        return np.asarray([values], dtype=np.float64)
 
     def _sample(self, image: DecodedImage, st: np.ndarray) -> np.ndarray:
         st = apply_transform2d(st, self.st_transform)
