@@ -122,15 +122,18 @@ def _bilinear(lookup, height: int, width: int, channels: int, st: np.ndarray, wr
     x0 = x0.astype(np.int64)
     y0 = y0.astype(np.int64)
     taps = []  # (rows, columns, inside, wx, wy) in the order the weighted texels are summed
+    columns = [_wrapped_index(x0 + dx, width, wrap_s) for dx in (0, 1)]  # the same for both rows
+    bordered = "black" in (wrap_s, wrap_t)  # else every tap is inside the image
     for dy, wy in ((0, 1.0 - fy), (1, fy)):
         rows, rows_inside = _wrapped_index(y0 + dy, height, wrap_t)
         for dx, wx in ((0, 1.0 - fx), (1, fx)):
-            columns, columns_inside = _wrapped_index(x0 + dx, width, wrap_s)
-            taps.append((rows, columns, (rows_inside & columns_inside)[:, None], wx, wy))
+            column, columns_inside = columns[dx]
+            taps.append((rows, column, (rows_inside & columns_inside)[:, None] if bordered else None, wx, wy))
     texels = lookup(np.concatenate([tap[0] for tap in taps]), np.concatenate([tap[1] for tap in taps]))
     result = np.zeros((count, channels), dtype=np.float64)
     for number, (_, _, inside, wx, wy) in enumerate(taps):
-        result += np.where(inside, wx * wy * texels[number * count:(number + 1) * count], 0.0)
+        weighted = wx * wy * texels[number * count:(number + 1) * count]
+        result += weighted if inside is None else np.where(inside, weighted, 0.0)  # where(True, w, 0) is w
     return result
 
 
@@ -278,9 +281,11 @@ class UVTexture:
     def _sample(self, image: DecodedImage, st: np.ndarray) -> np.ndarray:
         st = apply_transform2d(st, self.st_transform)
         finite = np.isfinite(st).all(axis=1)
-        texels = _bilinear(image.at, image.height, image.width, 4, np.where(finite[:, None], st, 0.0), self.wrap_s, self.wrap_t)
+        everywhere = bool(finite.all())  # the usual case: no where() needed (where(True, v, _) is v)
+        texels = _bilinear(image.at, image.height, image.width, 4, st if everywhere else np.where(finite[:, None], st, 0.0),
+                           self.wrap_s, self.wrap_t)
         values = texels * np.asarray(self.scale) + np.asarray(self.bias)
-        return np.where(finite[:, None], values, np.asarray(self.fallback))  # no coordinate, no texel
+        return values if everywhere else np.where(finite[:, None], values, np.asarray(self.fallback))  # no coordinate, no texel
 
 
 def shader_inputs(shader: UsdShade.Shader) -> dict[str, UsdShade.Input]:
