@@ -386,7 +386,14 @@ def _gl_light(prim: Usd.Prim, kind: str, time, xform_cache: UsdGeom.XformCache, 
 
 def light_prims(stage: Usd.Stage) -> list[Usd.Prim]:
     """Every active, loaded, defined prim with UsdLux's LightAPI, instance proxies included, in
-    traversal order: one traversal that ``read_lights`` and ``read_scene_ambient`` can share."""
+    traversal order: one traversal that ``read_lights`` and ``read_scene_ambient`` can share.
+
+    A stage without lights is answered by UsdLux's own traversal in C++ (LightListAPI's
+    ComputeLightList: prims with LightAPI, and light filters, among the active, defined,
+    non-abstract prims, instance proxies included, a superset of these): empty there, none here.
+    """
+    if not UsdLux.LightListAPI(stage.GetPseudoRoot()).ComputeLightList(UsdLux.LightListAPI.ComputeModeIgnoreCache):
+        return []
     return [prim for prim in Usd.PrimRange.Stage(stage, _TRAVERSAL) if prim.HasAPI(UsdLux.LightAPI)]
 
 
