@@ -58,6 +58,16 @@ def _is_culled_subtree(prim: Usd.Prim) -> bool:
     return bool(prim.GetTypeName()) and not prim.IsA(UsdGeom.Imageable)
 
 
+def _kind(prim: Usd.Prim) -> str:
+    """What the traversal does with a prim, from its type alone: "instancer" (a PointInstancer),
+    "culled" (a non-imageable typed prim), "mesh", or "other"."""
+    if prim.IsA(UsdGeom.PointInstancer):
+        return "instancer"
+    if _is_culled_subtree(prim):
+        return "culled"
+    return "mesh" if prim.IsA(UsdGeom.Mesh) else "other"
+
+
 def drawn_mesh_prims(
     stage: Usd.Stage,
     time: Usd.TimeCode,
@@ -79,10 +89,17 @@ def drawn_mesh_prims(
     prefix = f"{file}: " if file else ""
     predicate = Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)
     iterator = iter(Usd.PrimRange(stage.GetPseudoRoot(), predicate))
+    # type name -> _kind: on one stage a type name always means the same schema (the pseudo-root,
+    # typeless, is "other")
+    kinds: dict[str, str] = {}
     for prim in iterator:
-        if prim.IsPseudoRoot():
+        type_name = prim.GetTypeName()
+        kind = kinds.get(type_name)
+        if kind is None:
+            kind = kinds[type_name] = _kind(prim)
+        if kind == "other":
             continue
-        if prim.IsA(UsdGeom.PointInstancer):
+        if kind == "instancer":
             iterator.PruneChildren()
             meshes = sum(1 for p in Usd.PrimRange(prim, predicate) if p.IsA(UsdGeom.Mesh))
             if meshes and warn is not None:
@@ -90,10 +107,8 @@ def drawn_mesh_prims(
                      "(usdview draws them only as instances, and per-instance colours cannot be written onto the "
                      "shared prototypes)")
             continue
-        if _is_culled_subtree(prim):
+        if kind == "culled":
             iterator.PruneChildren()
-            continue
-        if not prim.IsA(UsdGeom.Mesh):
             continue
         imageable = UsdGeom.Imageable(prim)
         if imageable.ComputeVisibility(time) == UsdGeom.Tokens.invisible:
