@@ -358,6 +358,7 @@ class SurfaceInputs:
         values, sources, problems: ``_preview_surface_inputs`` of a UsdPreviewSurface (None,
             {} and () for another shader or none).
         messages: the warnings reading it gave (repaired texture inputs, unreadable files).
+        copy_of: the path of the Material whose walk this copy took (``usd.material_copies``), or None.
     """
 
     shader: UsdShade.Shader | None
@@ -365,6 +366,7 @@ class SurfaceInputs:
     sources: dict
     problems: tuple
     messages: tuple
+    copy_of: str | None = None
 
 
 def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, cache: dict | None = None) -> SurfaceInputs:
@@ -447,7 +449,7 @@ def _moved(entry: SurfaceInputs, source: str, target: str, stage: Usd.Stage) -> 
         sources = {name: moved_source(input_source) for name, input_source in entry.sources.items()}
     except LookupError:
         return None
-    return SurfaceInputs(shader, dict(entry.values), sources, (), ())
+    return SurfaceInputs(shader, dict(entry.values), sources, (), (), copy_of=source)
 
 
 def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True,
@@ -483,7 +485,14 @@ def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn,
         messages.append(f"{where}: " + "; ".join(entry.problems))
     if messages:
         warn("; ".join(dict.fromkeys(messages)))
-    return _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(entry.values))
+    # a copy's gl:* overrides compose from the same specs as its original's: that GL material
+    key = ("gl material", entry.copy_of or where, time_key(time), use_textures)
+    if cache is not None and not messages and key in cache:
+        return cache[key]
+    material = _apply_gl_overrides(material_prim, time, _gl_from_preview_surface(entry.values))
+    if cache is not None and not messages:
+        cache[key] = material
+    return material
 
 
 def materialx_warnings(stage: Usd.Stage) -> list[str]:
