@@ -164,3 +164,16 @@ def test_a_stage_with_expression_variables_takes_no_copies(texture):
     assert not material_copies.stage_allows(stage)
     shared = assert_copies_match_own_walks(stage)
     assert not shared.get(preview_surface._COPIES)
+
+
+def test_materials_under_instances_map_as_their_own_walks(texture):
+    stage, _library = _library_stage(texture, "M/Tex", copies=())
+    library_identifier = _library.identifier
+    for name in ("P", "Q", "R"):
+        prim = stage.DefinePrim(f"/{name}")
+        prim.GetReferences().AddReference(library_identifier, "/Proto")
+        prim.SetInstanceable(name != "R")
+    proxies = [stage.GetPrimAtPath(f"/{name}/M") for name in "PQ"]
+    assert all(prim.IsInstanceProxy() for prim in proxies)
+    shared = assert_copies_match_own_walks(stage)
+    assert shared[("surface inputs", "/Q/M", None, True)].sources["diffuseColor"].node == "/Q/M/Tex"
