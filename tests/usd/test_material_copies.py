@@ -119,6 +119,7 @@ def test_copies_inside_their_material_are_taken(texture):
     shared = assert_copies_match_own_walks(stage)
     assert material_copies.portable(stage.GetPrimAtPath("/A/M"))
     entry = shared[("surface inputs", "/B/M", None, True)]
+    assert entry.copy_of == "/A/M"
     assert entry.sources["diffuseColor"].node == "/B/M/Tex" and entry.sources["diffuseColor"].texture.node == "/B/M/Tex"
     assert [record[0] for record in shared[preview_surface._COPIES].values()] == ["/A/M"]
 
@@ -154,8 +155,8 @@ def test_clips_above_a_material_stop_its_copies(tmp_path, texture):
     assert material_copies.clipped(stage.GetPrimAtPath("/B/M"), known)
     assert not material_copies.clipped(stage.GetPrimAtPath("/A/M"), known)
     shared = assert_copies_match_own_walks(stage)
-    records = shared[preview_surface._COPIES]
-    assert [record[0] for record in records.values()] == ["/A/M"] and all(record[3] is None for record in records.values())
+    assert [record[0] for record in shared[preview_surface._COPIES].values()] == ["/A/M"]
+    assert shared[("surface inputs", "/B/M", None, True)].copy_of is None  # walked: clips reach it
 
 
 def test_a_stage_with_expression_variables_takes_no_copies(texture):
@@ -163,7 +164,8 @@ def test_a_stage_with_expression_variables_takes_no_copies(texture):
     stage.GetRootLayer().expressionVariables = {"LOOK": "a"}
     assert not material_copies.stage_allows(stage)
     shared = assert_copies_match_own_walks(stage)
-    assert not shared.get(preview_surface._COPIES)
+    assert [record[3] for record in shared[preview_surface._COPIES].values()] == [False]
+    assert shared[("surface inputs", "/B/M", None, True)].copy_of is None
 
 
 def test_materials_under_instances_map_as_their_own_walks(texture):

@@ -394,7 +394,7 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
     if cache is not None:
         cache[key] = entry
         copies = cache[_COPIES]
-        if specs is not None and specs not in copies and entry.values is not None and not entry.messages and not entry.problems:
+        if specs not in copies and entry.values is not None and not entry.messages and not entry.problems:
             # a walk that warned is not taken by copies: each warns, naming its own paths; whether
             # its specs are portable is asked when a copy comes
             copies[specs] = [path, entry, material_prim, None]
@@ -404,27 +404,29 @@ def surface_inputs(material_prim: Usd.Prim, time, *, use_textures: bool = True, 
 # Copies (usd.material_copies): a Material built from the same specs as one walked already takes
 # that one's SurfaceInputs with its own paths.
 
-_COPIES = "material copies"  # cache key: {(spec key, time key, use_textures): [path, SurfaceInputs, prim, portable]}
+_COPIES = "material copies"  # cache key: {(spec key, time key, use_textures): [path, SurfaceInputs, prim, shareable]}
 _COPIES_ALLOWED = "material copies allowed"  # cache key: material_copies.stage_allows
 _CLIPPED = "material clips"  # cache key: material_copies.clipped's memo
 
 
-def _copy_of(material_prim: Usd.Prim, key: tuple, cache: dict) -> tuple[tuple | None, SurfaceInputs | None]:
-    """(the Material's spec key, or None when copies cannot be taken; the SurfaceInputs of a copy
-    walked already, moved to its paths, or None)."""
+def _copy_of(material_prim: Usd.Prim, key: tuple, cache: dict) -> tuple[tuple, SurfaceInputs | None]:
+    """(the Material's spec key; the SurfaceInputs of a copy walked already, moved to its paths,
+    or None). Whether copies can be taken at all is asked only when one is found: a stage
+    without copies pays for the keys alone."""
     copies = cache.setdefault(_COPIES, {})
-    allowed = cache.get(_COPIES_ALLOWED)
-    if allowed is None:
-        allowed = cache[_COPIES_ALLOWED] = material_copies.stage_allows(material_prim.GetStage())
-    if not allowed or material_copies.clipped(material_prim, cache.setdefault(_CLIPPED, {})):
-        return None, None
     specs = (material_copies.spec_key(material_prim), key[2], key[3])
-    walked = copies.get(specs)  # [path, SurfaceInputs, prim, portable or None (not asked yet)]
+    walked = copies.get(specs)  # [path, SurfaceInputs, prim, shareable or None (not asked yet)]
     if walked is None:
         return specs, None
-    if walked[3] is None:
-        walked[3] = material_copies.portable(walked[2])
-    return specs, _moved(walked[1], walked[0], key[1], material_prim.GetStage()) if walked[3] else None
+    clips = cache.setdefault(_CLIPPED, {})
+    if walked[3] is None:  # once per key, at its first copy
+        allowed = cache.get(_COPIES_ALLOWED)
+        if allowed is None:
+            allowed = cache[_COPIES_ALLOWED] = material_copies.stage_allows(material_prim.GetStage())
+        walked[3] = allowed and not material_copies.clipped(walked[2], clips) and material_copies.portable(walked[2])
+    if not walked[3] or material_copies.clipped(material_prim, clips):
+        return specs, None
+    return specs, _moved(walked[1], walked[0], key[1], material_prim.GetStage())
 
 
 def _moved(entry: SurfaceInputs, source: str, target: str, stage: Usd.Stage) -> SurfaceInputs | None:
