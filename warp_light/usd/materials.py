@@ -180,14 +180,13 @@ def _subset_faces(subset: UsdGeom.Subset, time, face_count: int) -> np.ndarray:
 def _face_keys(mesh_prim: Usd.Prim, time, topology: MeshTopology, warn: Warn) -> tuple[list[Usd.Prim | None], np.ndarray | None]:
     """The materials bound per face: (bound Material prims, per-face index into them or None)."""
     _warn_dangling_bindings(mesh_prim, warn)
-    own = _bound_material(mesh_prim)
     subsets = UsdShade.MaterialBindingAPI(mesh_prim).GetMaterialBindSubsets()
     face_count = topology.face_count if subsets else 0
     if face_count == 0:  # no subsets, or no faces for them to select
-        return [own], None
+        return [_bound_material(mesh_prim)], None
     face_slot = np.zeros(face_count, dtype=np.int32)  # slot 0: the mesh's own binding
     claimed = np.zeros(face_count, dtype=bool)
-    bound = [own]
+    bound: list[Usd.Prim | None] = [None]  # slot 0 is looked up below, if a face keeps it
     for subset in subsets:
         if subset.GetElementTypeAttr().Get() != UsdGeom.Tokens.face:
             warn(f"{subset.GetPath()}: a materialBind subset of {subset.GetElementTypeAttr().Get()!r} elements; ignored")
@@ -201,6 +200,8 @@ def _face_keys(mesh_prim: Usd.Prim, time, topology: MeshTopology, warn: Warn) ->
         bound.append(_bound_material(subset.GetPrim()))
         face_slot[faces] = len(bound) - 1
         claimed[faces] = True
+    if not claimed.all():  # else no face keeps the mesh's own binding (read_mesh_materials drops the slot)
+        bound[0] = _bound_material(mesh_prim)
     return bound, face_slot
 
 
