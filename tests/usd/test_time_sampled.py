@@ -12,6 +12,7 @@ from pathlib import Path
 import pytest
 from pxr import Sdf, Ts, Usd, UsdGeom
 
+from warp_light.usd import time as time_module
 from warp_light.usd.time import _layer_may_animate as layer_may_animate
 from warp_light.usd.time import is_time_sampled, opening_time
 
@@ -21,6 +22,15 @@ ASSETS = next((c for c in (_REPO.parent / "shared" / "assets", Path("/work/share
 FILES = sorted(
     [p for p in ASSETS.rglob("*.usd*") if p.suffix in (".usd", ".usda", ".usdc", ".usdz")] if ASSETS.is_dir() else []
 ) + sorted((_REPO / "scenes").glob("*.usda"))
+
+
+@pytest.fixture(autouse=True, params=["as_is", "layers_first"])
+def path_taken(request, monkeypatch):
+    """Each case on both paths: small stages ask their attributes directly; with the threshold at
+    0 every stage is answered from its layers first."""
+    if request.param == "layers_first":
+        monkeypatch.setattr(time_module, "_FEW_PRIMS", 0)
+    return request.param
 
 
 def every_attribute_asked(stage: Usd.Stage) -> bool:

@@ -106,6 +106,10 @@ def time_key(time) -> float | None:
     return None if code.IsDefault() else code.GetValue()
 
 
+#: Up to this many prims, ``is_time_sampled`` asks the attributes directly (measured on the shared
+#: assets: cheaper there than the layers' specs; the vehicle kit's full assets have ~90, DrawModes ~600).
+_FEW_PRIMS = 64
+
 #: Prim-spec fields that bring value clips (their layers are opened lazily, so not among the used layers yet).
 _CLIP_FIELDS = ("clips", "clipSets")
 #: Attribute-spec field of a spline (``Sdf.Layer.ListAllTimeSamples`` does not list its knots).
@@ -139,15 +143,16 @@ def is_time_sampled(stage: Usd.Stage) -> bool:
     """Some attribute of the stage (instance proxies included) might vary over time: time
     samples, splines or value clips (``ValueMightBeTimeVarying``).
 
-    The common negative is answered from the layers alone: when no layer the stage uses holds
-    a time sample, a spline or clip metadata, no attribute can vary (exact: it needs no
-    composition). Otherwise each attribute is asked, since a stronger default hides weaker
-    samples and a single sample does not vary.
+    On a large stage the common negative is answered from the layers first: when no layer the
+    stage uses holds a time sample, a spline or clip metadata, no attribute can vary (exact: it
+    needs no composition). Otherwise, and on a small stage (asking its few attributes costs less
+    than visiting every spec of its layers, unselected variants included), each attribute is
+    asked, since a stronger default hides weaker samples and a single sample does not vary.
     """
-    if not any(_layer_may_animate(layer) for layer in stage.GetUsedLayers()):
+    prims = list(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
+    if len(prims) > _FEW_PRIMS and not any(_layer_may_animate(layer) for layer in stage.GetUsedLayers()):
         return False
-    traversal = Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate))
-    return any(attribute.ValueMightBeTimeVarying() for prim in traversal for attribute in prim.GetAttributes())
+    return any(attribute.ValueMightBeTimeVarying() for prim in prims for attribute in prim.GetAttributes())
 
 
 def opening_time(stage: Usd.Stage) -> Usd.TimeCode:
