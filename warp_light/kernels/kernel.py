@@ -12,9 +12,9 @@ import warp as wp
 
 from ..features import FeatureKey
 from ..plan import CallPlan
-from ..precision import lane_width
+from ..precision import lane_width, precise_half_vector
 from . import layout as L
-from .lanes import constant_loader, lane_helpers, lane_types, output_type, scalar_types
+from .lanes import HALF_VECTOR_REDO_SQUARED, constant_loader, lane_helpers, lane_types, output_type, scalar_types
 from .light_term import light_term_function
 
 __all__ = ["MODULE_OPTIONS", "kernel_for"]
@@ -76,14 +76,19 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
     light_terms = [
         light_term_function(bits, key_part, width, spot, shininess_exponent) for bits, spot in zip(key.lights, spot_exponents)
     ]
-    # runs of consecutive lights with equal bits: (first light, count, light function, specular)
+    # runs of consecutive lights with equal bits: (first light, count, light function, specular,
+    # whether the run's half vectors are redone after the loop, its redo function)
     runs: list[list] = []
-    for index, (bits, term) in enumerate(zip(key.lights, light_terms)):
+    for index, (bits, spot, term) in enumerate(zip(key.lights, spot_exponents, light_terms)):
         if runs and runs[-1][2] is term:
             runs[-1][1] += 1
         else:
-            runs.append([index, 1, term, bits.specular])
+            redone = precise_half_vector(key.precision) and bits.specular and (key.local_viewer or bits.positional)
+            redo_term = light_term_function(bits, key_part, width, spot, shininess_exponent, redo=True) if redone else None
+            runs.append([index, 1, term, bits.specular, redone, redo_term])
     any_specular = key.any_specular
+    any_redone = any(run[4] for run in runs)
+    redo_squared = wide(HALF_VECTOR_REDO_SQUARED)
     base_colour = key.emission or key.global_ambient
 
     def shade(
@@ -169,6 +174,7 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
         specular_red = lanes()
         specular_green = lanes()
         specular_blue = lanes()
+        redo_flags = int_lanes()  # bit min(i, 31): light i's specular left out of the loop
         for run in range(wp.static(len(runs))):
             # a dynamic loop over each run of lights with equal bits (bounds that are not
             # compile-time constants, else Warp unrolls it): clang vectorizes the short body
@@ -178,7 +184,7 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
             if wp.static(key.light_loop):
                 run_stop = light_count
             for i in range(run_start, run_stop):
-                ar, ag, ab, sr, sg, sb = wp.static(runs[run][2])(
+                ar, ag, ab, sr, sg, sb, squared = wp.static(runs[run][2])(
                     constants, light_base + i * wp.static(L.LIGHT_SIZE), rows, i * wp.static(L.PRODUCT_SIZE),
                     px, py, pz, nx, ny, nz, ex, ey, ez, shininess, uniform_shininess, rr, rg, rb, points64,
                     wp.static(L.LIGHTS64) + i * wp.static(L.POINT64_SIZE),
@@ -195,6 +201,39 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
                         red = red + sr
                         green = green + sg
                         blue = blue + sb
+                if wp.static(runs[run][4]):  # lanes whose specular the loop left out (light_term_function)
+                    redo_flags = wp.static(h["flag_below"])(redo_flags, squared, wp.static(redo_squared), 1 << wp.min(i, 31))
+
+        if wp.static(any_redone):
+            # fp32's ill-conditioned half vectors, after the loop and only in the lane groups
+            # that have one: light i's specular redone (bit min(i, 31) of the lane's flags)
+            if wp.static(h["any_flag"])(redo_flags, -1):
+                for run in range(wp.static(len(runs))):
+                    if wp.static(runs[run][4]):
+                        run_start = light_count * 0 + wp.static(runs[run][0])
+                        run_stop = run_start + wp.static(runs[run][1])
+                        if wp.static(key.light_loop):
+                            run_stop = light_count
+                        for i in range(run_start, run_stop):
+                            bit = 1 << wp.min(i, 31)
+                            if wp.static(h["any_flag"])(redo_flags, bit):
+                                unused_r, unused_g, unused_b, sr, sg, sb, squared = wp.static(runs[run][5])(
+                                    constants, light_base + i * wp.static(L.LIGHT_SIZE), rows, i * wp.static(L.PRODUCT_SIZE),
+                                    px, py, pz, nx, ny, nz, ex, ey, ez, shininess, uniform_shininess, rr, rg, rb, points64,
+                                    wp.static(L.LIGHTS64) + i * wp.static(L.POINT64_SIZE),
+                                )
+                                redone = wp.static(h["select_flagged_below"])
+                                sr = redone(redo_flags, bit, squared, wp.static(redo_squared), sr)
+                                sg = redone(redo_flags, bit, squared, wp.static(redo_squared), sg)
+                                sb = redone(redo_flags, bit, squared, wp.static(redo_squared), sb)
+                                if wp.static(key.separate_specular):
+                                    specular_red = specular_red + sr
+                                    specular_green = specular_green + sg
+                                    specular_blue = specular_blue + sb
+                                else:
+                                    red = red + sr
+                                    green = green + sg
+                                    blue = blue + sb
 
         second_red = lanes()
         second_green = lanes()

@@ -309,6 +309,29 @@ def lane_helpers(precision: str, width: int, rsqrt: bool = False):
         return count > 0
 
     @name
+    def flag_below(flags: int_lanes, values: lanes, threshold: wide, bit: int) -> int_lanes:
+        # flags | bit in the lanes where values < threshold
+        result = int_lanes()
+        for j in range(wp.static(width)):
+            result[j] = flags[j] | wp.where(values[j] < threshold, bit, 0)
+        return result
+
+    @name
+    def any_flag(flags: int_lanes, bits: int) -> bool:
+        count = int(0)
+        for j in range(wp.static(width)):
+            count = count + wp.where((flags[j] & bits) != 0, 1, 0)
+        return count > 0
+
+    @name
+    def select_flagged_below(flags: int_lanes, bit: int, values: lanes, threshold: wide, chosen: lanes) -> lanes:
+        # chosen where the lane has the bit and values < threshold, else 0
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.where((flags[j] & bit) != 0 and values[j] < threshold, chosen[j], wide(0.0))
+        return result
+
+    @name
     def finish(values: lanes) -> lanes:
         # narrow to the scalar type once (fp16: saturating), then GL's clamp to [0, 1],
         # written so that a NaN (only from inf - inf with negative colours) comes out as 0.
@@ -375,6 +398,9 @@ def lane_helpers(precision: str, width: int, rsqrt: bool = False):
         "gather": gather,
         "all_equal": all_equal,
         "any_below": any_below,
+        "flag_below": flag_below,
+        "any_flag": any_flag,
+        "select_flagged_below": select_flagged_below,
         "finish": finish,
         "clamp_sum": clamp_sum,
         "redo_half_vector": redo_half_vector,

@@ -22,14 +22,21 @@ __all__ = ["light_term_function"]
 
 
 @functools.cache
-def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_exponent=None, shininess_exponent=None):
+def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_exponent=None, shininess_exponent=None, redo=False):
     """The Warp function of one light's contribution on lanes, generated for ``bits``.
 
     ``key_part`` is (precision, local_viewer, vertex_color, indexed_material, approx);
     ``spot_exponent`` and ``shininess_exponent`` are baked exponents (ints) or None (read
     from the constants at run time).
-    Returns six lanes: ambient + diffuse (r, g, b) and specular (r, g, b), both already
-    multiplied by att_i * spot_i, in the wide type.
+    Returns seven lanes: ambient + diffuse (r, g, b) and specular (r, g, b), both already
+    multiplied by att_i * spot_i, in the wide type, and |h|^2 before normalization (1 where
+    the half vector is constant).
+
+    fp32 (precision.precise_half_vector): lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED have an
+    ill-conditioned float32 half vector. The light loop's term (``redo`` False) returns no
+    specular for them (zero); the kernel adds it after the loop from the ``redo`` term, which
+    redoes their n . h in float64. The redo's code in the light loop cost a quarter of the
+    kernel at 32 lanes (docs/performance-levers.md), after it only the lane groups that need it.
     """
     precision, local_viewer, vertex_color, indexed, approx = key_part
     _, wide, _, _ = scalar_types(precision)
@@ -142,6 +149,7 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
         sr = zero
         sg = zero
         sb = zero
+        squared = lanes(wide(1.0))
         if wp.static(bits.specular):
             # A directional light with the infinite viewer has a constant (unit) half vector.
             hx = load(constants, geometry + wp.static(L.HALF))
@@ -162,7 +170,7 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
                     # n . (s / |s|) as (n . s) / |s|: three multiplications fewer
                     half_length = wp.static(h["inverse_length"])(squared)
                     n_dot_h = wp.cw_mul(wp.max(dot3(nx, ny, nz, sx, sy, sz), zero), half_length)
-                if wp.static(precise_half):
+                if wp.static(precise_half and redo):
                     # fp32: h is ill-conditioned where VP_pli ~ -VP_e; those lanes are redone
                     # in float64 from the exact float32 position and float64 points.
                     if wp.static(h["any_below"])(squared, wp.static(wide(HALF_VECTOR_REDO_SQUARED))):
@@ -180,6 +188,8 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
                 else:
                     powered = wp.static(specular_power)(constants, n_dot_h, shininess)
             weight = wp.static(h["specular_gate"])(n_dot_l, half_length, wp.cw_mul(scale, powered))
+            if wp.static(precise_half and not redo):  # the kernel adds these lanes' redone term later
+                weight = wp.static(h["select_below"])(squared, wp.static(wide(HALF_VECTOR_REDO_SQUARED)), zero, weight)
             if wp.static(indexed):
                 sr = wp.cw_mul(weight, gather(constants, rows, products + wp.static(L.SPECULAR_PRODUCT)))
                 sg = wp.cw_mul(weight, gather(constants, rows, products + wp.static(L.SPECULAR_PRODUCT) + 1))
@@ -200,6 +210,6 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
             sr = cut(scale, threshold, zero, sr)
             sg = cut(scale, threshold, zero, sg)
             sb = cut(scale, threshold, zero, sb)
-        return ar, ag, ab, sr, sg, sb
+        return ar, ag, ab, sr, sg, sb, squared
 
-    return warp_function(light_term, cache_key=("light term", bits, key_part, width, spot_exponent, shininess_exponent))
+    return warp_function(light_term, cache_key=("light term", bits, key_part, width, spot_exponent, shininess_exponent, redo))
