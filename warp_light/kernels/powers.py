@@ -6,6 +6,13 @@ approx.SQUARING_LIMIT, else pow (``lane_power``, exact up to rounding: both do t
 multiplications in the same order, so that baked and run-time results are bit-identical),
 and warp_light.approx's power modes (``power_function``: table, Schlick), lane by lane.
 0^0 = 1 in every mode.
+
+In float32 arithmetic (fp32, fp16) the squarings keep no value below FLUSH_FLOAT32 (2^-63):
+each factor and product under it is 0. Without that, (n . h)^32 of every n . h below 0.065
+is a subnormal float32, and each instruction producing one costs the CPU a microcode
+assist (about a hundred cycles): it made the fp32 kernel of the peers workload 27% slower
+(1M x 8 spotlights, one thread: 41.0 against 32.4 ms, docs/performance-levers.md). Factors
+of at least 2^-63 keep every product normal (>= 2^-126); the value given up is below 2^-63.
 """
 
 
@@ -16,7 +23,36 @@ import warp as wp
 from ..approx import SQUARING_LIMIT, TABLE_SIZE
 from .lanes import lane_types, scalar_types, warp_function
 
-__all__ = ["lane_power", "lane_power_baked", "power_function"]
+__all__ = ["FLUSH_FLOAT32", "lane_power", "lane_power_baked", "power_function"]
+
+#: Float32 squarings flush values below this to 0 (the module docstring): the square root of
+#: float32's smallest normal, so that a product of two kept values is normal.
+FLUSH_FLOAT32 = 2.0**-63
+
+
+def _flush_floor(precision: str):
+    """The wide type's flush threshold, or None (float64: its subnormals are too rare to cost)."""
+    wide = scalar_types(precision)[1]
+    return wide(FLUSH_FLOAT32) if wide is wp.float32 else None
+
+
+@functools.cache
+def _lane_flush(precision: str, width: int):
+    """The wp.func ``flush(x) -> lanes``: x, with lanes below FLUSH_FLOAT32 set to 0 (float32 only)."""
+    _, wide, _, _ = scalar_types(precision)
+    _, lanes, _ = lane_types(precision, width)
+    floor = _flush_floor(precision)
+
+    def flush(x: lanes) -> lanes:
+        if wp.static(floor is None):
+            return x
+        else:
+            result = lanes()
+            for j in range(wp.static(width)):
+                result[j] = wp.where(x[j] >= wp.static(floor), x[j], wide(0.0))
+            return result
+
+    return warp_function(flush, cache_key=("flush", precision, width))
 
 
 @functools.cache
@@ -38,16 +74,25 @@ def power_function(power: str, precision: str):
         return warp_function(power_exact, cache_key=("power", power, precision))
 
     if power == "squaring":
+        floor = _flush_floor(precision)
+        flush = floor is not None
+        floor = floor if flush else wide(0.0)
 
         def power_squaring(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
             if exponent == wp.floor(exponent) and exponent <= wp.static(limit):
                 remaining = int(exponent)
                 base = x
+                if wp.static(flush):  # FLUSH_FLOAT32: no subnormal products
+                    base = wp.where(base >= wp.static(floor), base, wide(0.0))
                 result = wide(1.0)
                 while remaining > 0:
                     if remaining % 2 == 1:
                         result = result * base
+                        if wp.static(flush):
+                            result = wp.where(result >= wp.static(floor), result, wide(0.0))
                     base = base * base
+                    if wp.static(flush):
+                        base = wp.where(base >= wp.static(floor), base, wide(0.0))
                     remaining = remaining // 2
                 return result
             return wp.pow(x, exponent)
@@ -95,17 +140,18 @@ def lane_power(precision: str, width: int, power: str, role: str):
     by_squaring = power in ("exact", "squaring")
     scalar_power = power_function("squaring" if by_squaring else power, precision)
     key = ("lane power", precision, width, power, role)
+    flush = _lane_flush(precision, width)  # FLUSH_FLOAT32, as lane_power_baked's
 
     def power_uniform(constants: wp.array(dtype=wide), x: lanes, exponent: wide) -> lanes:
         if wp.static(by_squaring):
             if exponent == wp.floor(exponent) and exponent <= wp.static(squaring_limit):
                 remaining = int(exponent)
-                base = x
+                base = flush(x)
                 result = lanes(wide(1.0))
                 while remaining > 0:
                     if remaining % 2 == 1:
-                        result = wp.cw_mul(result, base)
-                    base = wp.cw_mul(base, base)
+                        result = flush(wp.cw_mul(result, base))
+                    base = flush(wp.cw_mul(base, base))
                     remaining = remaining // 2
                 return result
             powered = lanes()
@@ -138,14 +184,15 @@ def lane_power_baked(precision: str, width: int, exponent: int):
     _, wide, _, _ = scalar_types(precision)
     _, lanes, _ = lane_types(precision, width)
     bit_count = max(exponent.bit_length(), 1)
+    flush = _lane_flush(precision, width)  # float32: no subnormal products (FLUSH_FLOAT32)
 
     def power_baked(x: lanes) -> lanes:
         result = lanes(wide(1.0))
-        base = x
+        base = flush(x)
         for bit in range(wp.static(bit_count)):
             if wp.static((exponent >> bit) & 1 == 1):
-                result = wp.cw_mul(result, base)
-            base = wp.cw_mul(base, base)
+                result = flush(wp.cw_mul(result, base))
+            base = flush(wp.cw_mul(base, base))
         return result
 
     return warp_function(power_baked, cache_key=("baked power", precision, width, exponent))
