@@ -7,50 +7,76 @@ multiplications in the same order, so that baked and run-time results are bit-id
 and warp_light.approx's power modes (``power_function``: table, Schlick), lane by lane.
 0^0 = 1 in every mode.
 
-In float32 arithmetic (fp32, fp16) the squarings keep no value below FLUSH_FLOAT32 (2^-63):
-each factor and product under it is 0. Without that, (n . h)^32 of every n . h below 0.065
-is a subnormal float32, and each instruction producing one costs the CPU a microcode
-assist (about a hundred cycles): it made the fp32 kernel of the peers workload 27% slower
-(1M x 8 spotlights, one thread: 41.0 against 32.4 ms, docs/performance-levers.md). Factors
-of at least 2^-63 keep every product normal (>= 2^-126); the value given up is below 2^-63.
+In float32 arithmetic (fp32, fp16) the squarings produce no subnormal: (n . h)^32 of every
+n . h below 0.065 is one, and each instruction producing one costs the CPU a microcode
+assist (about a hundred cycles); they made the fp32 kernel of the peers workload a third
+slower (1M x 8 spotlights, one thread, docs/performance-levers.md). An integer exponent e of
+K bits flushes its base x to 0 below FLUSH_THRESHOLDS[K - 1] (the float32 t_K =
+(2^-62)^(1 / 2^(K - 1))): there x^e <= x^(2^(K - 1)) < 2^-62, the value given up; elsewhere
+every factor and product of the chain, up to x^(2^K), is at least about 2^-124, normal. One
+test per chain, not one per product (which kept the kernel 35% slower than this), and the
+same threshold in baked and run-time chains, so that they stay bit-identical.
 """
 
 
 import functools
 
+import numpy as np
 import warp as wp
 
 from ..approx import SQUARING_LIMIT, TABLE_SIZE
 from .lanes import lane_types, scalar_types, warp_function
 
-__all__ = ["FLUSH_FLOAT32", "lane_power", "lane_power_baked", "power_function"]
-
-#: Float32 squarings flush values below this to 0 (the module docstring): the square root of
-#: float32's smallest normal, so that a product of two kept values is normal.
-FLUSH_FLOAT32 = 2.0**-63
+__all__ = ["FLUSH_THRESHOLDS", "lane_power", "lane_power_baked", "power_function"]
 
 
-def _flush_floor(precision: str):
-    """The wide type's flush threshold, or None (float64: its subnormals are too rare to cost)."""
+def _flush_thresholds() -> tuple[float, ...]:
+    # t_1 = 2^-62, t_(k+1) = sqrt(t_k), each rounded to float32 (correctly rounded, as the
+    # kernels' float32 sqrt would be); K up to SQUARING_LIMIT's bit length.
+    values = [np.float32(2.0**-62)]
+    while len(values) < SQUARING_LIMIT.bit_length():
+        values.append(np.sqrt(values[-1]))
+    return tuple(float(v) for v in values)
+
+
+#: Float32 squaring chains of a K-bit exponent flush their base below FLUSH_THRESHOLDS[K - 1]
+#: to 0 (the module docstring). Float64 chains do not: their subnormals need x^e < 2^-1022.
+FLUSH_THRESHOLDS = _flush_thresholds()
+
+
+def _flushes(precision: str) -> bool:
+    return scalar_types(precision)[1] is wp.float32
+
+
+@functools.cache
+def _threshold_lookup(precision: str):
+    """The wp.func ``threshold(exponent: int) -> wide``: FLUSH_THRESHOLDS of an exponent's bit length."""
     wide = scalar_types(precision)[1]
-    return wide(FLUSH_FLOAT32) if wide is wp.float32 else None
+    table_type = wp.types.vector(len(FLUSH_THRESHOLDS), wide)
+
+    def flush_threshold(exponent: int) -> wide:
+        bits = int(0)
+        remaining = exponent
+        while remaining > 0:
+            bits = bits + 1
+            remaining = remaining // 2
+        table = wp.static(table_type(*[wide(t) for t in FLUSH_THRESHOLDS]))
+        return table[wp.max(bits, 1) - 1]
+
+    return warp_function(flush_threshold, cache_key=("flush threshold", precision))
 
 
 @functools.cache
 def _lane_flush(precision: str, width: int):
-    """The wp.func ``flush(x) -> lanes``: x, with lanes below FLUSH_FLOAT32 set to 0 (float32 only)."""
+    """The wp.func ``flush(x, threshold) -> lanes``: x, with the lanes below threshold set to 0."""
     _, wide, _, _ = scalar_types(precision)
     _, lanes, _ = lane_types(precision, width)
-    floor = _flush_floor(precision)
 
-    def flush(x: lanes) -> lanes:
-        if wp.static(floor is None):
-            return x
-        else:
-            result = lanes()
-            for j in range(wp.static(width)):
-                result[j] = wp.where(x[j] >= wp.static(floor), x[j], wide(0.0))
-            return result
+    def flush(x: lanes, threshold: wide) -> lanes:
+        result = lanes()
+        for j in range(wp.static(width)):
+            result[j] = wp.where(x[j] >= threshold, x[j], wide(0.0))
+        return result
 
     return warp_function(flush, cache_key=("flush", precision, width))
 
@@ -74,25 +100,20 @@ def power_function(power: str, precision: str):
         return warp_function(power_exact, cache_key=("power", power, precision))
 
     if power == "squaring":
-        floor = _flush_floor(precision)
-        flush = floor is not None
-        floor = floor if flush else wide(0.0)
+        flush = _flushes(precision)
+        threshold = _threshold_lookup(precision)
 
         def power_squaring(constants: wp.array(dtype=wide), x: wide, exponent: wide) -> wide:
             if exponent == wp.floor(exponent) and exponent <= wp.static(limit):
                 remaining = int(exponent)
                 base = x
-                if wp.static(flush):  # FLUSH_FLOAT32: no subnormal products
-                    base = wp.where(base >= wp.static(floor), base, wide(0.0))
+                if wp.static(flush):  # no subnormal in the chain (FLUSH_THRESHOLDS)
+                    base = wp.where(x >= wp.static(threshold)(remaining), x, wide(0.0))
                 result = wide(1.0)
                 while remaining > 0:
                     if remaining % 2 == 1:
                         result = result * base
-                        if wp.static(flush):
-                            result = wp.where(result >= wp.static(floor), result, wide(0.0))
                     base = base * base
-                    if wp.static(flush):
-                        base = wp.where(base >= wp.static(floor), base, wide(0.0))
                     remaining = remaining // 2
                 return result
             return wp.pow(x, exponent)
@@ -140,18 +161,21 @@ def lane_power(precision: str, width: int, power: str, role: str):
     by_squaring = power in ("exact", "squaring")
     scalar_power = power_function("squaring" if by_squaring else power, precision)
     key = ("lane power", precision, width, power, role)
-    flush = _lane_flush(precision, width)  # FLUSH_FLOAT32, as lane_power_baked's
+    flush = _lane_flush(precision, width)  # as lane_power_baked's (FLUSH_THRESHOLDS)
+    threshold = _threshold_lookup(precision)
 
     def power_uniform(constants: wp.array(dtype=wide), x: lanes, exponent: wide) -> lanes:
         if wp.static(by_squaring):
             if exponent == wp.floor(exponent) and exponent <= wp.static(squaring_limit):
                 remaining = int(exponent)
-                base = flush(x)
+                base = x
+                if wp.static(_flushes(precision)):
+                    base = flush(x, wp.static(threshold)(remaining))
                 result = lanes(wide(1.0))
                 while remaining > 0:
                     if remaining % 2 == 1:
-                        result = flush(wp.cw_mul(result, base))
-                    base = flush(wp.cw_mul(base, base))
+                        result = wp.cw_mul(result, base)
+                    base = wp.cw_mul(base, base)
                     remaining = remaining // 2
                 return result
             powered = lanes()
@@ -184,15 +208,18 @@ def lane_power_baked(precision: str, width: int, exponent: int):
     _, wide, _, _ = scalar_types(precision)
     _, lanes, _ = lane_types(precision, width)
     bit_count = max(exponent.bit_length(), 1)
-    flush = _lane_flush(precision, width)  # float32: no subnormal products (FLUSH_FLOAT32)
+    flush = _lane_flush(precision, width)  # float32: no subnormal in the chain (FLUSH_THRESHOLDS)
+    threshold = wide(FLUSH_THRESHOLDS[bit_count - 1])
 
     def power_baked(x: lanes) -> lanes:
         result = lanes(wide(1.0))
-        base = flush(x)
+        base = x
+        if wp.static(_flushes(precision)):
+            base = flush(x, wp.static(threshold))
         for bit in range(wp.static(bit_count)):
             if wp.static((exponent >> bit) & 1 == 1):
-                result = flush(wp.cw_mul(result, base))
-            base = flush(wp.cw_mul(base, base))
+                result = wp.cw_mul(result, base)
+            base = wp.cw_mul(base, base)
         return result
 
     return warp_function(power_baked, cache_key=("baked power", precision, width, exponent))
