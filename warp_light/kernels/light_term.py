@@ -22,6 +22,38 @@ __all__ = ["light_term_function"]
 
 
 @functools.cache
+def _colour_product(key_part: tuple, width: int):
+    """The wp.func ``colour_product(constants, rows, offset, rr, rg, rb) -> r, g, b`` of a key part.
+
+    A light's colour product with the material (r, g, b at ``offset`` of its block; per lane
+    for indexed materials), times the vertex colour (rr, rg, rb) when the key has one.
+    """
+    precision, _, vertex_color, indexed, approx = key_part
+    _, wide, _, _ = scalar_types(precision)
+    _, lanes, int_lanes = lane_types(precision, width)
+    gather = lane_helpers(precision, width, approx.rsqrt)["gather"]
+    load = constant_loader(precision)
+    rows_type = int_lanes if indexed else int
+
+    def colour_product(constants: wp.array(dtype=wide), rows: rows_type, offset: int, rr: lanes, rg: lanes, rb: lanes):
+        if wp.static(indexed):
+            r = gather(constants, rows, offset)
+            g = gather(constants, rows, offset + 1)
+            b = gather(constants, rows, offset + 2)
+        else:
+            r = lanes(load(constants, rows + offset))
+            g = lanes(load(constants, rows + offset + 1))
+            b = lanes(load(constants, rows + offset + 2))
+        if wp.static(vertex_color):
+            r = wp.cw_mul(rr, r)
+            g = wp.cw_mul(rg, g)
+            b = wp.cw_mul(rb, b)
+        return r, g, b
+
+    return warp_function(colour_product, cache_key=("colour product", key_part, width))
+
+
+@functools.cache
 def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_exponent=None, shininess_exponent=None, redo=False):
     """The Warp function of one light's contribution on lanes, generated for ``bits``.
 
@@ -58,6 +90,7 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
     spot_baked = lane_power_baked(precision, width, spot_exponent) if baked_spot else None
     shininess_baked = lane_power_baked(precision, width, shininess_exponent) if baked_shininess else None
     rows_type = int_lanes if indexed else int
+    colour_product = _colour_product(key_part, width)
 
     def light_term(
         constants: wp.array(dtype=wide),
@@ -117,31 +150,9 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
         ag = zero
         ab = zero
         if wp.static(bits.ambient):
-            if wp.static(indexed):
-                ar = gather(constants, rows, products + wp.static(L.AMBIENT_PRODUCT))
-                ag = gather(constants, rows, products + wp.static(L.AMBIENT_PRODUCT) + 1)
-                ab = gather(constants, rows, products + wp.static(L.AMBIENT_PRODUCT) + 2)
-            else:
-                ar = lanes(load(constants, rows + products + wp.static(L.AMBIENT_PRODUCT)))
-                ag = lanes(load(constants, rows + products + wp.static(L.AMBIENT_PRODUCT) + 1))
-                ab = lanes(load(constants, rows + products + wp.static(L.AMBIENT_PRODUCT) + 2))
-            if wp.static(vertex_color):
-                ar = wp.cw_mul(rr, ar)
-                ag = wp.cw_mul(rg, ag)
-                ab = wp.cw_mul(rb, ab)
+            ar, ag, ab = colour_product(constants, rows, products + wp.static(L.AMBIENT_PRODUCT), rr, rg, rb)
         if wp.static(bits.diffuse):
-            if wp.static(indexed):
-                dr = gather(constants, rows, products + wp.static(L.DIFFUSE_PRODUCT))
-                dg = gather(constants, rows, products + wp.static(L.DIFFUSE_PRODUCT) + 1)
-                db = gather(constants, rows, products + wp.static(L.DIFFUSE_PRODUCT) + 2)
-            else:
-                dr = lanes(load(constants, rows + products + wp.static(L.DIFFUSE_PRODUCT)))
-                dg = lanes(load(constants, rows + products + wp.static(L.DIFFUSE_PRODUCT) + 1))
-                db = lanes(load(constants, rows + products + wp.static(L.DIFFUSE_PRODUCT) + 2))
-            if wp.static(vertex_color):
-                dr = wp.cw_mul(rr, dr)
-                dg = wp.cw_mul(rg, dg)
-                db = wp.cw_mul(rb, db)
+            dr, dg, db = colour_product(constants, rows, products + wp.static(L.DIFFUSE_PRODUCT), rr, rg, rb)
             ar = ar + wp.cw_mul(n_dot_l, dr)
             ag = ag + wp.cw_mul(n_dot_l, dg)
             ab = ab + wp.cw_mul(n_dot_l, db)
