@@ -28,7 +28,9 @@ thread). The price is one kernel per distinct exponent set (``plan.baked_exponen
 the CallPlan beside the key); plan_call bakes them only for calls of at least
 plan.BAKE_THRESHOLD vertices, the results being bit-identical either way. Other exponents
 (fractions, above 128, per-lane shininess of indexed materials) use run-time squaring for
-integers up to 2^20, else pow.
+integers up to 2^20, else pow. In float32 arithmetic a squaring chain flushes its base to 0
+where x^e < 2^-62 (powers.FLUSH_THRESHOLDS), so that no product is subnormal: each one cost
+a microcode assist, a third of the fp32 kernel's time on the peers workload.
 warp_light.approx's power modes other than squaring are applied lane by lane.
 
 Precision: the key's "fp64" / "fp32" / "fp16" picks the *scalar* type, in which the
@@ -44,11 +46,14 @@ sums) runs in the *wide* type:
   rounded inputs in an adversarial scene (vertices between the eye and a light on one line,
   shininess 128). fp32 kernels compute h in float32 and redo n . h in float64, from the
   (exact) float32 position and float64 copies of the light points and viewer
-  (pack_points64), for the lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED (1/16; when any lane
-  of the group needs it): 1.25e-5 there (the former everywhere-float64 kernel: 1.8e-5), and
-  2.4e-6 on 1M random vertices x 8 spotlights as before. Cost there: 3-5% of the kernel's
-  time since the redo loops over the lanes (it was about 20% as 16 unrolled float64 copies,
-  which were most of the fp32 kernel's code), for 0.05% of the vertex-lights redone.
+  (pack_points64), for the lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED (1/16): 1.25e-5
+  there (the former everywhere-float64 kernel: 1.8e-5), and 2.4e-6 on 1M random vertices x
+  8 spotlights as before. The redo is not in the light loop: the loop's term leaves the
+  specular of those lanes out and sets bit min(i, 31) of the lane's flags for light i; after
+  the loop, only a lane group with a flag runs each flagged light's term again with the
+  float64 n . h (light_term_function's ``redo``) and adds it for the flagged lanes. In the
+  loop the redo's code cost more than its work (docs/performance-levers.md). The peers
+  workload redoes 0.33% of its vertex-lights (5% of the lane-group x light pairs).
 * fp16: half vertex data, float32 arithmetic. Half overflows at 65504 and cannot hold the
   2^-126 zero-length threshold, so distances, squared distances, attenuation and powers
   could not be half anyway; summed in half, many small contributions drift (1000 lights of
