@@ -149,9 +149,10 @@ def light_term_function(bits: LightBits, key_part: tuple, width: int, spot_expon
         ar = zero
         ag = zero
         ab = zero
-        if wp.static(bits.ambient):
+        # the redo's term is only its specular (the kernel adds nothing else of it)
+        if wp.static(bits.ambient and not redo):
             ar, ag, ab = colour_product(constants, rows, products + wp.static(L.AMBIENT_PRODUCT), rr, rg, rb)
-        if wp.static(bits.diffuse):
+        if wp.static(bits.diffuse and not redo):
             dr, dg, db = colour_product(constants, rows, products + wp.static(L.DIFFUSE_PRODUCT), rr, rg, rb)
             ar = ar + wp.cw_mul(n_dot_l, dr)
             ag = ag + wp.cw_mul(n_dot_l, dg)
