@@ -4,8 +4,9 @@ The adversarial scene of docs/performance-levers.md: vertices scattered near the
 local viewer to a light, normals near the float64 half vector, shininess 128, so that
 |h|^2 = |VP_pli + VP_e|^2 spans 1e-12..4. In float32 alone the specular there is off by up
 to 0.96; redone, the errors against the float64 reference fall with |h|^2 as below. The
-redone light sits among others (a run of equal lights, and past the 31st light, where lights
-share their flag bit) and the redo feeds both colour sums (separate specular).
+redone light sits among others (a run of equal lights; past the 32nd light, where lights 32
+apart share a flag bit, alone and with the light sharing its bit) and the redo feeds both
+colour sums (separate specular).
 """
 
 import numpy as np
@@ -37,22 +38,23 @@ def adversarial(count: int = 3000, seed: int = 5):
     return positions, normals, squared
 
 
-def lights_with_the_light_at(index: int, count: int):
+def lights_with_the_light_at(indices: tuple[int, ...], count: int):
     dim = wl.Light(position=(0.0, 0.0, 1.0, 0.0), ambient=(0, 0, 0), diffuse=(0.01, 0.01, 0.01), specular=(0, 0, 0))
     bright = wl.Light(position=tuple(LIGHT_POINT) + (1.0,), ambient=(0, 0, 0), diffuse=(0.5, 0.5, 0.5), specular=(1, 1, 1))
     lights = [dim] * count
-    lights[index] = bright
+    for index in indices:
+        lights[index] = bright
     return lights
 
 
 @pytest.mark.parametrize(
-    "index, count, separate",
-    [(0, 1, False), (5, 8, False), (35, 40, False), (35, 40, True)],
-    ids=["one light", "among 8", "light 35 of 40", "light 35 of 40, separate specular"],
+    "indices, count, separate",
+    [((0,), 1, False), ((5,), 8, False), ((35,), 40, False), ((3, 35), 40, False), ((35,), 40, True)],
+    ids=["one light", "among 8", "light 35 of 40", "lights 3 and 35 of 40", "light 35 of 40, separate specular"],
 )
-def test_redone_half_vectors_are_within_their_bands_of_the_reference(index, count, separate):
+def test_redone_half_vectors_are_within_their_bands_of_the_reference(indices, count, separate):
     positions, normals, squared = adversarial()
-    lights = lights_with_the_light_at(index, count)
+    lights = lights_with_the_light_at(indices, count)
     material = wl.Material(ambient=(0, 0, 0), diffuse=(0.2, 0.2, 0.2), specular=(1, 1, 1), shininess=128.0)
     model = wl.LightModel(ambient=(0, 0, 0, 1), local_viewer=True, viewer_position=tuple(EYE), separate_specular=separate)
     out = wl.shade(positions, normals, lights, material, model, precision="fp32", out_dtype=np.float64)
@@ -62,12 +64,12 @@ def test_redone_half_vectors_are_within_their_bands_of_the_reference(index, coun
     for (low, high), bound in BANDS:
         band = (squared >= low) & (squared < high)
         assert band.sum() > 50
-        assert error[band].max() <= bound, (low, high, error[band].max())
+        assert error[band].max() <= bound * len(indices), (low, high, error[band].max())
 
 
 def test_the_redo_is_bit_identical_when_baked_and_at_run_time(monkeypatch):
     positions, normals, _ = adversarial(count=900)
-    lights = lights_with_the_light_at(5, 8)
+    lights = lights_with_the_light_at((5,), 8)
     material = wl.Material(specular=(1, 1, 1), shininess=128.0)
     model = wl.LightModel(local_viewer=True, viewer_position=tuple(EYE))
     run_time = wl.shade(positions, normals, lights, material, model, precision="fp32")

@@ -49,7 +49,7 @@ sums) runs in the *wide* type:
   (pack_points64), for the lanes where |h|^2 < HALF_VECTOR_REDO_SQUARED (1/16): 1.25e-5
   there (the former everywhere-float64 kernel: 1.8e-5), and 2.4e-6 on 1M random vertices x
   8 spotlights as before. The redo is not in the light loop: the loop's term leaves the
-  specular of those lanes out and sets bit min(i, 31) of the lane's flags for light i; after
+  specular of those lanes out and sets bit i mod 32 of the lane's flags for light i; after
   the loop, only a lane group with a flag runs each flagged light's term again with the
   float64 n . h (light_term_function's ``redo``) and adds it for the flagged lanes. In the
   loop the redo's code cost more than its work (docs/performance-levers.md). The peers

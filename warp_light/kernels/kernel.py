@@ -174,7 +174,7 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
         specular_red = lanes()
         specular_green = lanes()
         specular_blue = lanes()
-        redo_flags = int_lanes()  # bit min(i, 31): light i's specular left out of the loop
+        redo_flags = int_lanes()  # bit i mod 32: light i's specular left out of the loop (lights 32 apart share one)
         for run in range(wp.static(len(runs))):
             # a dynamic loop over each run of lights with equal bits (bounds that are not
             # compile-time constants, else Warp unrolls it): clang vectorizes the short body
@@ -202,11 +202,11 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
                         green = green + sg
                         blue = blue + sb
                 if wp.static(runs[run][4]):  # lanes whose specular the loop left out (light_term_function)
-                    redo_flags = wp.static(h["flag_below"])(redo_flags, squared, wp.static(redo_squared), 1 << wp.min(i, 31))
+                    redo_flags = wp.static(h["flag_below"])(redo_flags, squared, wp.static(redo_squared), 1 << (i & 31))
 
         if wp.static(any_redone):
             # fp32's ill-conditioned half vectors, after the loop and only in the lane groups
-            # that have one: light i's specular redone (bit min(i, 31) of the lane's flags)
+            # that have one: light i's specular redone where its bit is set and its |h|^2 is small (the bit is shared)
             if wp.static(h["any_flag"])(redo_flags, -1):
                 for run in range(wp.static(len(runs))):
                     if wp.static(runs[run][4]):
@@ -215,7 +215,7 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
                         if wp.static(key.light_loop):
                             run_stop = light_count
                         for i in range(run_start, run_stop):
-                            bit = 1 << wp.min(i, 31)
+                            bit = 1 << (i & 31)
                             if wp.static(h["any_flag"])(redo_flags, bit):
                                 unused_r, unused_g, unused_b, sr, sg, sb, squared = wp.static(runs[run][5])(
                                     constants, light_base + i * wp.static(L.LIGHT_SIZE), rows, i * wp.static(L.PRODUCT_SIZE),
