@@ -120,6 +120,25 @@ def _bound_material(prim: Usd.Prim) -> Usd.Prim | None:
     return None
 
 
+def _bound_materials(prims: list[Usd.Prim]) -> list[Usd.Prim | None]:
+    """``_bound_material`` of each prim, resolved together (``ComputeBoundMaterials`` shares
+    one binding cache over the prims: a mesh's subsets ask the same ancestors)."""
+    bound: list[Usd.Prim | None] = [None] * len(prims)
+    pending = list(range(len(prims)))
+    for purpose in _BINDING_PURPOSES:
+        if not pending:
+            break
+        materials, _ = UsdShade.MaterialBindingAPI.ComputeBoundMaterials([prims[index] for index in pending], purpose)
+        unbound = []
+        for index, material in zip(pending, materials):
+            if material and material.GetPrim().IsValid():
+                bound[index] = material.GetPrim()
+            else:
+                unbound.append(index)
+        pending = unbound
+    return bound
+
+
 #: The direct-binding relationships, all-purpose first (``MaterialBindingAPI.GetDirectBindingRel``'s names).
 _DIRECT_BINDINGS = tuple(
     UsdShade.Tokens.materialBinding + ("" if purpose == UsdShade.Tokens.allPurpose else ":" + purpose)
@@ -131,9 +150,9 @@ def _warn_dangling_bindings(prim: Usd.Prim, warn: Warn) -> None:
     """One warning per direct binding of ``prim`` whose target is not a Material on the stage
     (ComputeBoundMaterial skips it: the mesh gets what else binds, or GL's default)."""
     for name in _DIRECT_BINDINGS:
-        relationship = prim.GetRelationship(name)  # GetDirectBindingRel without the API object
-        if not relationship:
+        if not prim.HasRelationship(name):  # most prims have one binding or none: a third of the calls
             continue
+        relationship = prim.GetRelationship(name)  # GetDirectBindingRel without the API object
         for target in relationship.GetTargets():
             material = prim.GetStage().GetPrimAtPath(target)
             if not material or not material.IsA(UsdShade.Material):
@@ -187,6 +206,7 @@ def _face_keys(mesh_prim: Usd.Prim, time, topology: MeshTopology, warn: Warn) ->
     face_slot = np.zeros(face_count, dtype=np.int32)  # slot 0: the mesh's own binding
     claimed = np.zeros(face_count, dtype=bool)
     bound: list[Usd.Prim | None] = [None]  # slot 0 is looked up below, if a face keeps it
+    bound_prims = []  # the subsets' prims, in slot order, looked up together below
     for subset in subsets:
         if subset.GetElementTypeAttr().Get() != UsdGeom.Tokens.face:
             warn(f"{subset.GetPath()}: a materialBind subset of {subset.GetElementTypeAttr().Get()!r} elements; ignored")
@@ -196,13 +216,14 @@ def _face_keys(mesh_prim: Usd.Prim, time, topology: MeshTopology, warn: Warn) ->
         if overlap.any():  # family materialBind must not overlap: the first subset keeps the face
             warn(f"{subset.GetPath()}: {int(overlap.sum())} face(s) already in another materialBind subset; kept there")
             faces = faces[~overlap]
-        _warn_dangling_bindings(subset.GetPrim(), warn)
-        bound.append(_bound_material(subset.GetPrim()))
-        face_slot[faces] = len(bound) - 1
+        subset_prim = subset.GetPrim()
+        _warn_dangling_bindings(subset_prim, warn)
+        bound_prims.append(subset_prim)
+        face_slot[faces] = len(bound_prims)
         claimed[faces] = True
-    if not claimed.all():  # else no face keeps the mesh's own binding (read_mesh_materials drops the slot)
-        bound[0] = _bound_material(mesh_prim)
-    return bound, face_slot
+    if claimed.all():  # no face keeps the mesh's own binding (read_mesh_materials drops the slot)
+        return bound + _bound_materials(bound_prims), face_slot
+    return _bound_materials([mesh_prim, *bound_prims]), face_slot
 
 
 # ---------------------------------------------------------------------------------------------
