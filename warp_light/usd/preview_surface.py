@@ -19,7 +19,7 @@ The "Materials" section of docs/usd-to-gl.md:
 from __future__ import annotations
 
 import warnings
-from dataclasses import dataclass, replace
+from dataclasses import dataclass
 from typing import Callable
 
 import numpy as np
@@ -443,8 +443,8 @@ def _moved(entry: SurfaceInputs, source: str, target: str, stage: Usd.Stage) -> 
     def moved_source(input_source: InputSource) -> InputSource:
         texture = input_source.texture
         if texture is not None:
-            texture = replace(texture, node=move(texture.node), _warned=set(), _constant=[])
-        return replace(input_source, node=move(input_source.node), texture=texture)
+            texture = _with_fields(texture, node=move(texture.node), _warned=set(), _constant=[])
+        return _with_fields(input_source, node=move(input_source.node), texture=texture)
 
     try:
         shader = UsdShade.Shader(stage.GetPrimAtPath(move(str(entry.shader.GetPath()))))
@@ -452,6 +452,17 @@ def _moved(entry: SurfaceInputs, source: str, target: str, stage: Usd.Stage) -> 
     except LookupError:
         return None
     return SurfaceInputs(shader, dict(entry.values), sources, (), (), copy_of=source)
+
+
+def _with_fields(instance, **changes):
+    """``dataclasses.replace`` of a frozen dataclass without ``__post_init__`` or init-only
+    fields (InputSource, UVTexture): the same field values, without re-running ``__init__``'s
+    per-field ``object.__setattr__`` (a tenth of a copy's cost, twice per texture)."""
+    copy = object.__new__(type(instance))
+    fields = copy.__dict__
+    fields.update(instance.__dict__)
+    fields.update(changes)
+    return copy
 
 
 def material_from_usd(material_prim: Usd.Prim, time, warn: Warn = warnings.warn, *, use_textures: bool = True,

@@ -63,11 +63,13 @@ class VertexMaterial:
 _DOMAIN_ORDER = {domain: rank for rank, domain in enumerate(textures.DOMAINS)}
 
 
-def _material_sources(material_prim: Usd.Prim, time, use_textures: bool, cache: dict | None):
-    """(values, per-vertex sources) of a Material's UsdPreviewSurface, or None; once per time via ``cache``."""
-    key = ("per-vertex sources", str(material_prim.GetPath()), use_textures, time_key(time))
+def _material_sources(stage: Usd.Stage, path: str, time, use_textures: bool, cache: dict | None):
+    """(values, per-vertex sources) of the UsdPreviewSurface of the Material at ``path``, or
+    None; once per time via ``cache`` (the prim is looked up only then)."""
+    key = ("per-vertex sources", path, use_textures, time_key(time))
     if cache is not None and key in cache:
         return cache[key]
+    material_prim = stage.GetPrimAtPath(path)
     result = None
     surface = surface_inputs(material_prim, time, use_textures=use_textures, cache=cache)
     if surface.values is not None:
@@ -165,7 +167,7 @@ def read_vertex_material(
         return None
     stage = mesh_prim.GetStage()
     paths = mesh_materials.material_paths or [""] * len(mesh_materials.materials)
-    found = [_material_sources(stage.GetPrimAtPath(path), time, use_textures, cache) if path else None for path in paths]
+    found = [_material_sources(stage, path, time, use_textures, cache) if path else None for path in paths]
     if all(entry is None for entry in found):
         return None
     if topology is None:
