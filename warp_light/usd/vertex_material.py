@@ -62,10 +62,14 @@ class VertexMaterial:
 
 _DOMAIN_ORDER = {domain: rank for rank, domain in enumerate(textures.DOMAINS)}
 
+#: ``cache`` key prefix of a Material's one-row colour and emission (no primvar of the mesh read).
+_ONE_ROW = "per-vertex one row"
+
 
 def _material_sources(stage: Usd.Stage, path: str, time, use_textures: bool, cache: dict | None):
-    """(values, per-vertex sources) of the UsdPreviewSurface of the Material at ``path``, or
-    None; once per time via ``cache`` (the prim is looked up only then)."""
+    """(values, per-vertex sources, the path of the Material whose walk it took) of the
+    UsdPreviewSurface of the Material at ``path``, or None; once per time via ``cache`` (the
+    prim is looked up only then). Copies (``usd.material_copies``) share the third."""
     key = ("per-vertex sources", path, use_textures, time_key(time))
     if cache is not None and key in cache:
         return cache[key]
@@ -86,7 +90,7 @@ def _material_sources(stage: Usd.Stage, path: str, time, use_textures: bool, cac
         if _has_gl_value(material_prim, "gl:emission", time):
             usable.pop("emissiveColor", None)
         if usable:
-            result = (values, usable)
+            result = (values, usable, surface.copy_of or path)
     if cache is not None:
         cache[key] = result
     return result
@@ -191,6 +195,16 @@ def read_vertex_material(
     # the same on every element (elementwise from one-row sources: the same numbers)
     colors, emissions = [], []
     for material, entry, placed in zip(mesh_materials.materials, found, read):
+        shared = None
+        if entry is not None and cache is not None and all(primvar is None for _, primvar in placed.values()):
+            # no primvar of the mesh is read: one row that depends on the Material alone (and is the
+            # same for its copies, whose GL material is their original's)
+            shared = (_ONE_ROW, entry[2], material, use_textures, time_key(time))
+            known = cache.get(shared)
+            if known is not None:  # copies: a caller may write into the arrays it gets
+                colors.append(known[0].copy())
+                emissions.append(known[1].copy())
+                continue
         values = {name: _in_range(name, _fit(_evaluate(source, primvar, domain, count, topology, warn), _WIDTHS.get(name, 1)))
                   for name, (source, primvar) in placed.items()}
         rows = max((len(value) for value in values.values()), default=1)
@@ -206,6 +220,8 @@ def read_vertex_material(
             color[:, 3] = values["opacity"][:, 0]
         if "emissiveColor" in values:
             emission = values["emissiveColor"]
+        if shared is not None:
+            cache[shared] = (color.copy(), emission.copy())
         colors.append(color)
         emissions.append(emission)
 
