@@ -126,13 +126,13 @@ def _layer_may_animate(layer: Sdf.Layer) -> bool:
     def visit(path: Sdf.Path) -> None:
         if found:
             return
-        if path.IsPrimPath() or path.IsPrimVariantSelectionPath():
-            spec = layer.GetPrimAtPath(path)
-            if spec is not None and any(spec.HasInfo(name) for name in _CLIP_FIELDS):
-                found.append(path)
-        elif path.IsPropertyPath():
+        if path.IsPropertyPath():  # most paths: asked first (a property path is never a prim path)
             spec = layer.GetAttributeAtPath(path)
             if spec is not None and spec.HasInfo(_SPLINE_FIELD):
+                found.append(path)
+        elif path.IsPrimPath() or path.IsPrimVariantSelectionPath():
+            spec = layer.GetPrimAtPath(path)
+            if spec is not None and (spec.HasInfo(_CLIP_FIELDS[0]) or spec.HasInfo(_CLIP_FIELDS[1])):
                 found.append(path)
 
     layer.Traverse(Sdf.Path.absoluteRootPath, visit)
