@@ -107,6 +107,15 @@ class DecodedImage:
             values[:, channel] = 1.0 if source is None else np.take(self._tables[channel], codes[:, source])
         return values
 
+    def texel(self, row: int, column: int) -> tuple[float, float, float, float]:
+        """``at`` of one (row, column) as Python floats (the same float64 numbers), without
+        the array calls: a constant-st sample reads four texels."""
+        if self._codes is None:
+            return tuple(float(value) for value in self._texels[row, column])  # type: ignore[index,return-value]
+        codes = self._file_codes[(self.height - 1 - row) * self.width + column]
+        return tuple(1.0 if source is None else float(self._tables[channel][codes[source]])  # type: ignore[return-value]
+                     for channel, source in enumerate(self._sources))
+
     def channel_mean(self, channel: int) -> float:
         """The mean of one RGBA channel over the image (cached).
 

@@ -248,7 +248,7 @@ class UVTexture:
     def _sample_one(self, image: DecodedImage) -> np.ndarray:
         """``_sample`` at ``st_value`` alone, (1, 4): the same IEEE double operations in the same
         order on Python floats (numpy's are elementwise, none fused), instead of some forty numpy
-        calls on one-element arrays; only the four texels are gathered by ``image.at``."""
+        calls on one-element arrays; the four texels are read by ``image.texel``."""
         s, t = self.st_value
         if self.st_transform is not None:  # apply_transform2d on one point
             (scale_s, scale_t), rotation, (move_s, move_t) = self.st_transform
@@ -269,12 +269,12 @@ class UVTexture:
             for dx, wx in ((0, 1.0 - fx), (1, fx)):
                 column, column_inside = _wrapped_one(x0 + dx, width, self.wrap_s)
                 taps.append((row, column, row_inside and column_inside, wx, wy))
-        texels = image.at(np.asarray([tap[0] for tap in taps], dtype=np.int64), np.asarray([tap[1] for tap in taps], dtype=np.int64))
+        texels = [image.texel(row, column) for row, column, _, _, _ in taps]
         result = [0.0, 0.0, 0.0, 0.0]
         for number, (_, _, inside, wx, wy) in enumerate(taps):
             weight = wx * wy
             for channel in range(4):
-                result[channel] += weight * float(texels[number, channel]) if inside else 0.0
+                result[channel] += weight * texels[number][channel] if inside else 0.0
         values = [value * scale + bias for value, scale, bias in zip(result, self.scale, self.bias)]
         return np.asarray([values], dtype=np.float64)
 
