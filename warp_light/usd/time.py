@@ -8,6 +8,8 @@ it is.
 
 from __future__ import annotations
 
+import itertools
+
 from typing import Callable, Iterable
 
 from pxr import Sdf, Usd, UsdGeom, UsdLux
@@ -149,10 +151,11 @@ def is_time_sampled(stage: Usd.Stage) -> bool:
     than visiting every spec of its layers, unselected variants included), each attribute is
     asked, since a stronger default hides weaker samples and a single sample does not vary.
     """
-    prims = list(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
+    traversal = iter(Usd.PrimRange.Stage(stage, Usd.TraverseInstanceProxies(Usd.PrimDefaultPredicate)))
+    prims = list(itertools.islice(traversal, _FEW_PRIMS + 1))  # enough to tell a large stage (the rest only if asked)
     if len(prims) > _FEW_PRIMS and not any(_layer_may_animate(layer) for layer in stage.GetUsedLayers()):
         return False
-    return any(attribute.ValueMightBeTimeVarying() for prim in prims for attribute in prim.GetAttributes())
+    return any(attribute.ValueMightBeTimeVarying() for prim in itertools.chain(prims, traversal) for attribute in prim.GetAttributes())
 
 
 def opening_time(stage: Usd.Stage) -> Usd.TimeCode:
