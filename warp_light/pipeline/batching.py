@@ -17,6 +17,7 @@ from __future__ import annotations
 
 import concurrent.futures
 import os
+import sys
 import threading
 import time as _clock
 from dataclasses import dataclass, field
@@ -34,7 +35,7 @@ from ..usd.stage import MeshGeometry
 from .options import ShadeOptions
 
 __all__ = ["Job", "MeshPlan", "EngineCall", "EngineCallRecord", "ShadeStatistics", "JobFailed", "plan_jobs",
-           "scene_position_error", "own_calls", "streamable", "engine_calls", "run_calls", "EngineStream", "submit_calls", "split_rgba",
+           "scene_position_error", "own_calls", "streamable", "engine_calls", "run_calls", "EngineStream", "submit_calls", "split_rgba", "rgba_summary",
            "STREAM_VERTICES"]
 
 
@@ -552,3 +553,25 @@ def split_rgba(colors: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     for column in range(3):
         rgb[:, column] = colors[:, column]
     return rgb, np.ascontiguousarray(colors[:, 3], dtype=np.float32)
+
+
+#: float32 1.0's bits: a float32 x that is not NaN is >= 1.0 exactly when its bits as an int32 are >= these
+_ONE_BITS = np.float32(1.0).view(np.int32)
+
+
+def rgba_summary(colors: np.ndarray) -> tuple[int, bool] | None:
+    """What two checks of a mesh's (N, 4) float32 lit colours need, in one pass over them: an
+    upper bound of the rows with an RGB channel >= 1 (exact but for NaN rows, counted; the
+    engine gives none) and whether every alpha is >= 1 (so exactly 1: the engine's colours are
+    clamped to [0, 1]); None for other arrays.
+
+    The compares give an (N, 4) bool array, each row's four bytes read as one uint32: its RGB
+    bytes and its alpha byte are then tested by masks, where column passes over the float rows
+    (usd.lights.clamp_warning, a min and max of the alpha column) take about twice as long."""
+    if colors.ndim != 2 or colors.shape[1] != 4 or colors.dtype != np.float32 or not colors.flags.c_contiguous:
+        return None
+    if colors.shape[0] == 0:
+        return 0, True
+    rows = (colors.view(np.int32) >= _ONE_BITS).view(np.uint32)[:, 0]  # a row's 4 bools, one byte each
+    rgb_mask, alpha_mask = (0x00FFFFFF, 0xFF000000) if sys.byteorder == "little" else (0xFFFFFF00, 0x000000FF)
+    return int(np.count_nonzero(rows & rgb_mask)), bool(np.count_nonzero(rows & alpha_mask) == rows.shape[0])

@@ -286,6 +286,7 @@ def shade_file(
                         )
                     key = None if time_code.IsDefault() else time_code.GetValue()
                     entry.samples[key] = (result.colors, result.opacity)
+                    entry.opaque = result.opaque if per_mesh else None  # one time: the shader's check, no pass of the writer's
                     light_paths.update(result.lights)
                     vertices += result.point_count
     written = _clock.perf_counter()

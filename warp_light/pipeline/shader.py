@@ -52,6 +52,7 @@ from .batching import (
     plan_jobs,
     run_calls,
     scene_position_error,
+    rgba_summary,
     split_rgba,
     streamable,
     submit_calls,
@@ -75,6 +76,9 @@ OVERLAP_FRAMES = False
 #: this thread's Python and the feeder's (each can wait up to the interpreter's switch interval).
 FRAME_OVERLAP_VERTICES = 20_000
 
+#: The share of a mesh's lit colours above which it is warned about as saturating (``usd.lights.clamp_warning``).
+CLAMP_WARNING_FRACTION = 0.5
+
 
 @dataclass
 class MeshShading:
@@ -90,6 +94,7 @@ class MeshShading:
         two_sided: the mesh is doubleSided (GL two-sided lighting).
         material_paths: the bound materials' paths ("" for GL's default material).
         normals_source: "primvars:normals", "normals", "faceted" or "smooth".
+        opaque: every opacity is 1, when known (None: not known; the writer then looks).
     """
 
     path: str
@@ -101,6 +106,7 @@ class MeshShading:
     two_sided: bool = False
     material_paths: tuple[str, ...] = ()
     normals_source: str = ""
+    opaque: bool | None = None
 
 
 def _engine_input_error(failure: JobFailed, file: str) -> UsdInputError:
@@ -344,10 +350,15 @@ class StageShader:
         """A mesh's colours, once all its jobs have run: emission added, clamping warned about."""
         self.statistics.mesh_shadings += 1
         colors = _with_emission(colors, plan.inputs.emission)
-        saturated = usd_lights.clamp_warning(colors, plan.geometry.path)
-        if saturated is not None:
-            warn(f"{scene.file}: {saturated}")
-        result = _mesh_shading(plan, colors)
+        summary = rgba_summary(colors)
+        # clamp_warning's own pass only when it may warn: more than half the rows may be clamped
+        if summary is None or summary[0] > CLAMP_WARNING_FRACTION * colors.shape[0]:
+            saturated = usd_lights.clamp_warning(colors, plan.geometry.path, fraction=CLAMP_WARNING_FRACTION)
+            if saturated is not None:
+                warn(f"{scene.file}: {saturated}")
+        # kept over frames (compared there): copies; else views of the engine's rows, which the
+        # writer converts as fast as copies (usd.write.float_vt_array), without copying them first
+        result = _mesh_shading(plan, colors, views=not self.reuse.enabled, opaque=None if summary is None else summary[1])
         self.reuse.keep_result(plan, scene, result)
         if release:
             plan.release()
@@ -565,14 +576,21 @@ def _with_emission(colors: np.ndarray, emission: np.ndarray | None) -> np.ndarra
     return lit
 
 
-def _mesh_shading(plan: MeshPlan, colors: np.ndarray | None) -> MeshShading:
-    # copies, not views: an (N, 3) view of (N, 4) rows is compared over frames and converted by
-    # the writer row by row, many times slower; and the engine's (N, 4) rows can go
-    rgb, alpha = (None, None) if colors is None else split_rgba(colors)
+def _mesh_shading(plan: MeshPlan, colors: np.ndarray | None, views: bool = False, opaque: bool | None = None) -> MeshShading:
+    """A mesh's MeshShading of its (N, 4) colours: ``views`` of them, else copies (an (N, 3) view
+    of (N, 4) rows is compared row by row, several times slower: over frames, where results are
+    compared, copies)."""
+    if colors is None:
+        rgb, alpha = None, None
+    elif views:
+        rgb, alpha = colors[:, :3], colors[:, 3]
+    else:
+        rgb, alpha = split_rgba(colors)
     return MeshShading(
         path=plan.geometry.path,
         colors=rgb,
         opacity=alpha,
+        opaque=opaque,
         interpolation=plan.inputs.interpolation,
         point_count=plan.geometry.point_count,
         lights=plan.light_paths,

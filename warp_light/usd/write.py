@@ -90,11 +90,13 @@ class MeshColors:
         interpolation: "vertex" or "faceVarying".
         samples: time code (float) -> (colors (N, 3), opacity (N,)); the key None is the
             default value (a single-time run at Usd.TimeCode.Default()).
+        opaque: every sample's opacity is 1, when the caller knows it (None: the writer looks).
     """
 
     path: str
     interpolation: str
     samples: dict = field(default_factory=dict)
+    opaque: bool | None = None
 
     def is_constant_over_time(self, part: int | None = None) -> bool:
         """True when every sample holds the same values (then one default value is written).
@@ -123,8 +125,24 @@ def float_vt_array(vt_type, values: np.ndarray):
         return vt_type.FromNumpy(np.ascontiguousarray(values))
     array = vt_type(values.shape[0])
     if values.size:
-        _storage(array, values.size).reshape(values.shape)[...] = values  # strided rows too: one copy
+        storage = _storage(array, values.size)
+        rows = _rows_as_items(values)
+        if rows is not None:  # one 12-byte item per row: 2.8 ms for 1M rows of (N, 4), row by row 7.4
+            storage.view(rows.dtype)[...] = rows
+        else:
+            storage.reshape(values.shape)[...] = values  # one copy
     return array
+
+
+def _rows_as_items(values: np.ndarray) -> np.ndarray | None:
+    """An (N, 3) float32 array whose rows are not packed (e.g. the RGB of (N, 4) RGBA rows) as (N,)
+    12-byte items, so that numpy copies one item per row instead of looping over 3 floats; else None."""
+    if values.ndim != 2 or values.shape[1] != 3 or values.strides[1] != 4 or values.flags.c_contiguous:
+        return None
+    try:
+        return values.view(np.dtype((np.void, 12)))[:, 0]
+    except ValueError:  # a layout numpy cannot view so
+        return None
 
 
 def _storage(array, size: int) -> np.ndarray:
@@ -251,6 +269,8 @@ def _author_primvar(
 
 def _is_opaque(mesh: MeshColors) -> bool:
     """Every opacity of every sample is 1 (GL's alpha, exactly)."""
+    if mesh.opaque is not None:
+        return mesh.opaque
     # the extremes: two reductions, no (N,) mask (NaN fails both comparisons)
     return all(sample[1].size == 0 or (float(sample[1].min()) == 1.0 and float(sample[1].max()) == 1.0)
                for sample in mesh.samples.values())
