@@ -169,6 +169,13 @@ def run_provenance(input_path: str, options: ShadeOptions, time, frames, viewer)
     return layer_settings, {"tool": "warp-light", "version": __version__, "input": os.path.abspath(input_path), "settings": settings}
 
 
+def _both(first: bool | None, second: bool | None) -> bool | None:
+    """``first and second`` of two checks that may be unknown (None): False when either is False."""
+    if first is False or second is False:
+        return False
+    return None if first is None or second is None else True
+
+
 def _progress_bar(total: int, unit: str, enabled: bool, delay: float = 0.0):
     from tqdm import tqdm
 
@@ -285,8 +292,10 @@ def shade_file(
                             file=input_path, prim=result.path,
                         )
                     key = None if time_code.IsDefault() else time_code.GetValue()
+                    # the shader's opacity check of every sample (None once one is unknown): the writer's pass is skipped
+                    entry.opaque = (result.opaque if not entry.samples else None if key in entry.samples
+                                    else _both(entry.opaque, result.opaque))
                     entry.samples[key] = (result.colors, result.opacity)
-                    entry.opaque = result.opaque if per_mesh else None  # one time: the shader's check, no pass of the writer's
                     light_paths.update(result.lights)
                     vertices += result.point_count
     written = _clock.perf_counter()

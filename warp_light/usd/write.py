@@ -107,8 +107,10 @@ class MeshColors:
         parts = (0, 1) if part is None else (part,)
         values = list(self.samples.values())
         first = values[0]
+        # a sample reused from an earlier time holds the same arrays: equal without a comparison
         return all(
-            sample[k].shape == first[k].shape and np.array_equal(sample[k], first[k]) for sample in values[1:] for k in parts
+            sample[k] is first[k] or (sample[k].shape == first[k].shape and np.array_equal(sample[k], first[k]))
+            for sample in values[1:] for k in parts
         )
 
 
