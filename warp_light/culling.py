@@ -178,6 +178,8 @@ class DeferredBounds:
         self._samples = None
         #: _reason's results for these bounds (a light meets the same mesh again over frames)
         self.reasons: dict = {}
+        self._faced: dict = {}  # (is_directional, point) -> faced_by's answer
+        self._expected: tuple = ()  # the lights cull_lights is about to test (``expect``)
 
     def __getattr__(self, name):  # only for attributes not yet set: the parts, on first access
         if name in DeferredBounds._BOX:
@@ -199,7 +201,7 @@ class DeferredBounds:
             if count < WITNESS_VERTICES:
                 self._samples = ()
             else:
-                rows = np.linspace(0, count - 1, WITNESS_SAMPLES).astype(np.intp)
+                rows = _sample_rows(count)
                 normals = np.asarray(_float_rows(self._normals)[rows], dtype=np.float64)
                 if self._back_facing is not None:
                     normals = np.where(np.asarray(self._back_facing, dtype=bool)[rows, None], -normals, normals)
@@ -220,22 +222,53 @@ class DeferredBounds:
             along = offsets @ np.asarray(axis, dtype=np.float64)
             return bool((along > (light.spot_cos_cutoff + _WITNESS_MARGIN) * lengths).any())
 
+    def expect(self, lights) -> None:
+        """The lights ``cull_lights`` is about to test: a first ``faced_by`` answers them all at once."""
+        self._expected = tuple(lights)
+
     def faced_by(self, light: Light) -> bool:
-        """Some sampled vertex faces the light (n . VP > margin x |n| |VP|)."""
+        """Some sampled vertex faces the light (n . VP > margin x |n| |VP|).
+
+        Answered for every light ``expect``-ed and not answered yet in one pass over the
+        samples (about the cost of one light's: numpy's per-call overhead dominates 32 rows;
+        4 lights over 100 frames of 16 animated meshes: 6,400 tests). The rows' sums may round
+        otherwise than one light's alone; the margin absorbs that (see ``_WITNESS_MARGIN``)."""
         samples = self._sampled()
         if samples is None:
             return False
-        points, normals, normal_squares = samples
-        with np.errstate(all="ignore"):
-            if light.is_directional:
-                direction = np.asarray(unit_vector(light.point, 0.0), dtype=np.float64)
-                facing = normals @ direction
-                lengths = np.sqrt(normal_squares * float(direction @ direction))
-            else:  # row dot products by einsum, as in_spot_cone
-                towards = np.asarray(light.point[:3], dtype=np.float64) - points
-                facing = np.einsum("ij,ij->i", normals, towards)
-                lengths = np.sqrt(normal_squares * np.einsum("ij,ij->i", towards, towards))
-            return bool((facing > _WITNESS_MARGIN * lengths).any())
+        key = (light.is_directional, light.point)
+        answer = self._faced.get(key)
+        if answer is None:
+            keys = [key] + [other for other in dict.fromkeys((each.is_directional, each.point) for each in self._expected)
+                            if other != key and other not in self._faced]
+            self._faced.update(zip(keys, _faced_by(samples, keys)))
+            answer = self._faced[key]
+        return answer
+
+
+@functools.lru_cache(maxsize=256)
+def _sample_rows(count: int) -> np.ndarray:
+    """The sampled rows of a mesh of ``count`` vertices (evenly spread; read-only: shared)."""
+    rows = np.linspace(0, count - 1, WITNESS_SAMPLES).astype(np.intp)
+    rows.flags.writeable = False
+    return rows
+
+
+def _faced_by(samples, keys) -> list[bool]:
+    """Per light (``(is_directional, point)``), whether some sample faces it (``DeferredBounds.faced_by``)."""
+    points, normals, normal_squares = samples
+    # towards the light from each sample: the direction (directional; unit, as from its point) or P - x
+    towards = np.empty((len(keys), points.shape[0], 3))
+    positional = [index for index, (directional, _) in enumerate(keys) if not directional]
+    with np.errstate(all="ignore"):
+        for index, (directional, point) in enumerate(keys):
+            if directional:
+                towards[index] = unit_vector(point, 0.0)
+        if positional:
+            towards[positional] = np.array([keys[index][1][:3] for index in positional], dtype=np.float64)[:, None, :] - points
+        facing = np.einsum("kj,lkj->lk", normals, towards)
+        lengths = np.sqrt(normal_squares * np.einsum("lkj,lkj->lk", towards, towards))
+        return (facing > _WITNESS_MARGIN * lengths).any(axis=1).tolist()
 
 
 @dataclass(frozen=True)
@@ -405,6 +438,8 @@ def cull_lights(
     elif not deferred:  # (deferred bounds: decided where a geometric test needs it, from the box)
         position_error = _default_position_error(precision, 2.0 * bounds.radius)
     kept, kept_indices, dropped = [], [], []
+    if deferred:
+        bounds.expect(lights)
     for index, light in enumerate(lights):
         if reaches is not None and not reaches[index]:
             reason = "light-linking"
