@@ -258,14 +258,17 @@ def _faced_by(samples, keys) -> list[bool]:
     """Per light (``(is_directional, point)``), whether some sample faces it (``DeferredBounds.faced_by``)."""
     points, normals, normal_squares = samples
     # towards the light from each sample: the direction (directional; unit, as from its point) or P - x
-    towards = np.empty((len(keys), points.shape[0], 3))
     positional = [index for index, (directional, _) in enumerate(keys) if not directional]
     with np.errstate(all="ignore"):
-        for index, (directional, point) in enumerate(keys):
-            if directional:
-                towards[index] = unit_vector(point, 0.0)
-        if positional:
-            towards[positional] = np.array([keys[index][1][:3] for index in positional], dtype=np.float64)[:, None, :] - points
+        if len(positional) == len(keys):  # the common case: no directional light, no scatter
+            towards = np.array([point[:3] for _, point in keys], dtype=np.float64)[:, None, :] - points
+        else:
+            towards = np.empty((len(keys), points.shape[0], 3))
+            for index, (directional, point) in enumerate(keys):
+                if directional:
+                    towards[index] = unit_vector(point, 0.0)
+            if positional:
+                towards[positional] = np.array([keys[index][1][:3] for index in positional], dtype=np.float64)[:, None, :] - points
         facing = np.einsum("kj,lkj->lk", normals, towards)
         lengths = np.sqrt(normal_squares * np.einsum("lkj,lkj->lk", towards, towards))
         return (facing > _WITNESS_MARGIN * lengths).any(axis=1).tolist()

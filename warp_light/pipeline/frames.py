@@ -37,7 +37,8 @@ class FrameReuse:
         self._reads: dict[str, MeshRead] = {}
         self._static: dict[str, bool] = {}
         self._previous: dict[str, tuple] = {}
-        self._viewerless: dict = {}  # light model -> the same without its viewer (_signature)
+        self._viewerless: dict = {}  # id(light model) -> (it, the same without its viewer) (_signature)
+        self._viewerless_by_value: dict = {}  # light model -> the same without its viewer: equal models share one
 
     @property
     def scene_varies(self) -> bool:
@@ -73,9 +74,16 @@ class FrameReuse:
         needs_viewer = plan.inputs.back_facing is not None or any(job.key.any_specular for job in plan.jobs)
         model = scene.model
         if not needs_viewer:  # the model without its viewer, made once per model (replace validates: 30 us a mesh and frame)
-            model = self._viewerless.get(scene.model)
-            if model is None:
-                model = self._viewerless[scene.model] = scene.model.replace(viewer_position=(0.0, 0.0, 0.0), viewer_direction=(0.0, 0.0, 1.0))
+            # by the model object (a frame's meshes share it; hashing its fields cost more), held in the entry
+            entry = self._viewerless.get(id(model))
+            if entry is None or entry[0] is not model:
+                if len(self._viewerless) > 1024 or len(self._viewerless_by_value) > 1024:  # the models of many frames ago
+                    self._viewerless.clear()
+                    self._viewerless_by_value.clear()
+                entry = self._viewerless[id(model)] = (model, self._viewerless_by_value.get(model) or model.replace(
+                    viewer_position=(0.0, 0.0, 0.0), viewer_direction=(0.0, 0.0, 1.0)))
+                self._viewerless_by_value.setdefault(model, entry[1])
+            model = entry[1]
         return (tuple(job.lights for job in plan.jobs), model, scene.viewer if needs_viewer else None)
 
     def previous_result(self, plan: MeshPlan, scene: Scene):
