@@ -239,8 +239,11 @@ class DeferredBounds:
         key = (light.is_directional, light.point)
         answer = self._faced.get(key)
         if answer is None:
-            keys = [key] + [other for other in dict.fromkeys((each.is_directional, each.point) for each in self._expected)
-                            if other != key and other not in self._faced]
+            keys = [key]
+            if self._expected:  # answered with this one, once
+                keys += [other for other in dict.fromkeys((each.is_directional, each.point) for each in self._expected)
+                         if other != key and other not in self._faced]
+                self._expected = ()
             self._faced.update(zip(keys, _faced_by(samples, keys)))
             answer = self._faced[key]
         return answer
@@ -440,19 +443,24 @@ def cull_lights(
         position_error = float(position_error)
     elif not deferred:  # (deferred bounds: decided where a geometric test needs it, from the box)
         position_error = _default_position_error(precision, 2.0 * bounds.radius)
-    kept, kept_indices, dropped = [], [], []
-    if deferred:
-        bounds.expect(lights)
+    reasons: list = [None] * len(lights)
+    pending = []  # (index, light, key) of the lights deferred bounds have not answered yet
     for index, light in enumerate(lights):
         if reaches is not None and not reaches[index]:
-            reason = "light-linking"
+            reasons[index] = "light-linking"
         elif deferred:  # its own cache: the global one would keep the mesh's arrays alive
             key = (light, materials, has_vertex_color, precision, position_error, float(length_error))
-            reason = bounds.reasons.get(key, _UNKNOWN)
-            if reason is _UNKNOWN:
-                reason = bounds.reasons[key] = _reason.__wrapped__(light, bounds, *key[1:])
+            reasons[index] = bounds.reasons.get(key, _UNKNOWN)
+            if reasons[index] is _UNKNOWN:
+                pending.append((index, light, key))
         else:
-            reason = _reason(light, bounds, materials, has_vertex_color, precision, position_error, float(length_error))
+            reasons[index] = _reason(light, bounds, materials, has_vertex_color, precision, position_error, float(length_error))
+    if len(pending) > 1:  # their witnesses in one pass
+        bounds.expect([light for _, light, _ in pending])
+    for index, light, key in pending:
+        reasons[index] = bounds.reasons[key] = _reason.__wrapped__(light, bounds, *key[1:])
+    kept, kept_indices, dropped = [], [], []
+    for index, (light, reason) in enumerate(zip(lights, reasons)):
         if reason is None:
             kept.append(light)
             kept_indices.append(index)
