@@ -178,7 +178,7 @@ class DeferredBounds:
         self._samples = None
         #: _reason's results for these bounds (a light meets the same mesh again over frames)
         self.reasons: dict = {}
-        self._faced: dict = {}  # (is_directional, point) -> faced_by's answer
+        self._faced: dict = {}  # a light's position -> faced_by's answer
         self._expected: tuple = ()  # the lights cull_lights is about to test (``expect``)
 
     def __getattr__(self, name):  # only for attributes not yet set: the parts, on first access
@@ -236,16 +236,16 @@ class DeferredBounds:
         samples = self._sampled()
         if samples is None:
             return False
-        key = (light.is_directional, light.point)
-        answer = self._faced.get(key)
+        answer = self._faced.get(light.position)  # the position decides the test (its point, directional or not)
         if answer is None:
-            keys = [key]
+            lights = {light.position: light}
             if self._expected:  # answered with this one, once
-                keys += [other for other in dict.fromkeys((each.is_directional, each.point) for each in self._expected)
-                         if other != key and other not in self._faced]
+                for other in self._expected:
+                    if other.position not in self._faced:
+                        lights.setdefault(other.position, other)
                 self._expected = ()
-            self._faced.update(zip(keys, _faced_by(samples, keys)))
-            answer = self._faced[key]
+            self._faced.update(zip(lights, _faced_by(samples, list(lights.values()))))
+            answer = self._faced[light.position]
         return answer
 
 
@@ -257,21 +257,32 @@ def _sample_rows(count: int) -> np.ndarray:
     return rows
 
 
-def _faced_by(samples, keys) -> list[bool]:
-    """Per light (``(is_directional, point)``), whether some sample faces it (``DeferredBounds.faced_by``)."""
+def _faced_by(samples, lights: list) -> list[bool]:
+    """Per light, whether some sample faces it (``DeferredBounds.faced_by``)."""
     points, normals, normal_squares = samples
-    # towards the light from each sample: the direction (directional; unit, as from its point) or P - x
-    positional = [index for index, (directional, _) in enumerate(keys) if not directional]
     with np.errstate(all="ignore"):
-        if len(positional) == len(keys):  # the common case: no directional light, no scatter
-            towards = np.array([point[:3] for _, point in keys], dtype=np.float64)[:, None, :] - points
+        if len(lights) == 1:  # one light (a frame where it alone moved): row dot products by einsum, as in_spot_cone
+            light = lights[0]
+            if light.is_directional:
+                direction = np.asarray(unit_vector(light.point, 0.0), dtype=np.float64)
+                facing = normals @ direction
+                lengths = np.sqrt(normal_squares * float(direction @ direction))
+            else:
+                towards = np.asarray(light.point[:3], dtype=np.float64) - points
+                facing = np.einsum("ij,ij->i", normals, towards)
+                lengths = np.sqrt(normal_squares * np.einsum("ij,ij->i", towards, towards))
+            return [bool((facing > _WITNESS_MARGIN * lengths).any())]
+        # towards each light from each sample: its direction (directional; unit, as from its point) or P - x
+        positional = [index for index, light in enumerate(lights) if not light.is_directional]
+        if len(positional) == len(lights):  # the common case: no directional light, no scatter
+            towards = np.array([light.point[:3] for light in lights], dtype=np.float64)[:, None, :] - points
         else:
-            towards = np.empty((len(keys), points.shape[0], 3))
-            for index, (directional, point) in enumerate(keys):
-                if directional:
-                    towards[index] = unit_vector(point, 0.0)
+            towards = np.empty((len(lights), points.shape[0], 3))
+            for index, light in enumerate(lights):
+                if light.is_directional:
+                    towards[index] = unit_vector(light.point, 0.0)
             if positional:
-                towards[positional] = np.array([keys[index][1][:3] for index in positional], dtype=np.float64)[:, None, :] - points
+                towards[positional] = np.array([lights[index].point[:3] for index in positional], dtype=np.float64)[:, None, :] - points
         facing = np.einsum("kj,lkj->lk", normals, towards)
         lengths = np.sqrt(normal_squares * np.einsum("lkj,lkj->lk", towards, towards))
         return (facing > _WITNESS_MARGIN * lengths).any(axis=1).tolist()
