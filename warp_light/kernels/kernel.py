@@ -15,6 +15,7 @@ from ..plan import CallPlan
 from ..precision import lane_width, precise_half_vector
 from . import layout as L
 from .lanes import HALF_VECTOR_REDO_SQUARED, constant_loader, lane_helpers, lane_types, output_type, scalar_types
+from .inputs import vertex_loaders
 from .light_term import light_term_function
 
 __all__ = ["MODULE_OPTIONS", "kernel_for"]
@@ -54,13 +55,18 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
 
     Each thread shades ``lane_width(key.precision)`` consecutive vertices. Launch
     arguments, in order: ``lanes_in``, a (rows, N / W) 2-D array of stored-type lanes with
-    rows x, y, z of the rebased positions, x, y, z of the normals, then r, g, b, a of the
-    vertex colours when the key has them; material_index, (N / W) int32 lanes or None;
-    constants (wide, from pack_constants); light_count, light_base, product_base (ints,
-    from the ConstantLayout); points64 (float64, from pack_points64, or None); then either
-    color, None, None or None, primary, secondary, depending on ``key.split``: (N) vec4 of
-    the output type (float64 for fp64, else float32). N must be a multiple of W (the
-    engine pads).
+    rows x, y, z of the rebased positions, x, y, z of the normals (fp16 only), then r, g, b,
+    a of the vertex colours when the key has them (or None); material_index, (N / W) int32
+    lanes or None; constants (wide, from pack_constants); light_count, light_base,
+    product_base (ints, from the ConstantLayout); points64 (float64, from pack_points64, or
+    None); then either color, None, None or None, primary, secondary, depending on
+    ``key.split``: (N / W * W) vec4 of the output type (float64 for fp64, else float32;
+    whole lane groups are written). fp32 and fp64 then read the vertices themselves
+    (kernels.inputs): count (the launch's vertices, N); the C-contiguous (N, 3) positions
+    and normals as flat float32 and float64 arrays (the one of each that is not used: None);
+    wide_inputs (inputs.POSITIONS_WIDE | inputs.NORMALS_WIDE: which are float64); the local
+    origin's x, y, z (float64); flags, one int32 set to 1 when a normal needs the host's
+    check. fp16 kernels take those arguments and ignore them.
     """
     width = lane_width(key.precision)
     _, wide, _, _ = scalar_types(key.precision)
@@ -70,6 +76,10 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
     h = lane_helpers(key.precision, width, key.approx.rsqrt)
     widen, normalize3, gather, finish = h["widen"], h["normalize3"], h["gather"], h["finish"]
     load = constant_loader(key.precision)  # constants[offset] without Warp's index arithmetic
+    # fp16 reads lanes the host rebased, scaled and (always) normalized; fp32 and fp64 read the
+    # caller's arrays (kernels.inputs)
+    host_lanes = key.precision == "fp16"
+    inputs = vertex_loaders(key.precision, width)
     indexed = key.indexed_material
     key_part = (key.precision, key.local_viewer, key.vertex_color, indexed, key.approx)
     shininess_exponent, spot_exponents = exponents if exponents is not None else (None, (None,) * len(key.lights))
@@ -102,12 +112,34 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
         color_out: wp.array(dtype=vec4o),
         primary_out: wp.array(dtype=vec4o),
         secondary_out: wp.array(dtype=vec4o),
+        count: int,
+        positions32: wp.array(dtype=wp.float32),
+        positions64: wp.array(dtype=wp.float64),
+        normals32: wp.array(dtype=wp.float32),
+        normals64: wp.array(dtype=wp.float64),
+        wide_inputs: int,
+        origin_x: wp.float64,
+        origin_y: wp.float64,
+        origin_z: wp.float64,
+        flags: wp.array(dtype=wp.int32),
     ):
         group = wp.tid()
-        px = widen(lanes_in[0, group])
-        py = widen(lanes_in[1, group])
-        pz = widen(lanes_in[2, group])
-        nx, ny, nz = normalize3(widen(lanes_in[3, group]), widen(lanes_in[4, group]), widen(lanes_in[5, group]))
+        if wp.static(host_lanes):
+            px = widen(lanes_in[0, group])
+            py = widen(lanes_in[1, group])
+            pz = widen(lanes_in[2, group])
+            nx, ny, nz = normalize3(widen(lanes_in[3, group]), widen(lanes_in[4, group]), widen(lanes_in[5, group]))
+        else:  # the caller's (N, 3) arrays, rebased and narrowed here (kernels.inputs)
+            first_row = group * wp.static(width)
+            px = wp.static(inputs["positions"])(positions32, positions64, wide_inputs, first_row, count, 0, origin_x)
+            py = wp.static(inputs["positions"])(positions32, positions64, wide_inputs, first_row, count, 1, origin_y)
+            pz = wp.static(inputs["positions"])(positions32, positions64, wide_inputs, first_row, count, 2, origin_z)
+            wp.static(inputs["check_normals"])(normals32, normals64, wide_inputs, first_row, count, flags)
+            nx, ny, nz = normalize3(
+                wp.static(inputs["normals"])(normals32, normals64, wide_inputs, first_row, count, 0),
+                wp.static(inputs["normals"])(normals32, normals64, wide_inputs, first_row, count, 1),
+                wp.static(inputs["normals"])(normals32, normals64, wide_inputs, first_row, count, 2),
+            )
         if wp.static(key.back):
             nx = -nx
             ny = -ny
