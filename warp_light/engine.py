@@ -2,9 +2,10 @@
 
 A call is planned once from the model objects (plan.plan_call: the feature key, the lights
 kept, the baked exponents) and run (:func:`run_plan`): the arrays are validated, the
-per-call constants packed on the host (kernels.pack_constants), positions rebased on a local
-origin in float64 before they are narrowed to the kernel's precision, and the plan's kernel
-launched (the host side of a call, per-thread scratch included: warp_light.host_call).
+per-call constants packed on the host (kernels.pack_constants), and the plan's kernel launched;
+positions are rebased on a local origin (the centre of their bounding box) in float64 before
+they are narrowed to the kernel's precision, by the kernel itself for fp32 and fp64
+(kernels.inputs; the host side of a call, per-thread scratch included: warp_light.host_call).
 
 Both cores: one Warp CPU launch runs on one thread but releases the GIL, so large calls are
 split into contiguous chunks launched from a persistent thread pool (``os.cpu_count()``
@@ -289,19 +290,34 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     if count == 0:
         return _result(primary, secondary, split, out_dtype, count)
 
-    staged = host_call.stage(positions, normals)  # a small call's float64 copy, or None
+    host_lanes = precision == "fp16"  # else the kernel reads the arrays (kernels.inputs)
+    staged = host_call.stage(positions, normals if host_lanes else None)  # a small call's float64 copy, or None
     # Python numbers: a call's few scalars cost less so
     (low_x, low_y, low_z), (high_x, high_y, high_z) = host_call.position_bounds(positions, staged)
     if not math.isfinite(low_x + low_y + low_z + high_x + high_y + high_z):  # NaN and Inf reach the bounds (or overflow it)
         arrays.check_finite_rows("positions", positions)
-    huge = host_call.has_huge_normal(normals, staged, normal_limit)  # checks finiteness too
-    normalize_on_host = huge or precision == "fp16"
-    if vertex_color is not None:
+    if host_lanes:
+        huge = host_call.has_huge_normal(normals, staged, normal_limit)  # checks finiteness too
+        kernel_positions, kernel_normals = positions, normals
+    else:
+        _, _, stored, _ = kernels.scalar_types(precision)
+        kernel_positions = host_call.kernel_input(positions, np.float64)  # (the host's rebase was in float64)
+        kernel_normals = host_call.kernel_input(normals, stored)
+        # float32 and float64 normals are bounded by the kernel (a flag checked after the launch);
+        # others were converted above, and are checked on what the caller gave, as before
+        huge = False if kernel_normals.dtype == normals.dtype else arrays.has_huge_component(normals, normal_limit)
+    normalize_on_host = huge or host_lanes
+    deferred = not host_lanes and kernel_normals.dtype == normals.dtype  # the normals' check waits for the flag
+    if vertex_color is not None and not deferred:
         arrays.check_finite_rows("vertex_color", vertex_color)
     # halves first: low + high overflows for coordinates beyond 9e307
     origin = (low_x * 0.5 + high_x * 0.5, low_y * 0.5 + high_y * 0.5, low_z * 0.5 + high_z * 0.5)
     extent = max(high_x - origin[0], high_y - origin[1], high_z - origin[2])
     if extent > coordinate_limit:
+        if deferred:  # the errors in their order: normals, vertex colours, then the extent
+            arrays.has_huge_component(normals, normal_limit)
+            if vertex_color is not None:
+                arrays.check_finite_rows("vertex_color", vertex_color)
         arrays.check_extent(extent, precision)  # raises, naming the limit
     scale = precision_tables.position_scale(precision, extent) if precision == "fp16" else 1.0
 
@@ -309,19 +325,34 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     kernel = _kernel(plan)
     packed = _plan_constants(plan, origin, scale)
     outputs = ((8, primary), (9, secondary)) if split else ((7, primary),)  # kernel argument indices
-    call = host_call.Call(key, kernel, packed, positions, staged, normals, normalize_on_host, origin, material_index,
-                          vertex_color, outputs, scale=scale)
     if count < _settings.parallel_threshold:  # _chunk_bounds' single chunk, without building it
-        call.run(0, count)
-        return _result(primary, secondary, split, out_dtype, count)
-    bounds = _chunk_bounds(count, _settings, plan.lane_width)
-    if len(bounds) == 1:
+        bounds = None
+    else:
+        bounds = _chunk_bounds(count, _settings, plan.lane_width)
+    call = host_call.Call(key, kernel, packed, kernel_positions, staged, normals if normalize_on_host else kernel_normals,
+                          normalize_on_host, origin, material_index, vertex_color, outputs, scale=scale,
+                          chunks=1 if bounds is None else len(bounds))
+    _run_chunks(call, count, bounds)
+    if deferred:
+        if call.flags.raised():  # a normal beyond the kernel's limit, or not finite
+            huge = arrays.has_huge_component(normals, normal_limit)  # raises naming the row when not finite
+        if vertex_color is not None:
+            arrays.check_finite_rows("vertex_color", vertex_color)
+        if huge:  # again, normalized on the host (the colours of the first launch are overwritten)
+            call = host_call.Call(key, kernel, packed, kernel_positions, None, normals, True, origin, material_index,
+                                  vertex_color, outputs, chunks=1 if bounds is None else len(bounds))
+            _run_chunks(call, count, bounds)
+    return _result(primary, secondary, split, out_dtype, count)
+
+
+def _run_chunks(call: host_call.Call, count: int, bounds: list | None) -> None:
+    """Run a call's chunks: in this thread when there is one (bounds None: the whole call)."""
+    if bounds is None or len(bounds) == 1:
         call.run(0, count)
     else:
-        futures = [_executor().submit(call.run, start, stop) for start, stop in bounds]
+        futures = [_executor().submit(call.run, start, stop, slot) for slot, (start, stop) in enumerate(bounds)]
         for future in futures:
             future.result()
-    return _result(primary, secondary, split, out_dtype, count)
 
 
 def _shade(positions, normals, lights, material, model, split, back, back_material, precision, material_index, vertex_color,

@@ -1,14 +1,23 @@
-"""The engine's host side of one call: per-thread scratch, the arrays' bounds, the lanes a
-chunk launches with.
+"""The engine's host side of one call: per-thread scratch, the arrays' bounds, the launch arguments
+of a chunk.
+
+fp32 and fp64 kernels read the caller's (N, 3) positions and normals themselves (kernels.inputs:
+the float64 rebase, the narrowing, the last group's tail and the normals' bound are in the
+kernel), so a call's host work is the positions' bounds (the local origin, finiteness) and the
+launch: the transposition into padded lanes, a tenth of a large call, is gone
+(docs/performance-levers.md, issue 15). The normals are checked on the host only when the kernel
+flags a chunk (a component beyond the precision's limit, or not finite: the error then names the
+row, or the call runs again with normals normalized on the host).
+
+fp16 kernels read lanes prepared here: rebased, scaled to about 1 and normalized on the host.
 
 A small call (100 vertices x 1 light) is mostly Python's and numpy's per-call overhead, not
-arithmetic (docs/performance-levers.md, issue 15), so each step here costs as few numpy calls as
-it can. The positions and normals of a small call of floats are copied once into a transposed
-float64 scratch array (:class:`Staged`): its contiguous rows give the positions' bounds in two
-reductions and bound the normals in one dot product (float64 squares of narrower floats cannot
-overflow: no error state to set), and one subtraction rebases positions and normals together
-into the lanes. Buffers and their views are reused per thread with their addresses kept; the
-launch's unchanged arguments are not set again (kernels.launch).
+arithmetic, so each step here costs as few numpy calls as it can: the positions of a small call
+of floats are copied once into a transposed float64 scratch array (:class:`Staged`), whose
+contiguous rows give their bounds in two reductions (fp16: the normals too, bounded by one dot
+product, and one subtraction rebases both into the lanes). Buffers and their views are reused per
+thread with their addresses kept; the launch's unchanged arguments are not set again
+(kernels.launch).
 """
 
 from __future__ import annotations
@@ -21,6 +30,7 @@ import numpy as np
 
 from . import arrays, kernels
 from . import precision as precision_tables
+from .kernels.inputs import NORMALS_WIDE, POSITIONS_WIDE
 from .reference import normalize_rows
 
 __all__ = ["Call", "Staged", "has_huge_normal", "position_bounds", "scratch", "stage"]
@@ -40,6 +50,9 @@ class _ThreadScratch(threading.local):
         self.views: dict = {"staged": {}, "lanes": {}}
         # the origin column of this thread's call (Call): positions' origin, zeros for the normals
         self.origin = np.zeros((6, 1))
+        # the flag of this thread's single-chunk calls (Flags), and its address
+        self.flag = np.zeros(1, dtype=np.int32)
+        self.flag_address = self.flag.ctypes.data
 
 
 _scratch = _ThreadScratch()
@@ -98,22 +111,25 @@ class Staged:
         self.normals_flat = buffer[3 * count : 6 * count]
 
 
-def stage(positions: np.ndarray, normals: np.ndarray) -> Staged | None:
+def stage(positions: np.ndarray, normals: np.ndarray | None) -> Staged | None:
     """This thread's Staged copy of a small call's (N, 3) float positions and normals (valid
     until its next call), or None (large calls, other dtypes).
 
     float16, float32 and float64 convert to float64 exactly, so the copy's bounds, rebase and
     narrowing are those of the arrays; integers and longer floats keep the general path.
+    ``normals`` None: the positions alone (their bounds: kernels that read the arrays themselves),
+    rows 3-5 left as they were.
     """
     count = positions.shape[0]
-    if count >= SMALL_CALL or positions.dtype.char not in "efd" or normals.dtype.char not in "efd":
+    if count >= SMALL_CALL or positions.dtype.char not in "efd" or (normals is not None and normals.dtype.char not in "efd"):
         return None
     staged = _scratch.views["staged"].get(count)
     if staged is None:
         buffer = _buffer("staged", np.float64, 6 * count)
         staged = _keep(_scratch.views["staged"], count, Staged(buffer, count))
     np.copyto(staged.positions, positions.T)
-    np.copyto(staged.normals, normals.T)
+    if normals is not None:
+        np.copyto(staged.normals, normals.T)
     return staged
 
 
@@ -174,28 +190,68 @@ def lane_views(precision: str, rows: int, count: int) -> LaneViews:
     return views
 
 
+#: Kernel argument indices (kernels/kernel.py's order) of the inputs the kernel reads itself.
+_COUNT, _POSITIONS32, _POSITIONS64, _NORMALS32, _NORMALS64, _WIDE_INPUTS, _ORIGIN, _FLAGS = 10, 11, 12, 13, 14, 15, 16, 19
+_FLOAT32, _FLOAT64 = np.dtype(np.float32), np.dtype(np.float64)
+
+
+def kernel_input(array: np.ndarray, other) -> np.ndarray:
+    """``array`` as the kernel reads it: C-contiguous native float32 or float64 (no copy when it
+    is one already); any other dtype converted to ``other`` (numpy's cast, as the host's lanes
+    took it)."""
+    dtype = array.dtype
+    if dtype == _FLOAT32 or dtype == _FLOAT64:
+        return array if array.flags.c_contiguous else np.ascontiguousarray(array)
+    return np.ascontiguousarray(array, dtype=other)
+
+
+class Flags:
+    """One int32 flag per chunk of a call, set by the kernel when a chunk's normals need the
+    host's check (kernels.inputs); a single-chunk call uses this thread's own."""
+
+    __slots__ = ("values", "address")
+
+    def __init__(self, chunks: int):
+        if chunks == 1:
+            self.values, self.address = _scratch.flag, _scratch.flag_address
+            self.values[0] = 0
+        else:
+            self.values = np.zeros(chunks, dtype=np.int32)
+            self.address = address(self.values)
+
+    def raised(self) -> bool:
+        values = self.values
+        return bool(values[0]) if values.shape[0] == 1 else bool(values.any())
+
+
 class Call:
-    """Everything one shade call launches with; ``run(start, stop)`` shades one chunk.
+    """Everything one shade call launches with; ``run(start, stop, slot)`` shades one chunk.
+
+    fp32 and fp64 kernels read the caller's positions and normals themselves (kernels.inputs:
+    rebase in float64, narrowing, the tail group, the normals' bound); fp16 kernels read lanes
+    prepared here (rebased, scaled, normalized on the host).
 
     Args:
         key: the plan's feature key.
         kernel: its lanes kernel.
         packed: the call's constants (engine._Packed: constants, layout, points64).
-        positions, normals: (N, 3) arrays of the call.
-        staged: their Staged copy (stage), or None.
+        positions, normals: (N, 3) arrays of the call (for fp32 and fp64 as kernel_input made
+            them, unless normalize_on_host: then the caller's normals).
+        staged: their Staged copy (stage; fp16), or None.
         normalize_on_host: normals are normalized here (float64) before they are narrowed.
         origin: the local origin (x, y, z) positions are rebased on, in float64.
         material_index, vertex_color: the call's optional arrays, or None.
         outputs: (kernel argument index, array of whole lane groups) of each output: 7 the
             colour, 8 the primary and 9 the secondary colour.
         scale: the power of two rebased positions are multiplied by (fp16; else 1).
+        chunks: how many chunks the call runs in (one flag each).
     """
 
     __slots__ = ("key", "kernel", "packed", "positions", "staged", "normals", "normalize_on_host", "origin", "scale",
-                 "material_index", "vertex_color", "outputs")
+                 "material_index", "vertex_color", "outputs", "host_lanes", "origin_xyz", "flags", "wide_inputs")
 
     def __init__(self, key, kernel, packed, positions, staged, normals, normalize_on_host, origin, material_index, vertex_color,
-                 outputs, scale=1.0):
+                 outputs, scale=1.0, chunks=1):
         self.key = key
         self.kernel = kernel
         self.packed = packed
@@ -203,26 +259,93 @@ class Call:
         self.staged = staged
         self.normals = normals
         self.normalize_on_host = normalize_on_host
-        # a (6, 1) column: the origin, then zeros for the normals (n - 0 = n exactly, -0 included);
-        # this thread's, read by the chunks while the thread waits for them
-        self.origin = column = _scratch.origin
-        column[0, 0], column[1, 0], column[2, 0] = origin
+        self.host_lanes = key.precision == "fp16"
+        if self.host_lanes:
+            # a (6, 1) column: the origin, then zeros for the normals (n - 0 = n exactly, -0 included);
+            # this thread's, read by the chunks while the thread waits for them
+            self.origin = column = _scratch.origin
+            column[0, 0], column[1, 0], column[2, 0] = origin
+        else:
+            self.origin_xyz = origin
+            self.wide_inputs = ((POSITIONS_WIDE if positions.dtype == _FLOAT64 else 0)
+                                | (NORMALS_WIDE if normalize_on_host or normals.dtype == _FLOAT64 else 0))
+        self.flags = Flags(chunks)
         self.scale = scale
         self.material_index = material_index
         self.vertex_color = vertex_color
         # (argument index, array, address, row stride) of each output the kernel writes
         self.outputs = [(index, out, address(out), out.strides[0]) for index, out in outputs]
 
-    def run(self, start: int, stop: int) -> None:
-        """Shade vertices [start, stop): start is a multiple of the lane width."""
+    def run(self, start: int, stop: int, slot: int = 0) -> None:
+        """Shade vertices [start, stop): start is a multiple of the lane width; ``slot``: the chunk's flag."""
         key = self.key
         count = stop - start
-        # Structure of arrays, one row per component, padded to whole lane groups; the
-        # rebase (in float64, then narrowed: precision stays where the vertices are) and
-        # the transposition are one pass. Padding is zero (a vertex at the origin without
-        # a normal: finite), and its results land in the rows past N, dropped.
+        state = kernels.launch_state(self.kernel)
+        vertex_color = key.vertex_color
+        if self.host_lanes:
+            views = self._host_lanes(start, stop)
+        elif vertex_color:
+            views = lane_views(key.precision, 10, count)  # rows 6-9 only: the kernel reads rows 0-5 from the arrays
+            if views.padding is not None:
+                views.padding[6:].fill(0)
+        else:
+            views = None
+        width = precision_tables.lane_width(key.precision)
+        groups = -(-count // width)
+        padded = groups * width
+        state.set_dim(groups)
+        if views is not None:
+            state.set_buffer(0, views.address, views.shape, views.strides)
+        if vertex_color:
+            lanes = views.lanes
+            colours = self.vertex_color[start:stop]
+            limit = precision_tables.colour_limit(precision_tables.scalar_dtype(key.precision))
+            lanes[9, :count] = 1.0
+            np.copyto(lanes[6 : 6 + colours.shape[1], :count], np.clip(colours, -limit, limit).T, casting="unsafe")
+        if not self.host_lanes:
+            normals = None
+            state.set_int(_COUNT, count)
+            self._set_rows(state, _POSITIONS32, self.positions, start, stop)
+            if self.normalize_on_host:
+                with np.errstate(under="ignore"):  # the reference's rule, in float64; narrowed by the kernel
+                    normals = normalize_rows(np.asarray(self.normals[start:stop], dtype=np.float64))
+                self._set_rows(state, _NORMALS32, normals, 0, count)
+            else:
+                self._set_rows(state, _NORMALS32, self.normals, start, stop)
+            state.set_int(_WIDE_INPUTS, self.wide_inputs)
+            x, y, z = self.origin_xyz
+            state.set_int(_ORIGIN, x)
+            state.set_int(_ORIGIN + 1, y)
+            state.set_int(_ORIGIN + 2, z)
+            state.set_buffer(_FLAGS, self.flags.address + 4 * slot, (1,), (4,))
+        if key.indexed_material:
+            indices, indices_address = scratch(1, padded, np.int32, slot="material_index")
+            indices[0, count:] = 0
+            indices[0, :count] = self.material_index[start:stop]
+            state.set_buffer(1, indices_address, (groups,), (width * 4,))
+        state.set_constants(self.packed)
+        for index, _, out_address, row in self.outputs:
+            state.set_buffer(index, out_address + start * row, (padded,), (row,))
+        state.run()
+
+    @staticmethod
+    def _set_rows(state, index: int, array: np.ndarray, start: int, stop: int) -> None:
+        """Rows [start, stop) of a C-contiguous (N, 3) float32 or float64 array as the kernel's flat
+        argument ``index`` (float32) or ``index + 1`` (float64); the other one set to no array."""
+        item = array.itemsize
+        wide = item == 8
+        state.set_descriptor(index + (not wide), None)
+        if stop > start:
+            state.set_buffer(index + wide, array.ctypes.data + 3 * item * start, (3 * (stop - start),), (item,))
+
+    def _host_lanes(self, start: int, stop: int) -> LaneViews:
+        """fp16's lanes of vertices [start, stop): rebased (in float64, then narrowed: precision
+        stays where the vertices are) and scaled, normalized normals; transposition in the same pass."""
+        key = self.key
+        count = stop - start
+        # Padding is zero (a vertex at the origin without a normal: finite), and its results
+        # land in the rows past N, dropped.
         views = lane_views(key.precision, 10 if key.vertex_color else 6, count)
-        width = views.width
         if views.padding is not None:
             views.padding.fill(0)
         staged = self.staged
@@ -245,23 +368,4 @@ class Call:
                 with np.errstate(under="ignore"):
                     normals = normalize_rows(np.asarray(normals, dtype=np.float64))  # the reference's rule
             np.copyto(views.normals, normals.T, casting="unsafe")
-        if key.vertex_color:
-            lanes = views.lanes
-            colours = self.vertex_color[start:stop]
-            limit = precision_tables.colour_limit(precision_tables.scalar_dtype(key.precision))
-            lanes[9, :count] = 1.0
-            np.copyto(lanes[6 : 6 + colours.shape[1], :count], np.clip(colours, -limit, limit).T, casting="unsafe")
-        state = kernels.launch_state(self.kernel)
-        groups = views.shape[1]
-        padded = groups * width
-        state.set_dim(groups)
-        state.set_buffer(0, views.address, views.shape, views.strides)
-        if key.indexed_material:
-            indices, indices_address = scratch(1, padded, np.int32, slot="material_index")
-            indices[0, count:] = 0
-            indices[0, :count] = self.material_index[start:stop]
-            state.set_buffer(1, indices_address, (groups,), (width * 4,))
-        state.set_constants(self.packed)
-        for index, _, out_address, row in self.outputs:
-            state.set_buffer(index, out_address + start * row, (padded,), (row,))
-        state.run()
+        return views

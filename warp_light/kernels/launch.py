@@ -69,7 +69,10 @@ class LaunchState:
 
     def __init__(self, kernel, direct: bool | None = None):
         _init_descriptors()
-        arguments = [None, None, None, 0, 0, 0, None, None, None, None]
+        # (kernel.py's argument order: lanes, material index, constants, three ints, points64,
+        # three outputs; then count, the float32 and float64 positions and normals, the
+        # wide_inputs bits, the origin's three float64 coordinates, the flag)
+        arguments = [None, None, None, 0, 0, 0, None, None, None, None, 0, None, None, None, None, 0, 0.0, 0.0, 0.0, None]
         self.launch = wp.launch(kernel, dim=1, inputs=arguments, device="cpu", record_cmd=True)
         self.groups = 1
         self.values: list = [None] * len(arguments)  # ints, descriptors, or (shape, strides, descriptor)
