@@ -94,6 +94,14 @@ def address(array: np.ndarray) -> int:
     return ctypes.addressof(ctypes.c_char.from_buffer(array))
 
 
+def data_address(array: np.ndarray) -> int:
+    """The address of a C-contiguous array's first element, writable or not."""
+    try:
+        return ctypes.addressof(ctypes.c_char.from_buffer(array))
+    except (TypeError, ValueError):  # read-only (or empty)
+        return array.ctypes.data
+
+
 class Staged:
     """A small call's positions and normals as one transposed (6, N) float64 scratch array.
 
@@ -133,11 +141,20 @@ def stage(positions: np.ndarray, normals: np.ndarray | None) -> Staged | None:
     return staged
 
 
-def position_bounds(positions: np.ndarray, staged: Staged | None) -> tuple[list, list]:
-    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach them)."""
+def position_bounds(positions: np.ndarray, staged: Staged | None, pool=None) -> tuple[list, list]:
+    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach them).
+
+    ``pool``: an executor reducing halves of a large call on two of its threads (min and max are
+    exact in any order), or None.
+    """
     if staged is not None:
         rows = staged.positions
         return np.minimum.reduce(rows, axis=1).tolist(), np.maximum.reduce(rows, axis=1).tolist()
+    if pool is not None:
+        half = positions.shape[0] // 2
+        parts = [pool.submit(arrays.column_range, part) for part in (positions[:half], positions[half:])]
+        (low, high), (low2, high2) = (part.result() for part in parts)
+        return np.minimum(low, low2).tolist(), np.maximum(high, high2).tolist()
     low, high = arrays.column_range(positions)
     return low.tolist(), high.tolist()
 
@@ -248,7 +265,7 @@ class Call:
     """
 
     __slots__ = ("key", "kernel", "packed", "positions", "staged", "normals", "normalize_on_host", "origin", "scale",
-                 "material_index", "vertex_color", "outputs", "host_lanes", "origin_xyz", "flags", "wide_inputs")
+                 "material_index", "vertex_color", "outputs", "host_lanes", "origin_xyz", "flags", "wide_inputs", "rows")
 
     def __init__(self, key, kernel, packed, positions, staged, normals, normalize_on_host, origin, material_index, vertex_color,
                  outputs, scale=1.0, chunks=1):
@@ -269,6 +286,9 @@ class Call:
             self.origin_xyz = origin
             self.wide_inputs = ((POSITIONS_WIDE if positions.dtype == _FLOAT64 else 0)
                                 | (NORMALS_WIDE if normalize_on_host or normals.dtype == _FLOAT64 else 0))
+            # (address, item size) of the positions, and of the normals unless normalized per chunk
+            self.rows = ((data_address(positions), positions.itemsize),
+                         None if normalize_on_host else (data_address(normals), normals.itemsize))
         self.flags = Flags(chunks)
         self.scale = scale
         self.material_index = material_index
@@ -305,13 +325,14 @@ class Call:
         if not self.host_lanes:
             normals = None
             state.set_int(_COUNT, count)
-            self._set_rows(state, _POSITIONS32, self.positions, start, stop)
-            if self.normalize_on_host:
+            positions_rows, normals_rows = self.rows
+            _set_rows(state, _POSITIONS32, positions_rows, start, count)
+            if normals_rows is None:
                 with np.errstate(under="ignore"):  # the reference's rule, in float64; narrowed by the kernel
                     normals = normalize_rows(np.asarray(self.normals[start:stop], dtype=np.float64))
-                self._set_rows(state, _NORMALS32, normals, 0, count)
+                _set_rows(state, _NORMALS32, (normals.ctypes.data, 8), 0, count)
             else:
-                self._set_rows(state, _NORMALS32, self.normals, start, stop)
+                _set_rows(state, _NORMALS32, normals_rows, start, count)
             state.set_int(_WIDE_INPUTS, self.wide_inputs)
             x, y, z = self.origin_xyz
             state.set_int(_ORIGIN, x)
@@ -327,16 +348,6 @@ class Call:
         for index, _, out_address, row in self.outputs:
             state.set_buffer(index, out_address + start * row, (padded,), (row,))
         state.run()
-
-    @staticmethod
-    def _set_rows(state, index: int, array: np.ndarray, start: int, stop: int) -> None:
-        """Rows [start, stop) of a C-contiguous (N, 3) float32 or float64 array as the kernel's flat
-        argument ``index`` (float32) or ``index + 1`` (float64); the other one set to no array."""
-        item = array.itemsize
-        wide = item == 8
-        state.set_descriptor(index + (not wide), None)
-        if stop > start:
-            state.set_buffer(index + wide, array.ctypes.data + 3 * item * start, (3 * (stop - start),), (item,))
 
     def _host_lanes(self, start: int, stop: int) -> LaneViews:
         """fp16's lanes of vertices [start, stop): rebased (in float64, then narrowed: precision
@@ -369,3 +380,13 @@ class Call:
                     normals = normalize_rows(np.asarray(normals, dtype=np.float64))  # the reference's rule
             np.copyto(views.normals, normals.T, casting="unsafe")
         return views
+
+
+def _set_rows(state, index: int, rows: tuple, start: int, count: int) -> None:
+    """``count`` rows from ``start`` of a C-contiguous (N, 3) float32 or float64 array ((address,
+    item size)) as the kernel's flat argument ``index`` (float32) or ``index + 1`` (float64); the
+    other one set to no array."""
+    data, item = rows
+    wide = item == 8
+    state.set_descriptor(index + (not wide), None)
+    state.set_buffer(index + wide, data + 3 * item * start, (3 * count,), (item,))
