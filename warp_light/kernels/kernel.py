@@ -15,8 +15,9 @@ from ..plan import CallPlan
 from ..precision import lane_width, precise_half_vector
 from . import layout as L
 from .lanes import HALF_VECTOR_REDO_SQUARED, constant_loader, lane_helpers, lane_types, output_type, scalar_types
-from .inputs import vertex_loaders
 from .light_term import light_term_function
+
+from .inputs import vertex_loaders
 
 __all__ = ["MODULE_OPTIONS", "kernel_for"]
 
