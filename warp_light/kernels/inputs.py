@@ -23,6 +23,7 @@ in long long: a launch may pass more than 2^31 / 3 rows).
 
 import functools
 
+import numpy as np
 import warp as wp
 
 from .. import precision as precision_tables
@@ -62,20 +63,37 @@ def _load_snippet(width: int, stored: str, bit: int, rebase: bool) -> str:
 """
 
 
-def _check_snippet(width: int, limit: float) -> str:
-    """C++ setting flags[0] when a component of the group's normals is not within +-limit."""
+def _largest_within(limit: float, dtype) -> str:
+    """The largest finite value of ``dtype`` at most ``limit``, as a C++ literal: |x| <= it in
+    ``dtype`` decides |x| <= limit exactly (NaN and Inf fail it), without converting x."""
+    info = np.finfo(dtype)
+    with np.errstate(over="ignore"):
+        value = dtype(limit) if limit < float(info.max) else info.max
+    if float(value) > limit:
+        value = np.nextafter(value, dtype(0))
+    return float(value).hex() + ("f" if dtype == np.float32 else "")
 
-    def body(source: str, array: str) -> str:
+
+def _check_snippet(width: int, limit: float) -> str:
+    """C++ setting flags[0] when a component of the group's normals is not within +-limit
+    (a whole group: 3W values, a loop clang vectorizes into compares; the tail: the rest)."""
+
+    def body(source: str, array: str, dtype) -> str:
+        bound = _largest_within(limit, dtype)
         return f"""
         const {source}* data = {array}.data + 3 * (long long)first;
-        for (int k = 0; k < values; ++k)
-            ok &= (fabs((double)data[k]) <= {limit!r});"""
+        if (first + {width} <= count) {{
+            for (int k = 0; k < {3 * width}; ++k)
+                ok &= (fabs(data[k]) <= {bound});
+        }} else {{
+            for (int k = 0; k < 3 * (count - first); ++k)
+                ok &= (fabs(data[k]) <= {bound});
+        }}"""
 
     return f"""
-    const int values = 3 * ((first + {width} <= count) ? {width} : (count - first));
     bool ok = true;
-    if (wide_inputs & {NORMALS_WIDE}) {{{body('double', 'wide')}
-    }} else {{{body('float', 'narrow')}
+    if (wide_inputs & {NORMALS_WIDE}) {{{body('double', 'wide', np.float64)}
+    }} else {{{body('float', 'narrow', np.float32)}
     }}
     if (!ok) flags.data[0] = 1;
 """
