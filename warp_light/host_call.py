@@ -329,7 +329,7 @@ class Call:
             _set_rows(state, _POSITIONS32, positions_rows, start, count)
             if normals_rows is None:
                 with np.errstate(under="ignore"):  # the reference's rule, in float64; narrowed by the kernel
-                    normals = normalize_rows(np.asarray(self.normals[start:stop], dtype=np.float64))
+                    normals = np.ascontiguousarray(normalize_rows(np.asarray(self.normals[start:stop], dtype=np.float64)))
                 _set_rows(state, _NORMALS32, (normals.ctypes.data, 8), 0, count)
             else:
                 _set_rows(state, _NORMALS32, normals_rows, start, count)
