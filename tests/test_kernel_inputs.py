@@ -240,17 +240,3 @@ def test_errors_keep_their_order_normals_vertex_colours_extent():
     with pytest.raises(ValueError, match="^positions extend"):
         shade(far, normals)
 
-
-def test_bounds_reduced_in_two_halves_are_those_of_one_reduction():
-    from concurrent.futures import ThreadPoolExecutor
-
-    from warp_light import host_call
-
-    positions, _ = vertices(250_001, seed=6, offset=1e7)
-    with ThreadPoolExecutor(2) as pool:
-        assert host_call.position_bounds(positions, None, pool) == host_call.position_bounds(positions, None)
-        positions[200_000, 1] = np.nan  # in the second half
-        low, high = host_call.position_bounds(positions, None, pool)
-        assert np.isnan(low[1]) and np.isnan(high[1]) and np.isfinite(low[0] + high[0] + low[2] + high[2])
-    with pytest.raises(ValueError, match=r"^positions\[200000\] is not finite"):
-        shade(positions, np.ones_like(positions))

@@ -194,11 +194,6 @@ _plan_kernels: dict = {}
 MAX_AUTOMATIC_CHUNK = 1 << 20
 
 
-#: Calls of at least this many vertices reduce their positions' bounds on two pool threads
-#: (1M vertices: 1.1 ms in one thread, a twentieth of an fp32 call once the kernel reads the arrays).
-PARALLEL_BOUNDS = 100_000
-
-
 def _chunk_bounds(count: int, settings: Parallelism, width: int = 1) -> list[tuple[int, int]]:
     """Contiguous (start, stop) chunks of a call; every start is a multiple of ``width``
     (the kernel's lanes), so that chunks tile the lane groups of one launch exactly."""
@@ -298,8 +293,7 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     host_lanes = precision == "fp16"  # else the kernel reads the arrays (kernels.inputs)
     staged = host_call.stage(positions, normals if host_lanes else None)  # a small call's float64 copy, or None
     # Python numbers: a call's few scalars cost less so
-    pool = _executor() if count >= PARALLEL_BOUNDS and _settings.workers > 1 and count >= _settings.parallel_threshold else None
-    (low_x, low_y, low_z), (high_x, high_y, high_z) = host_call.position_bounds(positions, staged, pool)
+    (low_x, low_y, low_z), (high_x, high_y, high_z) = host_call.position_bounds(positions, staged)
     if not math.isfinite(low_x + low_y + low_z + high_x + high_y + high_z):  # NaN and Inf reach the bounds (or overflow it)
         arrays.check_finite_rows("positions", positions)
     if host_lanes:

@@ -141,20 +141,11 @@ def stage(positions: np.ndarray, normals: np.ndarray | None) -> Staged | None:
     return staged
 
 
-def position_bounds(positions: np.ndarray, staged: Staged | None, pool=None) -> tuple[list, list]:
-    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach them).
-
-    ``pool``: an executor reducing halves of a large call on two of its threads (min and max are
-    exact in any order), or None.
-    """
+def position_bounds(positions: np.ndarray, staged: Staged | None) -> tuple[list, list]:
+    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach them)."""
     if staged is not None:
         rows = staged.positions
         return np.minimum.reduce(rows, axis=1).tolist(), np.maximum.reduce(rows, axis=1).tolist()
-    if pool is not None:
-        half = positions.shape[0] // 2
-        parts = [pool.submit(arrays.column_range, part) for part in (positions[:half], positions[half:])]
-        (low, high), (low2, high2) = (part.result() for part in parts)
-        return np.minimum(low, low2).tolist(), np.maximum(high, high2).tolist()
     low, high = arrays.column_range(positions)
     return low.tolist(), high.tolist()
 
