@@ -9,6 +9,8 @@ copy, one launch and many chunks, a huge normal and its float64 normalization).
 
 # (no `from __future__ import annotations`: Warp evaluates the probe kernel's annotations)
 
+import math
+
 import numpy as np
 import pytest
 import warp as wp
@@ -240,3 +242,40 @@ def test_errors_keep_their_order_normals_vertex_colours_extent():
     with pytest.raises(ValueError, match="^positions extend"):
         shade(far, normals)
 
+
+
+@pytest.mark.parametrize("dtype", [np.float32, np.float64])
+@pytest.mark.parametrize("count", [16, 17, 65_536, 100_003])
+def test_the_bounds_kernel_gives_numpys_bounds(dtype, count):
+    from warp_light import arrays, host_call
+    from warp_light.kernels import extent
+
+    engine._init_warp()
+    positions = vertices(count, seed=count, offset=1e7)[0].astype(dtype)
+    out = np.zeros(7)
+    extent.column_bounds(positions.ctypes.data, count, np.dtype(dtype).name, out.ctypes.data)
+    low, high = arrays.column_range(positions)
+    assert out[:3].tolist() == low.tolist() and out[3:6].tolist() == high.tolist() and out[6] == 0.0
+    assert host_call.position_bounds(positions, None) == (low.tolist(), high.tolist())
+    for row, column, value in ((count - 1, 2, np.nan), (count // 2, 0, np.inf), (0, 1, -np.inf)):
+        bad = positions.copy()
+        bad[row, column] = value
+        extent.column_bounds(bad.ctypes.data, count, np.dtype(dtype).name, out.ctypes.data)
+        assert out[6] == 1.0
+        if count >= host_call.BOUNDS_KERNEL_ROWS:
+            with pytest.raises(ValueError, match=rf"^positions\[{row}\] is not finite"):
+                shade(bad, np.ones_like(bad))
+
+
+def test_a_zero_bound_keeps_numpys_sign():
+    from warp_light import arrays, host_call
+
+    engine._init_warp()
+    positions = vertices(host_call.BOUNDS_KERNEL_ROWS, seed=8)[0]
+    positions[:, 0] = np.abs(positions[:, 0])
+    positions[::2, 0] = -0.0
+    positions[1::4, 0] = 0.0
+    low, high = arrays.column_range(positions)
+    bounds = host_call.position_bounds(positions, None)
+    assert bounds == (low.tolist(), high.tolist())
+    assert [math.copysign(1.0, value) for value in bounds[0]] == [math.copysign(1.0, value) for value in low.tolist()]

@@ -32,6 +32,7 @@ from typing import Sequence
 import numpy as np
 
 from . import arrays, header_cache, host_call, kernels
+from .kernels import extent
 from . import precision as precision_tables
 from .model import Light, LightModel, Material
 from .plan import CallPlan, plan_call
@@ -173,6 +174,9 @@ def _kernel(plan: CallPlan):
     if plan.kernel_name not in _loaded_kernels:
         # Load (compile or fetch from the cache) in this thread, before any pool thread launches.
         wp.load_module(kernel.module, device="cpu")
+        if plan.vertex_count >= host_call.BOUNDS_KERNEL_ROWS:  # and the bounds' kernels (warmup compiles them too)
+            extent.load("float32")
+            extent.load("float64")
         header_cache.save_new_headers()
         _loaded_kernels.add(plan.kernel_name)
     if len(_plan_kernels) >= 256:
@@ -293,6 +297,8 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
     host_lanes = precision == "fp16"  # else the kernel reads the arrays (kernels.inputs)
     staged = host_call.stage(positions, normals if host_lanes else None)  # a small call's float64 copy, or None
     # Python numbers: a call's few scalars cost less so
+    if count >= host_call.BOUNDS_KERNEL_ROWS:
+        _init_warp()  # (the bounds' kernel)
     (low_x, low_y, low_z), (high_x, high_y, high_z) = host_call.position_bounds(positions, staged)
     if not math.isfinite(low_x + low_y + low_z + high_x + high_y + high_z):  # NaN and Inf reach the bounds (or overflow it)
         arrays.check_finite_rows("positions", positions)

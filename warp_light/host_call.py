@@ -30,6 +30,7 @@ import numpy as np
 
 from . import arrays, kernels
 from . import precision as precision_tables
+from .kernels import extent
 from .kernels.inputs import NORMALS_WIDE, POSITIONS_WIDE
 from .reference import normalize_rows
 
@@ -38,6 +39,9 @@ __all__ = ["Call", "Staged", "has_huge_normal", "position_bounds", "scratch", "s
 #: Calls with fewer vertices are staged (arrays.column_range's threshold for plain axis-0
 #: reductions, below which those cost more).
 SMALL_CALL = 4096
+#: Calls of at least this many C-contiguous float32 or float64 positions take their bounds from
+#: kernels.extent (one pass) instead of numpy (two).
+BOUNDS_KERNEL_ROWS = 65_536
 #: Scratch views kept per thread and kind (shapes of calls seen; others are made again).
 _VIEWS_KEPT = 64
 
@@ -53,6 +57,9 @@ class _ThreadScratch(threading.local):
         # the flag of this thread's single-chunk calls (Flags), and its address
         self.flag = np.zeros(1, dtype=np.int32)
         self.flag_address = self.flag.ctypes.data
+        # kernels.extent's output: minima, maxima, the non-finite flag
+        self.bounds = np.zeros(7)
+        self.bounds_address = self.bounds.ctypes.data
 
 
 _scratch = _ThreadScratch()
@@ -142,10 +149,24 @@ def stage(positions: np.ndarray, normals: np.ndarray | None) -> Staged | None:
 
 
 def position_bounds(positions: np.ndarray, staged: Staged | None) -> tuple[list, list]:
-    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach them)."""
+    """(per-column minima, maxima) of (N, 3) positions as Python numbers (NaN and Inf reach them:
+    a non-finite value gives NaN bounds).
+
+    Large C-contiguous float32 and float64 positions are reduced in one pass by kernels.extent
+    (Warp initialized: engine._init_warp); numpy's reductions decide the sign of a zero bound.
+    """
     if staged is not None:
         rows = staged.positions
         return np.minimum.reduce(rows, axis=1).tolist(), np.maximum.reduce(rows, axis=1).tolist()
+    dtype = positions.dtype
+    if positions.shape[0] >= BOUNDS_KERNEL_ROWS and (dtype == _FLOAT32 or dtype == _FLOAT64) and positions.flags.c_contiguous:
+        out = _scratch.bounds
+        extent.column_bounds(data_address(positions), positions.shape[0], dtype.name, _scratch.bounds_address)
+        if out[6]:
+            return [math.nan] * 3, [math.nan] * 3
+        low, high = out[0:3].tolist(), out[3:6].tolist()
+        if 0.0 not in low and 0.0 not in high:
+            return low, high
     low, high = arrays.column_range(positions)
     return low.tolist(), high.tolist()
 

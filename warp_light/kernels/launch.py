@@ -65,14 +65,17 @@ class LaunchState:
         kernel: the lanes kernel.
         direct: call the kernel's entry point with a kept argument structure (Warp 1.20);
             False: through Launch.launch. None: as this Warp version allows.
+        arguments: placeholder arguments of another kernel (None for arrays, 0 for ints); None:
+            the lanes kernel's.
     """
 
-    def __init__(self, kernel, direct: bool | None = None):
+    def __init__(self, kernel, direct: bool | None = None, arguments: list | None = None):
         _init_descriptors()
-        # (kernel.py's argument order: lanes, material index, constants, three ints, points64,
-        # three outputs; then count, the float32 and float64 positions and normals, the
-        # wide_inputs bits, the origin's three float64 coordinates, the flag)
-        arguments = [None, None, None, 0, 0, 0, None, None, None, None, 0, None, None, None, None, 0, 0.0, 0.0, 0.0, None]
+        if arguments is None:
+            # (kernel.py's argument order: lanes, material index, constants, three ints, points64,
+            # three outputs; then count, the float32 and float64 positions and normals, the
+            # wide_inputs bits, the origin's three float64 coordinates, the flag)
+            arguments = [None, None, None, 0, 0, 0, None, None, None, None, 0, None, None, None, None, 0, 0.0, 0.0, 0.0, None]
         self.launch = wp.launch(kernel, dim=1, inputs=arguments, device="cpu", record_cmd=True)
         self.groups = 1
         self.values: list = [None] * len(arguments)  # ints, descriptors, or (shape, strides, descriptor)
@@ -160,12 +163,13 @@ class LaunchState:
             self.launch.launch()
 
 
-def launch_state(kernel) -> LaunchState:
-    """This thread's LaunchState of ``kernel`` (recorded at the kernel's first launch in the thread)."""
+def launch_state(kernel, arguments: list | None = None) -> LaunchState:
+    """This thread's LaunchState of ``kernel`` (recorded at the kernel's first launch in the
+    thread; ``arguments``: as LaunchState's)."""
     by_kernel = getattr(_launches, "by_kernel", None)
     if by_kernel is None:
         by_kernel = _launches.by_kernel = {}
     state = by_kernel.get(kernel.key)
     if state is None:
-        state = by_kernel[kernel.key] = LaunchState(kernel)
+        state = by_kernel[kernel.key] = LaunchState(kernel, arguments=arguments)
     return state
