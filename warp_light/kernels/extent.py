@@ -63,29 +63,30 @@ def _snippet(source: str) -> str:
 """
 
 
+@wp.func_native(_snippet("float"))
+def column_bounds_float32(data: wp.array(dtype=wp.float32), rows: int, out: wp.array(dtype=wp.float64)): ...
+
+
+@wp.func_native(_snippet("double"))
+def column_bounds_float64(data: wp.array(dtype=wp.float64), rows: int, out: wp.array(dtype=wp.float64)): ...
+
+
+def bounds_float32(data: wp.array(dtype=wp.float32), rows: int, out: wp.array(dtype=wp.float64)):
+    column_bounds_float32(data, rows, out)
+
+
+def bounds_float64(data: wp.array(dtype=wp.float64), rows: int, out: wp.array(dtype=wp.float64)):
+    column_bounds_float64(data, rows, out)
+
+
 @functools.cache
 def _kernel(dtype: str):
-    """The bounds kernel of float32 or float64 positions (loaded on first use)."""
+    """The bounds kernel of "float32" or "float64" positions, loaded (compiled or from Warp's
+    kernel cache) on first use."""
     from .kernel import MODULE_OPTIONS
 
-    if dtype == "float32":
-
-        @wp.func_native(_snippet("float"))
-        def column_bounds_float32(data: wp.array(dtype=wp.float32), rows: int, out: wp.array(dtype=wp.float64)): ...
-
-        def bounds_float32(data: wp.array(dtype=wp.float32), rows: int, out: wp.array(dtype=wp.float64)):
-            column_bounds_float32(data, rows, out)
-
-        kernel = wp.kernel(bounds_float32, module="unique", enable_backward=False, module_options=MODULE_OPTIONS)
-    else:
-
-        @wp.func_native(_snippet("double"))
-        def column_bounds_float64(data: wp.array(dtype=wp.float64), rows: int, out: wp.array(dtype=wp.float64)): ...
-
-        def bounds_float64(data: wp.array(dtype=wp.float64), rows: int, out: wp.array(dtype=wp.float64)):
-            column_bounds_float64(data, rows, out)
-
-        kernel = wp.kernel(bounds_float64, module="unique", enable_backward=False, module_options=MODULE_OPTIONS)
+    function = bounds_float32 if dtype == "float32" else bounds_float64
+    kernel = wp.kernel(function, module="unique", enable_backward=False, module_options=MODULE_OPTIONS)
     wp.load_module(kernel.module, device="cpu")
     return kernel
 
