@@ -12,6 +12,7 @@ import pytest
 import warp_light as wl
 from warp_light import engine, kernel_cache
 from warp_light import plan as plan_module
+from warp_light.kernels import extent
 
 LIGHTS = [
     wl.Light(position=(2.0, 3.0, 4.0, 1.0), spot_cutoff=60.0, spot_exponent=3.0, spot_direction=(-0.4, -0.6, -0.8),
@@ -143,8 +144,10 @@ def test_the_plans_kernel_name_is_the_kernel_launched(count, launched):
     assert (plan.exponents is None) == (count < plan_module.BAKE_THRESHOLD)
     out = wl.run_plan(plan, positions, normals)
     np.testing.assert_array_equal(out, wl.shade(positions, normals, LIGHTS, MATERIAL, MODEL))
-    assert {kernel.key for kernel in launched} == {plan.kernel_name}
-    (module,) = {kernel.module for kernel in launched}
+    shading = [kernel for kernel in launched if kernel.module is not extent._kernel("float32").module
+               and kernel.module is not extent._kernel("float64").module]  # (the positions' bounds: kernels.extent)
+    assert {kernel.key for kernel in shading} == {plan.kernel_name}
+    (module,) = {kernel.module for kernel in shading}
     assert module.name.startswith(plan.kernel_name + "_")
     # kernel_cache reports that very module (baked exponents included), now compiled
     status = kernel_cache.kernel_status(plan)
