@@ -34,7 +34,7 @@ from .kernels import extent
 from .kernels.inputs import NORMALS_WIDE, POSITIONS_WIDE
 from .reference import normalize_rows
 
-__all__ = ["Call", "Staged", "has_huge_normal", "position_bounds", "scratch", "stage"]
+__all__ = ["BOUNDS_KERNEL_ROWS", "Call", "Flags", "Staged", "data_address", "has_huge_normal", "kernel_input", "position_bounds", "scratch", "stage"]
 
 #: Calls with fewer vertices are staged (arrays.column_range's threshold for plain axis-0
 #: reductions, below which those cost more).
