@@ -68,7 +68,7 @@ def probe(precision: str):
             out[3, first + j] = nx[j]
             out[4, first + j] = ny[j]
             out[5, first + j] = nz[j]
-        wp.static(loaders["check_normals"])(normals32, normals64, wide_inputs, first, count, flags)
+        wp.static(loaders["check_normals"])(normals32, normals64, wide_inputs, first, count, flags)  # (its result: the kernel's return)
 
     lanes_probe.__name__ = lanes_probe.__qualname__ = f"lanes_probe_{precision}"
     _probes[precision] = kernel = wp.kernel(lanes_probe, module="unique", enable_backward=False)

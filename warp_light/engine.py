@@ -314,16 +314,19 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
         huge = False if kernel_normals.dtype == normals.dtype else arrays.has_huge_component(normals, normal_limit)
     normalize_on_host = huge or host_lanes
     deferred = not host_lanes and kernel_normals.dtype == normals.dtype  # the normals' check waits for the flag
-    if vertex_color is not None and not deferred:
-        arrays.check_finite_rows("vertex_color", vertex_color)
+    if vertex_color is not None:
+        try:
+            arrays.check_finite_rows("vertex_color", vertex_color)
+        except ValueError:
+            if deferred:  # a normals error comes first, as it did
+                arrays.has_huge_component(normals, normal_limit)
+            raise
     # halves first: low + high overflows for coordinates beyond 9e307
     origin = (low_x * 0.5 + high_x * 0.5, low_y * 0.5 + high_y * 0.5, low_z * 0.5 + high_z * 0.5)
     extent = max(high_x - origin[0], high_y - origin[1], high_z - origin[2])
     if extent > coordinate_limit:
-        if deferred:  # the errors in their order: normals, vertex colours, then the extent
+        if deferred:  # the errors in their order: normals (vertex colours were checked), then the extent
             arrays.has_huge_component(normals, normal_limit)
-            if vertex_color is not None:
-                arrays.check_finite_rows("vertex_color", vertex_color)
         arrays.check_extent(extent, precision)  # raises, naming the limit
     scale = precision_tables.position_scale(precision, extent) if precision == "fp16" else 1.0
 
@@ -340,10 +343,11 @@ def _run_checked(plan: CallPlan, positions, normals, material_index, vertex_colo
                           chunks=1 if bounds is None else len(bounds))
     _run_chunks(call, count, bounds)
     if deferred:
-        if call.flags.raised():  # a normal beyond the kernel's limit, or not finite
-            huge = arrays.has_huge_component(normals, normal_limit)  # raises naming the row when not finite
-        if vertex_color is not None:
-            arrays.check_finite_rows("vertex_color", vertex_color)
+        if call.flags.raised():  # a normal beyond the kernel's limit, or not finite (its group was not shaded)
+            arrays.has_huge_component(normals, normal_limit)  # raises naming the row when not finite
+            # else a component is beyond the limit (has_huge_component's sum-of-squares shortcut may
+            # round it within when it is within an ulp or so): normalized on the host
+            huge = True
         if huge:  # again, normalized on the host (the colours of the first launch are overwritten)
             call = host_call.Call(key, kernel, packed, kernel_positions, None, normals, True, origin, material_index,
                                   vertex_color, outputs, chunks=1 if bounds is None else len(bounds))

@@ -12,8 +12,10 @@ group's tail) repeat its last row: finite, and their colours land in the output'
 
 The normals are bounded on the way: a group whose components are not all at most the precision's
 squared_length_limit in magnitude (NaN and Inf included: ``!(|v| <= limit)``, in float64 before
-narrowing) sets the launch's flag, and the host then decides (arrays.has_huge_component: the
-error naming the row, or normalization on the host and a second launch).
+narrowing) sets the launch's flag and is not shaded (its colours would be dropped, and NaN or
+overflowed values must not reach the arithmetic: pow-table indexes a table by them); the host then
+decides (arrays.has_huge_component: the error naming the row, or normalization on the host and a
+second launch).
 
 Native snippets: Warp's ``array[i]`` wraps negative indices and multiplies by a run-time stride;
 the engine passes C-contiguous flat views, so row r's component c is ``data[3 r + c]`` (indices
@@ -96,6 +98,7 @@ def _check_snippet(width: int, limit: float) -> str:
     }} else {{{body('float', 'narrow', np.float32)}
     }}
     if (!ok) flags.data[0] = 1;
+    return ok ? 0 : 1;
 """
 
 
@@ -109,7 +112,8 @@ def vertex_loaders(precision: str, width: int) -> dict:
         positions, by bit POSITIONS_WIDE of ``wide_inputs``; ``normals(narrow, wide, wide_inputs,
         first, count, component)``: stored lanes of a normal component (bit NORMALS_WIDE);
         ``check_normals(narrow, wide, wide_inputs, first, count, flags)``: flags[0] = 1 when a
-        component of the group is beyond precision.squared_length_limit or not finite.
+        component of the group is beyond precision.squared_length_limit or not finite, and then
+        returns 1 (else 0): the kernel shades no such group (a NaN could index a power table).
     """
     stored_lanes, _, _ = lane_types(precision, width)
     stored_name = precision_tables.scalar_type_name(precision)
@@ -128,7 +132,7 @@ def vertex_loaders(precision: str, width: int) -> dict:
 
     @specialized.func_native(_check_snippet(width, limit))
     def check_normals(narrow: wp.array(dtype=wp.float32), wide: wp.array(dtype=wp.float64), wide_inputs: int,
-                      first: int, count: int, flags: wp.array(dtype=wp.int32)): ...
+                      first: int, count: int, flags: wp.array(dtype=wp.int32)) -> int: ...
 
     return {"positions": load_positions, "normals": load_normals, "check_normals": check_normals}
 

@@ -135,7 +135,8 @@ def _generate(key: FeatureKey, exponents, name: str) -> wp.Kernel:
             px = wp.static(inputs["positions"])(positions32, positions64, wide_inputs, first_row, count, 0, origin_x)
             py = wp.static(inputs["positions"])(positions32, positions64, wide_inputs, first_row, count, 1, origin_y)
             pz = wp.static(inputs["positions"])(positions32, positions64, wide_inputs, first_row, count, 2, origin_z)
-            wp.static(inputs["check_normals"])(normals32, normals64, wide_inputs, first_row, count, flags)
+            if wp.static(inputs["check_normals"])(normals32, normals64, wide_inputs, first_row, count, flags) != 0:
+                return  # a normal the host must check (its colours are not used): nothing computed from it
             nx, ny, nz = normalize3(
                 wp.static(inputs["normals"])(normals32, normals64, wide_inputs, first_row, count, 0),
                 wp.static(inputs["normals"])(normals32, normals64, wide_inputs, first_row, count, 1),
