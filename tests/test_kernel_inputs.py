@@ -279,3 +279,18 @@ def test_a_zero_bound_keeps_numpys_sign():
     bounds = host_call.position_bounds(positions, None)
     assert bounds == (low.tolist(), high.tolist())
     assert [math.copysign(1.0, value) for value in bounds[0]] == [math.copysign(1.0, value) for value in low.tolist()]
+
+
+@pytest.mark.parametrize("precision", ["fp32", "fp64"])
+def test_flagged_groups_are_not_shaded_so_no_nan_reaches_a_power_table(precision):
+    # pow-table indexes its table by int(x): a NaN from an unnormalized normal would read far
+    # outside the constants; the flagged group is skipped, then the host normalizes or refuses
+    positions, normals = vertices(5003, seed=9)
+    huge = normals.copy()
+    huge[::7] *= 1e300
+    colours = shade(positions, huge, precision, approx="pow-table")
+    with np.errstate(over="ignore", under="ignore"):
+        np.testing.assert_array_equal(colours, shade(positions, normalize_rows(huge), precision, approx="pow-table"))
+    huge[4000, 2] = np.nan
+    with pytest.raises(ValueError, match=r"^normals\[4000\] is not finite"):
+        shade(positions, huge, precision, approx="pow-table")
