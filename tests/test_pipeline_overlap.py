@@ -315,11 +315,6 @@ def test_a_forked_child_gets_its_own_feeder_thread(tmp_path):
 
 
 def _shade_in_child(scene, output):
-    from warp_light import engine
-
-    # the engine's own chunk pool is not made again after a fork (engine.py, not this test's
-    # subject): one worker runs the chunks in the calling thread, the feeder thread is the question
-    engine.configure(workers=1)
     shade_file(scene, output, warn=lambda message: None)
 
 

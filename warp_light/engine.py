@@ -58,6 +58,7 @@ class Parallelism:
 
 _settings = Parallelism()
 _pool: concurrent.futures.ThreadPoolExecutor | None = None
+_pool_pid: int | None = None  # the process that made _pool: a forked child has none of its threads
 _pool_lock = threading.Lock()
 _warp_ready = False
 _loaded_kernels: set = set()
@@ -85,10 +86,13 @@ def configure(**changes) -> Parallelism:
 
 
 def _executor() -> concurrent.futures.ThreadPoolExecutor:
-    global _pool
+    """The chunks' thread pool, made again in a forked child (the parent's threads are not
+    there: work queued to the inherited pool would wait forever)."""
+    global _pool, _pool_pid
     with _pool_lock:
-        if _pool is None:
+        if _pool is None or _pool_pid != os.getpid():
             _pool = concurrent.futures.ThreadPoolExecutor(max_workers=_settings.workers, thread_name_prefix="warp-light")
+            _pool_pid = os.getpid()
         return _pool
 
 
