@@ -103,7 +103,7 @@ def test_layers_import_only_layers_to_their_left():
 
 #: The kernels package's modules, each importing only those to its left; layout and
 #: packing are the host side (no Warp).
-KERNEL_MODULES = ("layout", "packing", "lanes", "powers", "light_term", "kernel", "launch")
+KERNEL_MODULES = ("layout", "packing", "lanes", "inputs", "powers", "light_term", "kernel", "launch", "extent")
 
 
 def test_kernel_modules_import_only_modules_to_their_left():

@@ -2,8 +2,10 @@
 
 Modules, each importing only those above it: ``layout`` (the packed constants' named
 offsets, pure Python), ``packing`` (the host side: pack_constants, pack_points64; numpy),
-``lanes`` (types, names, Warp functions on lanes), ``launch`` (recorded launches), ``powers`` (x^e), ``light_term`` (one
-light's term), ``kernel`` (the kernel, cached by CallPlan.kernel_name). The Warp modules do
+``lanes`` (types, names, Warp functions on lanes), ``inputs`` (the kernel's loads of the caller's (N, 3)
+positions and normals: rebase in float64, one rounding, the normals' range flag), ``powers`` (x^e),
+``light_term`` (one light's term), ``kernel`` (the kernel, cached by CallPlan.kernel_name), ``launch``
+(recorded launches), ``extent`` (a large call's position bounds in one pass). The Warp modules do
 without ``from __future__ import annotations``: Warp evaluates its functions' annotations.
 
 Lanes: each thread shades W consecutive vertices (precision.lane_width: 16 for fp32 and fp16, 8
