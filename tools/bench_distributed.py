@@ -152,12 +152,27 @@ def chunk_costs(summary) -> tuple[float, float]:
     return (statistics.median(fixed) if fixed else 0.0, statistics.median(steady) if steady else 0.0)
 
 
+def _fresh_output(output: str, workers: int) -> str:
+    """An output of its own per worker count: the chunk files a run keeps beside its output
+    (for a rerun to skip them) must not be reused by the next worker count's run (with equal
+    chunk plans, it would only check them)."""
+    if os.path.isdir(output):
+        target = os.path.join(output, f"workers{workers}")
+        os.makedirs(target, exist_ok=True)
+        return target
+    stem, extension = os.path.splitext(output)
+    return f"{stem}{workers}{extension}"
+
+
 def run_case(name: str, inputs: list[str], output, frames: str | None, one_process: float, worker_counts, results: list) -> None:
     for workers in worker_counts:
         say(f"{name}: {workers} worker(s)")
+        target = _fresh_output(output, workers)
         started = time.perf_counter()
-        summary = shade_files(inputs, output, frames=frames, workers=workers, force_workers=True)
+        summary = shade_files(inputs, target, frames=frames, workers=workers, force_workers=True)
         wall = time.perf_counter() - started
+        if summary.chunks_reused:
+            raise SystemExit(f"{name}, {workers} worker(s): {summary.chunks_reused} chunks reused from an earlier run: not a measurement")
         fixed, steady = chunk_costs(summary)
         cluster = summary.cluster or {}
         probe = summary.chunk_records[0]
