@@ -9,19 +9,14 @@ every asset and sample scene, and on hand-built stages where the specs alone do 
 from __future__ import annotations
 
 from dataclasses import fields
-from pathlib import Path
 
 import pytest
 from pxr import Sdf, Usd, UsdShade
 
+from tools.support.assets import ASSETS, asset_and_scene_files
 from warp_light.usd import material_copies, preview_surface
 
-_REPO = Path(__file__).resolve().parents[2]
-ASSETS = next((c for c in (_REPO.parent / "shared" / "assets", Path("/work/shared/assets")) if c.is_dir()),
-              _REPO.parent / "shared" / "assets")
-FILES = sorted(
-    [p for p in ASSETS.rglob("*.usd*") if p.suffix in (".usd", ".usda", ".usdc", ".usdz")] if ASSETS.is_dir() else []
-) + sorted((_REPO / "scenes").glob("*.usda"))
+FILES = asset_and_scene_files()
 DEFAULT = Usd.TimeCode.Default()
 
 

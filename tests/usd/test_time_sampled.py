@@ -7,21 +7,16 @@ that one source of variation (samples, a spline, value clips) is the only one on
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 from pxr import Sdf, Ts, Usd, UsdGeom
 
+from tools.support.assets import asset_and_scene_files
 from warp_light.usd import time as time_module
 from warp_light.usd.time import _layer_may_animate as layer_may_animate
 from warp_light.usd.time import is_time_sampled, opening_time
 
-_REPO = Path(__file__).resolve().parents[2]
-ASSETS = next((c for c in (_REPO.parent / "shared" / "assets", Path("/work/shared/assets")) if c.is_dir()),
-              _REPO.parent / "shared" / "assets")
-FILES = sorted(
-    [p for p in ASSETS.rglob("*.usd*") if p.suffix in (".usd", ".usda", ".usdc", ".usdz")] if ASSETS.is_dir() else []
-) + sorted((_REPO / "scenes").glob("*.usda"))
+FILES = asset_and_scene_files()
 
 
 @pytest.fixture(autouse=True, params=["as_is", "layers_first"])

@@ -6,19 +6,14 @@ traversal did before it cached those answers by type name.
 
 from __future__ import annotations
 
-from pathlib import Path
 
 import pytest
 from pxr import Usd, UsdGeom, UsdShade
 
+from tools.support.assets import asset_and_scene_files
 from warp_light.usd.traversal import DEFAULT_PURPOSES, drawn_mesh_prims
 
-_REPO = Path(__file__).resolve().parents[2]
-ASSETS = next((c for c in (_REPO.parent / "shared" / "assets", Path("/work/shared/assets")) if c.is_dir()),
-              _REPO.parent / "shared" / "assets")
-FILES = sorted(
-    [p for p in ASSETS.rglob("*.usd*") if p.suffix in (".usd", ".usda", ".usdc", ".usdz")] if ASSETS.is_dir() else []
-) + sorted((_REPO / "scenes").glob("*.usda"))
+FILES = asset_and_scene_files()
 DEFAULT = Usd.TimeCode.Default()
 
 
