@@ -78,7 +78,10 @@ def test_a_spline_alone_varies():
     radius.SetSpline(spline)
     assert not stage.GetRootLayer().ListAllTimeSamples()  # the samples alone would say no
     assert layer_may_animate(stage.GetRootLayer())
-    assert is_time_sampled(stage) and every_attribute_asked(stage)
+    # the answer is usd-core's own: 26.x resolves splines (the attribute may vary), 25.2 only stores them
+    assert is_time_sampled(stage) == every_attribute_asked(stage) == radius.ValueMightBeTimeVarying()
+    if Usd.GetVersion() >= (0, 26, 0):
+        assert is_time_sampled(stage)
 
 
 def test_value_clips_alone_vary(tmp_path):
