@@ -1,11 +1,10 @@
 """The engine's chunk pool in a forked child: the parent's pool threads do not exist there, so
 the child makes its own pool (else its first parallel call would wait forever)."""
 
-import multiprocessing
-
 import numpy as np
 
 import warp_light as wl
+from tools.support.forked import run_forked
 from warp_light import engine
 
 
@@ -30,15 +29,9 @@ def test_a_forked_child_shades_on_its_own_pool(tmp_path):
         positions, normals, lights = _inputs(count)
         parent = wl.shade(positions, normals, lights)
         assert engine._pool is not None
-        child = multiprocessing.get_context("fork").Process(target=_shade_in_child, args=(count, tmp_path / "child.npy"))
-        child.start()
-        child.join(timeout=30)
-        stuck = child.is_alive()
-        if stuck:
-            child.kill()
-        assert not stuck and child.exitcode == 0
+        assert run_forked(_shade_in_child, (count, tmp_path / "child.npy")) == (False, 0)
         colours = np.load(tmp_path / "child.npy")
         assert colours.shape == (count, 4) and colours.tobytes() == parent.tobytes()
         np.testing.assert_allclose(colours, wl.shade_reference(positions, normals, lights).color, atol=5e-6)
     finally:
-        engine.configure(**{"workers": previous.workers})
+        engine.configure(workers=previous.workers)

@@ -298,19 +298,12 @@ def test_frames_a_later_frames_read_error_is_raised_once_in_order(tmp_path, monk
 def test_a_forked_child_gets_its_own_feeder_thread(tmp_path):
     """The parent's feeder thread does not survive a fork: a child that streams makes its own
     (else its calls would wait forever in the parent's queue)."""
-    import multiprocessing
+    from tools.support.forked import run_forked
 
     scene = make_scene(tmp_path / "scene.usdc")
     shade_file(scene, tmp_path / "parent.usdc", warn=lambda message: None)
     assert batching._feeder is not None
-    context = multiprocessing.get_context("fork")
-    child = context.Process(target=_shade_in_child, args=(scene, tmp_path / "child.usdc"))
-    child.start()
-    child.join(timeout=30)
-    stuck = child.is_alive()
-    if stuck:
-        child.kill()
-    assert not stuck and child.exitcode == 0
+    assert run_forked(_shade_in_child, (scene, tmp_path / "child.usdc")) == (False, 0)
     assert (tmp_path / "child.usdc").read_bytes() == (tmp_path / "parent.usdc").read_bytes()
 
 
